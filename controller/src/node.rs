@@ -1,0 +1,1 @@
+//! The controller process: the iceoryx2 shell around [`crate::Controller`].

@@ -1,0 +1,19 @@
+//! Shared math of vservo: the two-link arm, the camera and its image
+//! Jacobians, the MASTER trajectory and target, and the scenario format.
+//!
+//! Everything here is plain nalgebra code with no I/O, used by every stage
+//! and by the in-process runner, so one process and four compute the same.
+
+mod arm;
+mod camera;
+pub mod linalg;
+pub mod scenario;
+mod trajectory;
+
+pub use arm::{ArmParams, ArmState, rk4_step};
+pub use camera::{
+    Camera, FeatureSet, ImageJacobian, ImageModel, TargetPoints, point_jr, point_jr_dot, point_jt,
+    point_jt_dot,
+};
+pub use scenario::{Law, Scenario, ScenarioError};
+pub use trajectory::{JointMotion, MasterTrajectory, Target, TargetMotion, quintic};

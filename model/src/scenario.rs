@@ -1,0 +1,892 @@
+//! Scenarios: every parameter of a run, loaded from TOML (`scenarios/*.toml`).
+//!
+//! Loading rejects unknown keys, wrong types and out-of-range values with a
+//! [`ScenarioError`] that names the file, the line where known, the key and
+//! what was expected.
+
+use std::path::Path;
+
+use nalgebra::Vector2;
+use serde::Deserialize;
+
+use crate::{ArmParams, Camera, FeatureSet, MasterTrajectory, Target};
+
+/// Built-in scenarios, by name.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("paper", include_str!("../../scenarios/paper.toml")),
+    ("certified", include_str!("../../scenarios/certified.toml")),
+];
+
+/// A scenario that could not be loaded.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}{}: {key}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct ScenarioError {
+    /// The file, or `builtin:<name>`.
+    pub file: String,
+    /// 1-based line of the offending key, where known.
+    pub line: Option<usize>,
+    /// Dotted key path, e.g. `arm.m1`.
+    pub key: String,
+    /// What was expected.
+    pub message: String,
+}
+
+/// Control laws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Law {
+    /// Law (2): feature-space computed torque.
+    Full,
+    /// Law (4): damped least squares, J̇ neglected.
+    Accel,
+    /// Law (5): damped least squares, target acceleration neglected.
+    Simplified,
+    /// Task-space computed torque with 10 % link-length error (baseline).
+    TaskCt,
+    /// Transpose-Jacobian visual PD, Kelly et al. 2000 (baseline).
+    KellyPd,
+}
+
+impl Law {
+    /// All laws, in report order.
+    pub const ALL: [Law; 5] = [
+        Law::Full,
+        Law::Accel,
+        Law::Simplified,
+        Law::TaskCt,
+        Law::KellyPd,
+    ];
+
+    /// Command-line and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::Full => "full",
+            Law::Accel => "accel",
+            Law::Simplified => "simplified",
+            Law::TaskCt => "task-ct",
+            Law::KellyPd => "kelly-pd",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn parse(s: &str) -> Option<Law> {
+        Law::ALL.into_iter().find(|l| l.name() == s)
+    }
+}
+
+/// Where Π̇ and Π̈ come from for the laws that need them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetMotionSource {
+    /// Estimated from features and encoders (what a real controller has).
+    Estimator,
+    /// The plant's ground truth (analysis only; reports say so).
+    Oracle,
+}
+
+impl TargetMotionSource {
+    /// Report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            TargetMotionSource::Estimator => "estimator",
+            TargetMotionSource::Oracle => "oracle",
+        }
+    }
+}
+
+/// How ξ̃̇ is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureRate {
+    /// First-order filtered derivative of the measured features.
+    Filtered,
+    /// The model ξ̇ = J_R q̇ + J_T Π̇̂.
+    Model,
+}
+
+/// How the vision stage obtains features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VisionMode {
+    /// From the rendered pixels (the default loop).
+    Pixels,
+    /// Exact features from geometry, for analysis.
+    Ideal,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+/// Feature set name in the TOML.
+pub enum FeatureSetName {
+    /// f = 4.
+    Points,
+    /// f = 2.
+    Centroid,
+}
+
+/// What the supervisor does on a fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SafetyPolicy {
+    /// Command the plant's safe hold (joint damping brake).
+    Hold,
+    /// Record and report only.
+    AlarmOnly,
+}
+
+/// `[arm]`: both arms (SLAVE and MASTER are identical).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// Link lengths (m).
+    pub lengths: [f64; 2],
+    /// Link masses (kg).
+    pub masses: [f64; 2],
+    /// Viscous friction (N·m·s/rad).
+    pub friction: [f64; 2],
+    /// Gravity along −y of the plane (m/s²).
+    pub gravity: f64,
+    /// Torque limit (N·m); 0 disables it.
+    pub torque_limit: f64,
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            lengths: [0.4, 0.4],
+            masses: [2.0, 2.0],
+            friction: [0.0, 0.0],
+            gravity: 0.0,
+            torque_limit: 50.0,
+        }
+    }
+}
+
+/// `[camera]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// λ (m).
+    pub focal_length: f64,
+    /// α (px/m).
+    pub scale: f64,
+    /// Distance between the planes, h (m).
+    pub plane_distance: f64,
+    /// Image width (px).
+    pub width: usize,
+    /// Image height (px).
+    pub height: usize,
+    /// Disc radius of each target point (px).
+    pub dot_radius: f64,
+    /// Background grey level.
+    pub background: u8,
+    /// Grey level of a fully covered dot pixel.
+    pub dot_level: u8,
+    /// Gaussian pixel noise σ (grey levels); 0 disables it.
+    pub noise_sigma: f64,
+    /// Gaussian blur σ (px); 0 disables it.
+    pub blur_sigma: f64,
+    /// Seed of the pixel noise.
+    pub noise_seed: u64,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            focal_length: 0.008,
+            scale: 1e5,
+            plane_distance: 0.8,
+            width: 640,
+            height: 480,
+            dot_radius: 3.0,
+            background: 16,
+            dot_level: 240,
+            noise_sigma: 0.0,
+            blur_sigma: 0.0,
+            noise_seed: 1,
+        }
+    }
+}
+
+/// `[target]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TargetConfig {
+    /// Segment length L between the two points (m).
+    pub segment_length: f64,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        Self {
+            segment_length: 0.12,
+        }
+    }
+}
+
+/// `[master]`: the MASTER's quintic trajectory.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MasterConfig {
+    /// q_start (deg).
+    pub q_start_deg: [f64; 2],
+    /// q_o (deg).
+    pub q_o_deg: [f64; 2],
+    /// q_f (deg).
+    pub q_f_deg: [f64; 2],
+    /// Maneuver time T (s).
+    pub maneuver_time: f64,
+}
+
+impl Default for MasterConfig {
+    fn default() -> Self {
+        Self {
+            q_start_deg: [0.0, 0.0],
+            q_o_deg: [-60.0, -30.0],
+            q_f_deg: [60.0, 30.0],
+            maneuver_time: 20.0,
+        }
+    }
+}
+
+/// `[slave]`: the SLAVE's initial state relative to the MASTER's.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlaveConfig {
+    /// Offset of q(0) from q_M(0) (deg).
+    pub initial_offset_deg: [f64; 2],
+    /// q̇(0) (rad/s).
+    pub initial_velocity: [f64; 2],
+}
+
+impl Default for SlaveConfig {
+    fn default() -> Self {
+        Self {
+            initial_offset_deg: [0.0, 0.0],
+            initial_velocity: [0.0, 0.0],
+        }
+    }
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Control law.
+    pub law: Law,
+    /// Feature set.
+    pub feature_set: FeatureSetName,
+    /// β (rad/s): ω_n² = β² κ01, 2 ζ ω_n = β κ02.
+    pub beta: f64,
+    /// κ01.
+    pub kappa01: f64,
+    /// κ02.
+    pub kappa02: f64,
+    /// ς, damping of J_R# (px/rad).
+    pub damping: f64,
+    /// σ_0: below it law (2) damps its inverse (px/rad).
+    pub sigma0: f64,
+    /// How ξ̃̇ is obtained.
+    pub feature_rate: FeatureRate,
+    /// Time constant of the filtered feature derivative (s).
+    pub rate_filter_tau: f64,
+    /// Source of Π̇, Π̈.
+    pub target_motion: TargetMotionSource,
+    /// Controller model mass scale (1 = exact).
+    pub model_mass_scale: f64,
+    /// Controller model length scale (1 = exact).
+    pub model_length_scale: f64,
+    /// `task-ct`: relative link-length error of its kinematics.
+    pub task_ct_length_error: f64,
+    /// `task-ct`: damping of its inverse (m/rad).
+    pub task_ct_damping: f64,
+    /// `kelly-pd`: K_p (N·m/px²).
+    pub kelly_kp: f64,
+    /// `kelly-pd`: K_v (N·m·s/rad).
+    pub kelly_kv: f64,
+    /// Target-motion estimator: white-jerk spectral density (m²/s⁵).
+    pub estimator_jerk_psd: f64,
+    /// Target-motion estimator: measurement noise σ (m).
+    pub estimator_meas_sigma: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            law: Law::Simplified,
+            feature_set: FeatureSetName::Points,
+            beta: 10.0,
+            kappa01: 4.0,
+            kappa02: 3.0,
+            damping: 50.0,
+            sigma0: 10.0,
+            feature_rate: FeatureRate::Filtered,
+            rate_filter_tau: 0.002,
+            target_motion: TargetMotionSource::Estimator,
+            model_mass_scale: 1.0,
+            model_length_scale: 1.0,
+            task_ct_length_error: 0.10,
+            task_ct_damping: 0.01,
+            kelly_kp: 2e-4,
+            kelly_kv: 10.0,
+            estimator_jerk_psd: 1.0,
+            estimator_meas_sigma: 2e-5,
+        }
+    }
+}
+
+/// `[vision]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VisionConfig {
+    /// Pixels or ideal.
+    pub mode: VisionMode,
+    /// Detection threshold above the background (grey levels).
+    pub threshold: u8,
+    /// Half-size of the tracking window around each dot (px).
+    pub track_window: usize,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        Self {
+            mode: VisionMode::Pixels,
+            threshold: 60,
+            track_window: 12,
+        }
+    }
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Loop rate (Hz).
+    pub rate_hz: f64,
+    /// Time after the maneuver (s).
+    pub settle_time: f64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            settle_time: 2.0,
+        }
+    }
+}
+
+/// `[supervisor]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// Reaction to a fault.
+    pub policy: SafetyPolicy,
+    /// Joint damping of the safe hold (N·m·s/rad).
+    pub hold_damping: f64,
+    /// Features older than this are a fault (ms).
+    pub feature_age_limit_ms: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            policy: SafetyPolicy::Hold,
+            hold_damping: 20.0,
+            feature_age_limit_ms: 50.0,
+        }
+    }
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Short name.
+    pub name: String,
+    /// One line on what it is for.
+    pub description: String,
+    /// `[arm]`.
+    pub arm: ArmConfig,
+    /// `[camera]`.
+    pub camera: CameraConfig,
+    /// `[target]`.
+    pub target: TargetConfig,
+    /// `[master]`.
+    pub master: MasterConfig,
+    /// `[slave]`.
+    pub slave: SlaveConfig,
+    /// `[controller]`.
+    pub controller: ControllerConfig,
+    /// `[vision]`.
+    pub vision: VisionConfig,
+    /// `[run]`.
+    pub run: RunConfig,
+    /// `[supervisor]`.
+    pub supervisor: SupervisorConfig,
+}
+
+fn deg(v: [f64; 2]) -> Vector2<f64> {
+    Vector2::new(v[0].to_radians(), v[1].to_radians())
+}
+
+impl Scenario {
+    /// Loads a built-in by name, or a TOML file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some((_, src)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Self::parse(src, &format!("builtin:{name_or_path}"));
+        }
+        let path = Path::new(name_or_path);
+        if path.exists() {
+            let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+                file: name_or_path.to_string(),
+                line: None,
+                key: "(file)".into(),
+                message: format!("cannot read: {e}"),
+            })?;
+            return Self::parse(&src, name_or_path);
+        }
+        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+        Err(ScenarioError {
+            file: name_or_path.to_string(),
+            line: None,
+            key: "(scenario)".into(),
+            message: format!(
+                "no such file and no built-in scenario of that name; built-ins: {}",
+                names.join(", ")
+            ),
+        })
+    }
+
+    /// Parses and validates TOML text; `file` names it in errors.
+    pub fn parse(src: &str, file: &str) -> Result<Self, ScenarioError> {
+        let sc: Scenario = toml::from_str(src).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| src[..s.start.min(src.len())].lines().count().max(1));
+            let line = line.map(|l| {
+                // A span that starts right after a newline belongs to the next line.
+                if e.span()
+                    .is_some_and(|s| src[..s.start.min(src.len())].ends_with('\n'))
+                {
+                    l + 1
+                } else {
+                    l
+                }
+            });
+            ScenarioError {
+                file: file.to_string(),
+                line,
+                key: key_of_toml_error(src, &e),
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        sc.validate().map_err(|(key, message)| ScenarioError {
+            file: file.to_string(),
+            line: locate_key(src, &key),
+            key,
+            message,
+        })?;
+        Ok(sc)
+    }
+
+    /// Range checks; returns the offending key and what was expected.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let err = |k: &str, m: String| Err((k.to_string(), m));
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        for i in 0..2 {
+            if !finite_pos(self.arm.lengths[i]) {
+                return err(
+                    "arm.lengths",
+                    format!("expected positive lengths in m, got {:?}", self.arm.lengths),
+                );
+            }
+            if !finite_pos(self.arm.masses[i]) {
+                return err(
+                    "arm.masses",
+                    format!("expected positive masses in kg, got {:?}", self.arm.masses),
+                );
+            }
+            if !(self.arm.friction[i].is_finite() && self.arm.friction[i] >= 0.0) {
+                return err(
+                    "arm.friction",
+                    format!(
+                        "expected non-negative friction in N·m·s/rad, got {:?}",
+                        self.arm.friction
+                    ),
+                );
+            }
+        }
+        if !self.arm.gravity.is_finite() || self.arm.gravity < 0.0 {
+            return err(
+                "arm.gravity",
+                format!(
+                    "expected a non-negative acceleration in m/s², got {}",
+                    self.arm.gravity
+                ),
+            );
+        }
+        if !self.arm.torque_limit.is_finite() || self.arm.torque_limit < 0.0 {
+            return err(
+                "arm.torque_limit",
+                format!(
+                    "expected a torque limit ≥ 0 N·m (0 = none), got {}",
+                    self.arm.torque_limit
+                ),
+            );
+        }
+        let c = &self.camera;
+        for (k, v) in [
+            ("camera.focal_length", c.focal_length),
+            ("camera.scale", c.scale),
+            ("camera.plane_distance", c.plane_distance),
+            ("camera.dot_radius", c.dot_radius),
+        ] {
+            if !finite_pos(v) {
+                return err(k, format!("expected a positive value, got {v}"));
+            }
+        }
+        if c.width < 16 || c.height < 16 || c.width > 4096 || c.height > 4096 {
+            return err(
+                "camera.width",
+                format!(
+                    "expected an image between 16 and 4096 px a side, got {}×{}",
+                    c.width, c.height
+                ),
+            );
+        }
+        if c.dot_level <= c.background {
+            return err(
+                "camera.dot_level",
+                format!(
+                    "expected a dot level above the background {}, got {}",
+                    c.background, c.dot_level
+                ),
+            );
+        }
+        if !(c.noise_sigma.is_finite() && c.noise_sigma >= 0.0) {
+            return err(
+                "camera.noise_sigma",
+                format!("expected σ ≥ 0 grey levels, got {}", c.noise_sigma),
+            );
+        }
+        if !(c.blur_sigma.is_finite() && (0.0..=5.0).contains(&c.blur_sigma)) {
+            return err(
+                "camera.blur_sigma",
+                format!("expected 0 ≤ σ ≤ 5 px, got {}", c.blur_sigma),
+            );
+        }
+        if !finite_pos(self.target.segment_length) {
+            return err(
+                "target.segment_length",
+                format!(
+                    "expected a positive length in m, got {}",
+                    self.target.segment_length
+                ),
+            );
+        }
+        if !finite_pos(self.master.maneuver_time) {
+            return err(
+                "master.maneuver_time",
+                format!(
+                    "expected a positive time in s, got {}",
+                    self.master.maneuver_time
+                ),
+            );
+        }
+        let k = &self.controller;
+        if !finite_pos(k.beta) {
+            return err("controller.beta", format!("expected β > 0, got {}", k.beta));
+        }
+        if k.kappa02.is_nan() || k.kappa02 <= 2.0 {
+            return err(
+                "controller.kappa02",
+                format!("condition (8) needs κ02 > 2, got {}", k.kappa02),
+            );
+        }
+        if k.kappa01.is_nan() || k.kappa01 <= k.kappa02 - 1.0 {
+            return err(
+                "controller.kappa01",
+                format!(
+                    "condition (8) needs κ01 > κ02 − 1 = {}, got {}",
+                    k.kappa02 - 1.0,
+                    k.kappa01
+                ),
+            );
+        }
+        if !finite_pos(k.damping) {
+            return err(
+                "controller.damping",
+                format!("expected ς > 0 px/rad, got {}", k.damping),
+            );
+        }
+        for (key, v) in [
+            ("controller.sigma0", k.sigma0),
+            ("controller.rate_filter_tau", k.rate_filter_tau),
+            ("controller.model_mass_scale", k.model_mass_scale),
+            ("controller.model_length_scale", k.model_length_scale),
+            ("controller.task_ct_damping", k.task_ct_damping),
+            ("controller.kelly_kp", k.kelly_kp),
+            ("controller.kelly_kv", k.kelly_kv),
+            ("controller.estimator_jerk_psd", k.estimator_jerk_psd),
+            ("controller.estimator_meas_sigma", k.estimator_meas_sigma),
+        ] {
+            if !finite_pos(v) {
+                return err(key, format!("expected a positive value, got {v}"));
+            }
+        }
+        if !(k.task_ct_length_error.is_finite() && k.task_ct_length_error > -0.5) {
+            return err(
+                "controller.task_ct_length_error",
+                format!(
+                    "expected a relative error > −0.5, got {}",
+                    k.task_ct_length_error
+                ),
+            );
+        }
+        if !(self.run.rate_hz.is_finite() && (1.0..=100_000.0).contains(&self.run.rate_hz)) {
+            return err(
+                "run.rate_hz",
+                format!(
+                    "expected a positive rate up to 100 kHz, got {}",
+                    self.run.rate_hz
+                ),
+            );
+        }
+        if !(self.run.settle_time.is_finite() && self.run.settle_time >= 0.0) {
+            return err(
+                "run.settle_time",
+                format!("expected a settle time ≥ 0 s, got {}", self.run.settle_time),
+            );
+        }
+        if !finite_pos(self.supervisor.hold_damping) {
+            return err(
+                "supervisor.hold_damping",
+                format!(
+                    "expected a positive damping, got {}",
+                    self.supervisor.hold_damping
+                ),
+            );
+        }
+        if !finite_pos(self.supervisor.feature_age_limit_ms) {
+            return err(
+                "supervisor.feature_age_limit_ms",
+                format!(
+                    "expected a positive age in ms, got {}",
+                    self.supervisor.feature_age_limit_ms
+                ),
+            );
+        }
+        if self.vision.track_window < 4 {
+            return err(
+                "vision.track_window",
+                format!("expected at least 4 px, got {}", self.vision.track_window),
+            );
+        }
+        Ok(())
+    }
+
+    /// The loop period (s).
+    pub fn dt(&self) -> f64 {
+        1.0 / self.run.rate_hz
+    }
+
+    /// Number of integration steps: the maneuver plus the settle time.
+    pub fn steps(&self) -> u64 {
+        ((self.master.maneuver_time + self.run.settle_time) * self.run.rate_hz).round() as u64
+    }
+
+    /// The plant's arm.
+    pub fn arm(&self) -> ArmParams {
+        ArmParams::uniform_rods(
+            self.arm.lengths,
+            self.arm.masses,
+            self.arm.friction,
+            self.arm.gravity,
+        )
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> Camera {
+        Camera {
+            focal_length: self.camera.focal_length,
+            scale: self.camera.scale,
+            plane_distance: self.camera.plane_distance,
+            width: self.camera.width,
+            height: self.camera.height,
+        }
+    }
+
+    /// The feature set.
+    pub fn feature_set(&self) -> FeatureSet {
+        match self.controller.feature_set {
+            FeatureSetName::Points => FeatureSet::Points,
+            FeatureSetName::Centroid => FeatureSet::Centroid,
+        }
+    }
+
+    /// The MASTER trajectory.
+    pub fn master_trajectory(&self) -> MasterTrajectory {
+        MasterTrajectory {
+            q_start: deg(self.master.q_start_deg),
+            displacement: deg(self.master.q_f_deg) - deg(self.master.q_o_deg),
+            maneuver_time: self.master.maneuver_time,
+        }
+    }
+
+    /// The target the MASTER carries.
+    pub fn target(&self) -> Target {
+        Target {
+            arm: self.arm(),
+            half_length: 0.5 * self.target.segment_length,
+        }
+    }
+
+    /// SLAVE initial joint angles: q_M(0) plus the offset.
+    pub fn slave_q0(&self) -> Vector2<f64> {
+        self.master_trajectory().at(0.0).q + deg(self.slave.initial_offset_deg)
+    }
+}
+
+/// Best-effort dotted key of a TOML error, from its span.
+fn key_of_toml_error(src: &str, e: &toml::de::Error) -> String {
+    let msg = e.message();
+    // serde's unknown-field message: "unknown field `x`, expected one of ...".
+    if let Some(rest) = msg.strip_prefix("unknown field `")
+        && let Some(end) = rest.find('`')
+    {
+        {
+            let field = &rest[..end];
+            let section = e
+                .span()
+                .map(|s| section_at(src, s.start))
+                .unwrap_or_default();
+            return join_key(&section, field);
+        }
+    }
+    let Some(span) = e.span() else {
+        return "(document)".into();
+    };
+    let section = section_at(src, span.start);
+    let line_start = src[..span.start.min(src.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let line = src[line_start..].lines().next().unwrap_or("");
+    match line.split_once('=') {
+        Some((k, _)) if !line.trim_start().starts_with('[') => join_key(&section, k.trim()),
+        _ => {
+            if section.is_empty() {
+                "(document)".into()
+            } else {
+                section
+            }
+        }
+    }
+}
+
+fn join_key(section: &str, key: &str) -> String {
+    if section.is_empty() {
+        key.to_string()
+    } else {
+        format!("{section}.{key}")
+    }
+}
+
+/// The `[section]` header in force at byte offset `at`.
+fn section_at(src: &str, at: usize) -> String {
+    let mut section = String::new();
+    let mut pos = 0;
+    for line in src.split_inclusive('\n') {
+        if pos > at {
+            break;
+        }
+        let t = line.trim();
+        if t.starts_with('[')
+            && !t.starts_with("[[")
+            && let Some(end) = t.find(']')
+        {
+            section = t[1..end].trim().to_string();
+        }
+        pos += line.len();
+    }
+    section
+}
+
+/// 1-based line of `section.key` in the source, if written there.
+fn locate_key(src: &str, dotted: &str) -> Option<usize> {
+    let (section, key) = dotted.rsplit_once('.').unwrap_or(("", dotted));
+    let mut current = String::new();
+    for (i, line) in src.lines().enumerate() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            current = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            continue;
+        }
+        if current == section
+            && let Some((k, _)) = t.split_once('=')
+            && k.trim() == key
+        {
+            return Some(i + 1);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_load() {
+        for (name, _) in BUILTIN {
+            let sc = Scenario::load(name).unwrap();
+            assert_eq!(&sc.name, name);
+        }
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let e = Scenario::parse(
+            "[arm]\nlengths = [0.4, 0.4]\nmasss = [1.0, 1.0]\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "arm.masss");
+        assert_eq!(e.line, Some(3));
+        assert!(e.to_string().starts_with("x.toml:3: arm.masss"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let e = Scenario::parse("[controller]\nbeta = \"ten\"\n", "y.toml").unwrap_err();
+        assert_eq!(e.key, "controller.beta");
+        assert_eq!(e.line, Some(2));
+    }
+
+    #[test]
+    fn out_of_range_values_are_rejected() {
+        for (src, key) in [
+            ("[arm]\nmasses = [-2.0, 2.0]\n", "arm.masses"),
+            ("[controller]\nkappa02 = 1.5\n", "controller.kappa02"),
+            (
+                "[controller]\nkappa01 = 1.0\nkappa02 = 3.0\n",
+                "controller.kappa01",
+            ),
+            ("[controller]\ndamping = 0.0\n", "controller.damping"),
+            ("[run]\nrate_hz = -1000.0\n", "run.rate_hz"),
+        ] {
+            let e = Scenario::parse(src, "z.toml").unwrap_err();
+            assert_eq!(e.key, key, "{e}");
+            assert!(e.line.is_some(), "{e}");
+        }
+    }
+
+    #[test]
+    fn unknown_name_lists_builtins() {
+        let e = Scenario::load("no-such-scenario").unwrap_err();
+        assert!(
+            e.message.contains("paper") && e.message.contains("certified"),
+            "{e}"
+        );
+    }
+}

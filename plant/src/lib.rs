@@ -1,0 +1,175 @@
+//! The plant stage: integrates the SLAVE (RK4, torque held over the step),
+//! moves the MASTER along its trajectory and renders the camera image.
+//!
+//! [`Plant`] is a plain struct with no IPC: `vservo sim` calls it directly,
+//! the `plant` process wraps it in an iceoryx2 shell ([`node`]).
+
+mod render;
+
+pub mod node;
+
+use std::mem::MaybeUninit;
+
+use nalgebra::Vector2;
+use vservo_model::{
+    ArmParams, ArmState, Camera, JointMotion, MasterTrajectory, Scenario, Target, TargetMotion,
+    rk4_step,
+};
+use vservo_shm_types::{CameraFrame, GroundTruth, PlantState};
+
+pub use render::{RenderParams, Renderer, SplitMix64};
+
+/// The plant core.
+pub struct Plant {
+    arm: ArmParams,
+    camera: Camera,
+    trajectory: MasterTrajectory,
+    target: Target,
+    renderer: Renderer,
+    dt: f64,
+    steps: u64,
+    torque_limit: f64,
+    hold_damping: f64,
+    state: ArmState,
+    step: u64,
+    hold: bool,
+    applied: Vector2<f64>,
+    master: JointMotion,
+    motion: TargetMotion,
+}
+
+impl Plant {
+    /// A plant at step 0 of the scenario.
+    pub fn new(sc: &Scenario) -> Self {
+        let trajectory = sc.master_trajectory();
+        let target = sc.target();
+        let master = trajectory.at(0.0);
+        let c = &sc.camera;
+        let renderer = Renderer::new(RenderParams {
+            width: c.width,
+            height: c.height,
+            radius: c.dot_radius,
+            background: c.background,
+            level: c.dot_level,
+            blur_sigma: c.blur_sigma,
+            noise_sigma: c.noise_sigma,
+            seed: c.noise_seed,
+        });
+        Self {
+            arm: sc.arm(),
+            camera: sc.camera(),
+            trajectory,
+            target,
+            renderer,
+            dt: sc.dt(),
+            steps: sc.steps(),
+            torque_limit: sc.arm.torque_limit,
+            hold_damping: sc.supervisor.hold_damping,
+            state: ArmState {
+                q: sc.slave_q0(),
+                qd: Vector2::from(sc.slave.initial_velocity),
+            },
+            step: 0,
+            hold: false,
+            applied: Vector2::zeros(),
+            motion: target.motion(&master),
+            master,
+        }
+    }
+
+    /// Current step number k.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Number of integration steps in the run; the last sample is step `steps()`.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// SLAVE state at the current step.
+    pub fn state(&self) -> &ArmState {
+        &self.state
+    }
+
+    /// Whether the safe hold is engaged.
+    pub fn holding(&self) -> bool {
+        self.hold
+    }
+
+    /// Engages the safe hold: from now on the joints see only a damping brake
+    /// −D q̇ and the controller's torque is ignored.
+    pub fn engage_hold(&mut self) {
+        self.hold = true;
+    }
+
+    /// Writes the encoder sample and the ground truth of the current step.
+    pub fn sense(&self, t_pub_ns: u64, state: &mut PlantState, truth: &mut GroundTruth) {
+        let s = &self.state;
+        *state = PlantState {
+            step: self.step,
+            t_pub_ns,
+            sim_time: self.step as f64 * self.dt,
+            q: s.q.into(),
+            qd: s.qd.into(),
+            applied_torque: self.applied.into(),
+            hold: self.hold as u32,
+            last: (self.step >= self.steps) as u32,
+        };
+        let m = &self.motion;
+        *truth = GroundTruth {
+            step: self.step,
+            t_pub_ns,
+            master_q: self.master.q.into(),
+            master_qd: self.master.qd.into(),
+            master_tip: m.tip.into(),
+            master_tip_dot: m.tip_dot.into(),
+            master_tip_ddot: m.tip_ddot.into(),
+            pi: m.pi.into(),
+            pi_dot: m.pi_dot.into(),
+            pi_ddot: m.pi_ddot.into(),
+            slave_tip: self.arm.tip(&s.q).into(),
+        };
+    }
+
+    /// Renders the camera image of the current step in place into `frame`.
+    pub fn render<'a>(
+        &mut self,
+        t_pub_ns: u64,
+        frame: &'a mut MaybeUninit<CameraFrame>,
+    ) -> &'a mut CameraFrame {
+        let tip = self.arm.tip(&self.state.q);
+        let phi = self.state.q[0] + self.state.q[1];
+        let (cu, cv) = self.camera.principal_point();
+        let pi = &self.motion.pi;
+        let a = self.camera.project(&tip, phi, &Vector2::new(pi[0], pi[1]));
+        let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
+        let dots = [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])];
+        self.renderer.render(frame, self.step, t_pub_ns, &dots)
+    }
+
+    /// Integrates from step k to k + 1 with `torque` held over the step
+    /// (saturated at the actuator limit; ignored while holding).
+    pub fn advance(&mut self, torque: &[f64; 2]) {
+        let u = if self.hold {
+            -self.hold_damping * self.state.qd
+        } else {
+            let lim = if self.torque_limit > 0.0 {
+                self.torque_limit
+            } else {
+                f64::INFINITY
+            };
+            let t = Vector2::new(torque[0].clamp(-lim, lim), torque[1].clamp(-lim, lim));
+            if t.iter().all(|v| v.is_finite()) {
+                t
+            } else {
+                Vector2::zeros()
+            }
+        };
+        self.state = rk4_step(&self.arm, &self.state, &u, self.dt);
+        self.applied = u;
+        self.step += 1;
+        self.master = self.trajectory.at(self.step as f64 * self.dt);
+        self.motion = self.target.motion(&self.master);
+    }
+}

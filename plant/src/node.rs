@@ -1,0 +1,1 @@
+//! The plant process: the iceoryx2 shell around [`crate::Plant`].

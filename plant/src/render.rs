@@ -1,0 +1,260 @@
+//! The camera renderer: two anti-aliased discs on a uniform background, with
+//! optional Gaussian blur and pixel noise, written in place into a frame.
+//!
+//! Coverage is the exact area of the disc inside each pixel square, integrated
+//! column by column (the chord length clipped to the pixel row, at
+//! `SUBCOLS` abscissae per pixel), so the intensity-weighted centroid of a
+//! noise-free frame is within a few thousandths of a pixel of the true centre.
+
+use std::mem::MaybeUninit;
+
+use vservo_shm_types::{CameraFrame, FRAME_BYTES};
+
+/// Sub-columns per pixel for the coverage integral.
+const SUBCOLS: usize = 16;
+/// Largest disc patch side handled (pixels), blur margin included.
+const MAX_PATCH: usize = 64;
+/// Length of the precomputed noise table (a power of two).
+const NOISE_LEN: usize = 1 << 20;
+
+/// Rendering parameters.
+#[derive(Debug, Clone)]
+pub struct RenderParams {
+    /// Image width and height (px).
+    pub width: usize,
+    /// See `width`.
+    pub height: usize,
+    /// Disc radius (px).
+    pub radius: f64,
+    /// Background grey level.
+    pub background: u8,
+    /// Grey level of a fully covered pixel.
+    pub level: u8,
+    /// Gaussian blur σ (px), 0 for none.
+    pub blur_sigma: f64,
+    /// Gaussian noise σ (grey levels), 0 for none.
+    pub noise_sigma: f64,
+    /// Noise seed.
+    pub seed: u64,
+}
+
+/// A renderer with its scratch buffers, allocated once.
+pub struct Renderer {
+    p: RenderParams,
+    patch: Vec<f32>,
+    tmp: Vec<f32>,
+    kernel: Vec<f32>,
+    noise: Vec<f32>,
+    rng: SplitMix64,
+}
+
+impl Renderer {
+    /// Builds the renderer; the noise table is drawn here, not per frame.
+    pub fn new(p: RenderParams) -> Self {
+        assert!(
+            p.width * p.height <= FRAME_BYTES,
+            "image larger than the wire frame"
+        );
+        let mut rng = SplitMix64(p.seed);
+        let noise = if p.noise_sigma > 0.0 {
+            (0..NOISE_LEN)
+                .map(|_| (rng.gaussian() * p.noise_sigma) as f32)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let kernel = if p.blur_sigma > 0.0 {
+            let half = (3.0 * p.blur_sigma).ceil() as i64;
+            let mut k: Vec<f32> = (-half..=half)
+                .map(|i| (-(i * i) as f64 / (2.0 * p.blur_sigma * p.blur_sigma)).exp() as f32)
+                .collect();
+            let s: f32 = k.iter().sum();
+            k.iter_mut().for_each(|v| *v /= s);
+            k
+        } else {
+            vec![1.0]
+        };
+        Self {
+            p,
+            patch: vec![0.0; MAX_PATCH * MAX_PATCH],
+            tmp: vec![0.0; MAX_PATCH * MAX_PATCH],
+            kernel,
+            noise,
+            rng,
+        }
+    }
+
+    /// Renders dots centred at pixel coordinates `dots` (column u, row v; pixel
+    /// i covers [i − 0.5, i + 0.5]) into `frame`, writing every byte of it,
+    /// and returns the now initialised frame.
+    pub fn render<'a>(
+        &mut self,
+        frame: &'a mut MaybeUninit<CameraFrame>,
+        step: u64,
+        t_pub_ns: u64,
+        dots: &[(f64, f64); 2],
+    ) -> &'a mut CameraFrame {
+        let ptr = frame.as_mut_ptr();
+        // SAFETY: every field of the repr(C) frame is written below before
+        // the reference is formed; the struct has no padding (size test in
+        // shm-types) and all its fields accept any bit pattern.
+        unsafe {
+            (&raw mut (*ptr).step).write(step);
+            (&raw mut (*ptr).t_pub_ns).write(t_pub_ns);
+            (&raw mut (*ptr).width).write(self.p.width as u32);
+            (&raw mut (*ptr).height).write(self.p.height as u32);
+            (&raw mut (*ptr).dropped).write(0);
+            (&raw mut (*ptr).reserved).write(0);
+            (&raw mut (*ptr).pixels)
+                .cast::<u8>()
+                .write_bytes(self.p.background, FRAME_BYTES);
+        }
+        // SAFETY: fully initialised above.
+        let frame = unsafe { frame.assume_init_mut() };
+        for &(u, v) in dots {
+            self.draw_dot(&mut frame.pixels, u, v);
+        }
+        if !self.noise.is_empty() {
+            self.add_noise(&mut frame.pixels);
+        }
+        frame
+    }
+
+    fn draw_dot(&mut self, px: &mut [u8], cu: f64, cv: f64) {
+        let (w, h) = (self.p.width as i64, self.p.height as i64);
+        let r = self.p.radius;
+        let half_k = (self.kernel.len() / 2) as i64;
+        let reach = r.ceil() as i64 + 1 + half_k;
+        let (u0, v0) = (cu.round() as i64 - reach, cv.round() as i64 - reach);
+        let side = (2 * reach + 1) as usize;
+        if side > MAX_PATCH
+            || !cu.is_finite()
+            || !cv.is_finite()
+            || u0 + side as i64 <= 0
+            || v0 + side as i64 <= 0
+            || u0 >= w
+            || v0 >= h
+        {
+            return;
+        }
+        let patch = &mut self.patch[..side * side];
+        patch.iter_mut().for_each(|c| *c = 0.0);
+        let mut chords = [0.0f64; SUBCOLS];
+        for i in 0..side {
+            let uc = (u0 + i as i64) as f64;
+            if (uc - cu).abs() > r + 0.5 {
+                continue;
+            }
+            for (s, ch) in chords.iter_mut().enumerate() {
+                let x = uc - 0.5 + (s as f64 + 0.5) / SUBCOLS as f64 - cu;
+                *ch = (r * r - x * x).max(0.0).sqrt();
+            }
+            for j in 0..side {
+                let vc = (v0 + j as i64) as f64;
+                let (y0, y1) = (vc - 0.5 - cv, vc + 0.5 - cv);
+                if y0 >= r || y1 <= -r {
+                    continue;
+                }
+                let mut cover = 0.0;
+                for &ch in &chords {
+                    cover += (y1.min(ch) - y0.max(-ch)).max(0.0);
+                }
+                patch[j * side + i] = (cover / SUBCOLS as f64) as f32;
+            }
+        }
+        if self.kernel.len() > 1 {
+            blur(patch, &mut self.tmp[..side * side], side, &self.kernel);
+        }
+        let amp = (self.p.level - self.p.background) as f32;
+        let bg = self.p.background as f32;
+        for j in 0..side {
+            let v = v0 + j as i64;
+            if v < 0 || v >= h {
+                continue;
+            }
+            for i in 0..side {
+                let u = u0 + i as i64;
+                if u < 0 || u >= w {
+                    continue;
+                }
+                let c = patch[j * side + i];
+                if c > 0.0 {
+                    let idx = v as usize * self.p.width + u as usize;
+                    let val = (bg + amp * c + 0.5) as u8;
+                    px[idx] = px[idx].max(val);
+                }
+            }
+        }
+    }
+
+    fn add_noise(&mut self, px: &mut [u8]) {
+        let n = self.p.width * self.p.height;
+        let off = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
+        let take = n.min(NOISE_LEN - off);
+        let (a, b) = px[..n].split_at_mut(take);
+        add(a, &self.noise[off..off + take]);
+        add(b, &self.noise[..n - take]);
+        fn add(px: &mut [u8], noise: &[f32]) {
+            for (p, &z) in px.iter_mut().zip(noise) {
+                *p = (*p as f32 + z + 0.5).clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+}
+
+/// Separable Gaussian blur of a square patch in place.
+fn blur(patch: &mut [f32], tmp: &mut [f32], side: usize, k: &[f32]) {
+    let half = k.len() / 2;
+    for j in 0..side {
+        for i in 0..side {
+            let mut s = 0.0;
+            for (t, &kv) in k.iter().enumerate() {
+                let ii = i as i64 + t as i64 - half as i64;
+                if (0..side as i64).contains(&ii) {
+                    s += kv * patch[j * side + ii as usize];
+                }
+            }
+            tmp[j * side + i] = s;
+        }
+    }
+    for j in 0..side {
+        for i in 0..side {
+            let mut s = 0.0;
+            for (t, &kv) in k.iter().enumerate() {
+                let jj = j as i64 + t as i64 - half as i64;
+                if (0..side as i64).contains(&jj) {
+                    s += kv * tmp[jj as usize * side + i];
+                }
+            }
+            patch[j * side + i] = s;
+        }
+    }
+}
+
+/// A small seeded generator (SplitMix64), good enough for pixel noise and
+/// frame drops, and reproducible across processes.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn gaussian(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}

@@ -1,0 +1,319 @@
+//! The vservo wire contract: `#[repr(C)]`, fixed-size, pointer-free samples
+//! exchanged over iceoryx2 shared memory, and the service names they travel on.
+//!
+//! Every sample carries the step number `step` and `t_pub_ns`, the monotonic
+//! time (CLOCK_MONOTONIC, ns) at which the plant published that step, so the
+//! latency of every hop can be measured. The type names carry a version
+//! suffix: a peer built against another layout fails to open the service
+//! instead of reading garbage.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Largest image the wire carries: 640 × 480, 8-bit grey.
+pub const FRAME_WIDTH: usize = 640;
+/// See [`FRAME_WIDTH`].
+pub const FRAME_HEIGHT: usize = 480;
+/// Bytes of pixel data in a [`CameraFrame`].
+pub const FRAME_BYTES: usize = FRAME_WIDTH * FRAME_HEIGHT;
+
+/// Encoder readings of the SLAVE at step k (plant → controller, supervisor).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::PlantState::v1")]
+pub struct PlantState {
+    /// Step number k.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// Simulated time k·dt (s).
+    pub sim_time: f64,
+    /// Joint angles q (rad).
+    pub q: [f64; 2],
+    /// Joint rates q̇ (rad/s).
+    pub qd: [f64; 2],
+    /// Torque applied over the step that ended here (N·m).
+    pub applied_torque: [f64; 2],
+    /// 1 while the safe hold (joint damping brake) is engaged.
+    pub hold: u32,
+    /// 1 on the last step of the run.
+    pub last: u32,
+}
+
+/// MASTER and target ground truth at step k: for logging and `oracle` only.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::GroundTruth::v1")]
+pub struct GroundTruth {
+    /// Step number k.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// MASTER joint angles (rad).
+    pub master_q: [f64; 2],
+    /// MASTER joint rates (rad/s).
+    pub master_qd: [f64; 2],
+    /// MASTER tip p_M (m).
+    pub master_tip: [f64; 2],
+    /// ṗ_M (m/s).
+    pub master_tip_dot: [f64; 2],
+    /// p̈_M (m/s²).
+    pub master_tip_ddot: [f64; 2],
+    /// Target points Π = (P+x, P+y, P−x, P−y) (m).
+    pub pi: [f64; 4],
+    /// Π̇ (m/s).
+    pub pi_dot: [f64; 4],
+    /// Π̈ (m/s²).
+    pub pi_ddot: [f64; 4],
+    /// SLAVE tip p_S (m), for the tip error.
+    pub slave_tip: [f64; 2],
+}
+
+/// The camera image of step k (plant → vision), rendered in place into the
+/// loaned sample.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::CameraFrame::v1")]
+pub struct CameraFrame {
+    /// Step number k.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// Image width in use (px, ≤ [`FRAME_WIDTH`]).
+    pub width: u32,
+    /// Image height in use (px, ≤ [`FRAME_HEIGHT`]).
+    pub height: u32,
+    /// 1 when the frame was dropped at the camera → vision boundary (fault
+    /// injection): the pixels are not valid and vision must not use them.
+    pub dropped: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+    /// Row-major 8-bit grey pixels, `width` per row.
+    pub pixels: [u8; FRAME_BYTES],
+}
+
+/// Image features of step k (vision → controller, supervisor).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::Features::v1")]
+pub struct Features {
+    /// Step number k of the frame they were extracted from.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// Monotonic time vision published them (ns).
+    pub t_vision_ns: u64,
+    /// Image coordinates (x+, y+, x−, y−) of the two points (px, paper frame:
+    /// x = u − c_u, y = v − c_v).
+    pub points: [f64; 4],
+    /// Estimated depth |Ẑ| from the imaged segment length (m).
+    pub depth: f64,
+    /// 1 when both points were found fully inside the image.
+    pub valid: u32,
+    /// Number of blobs seen (2 when valid).
+    pub blobs: u32,
+}
+
+/// Joint torque command for step k (controller → plant, supervisor).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::Torque::v1")]
+pub struct Torque {
+    /// Step number k it answers.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// Monotonic time the controller published it (ns).
+    pub t_ctrl_ns: u64,
+    /// Torques τ (N·m), after saturation.
+    pub tau: [f64; 2],
+    /// 1 when saturation clipped a component.
+    pub saturated: u32,
+    /// 1 when the inputs were unusable (invalid or non-finite) and the
+    /// previous torque was repeated.
+    pub held: u32,
+}
+
+/// Supervisor commands (supervisor → stages).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::Command::v1")]
+pub struct Command {
+    /// Sequence number of the command.
+    pub seq: u64,
+    /// What to do: one of the `CMD_*` constants.
+    pub kind: u32,
+    /// Reason code for a hold (`REASON_*`).
+    pub reason: u32,
+}
+
+/// [`Command::kind`]: start stepping.
+pub const CMD_START: u32 = 1;
+/// [`Command::kind`]: engage the safe hold.
+pub const CMD_HOLD: u32 = 2;
+/// [`Command::kind`]: stop and exit cleanly.
+pub const CMD_STOP: u32 = 3;
+
+/// Monitor state and bounds at step k (supervisor → recorder, stages).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::SupervisorStatus::v1")]
+pub struct SupervisorStatus {
+    /// Step number k.
+    pub step: u64,
+    /// Monotonic time the plant published step k (ns).
+    pub t_pub_ns: u64,
+    /// 0 ok, 1 warn, 2 fault.
+    pub state: u32,
+    /// Reason code of the latest warn or fault.
+    pub reason: u32,
+    /// ‖ψ‖ (units of the Lyapunov function's square root; NaN when not certified).
+    pub psi: f64,
+    /// R1 (NaN when not certified).
+    pub r1: f64,
+    /// R2 (NaN when not certified).
+    pub r2: f64,
+    /// Feature error ‖ξ_d − ξ‖ (px).
+    pub feature_error: f64,
+    /// Tip position error (m).
+    pub tip_error: f64,
+}
+
+/// Stage roles, as carried in [`Hello`].
+pub const ROLE_PLANT: u32 = 1;
+/// See [`ROLE_PLANT`].
+pub const ROLE_VISION: u32 = 2;
+/// See [`ROLE_PLANT`].
+pub const ROLE_CONTROLLER: u32 = 3;
+/// See [`ROLE_PLANT`].
+pub const ROLE_SUPERVISOR: u32 = 4;
+
+/// Readiness and liveness of a stage (stage → supervisor).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::Hello::v1")]
+pub struct Hello {
+    /// One of the `ROLE_*` constants.
+    pub role: u32,
+    /// OS process id.
+    pub pid: u32,
+    /// [`PROTOCOL_VERSION`] the stage was built with.
+    pub protocol: u32,
+    /// 1 when ready (all ports open), 2 on clean exit.
+    pub state: u32,
+    /// Last step handled.
+    pub step: u64,
+    /// Monotonic time of sending (ns).
+    pub t_ns: u64,
+}
+
+/// Service names of one run instance, all under `vservo/<instance>/`.
+#[derive(Debug, Clone)]
+pub struct ServiceNames {
+    /// `vservo/<instance>/plant/state`.
+    pub plant_state: String,
+    /// `vservo/<instance>/plant/truth`.
+    pub ground_truth: String,
+    /// `vservo/<instance>/camera/frame`.
+    pub camera_frame: String,
+    /// `vservo/<instance>/vision/features`.
+    pub features: String,
+    /// `vservo/<instance>/controller/torque`.
+    pub torque: String,
+    /// `vservo/<instance>/supervisor/command`.
+    pub command: String,
+    /// `vservo/<instance>/supervisor/status`.
+    pub status: String,
+    /// `vservo/<instance>/hello`.
+    pub hello: String,
+}
+
+impl ServiceNames {
+    /// The names for `instance`.
+    pub fn new(instance: &str) -> Self {
+        let n = |s: &str| format!("vservo/{instance}/{s}");
+        Self {
+            plant_state: n("plant/state"),
+            ground_truth: n("plant/truth"),
+            camera_frame: n("camera/frame"),
+            features: n("vision/features"),
+            torque: n("controller/torque"),
+            command: n("supervisor/command"),
+            status: n("supervisor/status"),
+            hello: n("hello"),
+        }
+    }
+}
+
+/// CLOCK_MONOTONIC now, in nanoseconds: comparable across processes.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, size_of};
+
+    #[test]
+    fn sizes_and_alignments_are_the_contract() {
+        assert_eq!(size_of::<PlantState>(), 80);
+        assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2));
+        assert_eq!(size_of::<CameraFrame>(), 32 + FRAME_BYTES);
+        assert_eq!(size_of::<Features>(), 72);
+        assert_eq!(size_of::<Torque>(), 48);
+        assert_eq!(size_of::<Command>(), 16);
+        assert_eq!(size_of::<SupervisorStatus>(), 64);
+        assert_eq!(size_of::<Hello>(), 32);
+        for a in [
+            align_of::<PlantState>(),
+            align_of::<GroundTruth>(),
+            align_of::<CameraFrame>(),
+            align_of::<Features>(),
+            align_of::<Torque>(),
+            align_of::<Command>(),
+            align_of::<SupervisorStatus>(),
+            align_of::<Hello>(),
+        ] {
+            assert_eq!(a, 8);
+        }
+    }
+
+    #[test]
+    fn type_names_carry_the_version() {
+        // SAFETY: type_name only returns a static string.
+        let names = unsafe {
+            [
+                <PlantState as ZeroCopySend>::type_name(),
+                <CameraFrame as ZeroCopySend>::type_name(),
+                <Torque as ZeroCopySend>::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with("vservo::") && n.ends_with("::v1"), "{n}");
+        }
+    }
+
+    #[test]
+    fn service_names_are_instance_scoped() {
+        let a = ServiceNames::new("a");
+        let b = ServiceNames::new("b");
+        assert_eq!(a.torque, "vservo/a/controller/torque");
+        assert_ne!(a.camera_frame, b.camera_frame);
+    }
+
+    #[test]
+    fn monotonic_clock_advances() {
+        let t0 = monotonic_ns();
+        let t1 = monotonic_ns();
+        assert!(t1 >= t0 && t0 > 0);
+    }
+}

@@ -1,0 +1,143 @@
+//! Run metrics shared by the in-process and the four-process loop: tip and
+//! feature errors at every step, saturations, held torques.
+
+use nalgebra::{SVector, Vector2};
+use serde_json::{Value, json};
+use vservo_shm_types::{Features, GroundTruth, Torque};
+
+/// Running statistics of one error signal.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ErrorStats {
+    /// Largest value.
+    pub max: f64,
+    sum_sq: f64,
+    n: u64,
+    /// Last value.
+    pub last: f64,
+}
+
+impl ErrorStats {
+    /// Adds one sample.
+    pub fn add(&mut self, v: f64) {
+        self.max = self.max.max(v);
+        self.sum_sq += v * v;
+        self.n += 1;
+        self.last = v;
+    }
+
+    /// Root mean square.
+    pub fn rms(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.sum_sq / self.n as f64).sqrt()
+        }
+    }
+}
+
+/// Everything measured along a run.
+#[derive(Debug, Clone)]
+pub struct Metrics {
+    /// Time after which the tip error counts as steady (s).
+    pub steady_from: f64,
+    /// Tip error over the whole run (m).
+    pub tip: ErrorStats,
+    /// Tip error for t ≥ `steady_from` (m).
+    pub tip_steady: ErrorStats,
+    /// Tip error for t < `steady_from` (m).
+    pub tip_transient: ErrorStats,
+    /// Feature error ‖ξ_d − ξ‖ over valid features (px).
+    pub feature: ErrorStats,
+    /// Steps whose torque was clipped.
+    pub saturations: u64,
+    /// Steps whose torque was the previous one repeated (unusable inputs).
+    pub held_torques: u64,
+    /// Steps with invalid features.
+    pub invalid_features: u64,
+    /// Samples recorded.
+    pub samples: u64,
+    xi_d: SVector<f64, 4>,
+    f: usize,
+    set_centroid: bool,
+}
+
+impl Metrics {
+    /// Empty metrics; `xi_d` and `f` describe the feature set.
+    pub fn new(xi_d: SVector<f64, 4>, f: usize, steady_from: f64) -> Self {
+        Self {
+            steady_from,
+            tip: ErrorStats::default(),
+            tip_steady: ErrorStats::default(),
+            tip_transient: ErrorStats::default(),
+            feature: ErrorStats::default(),
+            saturations: 0,
+            held_torques: 0,
+            invalid_features: 0,
+            samples: 0,
+            xi_d,
+            f,
+            set_centroid: f == 2,
+        }
+    }
+
+    /// Tip error of one step (m).
+    pub fn tip_error(truth: &GroundTruth) -> f64 {
+        (Vector2::from(truth.slave_tip) - Vector2::from(truth.master_tip)).norm()
+    }
+
+    /// Feature error of one step (px), or `None` for invalid features.
+    pub fn feature_error(&self, feat: &Features) -> Option<f64> {
+        if feat.valid == 0 {
+            return None;
+        }
+        let p = feat.points;
+        let xi = if self.set_centroid {
+            SVector::<f64, 4>::new(0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]), 0.0, 0.0)
+        } else {
+            SVector::from(p)
+        };
+        Some((self.xi_d - xi).rows(0, self.f).norm())
+    }
+
+    /// Records step k at simulated time `t` (s).
+    pub fn record(&mut self, t: f64, truth: &GroundTruth, feat: &Features, torque: &Torque) {
+        let e = Self::tip_error(truth);
+        self.tip.add(e);
+        if t >= self.steady_from {
+            self.tip_steady.add(e);
+        } else {
+            self.tip_transient.add(e);
+        }
+        match self.feature_error(feat) {
+            Some(fe) => self.feature.add(fe),
+            None => self.invalid_features += 1,
+        }
+        self.saturations += torque.saturated as u64;
+        self.held_torques += torque.held as u64;
+        self.samples += 1;
+    }
+
+    /// The report fields of SPEC §7 that both loops share.
+    pub fn to_json(&self) -> Value {
+        let mm = 1e3;
+        json!({
+            "tip_error_mm": {
+                "max": self.tip.max * mm,
+                "rms": self.tip.rms() * mm,
+                "final": self.tip.last * mm,
+                "steady_max": self.tip_steady.max * mm,
+                "transient_max": self.tip_transient.max * mm,
+                "steady_from_s": self.steady_from,
+            },
+            "feature_error_px": {
+                "max": self.feature.max,
+                "rms": self.feature.rms(),
+                "final": self.feature.last,
+            },
+            "saturations": self.saturations,
+            "held_torques": self.held_torques,
+            "invalid_features": self.invalid_features,
+            "samples": self.samples,
+        })
+    }
+}

@@ -1,0 +1,92 @@
+//! Per-step time series (for plots) and the trajectory digest that shows two
+//! runs agree to the bit.
+
+use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
+
+use crate::metrics::Metrics;
+
+/// FNV-1a over the bits of every step's state and torque.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Digest(pub u64);
+
+impl Default for Digest {
+    fn default() -> Self {
+        Digest(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Digest {
+    /// Folds in one step.
+    pub fn add(&mut self, s: &PlantState, t: &Torque) {
+        let words = [
+            s.step,
+            s.q[0].to_bits(),
+            s.q[1].to_bits(),
+            s.qd[0].to_bits(),
+            s.qd[1].to_bits(),
+            t.tau[0].to_bits(),
+            t.tau[1].to_bits(),
+        ];
+        for w in words {
+            for b in w.to_le_bytes() {
+                self.0 ^= b as u64;
+                self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+
+    /// Hex form for reports.
+    pub fn hex(&self) -> String {
+        format!("{:016x}", self.0)
+    }
+}
+
+/// Time series of one run, preallocated so recording does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    /// Simulated time (s).
+    pub t: Vec<f64>,
+    /// Tip error (m).
+    pub tip_error: Vec<f64>,
+    /// Feature error (px; NaN when invalid).
+    pub feature_error: Vec<f64>,
+    /// ‖ψ‖ (NaN when not monitored).
+    pub psi: Vec<f64>,
+    /// Joint angles (rad).
+    pub q: Vec<[f64; 2]>,
+    /// Torques (N·m).
+    pub tau: Vec<[f64; 2]>,
+}
+
+impl Trace {
+    /// Room for `n` steps.
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            t: Vec::with_capacity(n),
+            tip_error: Vec::with_capacity(n),
+            feature_error: Vec::with_capacity(n),
+            psi: Vec::with_capacity(n),
+            q: Vec::with_capacity(n),
+            tau: Vec::with_capacity(n),
+        }
+    }
+
+    /// Appends one step.
+    pub fn push(
+        &mut self,
+        t: f64,
+        s: &PlantState,
+        truth: &GroundTruth,
+        feat: &Features,
+        torque: &Torque,
+        metrics: &Metrics,
+    ) {
+        self.t.push(t);
+        self.tip_error.push(Metrics::tip_error(truth));
+        self.feature_error
+            .push(metrics.feature_error(feat).unwrap_or(f64::NAN));
+        self.psi.push(f64::NAN);
+        self.q.push(s.q);
+        self.tau.push(torque.tau);
+    }
+}

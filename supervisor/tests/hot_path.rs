@@ -1,0 +1,60 @@
+//! The 1 kHz hot path allocates nothing per step: a counting global
+//! allocator watches the in-process loop after start-up.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use vservo_model::{Law, Scenario};
+use vservo_supervisor::sim::InProcess;
+
+struct Counting;
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn in_process_steps_do_not_allocate() {
+    for (name, law) in [
+        ("paper", Law::Full),
+        ("paper", Law::Simplified),
+        ("certified", Law::Simplified),
+        ("paper", Law::TaskCt),
+    ] {
+        let sc = Scenario::load(name).unwrap();
+        let mut lp = InProcess::new(&sc, Some(law), true);
+        for _ in 0..10 {
+            lp.step();
+        }
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for _ in 0..2000 {
+            assert!(lp.step());
+        }
+        let after = ALLOCS.load(Ordering::Relaxed);
+        assert_eq!(
+            after - before,
+            0,
+            "{name}/{}: {} allocations in 2000 steps",
+            law.name(),
+            after - before
+        );
+    }
+}

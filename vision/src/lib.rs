@@ -1,0 +1,66 @@
+//! The vision stage: finds the two target dots in the camera frame and
+//! publishes their sub-pixel image coordinates, the depth estimate and a
+//! validity flag. It also holds the target-motion estimator, which runs where
+//! features and encoders meet (the controller).
+//!
+//! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
+//! ([`node`]).
+
+mod estimator;
+mod extract;
+
+pub mod node;
+
+pub use estimator::{TargetEstimate, TargetEstimator};
+pub use extract::{Dot, ExtractParams, Extraction, Extractor};
+
+use vservo_model::Scenario;
+use vservo_shm_types::{CameraFrame, Features};
+
+/// The vision core.
+pub struct Vision {
+    extractor: Extractor,
+    principal: (f64, f64),
+    alpha_lambda: f64,
+    segment_length: f64,
+}
+
+impl Vision {
+    /// A vision core for the scenario's camera and target.
+    pub fn new(sc: &Scenario) -> Self {
+        let cam = sc.camera();
+        Self {
+            extractor: Extractor::new(ExtractParams {
+                threshold: sc.vision.threshold,
+                window: sc.vision.track_window,
+                radius: sc.camera.dot_radius,
+            }),
+            principal: cam.principal_point(),
+            alpha_lambda: cam.alpha_lambda(),
+            segment_length: sc.target.segment_length,
+        }
+    }
+
+    /// Extracts the features of one frame into `out`.
+    pub fn step(&mut self, frame: &CameraFrame, t_vision_ns: u64, out: &mut Features) {
+        *out = Features {
+            step: frame.step,
+            t_pub_ns: frame.t_pub_ns,
+            t_vision_ns,
+            ..Features::default()
+        };
+        if frame.dropped != 0 {
+            return;
+        }
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let ex = self.extractor.extract(&frame.pixels[..w * h], w, h);
+        out.blobs = ex.blobs;
+        if let Some([a, b]) = ex.dots {
+            let (cu, cv) = self.principal;
+            out.points = [a.u - cu, a.v - cv, b.u - cu, b.v - cv];
+            let len = (a.u - b.u).hypot(a.v - b.v);
+            out.depth = self.alpha_lambda * self.segment_length / len;
+            out.valid = (a.inside && b.inside && out.depth.is_finite()) as u32;
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! The vision process: the iceoryx2 shell around [`crate::Vision`].
