@@ -215,6 +215,7 @@ impl Controller {
             tau,
             saturated,
             held,
+            ..Torque::default()
         };
     }
 

@@ -1,1 +1,113 @@
 //! The controller process: the iceoryx2 shell around [`crate::Controller`].
+//! It wakes on Features k, pairs them with PlantState k (published before
+//! frame k, so already queued) and publishes Torque k. Ground truth is
+//! subscribed to only when the law or the scenario asks for `oracle`.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_model::{Law, Scenario};
+use vservo_shm_types::{
+    Features, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_CONTROLLER, ServiceNames,
+    Torque, monotonic_ns,
+};
+
+use crate::Controller;
+
+const RING: usize = 64;
+
+/// Samples indexed by step, so late or early arrivals pair up by step number.
+struct StepRing<T: Copy + Default> {
+    slots: [(u64, T); RING],
+}
+
+impl<T: Copy + Default> StepRing<T> {
+    fn new() -> Self {
+        Self {
+            slots: [(u64::MAX, T::default()); RING],
+        }
+    }
+    fn put(&mut self, step: u64, v: T) {
+        self.slots[(step % RING as u64) as usize] = (step, v);
+    }
+    fn get(&self, step: u64) -> Option<&T> {
+        let (s, v) = &self.slots[(step % RING as u64) as usize];
+        (*s == step).then_some(v)
+    }
+}
+
+/// Runs the controller until told to stop or orphaned; returns torques sent.
+/// `spin`: how long to poll for the next features before blocking (lockstep).
+pub fn run(
+    sc: &Scenario,
+    law: Option<Law>,
+    names: &ServiceNames,
+    parent: Option<u32>,
+    spin: Duration,
+) -> Result<u64> {
+    let node = vservo_ipc::node("vservo-controller")?;
+    let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
+    let mut controller = Controller::new(sc, law);
+    let needs_truth = controller.info().needs_truth;
+    let features_in = Inbox::<Features>::open(&node, &names.features, Depth::Stage)?;
+    let state_in = Inbox::<PlantState>::open_polled(&node, &names.plant_state, Depth::Stage)?;
+    let truth_in = if needs_truth {
+        Some(Inbox::<GroundTruth>::open_polled(
+            &node,
+            &names.ground_truth,
+            Depth::Stage,
+        )?)
+    } else {
+        None
+    };
+    let out = Outbox::<Torque>::open(&node, &names.torque)?;
+    let mut states = StepRing::<PlantState>::new();
+    let mut truths = StepRing::<GroundTruth>::new();
+    let mut sent = 0u64;
+    let mut last_beat = 0u64;
+    if !link.ready_and_wait_start()? {
+        return Ok(0);
+    }
+    loop {
+        features_in.spin_then_wait(spin, Duration::from_millis(10))?;
+        while let Some(f) = features_in.take()? {
+            let rx = monotonic_ns();
+            while let Some(s) = state_in.take()? {
+                states.put(s.step, s);
+            }
+            if let Some(t) = &truth_in {
+                while let Some(g) = t.take()? {
+                    truths.put(g.step, g);
+                }
+            }
+            state_in.drain_events()?;
+            let Some(state) = states.get(f.step).copied() else {
+                // State k is published before frame k; without it the
+                // features cannot be paired, so they are skipped.
+                tracing::warn!(step = f.step, "features without a matching plant state");
+                continue;
+            };
+            let truth = if needs_truth {
+                truths.get(f.step)
+            } else {
+                None
+            };
+            let mut torque = Torque::default();
+            controller.step(&state, &f, truth, 0, &mut torque);
+            torque.t_features_rx_ns = rx;
+            torque.t_ctrl_ns = monotonic_ns();
+            out.send(&torque)?;
+            sent += 1;
+            if torque.t_ctrl_ns - last_beat > 50_000_000 {
+                link.hello(HELLO_ALIVE, f.step, 0)?;
+                last_beat = torque.t_ctrl_ns;
+            }
+        }
+        if link.poll()? == Directive::Stop || link.orphaned() {
+            break;
+        }
+    }
+    link.hello(HELLO_EXIT, sent, 0)?;
+    Ok(sent)
+}

@@ -34,6 +34,7 @@ pub struct Plant {
     step: u64,
     hold: bool,
     applied: Vector2<f64>,
+    torque_rx_ns: u64,
     master: JointMotion,
     motion: TargetMotion,
 }
@@ -72,6 +73,7 @@ impl Plant {
             step: 0,
             hold: false,
             applied: Vector2::zeros(),
+            torque_rx_ns: 0,
             motion: target.motion(&master),
             master,
         }
@@ -110,9 +112,11 @@ impl Plant {
             step: self.step,
             t_pub_ns,
             sim_time: self.step as f64 * self.dt,
+            tick_ns: 0,
             q: s.q.into(),
             qd: s.qd.into(),
             applied_torque: self.applied.into(),
+            torque_rx_ns: self.torque_rx_ns,
             hold: self.hold as u32,
             last: (self.step >= self.steps) as u32,
         };
@@ -150,7 +154,10 @@ impl Plant {
 
     /// Integrates from step k to k + 1 with `torque` held over the step
     /// (saturated at the actuator limit; ignored while holding).
-    pub fn advance(&mut self, torque: &[f64; 2]) {
+    /// `torque_rx_ns` (when that torque arrived) is only stamped into the
+    /// next [`PlantState`] for latency accounting.
+    pub fn advance(&mut self, torque: &[f64; 2], torque_rx_ns: u64) {
+        self.torque_rx_ns = torque_rx_ns;
         let u = if self.hold {
             -self.hold_damping * self.state.qd
         } else {

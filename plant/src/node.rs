@@ -1,1 +1,193 @@
 //! The plant process: the iceoryx2 shell around [`crate::Plant`].
+//!
+//! Each step it publishes PlantState k and GroundTruth k, renders frame k in
+//! place into a loaned shared-memory sample, then gets Torque k: in lockstep
+//! it waits for it; in realtime it sleeps to the next absolute tick and takes
+//! the newest torque, counting a deadline miss (and holding the previous
+//! torque) when Torque k is not in.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink, sleep_until};
+use vservo_model::Scenario;
+use vservo_shm_types::{
+    CameraFrame, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames,
+    Torque, monotonic_ns,
+};
+
+use crate::Plant;
+
+/// How the plant process runs.
+#[derive(Debug, Clone)]
+pub struct PlantOptions {
+    /// Service names of the run instance.
+    pub names: ServiceNames,
+    /// Pacing.
+    pub mode: Mode,
+    /// Supervisor pid, to stop with it.
+    pub parent: Option<u32>,
+    /// Timer slack to request in realtime mode (ns).
+    pub timer_slack_ns: u64,
+    /// Lockstep: how long to spin for Torque k before blocking.
+    pub spin: Duration,
+}
+
+/// How the plant process ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlantExit {
+    /// Last step published.
+    pub last_step: u64,
+    /// Realtime deadline misses.
+    pub deadline_misses: u64,
+    /// Whether the run was cut short (stop, signal or orphaned).
+    pub interrupted: bool,
+}
+
+/// Runs the plant until the last step, a stop command or a lost supervisor.
+pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
+    let node = vservo_ipc::node("vservo-plant")?;
+    let n = &opts.names;
+    let link = StageLink::open(&node, n, ROLE_PLANT, opts.parent)?;
+    let state_out = Outbox::<PlantState>::open(&node, &n.plant_state)?;
+    let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
+    let frame_out = Outbox::<CameraFrame>::open(&node, &n.camera_frame)?;
+    let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
+    let mut plant = Plant::new(sc);
+    let mut exit = PlantExit {
+        last_step: 0,
+        deadline_misses: 0,
+        interrupted: false,
+    };
+    if !link.ready_and_wait_start()? {
+        exit.interrupted = true;
+        return Ok(exit);
+    }
+    if opts.mode == Mode::Realtime {
+        vservo_ipc::set_timer_slack(opts.timer_slack_ns);
+    }
+    let period_ns = (sc.dt() * 1e9).round() as u64;
+    let t0 = monotonic_ns() + 2 * period_ns;
+    let mut tau = [0.0f64; 2];
+    let mut last_beat = 0u64;
+    loop {
+        let k = plant.step();
+        let tick = t0 + k * period_ns;
+        if opts.mode == Mode::Realtime {
+            sleep_until(tick);
+        }
+        // Torque k − 1 was applied over the step that led here; publish step k.
+        let t_pub = monotonic_ns();
+        let mut state = PlantState::default();
+        let mut truth = GroundTruth::default();
+        plant.sense(t_pub, &mut state, &mut truth);
+        if opts.mode == Mode::Realtime {
+            state.tick_ns = tick;
+        }
+        state_out.send_quiet(&state)?;
+        truth_out.send_quiet(&truth)?;
+        frame_out.send_in_place(|f| {
+            plant.render(t_pub, f);
+        })?;
+        exit.last_step = k;
+        if t_pub - last_beat > 50_000_000 {
+            link.hello(HELLO_ALIVE, k, exit.deadline_misses)?;
+            last_beat = t_pub;
+        }
+        let got = match opts.mode {
+            Mode::Lockstep => wait_torque(&torque_in, &link, &mut plant, k, opts.spin)?,
+            Mode::Realtime => {
+                sleep_until(tick + period_ns);
+                match newest_torque(&torque_in, k)? {
+                    Some(t) => Some(t),
+                    None => {
+                        exit.deadline_misses += 1;
+                        None
+                    }
+                }
+            }
+        };
+        match link.poll()? {
+            Directive::Hold => plant.engage_hold(),
+            Directive::Stop => {
+                exit.interrupted = k < plant.steps();
+                break;
+            }
+            Directive::Continue => {}
+        }
+        if link.orphaned() {
+            brake(&mut plant, tau);
+            exit.interrupted = true;
+            break;
+        }
+        let rx = match got {
+            Some((t, rx)) => {
+                tau = t.tau;
+                rx
+            }
+            None if opts.mode == Mode::Lockstep => {
+                // Only a stop, a signal or a lost supervisor ends the wait early.
+                exit.interrupted = true;
+                break;
+            }
+            None => 0,
+        };
+        if k >= plant.steps() {
+            break;
+        }
+        plant.advance(&tau, rx);
+    }
+    link.hello(HELLO_EXIT, exit.last_step, exit.deadline_misses)?;
+    Ok(exit)
+}
+
+/// Lockstep: waits for Torque k, discarding older ones (a late sample must not
+/// leave the loop a step behind). `None` when stopped or orphaned.
+fn wait_torque(
+    inbox: &Inbox<Torque>,
+    link: &StageLink,
+    plant: &mut Plant,
+    k: u64,
+    spin: Duration,
+) -> Result<Option<(Torque, u64)>> {
+    loop {
+        while let Some(t) = inbox.take()? {
+            if t.step == k {
+                return Ok(Some((t, monotonic_ns())));
+            }
+        }
+        if inbox.spin_then_wait(spin, Duration::from_millis(10))? {
+            continue;
+        }
+        // Nothing for 10 ms: look after the supervisor and its commands.
+        if link.orphaned() {
+            return Ok(None);
+        }
+        match link.poll()? {
+            Directive::Stop => return Ok(None),
+            Directive::Hold => plant.engage_hold(),
+            Directive::Continue => {}
+        }
+    }
+}
+
+/// Realtime: the newest torque in the queue if it answers step k.
+fn newest_torque(inbox: &Inbox<Torque>, k: u64) -> Result<Option<(Torque, u64)>> {
+    inbox.drain_events()?;
+    let mut found = None;
+    while let Some(t) = inbox.take()? {
+        if t.step == k {
+            found = Some((t, monotonic_ns()));
+        }
+    }
+    Ok(found)
+}
+
+/// The supervisor is gone: engage the damping brake and integrate 50 ms of it
+/// so the arm is slowed before the process leaves.
+fn brake(plant: &mut Plant, tau: [f64; 2]) {
+    plant.engage_hold();
+    for _ in 0..50 {
+        plant.advance(&tau, 0);
+    }
+}

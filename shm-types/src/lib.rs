@@ -30,12 +30,17 @@ pub struct PlantState {
     pub t_pub_ns: u64,
     /// Simulated time k·dt (s).
     pub sim_time: f64,
+    /// Scheduled tick time of step k in realtime mode (ns; 0 in lockstep).
+    pub tick_ns: u64,
     /// Joint angles q (rad).
     pub q: [f64; 2],
     /// Joint rates q̇ (rad/s).
     pub qd: [f64; 2],
     /// Torque applied over the step that ended here (N·m).
     pub applied_torque: [f64; 2],
+    /// Monotonic time the plant received Torque k − 1 (ns; 0 if it never
+    /// came): with `t_pub_ns` of step k − 1 it gives the loop latency.
+    pub torque_rx_ns: u64,
     /// 1 while the safe hold (joint damping brake) is engaged.
     pub hold: u32,
     /// 1 on the last step of the run.
@@ -103,6 +108,8 @@ pub struct Features {
     pub step: u64,
     /// Monotonic time the plant published step k (ns).
     pub t_pub_ns: u64,
+    /// Monotonic time vision received the frame (ns).
+    pub t_frame_rx_ns: u64,
     /// Monotonic time vision published them (ns).
     pub t_vision_ns: u64,
     /// Image coordinates (x+, y+, x−, y−) of the two points (px, paper frame:
@@ -125,6 +132,8 @@ pub struct Torque {
     pub step: u64,
     /// Monotonic time the plant published step k (ns).
     pub t_pub_ns: u64,
+    /// Monotonic time the controller received Features k (ns).
+    pub t_features_rx_ns: u64,
     /// Monotonic time the controller published it (ns).
     pub t_ctrl_ns: u64,
     /// Torques τ (N·m), after saturation.
@@ -201,13 +210,24 @@ pub struct Hello {
     pub pid: u32,
     /// [`PROTOCOL_VERSION`] the stage was built with.
     pub protocol: u32,
-    /// 1 when ready (all ports open), 2 on clean exit.
+    /// One of the `HELLO_*` states.
     pub state: u32,
     /// Last step handled.
     pub step: u64,
     /// Monotonic time of sending (ns).
     pub t_ns: u64,
+    /// Deadline misses so far (plant, realtime mode).
+    pub deadline_misses: u64,
+    /// CPU time of the process so far (ns).
+    pub cpu_ns: u64,
 }
+
+/// [`Hello::state`]: all ports open, waiting for [`CMD_START`].
+pub const HELLO_READY: u32 = 1;
+/// [`Hello::state`]: alive (sent periodically).
+pub const HELLO_ALIVE: u32 = 2;
+/// [`Hello::state`]: leaving cleanly.
+pub const HELLO_EXIT: u32 = 3;
 
 /// Service names of one run instance, all under `vservo/<instance>/`.
 #[derive(Debug, Clone)]
@@ -265,14 +285,14 @@ mod tests {
 
     #[test]
     fn sizes_and_alignments_are_the_contract() {
-        assert_eq!(size_of::<PlantState>(), 80);
+        assert_eq!(size_of::<PlantState>(), 96);
         assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2));
         assert_eq!(size_of::<CameraFrame>(), 32 + FRAME_BYTES);
-        assert_eq!(size_of::<Features>(), 72);
-        assert_eq!(size_of::<Torque>(), 48);
+        assert_eq!(size_of::<Features>(), 80);
+        assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
         assert_eq!(size_of::<SupervisorStatus>(), 64);
-        assert_eq!(size_of::<Hello>(), 32);
+        assert_eq!(size_of::<Hello>(), 48);
         for a in [
             align_of::<PlantState>(),
             align_of::<GroundTruth>(),

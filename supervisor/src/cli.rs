@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
 use vservo_model::{Law, Scenario, ScenarioError};
 
-use crate::{plot, sim, sweep};
+use crate::{launch, plot, record, sim, sweep};
 
 /// Exit code: the run completed.
 pub const EXIT_OK: i32 = 0;
@@ -67,8 +67,88 @@ struct ScenarioArgs {
     maneuver_time: Option<f64>,
 }
 
+#[derive(clap::Args, Clone)]
+struct StageArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Run instance: services live under vservo/<instance>/.
+    #[arg(long)]
+    instance: String,
+    /// lockstep or realtime.
+    #[arg(long, default_value = "lockstep")]
+    mode: String,
+    /// Supervisor pid: the stage stops when it is gone.
+    #[arg(long)]
+    parent: Option<u32>,
+    /// Timer slack requested in realtime mode (ns).
+    #[arg(long, default_value_t = 1)]
+    timer_slack_ns: u64,
+    /// Pin the process to this CPU.
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// Lockstep: µs to poll for the next input before blocking.
+    #[arg(long, default_value_t = 0)]
+    spin_us: u64,
+    /// Fault injection for tests: exit with an error before reporting ready.
+    #[arg(long, hide = true)]
+    fail_at_start: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Run the loop in four processes over iceoryx2 (the supervisor launches plant, vision and controller).
+    Run {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// lockstep (deterministic, as fast as the loop allows) or realtime (1 kHz absolute ticks).
+        #[arg(long, default_value = "lockstep")]
+        mode: String,
+        /// Record every service to this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Write the JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Draw tip and feature errors against time (SVG).
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Run instance name (default: unique per process).
+        #[arg(long)]
+        instance: Option<String>,
+        /// Record every Nth camera frame (0: none).
+        #[arg(long, default_value_t = 20)]
+        record_image_every: u64,
+        /// Downsample recorded frames by this factor per side.
+        #[arg(long, default_value_t = 2)]
+        record_image_scale: u32,
+        /// How long each stage may take to report ready (s).
+        #[arg(long, default_value_t = 30.0)]
+        ready_timeout: f64,
+        /// Timer slack the plant requests in realtime mode (ns; Linux default 50000).
+        #[arg(long, default_value_t = 1)]
+        timer_slack_ns: u64,
+        /// Do not pin the stages to CPUs (by default, with two or more CPUs,
+        /// the plant gets one and vision, controller and supervisor share another).
+        #[arg(long)]
+        no_pin: bool,
+        /// Lockstep: µs each stage polls for its next input (yielding the CPU) before blocking (0: always block).
+        #[arg(long, default_value_t = 200)]
+        spin_us: u64,
+        /// Print a progress line to stderr every S simulated seconds.
+        #[arg(long, value_name = "S")]
+        progress_every: Option<f64>,
+    },
+    /// The plant stage (started by `vservo run`).
+    Plant(StageArgs),
+    /// The vision stage (started by `vservo run`).
+    Vision(StageArgs),
+    /// The controller stage (started by `vservo run`).
+    Controller(StageArgs),
+    /// List the channels, schemas and message counts of an MCAP recording.
+    Inspect {
+        /// The recording.
+        file: PathBuf,
+    },
     /// Run the whole loop in one process, the stage cores called in order each step.
     Sim {
         #[command(flatten)]
@@ -171,6 +251,91 @@ fn init_tracing() {
 
 fn dispatch(cli: Cli) -> Result<i32, Failure> {
     match cli.command {
+        Command::Run {
+            scenario,
+            mode,
+            record,
+            report,
+            plot,
+            instance,
+            record_image_every,
+            record_image_scale,
+            ready_timeout,
+            timer_slack_ns,
+            no_pin,
+            spin_us,
+            progress_every,
+        } => {
+            let sc = load_scenario(&scenario.scenario, scenario.maneuver_time)?;
+            if let Some(l) = &scenario.law {
+                parse_law(l)?;
+            }
+            if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
+                return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
+            }
+            let opts = launch::RunOptions {
+                scenario: scenario.scenario.clone(),
+                law: scenario.law.clone(),
+                maneuver_time: scenario.maneuver_time,
+                mode: parse_mode(&mode)?,
+                instance: instance.unwrap_or_else(|| format!("run{}", std::process::id())),
+                record,
+                images: record::ImageOptions {
+                    every: record_image_every,
+                    scale: record_image_scale.max(1),
+                },
+                ready_timeout: std::time::Duration::from_secs_f64(ready_timeout.max(0.1)),
+                timer_slack_ns,
+                keep_trace: plot.is_some(),
+                pin: !no_pin && vservo_ipc::cpus() >= 2,
+                spin_us,
+                progress_every,
+            };
+            cmd_run(&sc, &opts, report.as_deref(), plot.as_deref())
+        }
+        Command::Plant(a) => {
+            let sc = stage_start(&a)?;
+            let opts = vservo_plant::node::PlantOptions {
+                names: vservo_shm_types::ServiceNames::new(&a.instance),
+                mode: parse_mode(&a.mode)?,
+                parent: a.parent,
+                timer_slack_ns: a.timer_slack_ns,
+                spin: std::time::Duration::from_micros(a.spin_us),
+            };
+            let exit = vservo_plant::node::run(&sc, &opts)?;
+            tracing::info!(
+                last_step = exit.last_step,
+                misses = exit.deadline_misses,
+                "plant done"
+            );
+            Ok(EXIT_OK)
+        }
+        Command::Vision(a) => {
+            let sc = stage_start(&a)?;
+            vservo_vision::node::run(
+                &sc,
+                &vservo_shm_types::ServiceNames::new(&a.instance),
+                a.parent,
+                std::time::Duration::from_micros(a.spin_us),
+            )?;
+            Ok(EXIT_OK)
+        }
+        Command::Controller(a) => {
+            let sc = stage_start(&a)?;
+            let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
+            vservo_controller::node::run(
+                &sc,
+                law,
+                &vservo_shm_types::ServiceNames::new(&a.instance),
+                a.parent,
+                std::time::Duration::from_micros(a.spin_us),
+            )?;
+            Ok(EXIT_OK)
+        }
+        Command::Inspect { file } => {
+            print!("{}", record::inspect(&file)?);
+            Ok(EXIT_OK)
+        }
         Command::Sim {
             scenario,
             report,
@@ -210,6 +375,132 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
     }
 }
 
+fn parse_mode(s: &str) -> Result<vservo_ipc::Mode> {
+    match s {
+        "lockstep" => Ok(vservo_ipc::Mode::Lockstep),
+        "realtime" => Ok(vservo_ipc::Mode::Realtime),
+        _ => Err(BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into()),
+    }
+}
+
+fn stage_start(a: &StageArgs) -> Result<Scenario> {
+    if let Some(c) = a.cpu
+        && !vservo_ipc::pin_to_cpu(c)
+    {
+        tracing::warn!(cpu = c, "could not pin to the CPU");
+    }
+    if a.fail_at_start {
+        anyhow::bail!("failing at start as asked (--fail-at-start)");
+    }
+    load_scenario(&a.scenario.scenario, a.scenario.maneuver_time)
+}
+
+fn print_summary(v: &Value) {
+    let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    println!(
+        "vservo {}: scenario {} law {} ({} features, target motion {}), T = {} s, {} steps, {}",
+        v["mode"].as_str().unwrap_or("?"),
+        v["scenario"].as_str().unwrap_or("?"),
+        v["law"].as_str().unwrap_or("?"),
+        v["feature_set"].as_str().unwrap_or("?"),
+        v["target_motion"].as_str().unwrap_or("?"),
+        f("/maneuver_time_s"),
+        v["steps"],
+        if v["completed"].as_bool().unwrap_or(true) {
+            "completed"
+        } else {
+            "NOT completed"
+        },
+    );
+    println!(
+        "  tip error   max {:.4} mm  rms {:.4} mm  final {:.4} mm  steady max (t ≥ 1 s) {:.4} mm",
+        f("/tip_error_mm/max"),
+        f("/tip_error_mm/rms"),
+        f("/tip_error_mm/final"),
+        f("/tip_error_mm/steady_max")
+    );
+    println!(
+        "  feature error max {:.4} px  rms {:.4} px",
+        f("/feature_error_px/max"),
+        f("/feature_error_px/rms")
+    );
+    if v.get("latency_us").is_some() {
+        println!(
+            "  loop latency (plant publish k → torque k in) p50 {:.1} µs  p99 {:.1} µs  p99.9 {:.1} µs  max {:.1} µs",
+            f("/latency_us/p50"),
+            f("/latency_us/p99"),
+            f("/latency_us/p999"),
+            f("/latency_us/max")
+        );
+    }
+    println!(
+        "  {:.0} steps/s, saturations {}{}",
+        f("/steps_per_s"),
+        v["saturations"],
+        v.get("deadline_misses")
+            .map(|m| format!(", deadline misses {m}"))
+            .unwrap_or_default()
+    );
+}
+
+fn cmd_run(
+    sc: &Scenario,
+    opts: &launch::RunOptions,
+    report: Option<&Path>,
+    plot_path: Option<&Path>,
+) -> Result<i32, Failure> {
+    let out = launch::run(sc, opts)?;
+    print_summary(&out.report);
+    if let Some(e) = out.report.get("error").and_then(Value::as_str) {
+        eprintln!("vservo: {e}");
+    }
+    if let Some(p) = report {
+        write_json(p, &out.report)?;
+    }
+    if let (Some(p), Some(tr)) = (plot_path, out.trace.as_ref()) {
+        plot_trace(p, sc, out.report["law"].as_str().unwrap_or("?"), tr)?;
+    }
+    Ok(out.code)
+}
+
+fn plot_trace(p: &Path, sc: &Scenario, law: &str, tr: &crate::trace::Trace) -> Result<()> {
+    let tip: Vec<(f64, f64)> =
+        tr.t.iter()
+            .zip(&tr.tip_error)
+            .map(|(&t, &e)| (t, e * 1e3))
+            .collect();
+    let fe: Vec<(f64, f64)> =
+        tr.t.iter()
+            .zip(&tr.feature_error)
+            .map(|(&t, &e)| (t, e))
+            .collect();
+    plot::log_panels(
+        p,
+        &format!("{} / {} (T = {} s)", sc.name, law, sc.master.maneuver_time),
+        "t (s)",
+        &[
+            (
+                "tip error (mm)",
+                vec![plot::Series {
+                    label: "tip error".into(),
+                    points: &tip,
+                    color: 0,
+                    reference: false,
+                }],
+            ),
+            (
+                "feature error (px)",
+                vec![plot::Series {
+                    label: "‖ξd − ξ‖".into(),
+                    points: &fe,
+                    color: 1,
+                    reference: false,
+                }],
+            ),
+        ],
+    )
+}
+
 fn cmd_sim(
     args: &ScenarioArgs,
     report: Option<&Path>,
@@ -232,76 +523,12 @@ fn cmd_sim(
         "trajectory_digest": res.digest.hex(),
     });
     merge(&mut v, res.metrics.to_json());
-    let m = &res.metrics;
-    println!(
-        "vservo sim: scenario {} law {} ({} features, target motion {}), T = {} s, {} steps",
-        sc.name,
-        info.law.name(),
-        info.feature_set.name(),
-        info.target_motion,
-        sc.master.maneuver_time,
-        res.steps
-    );
-    println!(
-        "  tip error   max {:.4} mm  rms {:.4} mm  final {:.4} mm  steady max (t ≥ 1 s) {:.4} mm",
-        m.tip.max * 1e3,
-        m.tip.rms() * 1e3,
-        m.tip.last * 1e3,
-        m.tip_steady.max * 1e3
-    );
-    println!(
-        "  feature error max {:.4} px  rms {:.4} px",
-        m.feature.max,
-        m.feature.rms()
-    );
-    println!(
-        "  saturations {}  held torques {}  loop {:.0} steps/s",
-        m.saturations, m.held_torques, res.steps_per_s
-    );
+    print_summary(&v);
     if let Some(p) = report {
         write_json(p, &v)?;
     }
     if let (Some(p), Some(tr)) = (plot_path, res.trace.as_ref()) {
-        let tip: Vec<(f64, f64)> =
-            tr.t.iter()
-                .zip(&tr.tip_error)
-                .map(|(&t, &e)| (t, e * 1e3))
-                .collect();
-        let fe: Vec<(f64, f64)> =
-            tr.t.iter()
-                .zip(&tr.feature_error)
-                .map(|(&t, &e)| (t, e))
-                .collect();
-        plot::log_panels(
-            p,
-            &format!(
-                "{} / {} (T = {} s)",
-                sc.name,
-                info.law.name(),
-                sc.master.maneuver_time
-            ),
-            "t (s)",
-            &[
-                (
-                    "tip error (mm)",
-                    vec![plot::Series {
-                        label: "tip error".into(),
-                        points: &tip,
-                        color: 0,
-                        reference: false,
-                    }],
-                ),
-                (
-                    "feature error (px)",
-                    vec![plot::Series {
-                        label: "‖ξd − ξ‖".into(),
-                        points: &fe,
-                        color: 1,
-                        reference: false,
-                    }],
-                ),
-            ],
-        )?;
+        plot_trace(p, &sc, info.law.name(), tr)?;
     }
     Ok(EXIT_OK)
 }

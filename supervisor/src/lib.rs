@@ -6,8 +6,10 @@
 //! arguments), 3 the run ended in a safe hold (fault), 1 anything else.
 
 pub mod cli;
+pub mod launch;
 pub mod metrics;
 pub mod plot;
+pub mod record;
 pub mod sim;
 pub mod sweep;
 pub mod trace;

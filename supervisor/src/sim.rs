@@ -52,6 +52,7 @@ pub struct InProcess {
     torque: Torque,
     dt: f64,
     done: bool,
+    ideal: Option<vservo_model::ImageModel>,
 }
 
 impl InProcess {
@@ -76,6 +77,12 @@ impl InProcess {
             torque: Torque::default(),
             dt: sc.dt(),
             done: false,
+            ideal: (sc.vision.mode == vservo_model::scenario::VisionMode::Ideal).then(|| {
+                vservo_model::ImageModel {
+                    arm: sc.arm(),
+                    camera: sc.camera(),
+                }
+            }),
         }
     }
 
@@ -88,8 +95,13 @@ impl InProcess {
         let k = self.plant.step();
         let t_pub = monotonic_ns();
         self.plant.sense(t_pub, &mut self.state, &mut self.truth);
-        let f = self.plant.render(t_pub, &mut self.frame);
-        self.vision.step(f, monotonic_ns(), &mut self.features);
+        match &self.ideal {
+            Some(model) => Vision::ideal(model, &self.state, &self.truth, &mut self.features),
+            None => {
+                let f = self.plant.render(t_pub, &mut self.frame);
+                self.vision.step(f, monotonic_ns(), &mut self.features);
+            }
+        }
         let gt = self.info.needs_truth.then_some(&self.truth);
         self.controller.step(
             &self.state,
@@ -113,7 +125,7 @@ impl InProcess {
             );
         }
         if k < self.plant.steps() {
-            self.plant.advance(&self.torque.tau);
+            self.plant.advance(&self.torque.tau, monotonic_ns());
         } else {
             self.done = true;
         }

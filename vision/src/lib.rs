@@ -41,6 +41,27 @@ impl Vision {
         }
     }
 
+    /// `ideal` vision, for analysis: the exact features from geometry (the
+    /// true SLAVE pose and target points), bypassing the pixels.
+    pub fn ideal(
+        model: &vservo_model::ImageModel,
+        state: &vservo_shm_types::PlantState,
+        truth: &vservo_shm_types::GroundTruth,
+        out: &mut Features,
+    ) {
+        let q = nalgebra::Vector2::from(state.q);
+        let pi = vservo_model::TargetPoints::from(truth.pi);
+        *out = Features {
+            step: state.step,
+            t_pub_ns: state.t_pub_ns,
+            points: model.points(&q, &pi).into(),
+            depth: model.camera.plane_distance,
+            valid: 1,
+            blobs: 2,
+            ..Features::default()
+        };
+    }
+
     /// Extracts the features of one frame into `out`.
     pub fn step(&mut self, frame: &CameraFrame, t_vision_ns: u64, out: &mut Features) {
         *out = Features {

@@ -1,1 +1,58 @@
-//! The vision process: the iceoryx2 shell around [`crate::Vision`].
+//! The vision process: the iceoryx2 shell around [`crate::Vision`]. It wakes
+//! on each frame notification, extracts features from the frame where it lies
+//! in shared memory, and publishes them.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_model::Scenario;
+use vservo_shm_types::{
+    CameraFrame, Features, HELLO_ALIVE, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
+};
+
+use crate::Vision;
+
+/// Runs vision until told to stop or orphaned; returns frames handled.
+/// `spin`: how long to poll for the next frame before blocking (lockstep).
+pub fn run(
+    sc: &Scenario,
+    names: &ServiceNames,
+    parent: Option<u32>,
+    spin: Duration,
+) -> Result<u64> {
+    let node = vservo_ipc::node("vservo-vision")?;
+    let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
+    let frames = Inbox::<CameraFrame>::open(&node, &names.camera_frame, Depth::Stage)?;
+    let out = Outbox::<Features>::open(&node, &names.features)?;
+    let mut vision = Vision::new(sc);
+    let mut handled = 0u64;
+    let mut last_beat = 0u64;
+    if !link.ready_and_wait_start()? {
+        return Ok(0);
+    }
+    loop {
+        frames.spin_then_wait(spin, Duration::from_millis(10))?;
+        // Every frame in order: lockstep has one in flight, and skipping
+        // frames would make the run differ from the in-process one.
+        while let Some(sample) = frames.receive()? {
+            let rx = monotonic_ns();
+            let mut f = Features::default();
+            vision.step(sample.payload(), 0, &mut f);
+            drop(sample);
+            f.t_frame_rx_ns = rx;
+            f.t_vision_ns = monotonic_ns();
+            out.send(&f)?;
+            handled += 1;
+            if f.t_vision_ns - last_beat > 50_000_000 {
+                link.hello(HELLO_ALIVE, f.step, 0)?;
+                last_beat = f.t_vision_ns;
+            }
+        }
+        if link.poll()? == Directive::Stop || link.orphaned() {
+            break;
+        }
+    }
+    link.hello(HELLO_EXIT, handled, 0)?;
+    Ok(handled)
+}

@@ -1,0 +1,553 @@
+//! The thin transport layer under every vservo process: iceoryx2
+//! publish-subscribe services each paired with an event service of the same
+//! name (a subscriber has no file descriptor to wait on), termination
+//! signals, parent-death detection and absolute-time pacing.
+//!
+//! Every process opens its services through [`Outbox`] and [`Inbox`], so the
+//! service settings — which iceoryx2 checks on open — are the same everywhere.
+
+use std::fmt::Debug;
+use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::time::Duration;
+
+use anyhow::{Result, anyhow};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+
+/// The iceoryx2 service flavour every vservo port uses.
+pub type Svc = ipc::Service;
+
+/// Most subscribers a service accepts (stages, supervisor, restarts).
+const MAX_SUBSCRIBERS: usize = 6;
+/// Most publishers (a restarted stage opens a new one before the dead one is cleaned).
+const MAX_PUBLISHERS: usize = 4;
+/// Most nodes per service.
+const MAX_NODES: usize = 12;
+
+/// Queue depth a subscriber asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// A stage's input: a handful of samples in flight.
+    Stage,
+    /// The supervisor: deep enough to ride out a scheduling hiccup at full
+    /// lockstep speed without losing a step.
+    Supervisor,
+}
+
+/// Per-service queue limits: small samples queue deep, frames shallow.
+fn max_buffer<T>() -> usize {
+    if std::mem::size_of::<T>() > 64 * 1024 {
+        4
+    } else {
+        1024
+    }
+}
+
+fn depth<T>(d: Depth) -> usize {
+    match d {
+        Depth::Stage => max_buffer::<T>().min(16),
+        Depth::Supervisor => max_buffer::<T>(),
+    }
+}
+
+/// Creates a node named `name` with iceoryx2's own signal handling off:
+/// vservo installs its own handlers ([`install_signal_handlers`]).
+pub fn node(name: &str) -> Result<Node<Svc>> {
+    // iceoryx2 warns on stderr that no config file exists; its defaults are what we want.
+    set_log_level(LogLevel::Error);
+    let name: NodeName = name
+        .try_into()
+        .map_err(|e| anyhow!("node name {name}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Svc>()
+        .map_err(|e| anyhow!("creating iceoryx2 node: {e:?}"))
+}
+
+/// Removes the resources of dead nodes (crashed runs); returns how many.
+pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
+    node.try_cleanup_dead_nodes().cleanups
+}
+
+fn service_name(name: &str) -> Result<ServiceName> {
+    name.try_into()
+        .map_err(|e| anyhow!("service name {name}: {e:?}"))
+}
+
+fn event_service(
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(MAX_PUBLISHERS + 2)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
+}
+
+fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(max_buffer::<T>())
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| anyhow!("opening service {name}: {e:?}"))
+}
+
+/// A publisher plus the notifier that wakes its subscribers.
+pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<Svc, T, ()>,
+    notifier: Notifier<Svc>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
+    /// Opens (or creates) the service `name` and its event.
+    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
+        let publisher = pubsub_service::<T>(node, name)?
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?;
+        let notifier = event_service(node, name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("notifier on {name}: {e:?}"))?;
+        Ok(Self {
+            publisher,
+            notifier,
+            name: name.to_string(),
+        })
+    }
+
+    /// Sends a copy of `value` and wakes the subscribers.
+    pub fn send(&self, value: &T) -> Result<()> {
+        self.send_quiet(value)?;
+        self.notify()
+    }
+
+    /// Sends a copy of `value` without a wake-up: for samples that readers
+    /// pick up when another sample of the same step wakes them (PlantState k
+    /// is read when Features k arrive), which saves a system call per reader.
+    pub fn send_quiet(&self, value: &T) -> Result<()> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+        sample
+            .write_payload(*value)
+            .send()
+            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+        Ok(())
+    }
+
+    /// Builds the sample in place in shared memory (no copy), then sends it.
+    /// `fill` must initialise the whole payload.
+    pub fn send_in_place(&self, fill: impl FnOnce(&mut MaybeUninit<T>)) -> Result<()> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+        fill(sample.payload_mut());
+        // SAFETY: `fill` initialised the payload (its contract).
+        let sample = unsafe { sample.assume_init() };
+        sample
+            .send()
+            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+        self.notify()
+    }
+
+    /// Wakes the subscribers without sending.
+    pub fn notify(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| anyhow!("notify on {}: {e:?}", self.name))
+    }
+}
+
+/// A subscriber plus the listener its publisher notifies.
+pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<Svc, T, ()>,
+    listener: Option<Listener<Svc>>,
+    spins: std::cell::Cell<u64>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+    /// Opens (or creates) the service `name` and a listener on its event.
+    pub fn open(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+        Self::open_with(node, name, d, true)
+    }
+
+    /// Opens the service for polling only: no listener, so publishers spend
+    /// no wake-up on this reader.
+    pub fn open_polled(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+        Self::open_with(node, name, d, false)
+    }
+
+    fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
+        let subscriber = pubsub_service::<T>(node, name)?
+            .subscriber_builder()
+            .buffer_size(depth::<T>(d))
+            .create()
+            .map_err(|e| anyhow!("subscriber on {name}: {e:?}"))?;
+        let listener = if listen {
+            Some(
+                event_service(node, name)?
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| anyhow!("listener on {name}: {e:?}"))?,
+            )
+        } else {
+            // The event service must still exist for the publisher's notifier.
+            event_service(node, name)?;
+            None
+        };
+        Ok(Self {
+            subscriber,
+            listener,
+            spins: std::cell::Cell::new(0),
+            name: name.to_string(),
+        })
+    }
+
+    /// Waits up to `timeout` for a notification and consumes every pending
+    /// one; true when woken by a notification (samples may be waiting).
+    pub fn wait(&self, timeout: Duration) -> Result<bool> {
+        let Some(listener) = &self.listener else {
+            return Err(anyhow!("{} is polled, not waited on", self.name));
+        };
+        // ppoll on the listener's socket, then a non-blocking drain: one
+        // system call to sleep instead of the several that the listener's
+        // own timed wait spends re-configuring its socket each time.
+        // SAFETY: the descriptor stays owned by the listener, which outlives the call.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one valid pollfd and a timespec we own; no signal mask change.
+        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                return Ok(false);
+            }
+            return Err(anyhow!("waiting on {}: {e}", self.name));
+        }
+        if r == 0 {
+            return Ok(false);
+        }
+        let n = listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow!("draining {}: {e:?}", self.name))?;
+        Ok(n > 0)
+    }
+
+    /// Polls shared memory for a sample for up to `budget` — yielding the
+    /// CPU between polls, so a process woken on the same CPU runs at once —
+    /// then falls back to blocking in [`Inbox::wait`] for `timeout`. True when
+    /// a sample is (likely) there.
+    ///
+    /// In lockstep the next sample is due within microseconds, and this
+    /// replaces a blocking wake-up (10–20 µs on a virtual machine) with a
+    /// shared-memory read. Its CPU cost is reported per stage.
+    pub fn spin_then_wait(&self, budget: Duration, timeout: Duration) -> Result<bool> {
+        if !budget.is_zero() {
+            let t0 = std::time::Instant::now();
+            loop {
+                if self.subscriber.has_samples().unwrap_or(false) {
+                    // The notifications that arrived meanwhile are drained
+                    // now and then, not on every sample: each drain costs
+                    // system calls.
+                    let n = self.spins.get().wrapping_add(1);
+                    self.spins.set(n);
+                    if n.is_multiple_of(32) {
+                        self.drain_events()?;
+                    }
+                    return Ok(true);
+                }
+                if t0.elapsed() >= budget {
+                    break;
+                }
+                // SAFETY: sched_yield has no preconditions.
+                unsafe { libc::sched_yield() };
+            }
+        }
+        if timeout.is_zero() {
+            return Ok(false);
+        }
+        self.wait(timeout)
+    }
+
+    /// Consumes pending notifications without blocking.
+    pub fn drain_events(&self) -> Result<()> {
+        let Some(listener) = &self.listener else {
+            return Ok(());
+        };
+        listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| anyhow!("draining {}: {e:?}", self.name))
+    }
+
+    /// The oldest unread sample, borrowed from shared memory.
+    pub fn receive(&self) -> Result<Option<Sample<Svc, T, ()>>> {
+        self.subscriber
+            .receive()
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.name))
+    }
+
+    /// A copy of the oldest unread sample.
+    pub fn take(&self) -> Result<Option<T>> {
+        Ok(self.receive()?.map(|s| *s.payload()))
+    }
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    SIGNAL.store(sig, Ordering::SeqCst);
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Installs SIGINT and SIGTERM handlers that only set a flag ([`stop_requested`]);
+/// without SA_RESTART, so blocking waits return early.
+pub fn install_signal_handlers() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction with a handler that only stores atomics
+        // is async-signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            sa.sa_flags = 0;
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+/// True once SIGINT or SIGTERM arrived.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// The signal that requested the stop, if any.
+pub fn stop_signal() -> Option<i32> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// Asks the kernel to send SIGTERM to this process when its parent dies, and
+/// checks that the parent is still `expected_parent` (it may have died before
+/// the request took effect). Returns false when the parent is already gone.
+pub fn die_with_parent(expected_parent: Option<u32>) -> bool {
+    // SAFETY: prctl with PR_SET_PDEATHSIG and a signal number has no memory effects.
+    unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) };
+    match expected_parent {
+        // SAFETY: getppid has no preconditions.
+        Some(p) => (unsafe { libc::getppid() }) as u32 == p,
+        None => true,
+    }
+}
+
+/// Whether the process `pid` still exists.
+pub fn process_alive(pid: u32) -> bool {
+    // SAFETY: kill with signal 0 only checks for existence.
+    unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
+}
+
+/// Lowers the timer slack of this thread to `ns` (Linux defaults to 50 µs,
+/// which makes every sleep wake that late); returns whether it took.
+pub fn set_timer_slack(ns: u64) -> bool {
+    // SAFETY: PR_SET_TIMERSLACK takes a plain integer.
+    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong) == 0 }
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `deadline_ns`
+/// (`clock_nanosleep` with `TIMER_ABSTIME`, so no drift accumulates).
+/// Returns early only on a signal.
+pub fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: clock_nanosleep reads the timespec we own.
+        let r = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if r != libc::EINTR || stop_requested() {
+            return;
+        }
+    }
+}
+
+/// Pins this process to one CPU; false when the kernel refused.
+pub fn pin_to_cpu(cpu: usize) -> bool {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return false;
+    }
+    // SAFETY: a zeroed cpu_set_t with one bit set, passed by pointer with its size.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0
+    }
+}
+
+/// Number of CPUs this process may run on.
+pub fn cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// CPU time (user + system) of this process so far, in nanoseconds.
+pub fn cpu_time_ns() -> u64 {
+    // SAFETY: getrusage writes into the struct we own.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
+    let tv = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1000;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
+}
+
+/// How the loop is paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The plant waits for Torque k before step k + 1: deterministic.
+    Lockstep,
+    /// The plant ticks every period on an absolute schedule.
+    Realtime,
+}
+
+impl Mode {
+    /// Command-line and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+/// A stage's link to the supervisor: its hello/heartbeat outbox and the
+/// command inbox, plus the parent it must not outlive.
+pub struct StageLink {
+    hello: Outbox<vservo_shm_types::Hello>,
+    commands: Inbox<vservo_shm_types::Command>,
+    role: u32,
+    parent: Option<u32>,
+}
+
+/// What a stage should do after looking at its commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Directive {
+    /// Carry on.
+    Continue,
+    /// Engage the safe hold (plant) and carry on.
+    Hold,
+    /// Leave cleanly.
+    Stop,
+}
+
+impl StageLink {
+    /// Opens the stage's supervisor ports and arranges to die with the parent.
+    pub fn open(
+        node: &Node<Svc>,
+        names: &vservo_shm_types::ServiceNames,
+        role: u32,
+        parent: Option<u32>,
+    ) -> Result<Self> {
+        install_signal_handlers();
+        if !die_with_parent(parent) {
+            return Err(anyhow!("the supervisor (pid {parent:?}) is already gone"));
+        }
+        Ok(Self {
+            hello: Outbox::open(node, &names.hello)?,
+            commands: Inbox::open(node, &names.command, Depth::Stage)?,
+            role,
+            parent,
+        })
+    }
+
+    /// Sends a hello in `state` (one of `HELLO_*`).
+    pub fn hello(&self, state: u32, step: u64, deadline_misses: u64) -> Result<()> {
+        self.hello.send(&vservo_shm_types::Hello {
+            role: self.role,
+            pid: std::process::id(),
+            protocol: vservo_shm_types::PROTOCOL_VERSION,
+            state,
+            step,
+            t_ns: vservo_shm_types::monotonic_ns(),
+            deadline_misses,
+            cpu_ns: cpu_time_ns(),
+        })
+    }
+
+    /// True when a termination signal arrived or the supervisor is gone.
+    pub fn orphaned(&self) -> bool {
+        stop_requested() || self.parent.is_some_and(|p| !process_alive(p))
+    }
+
+    /// Reads every pending command; the strongest wins (stop over hold).
+    /// Reads shared memory only — no system call — so it can run every step.
+    pub fn poll(&self) -> Result<Directive> {
+        let mut d = Directive::Continue;
+        while let Some(c) = self.commands.take()? {
+            match c.kind {
+                vservo_shm_types::CMD_STOP => d = Directive::Stop,
+                vservo_shm_types::CMD_HOLD if d != Directive::Stop => d = Directive::Hold,
+                _ => {}
+            }
+        }
+        Ok(d)
+    }
+
+    /// Announces readiness and blocks until the supervisor says start; false
+    /// when told to stop (or orphaned) instead.
+    pub fn ready_and_wait_start(&self) -> Result<bool> {
+        self.hello(vservo_shm_types::HELLO_READY, 0, 0)?;
+        loop {
+            if self.orphaned() {
+                return Ok(false);
+            }
+            self.commands.wait(Duration::from_millis(20))?;
+            while let Some(c) = self.commands.take()? {
+                match c.kind {
+                    vservo_shm_types::CMD_START => return Ok(true),
+                    vservo_shm_types::CMD_STOP => return Ok(false),
+                    _ => {}
+                }
+            }
+        }
+    }
+}

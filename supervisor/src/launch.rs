@@ -1,0 +1,703 @@
+//! `vservo run`: the supervisor as launcher. It spawns plant, vision and
+//! controller as processes of this same executable, waits until each is
+//! ready, starts the run, follows every step over iceoryx2, records it, and
+//! shuts everything down in order at the end, on a fault or on a signal.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+use hdrhistogram::Histogram;
+use serde_json::{Value, json};
+use vservo_ipc::{Depth, Inbox, Mode, Outbox};
+use vservo_model::Scenario;
+use vservo_shm_types::{
+    CMD_HOLD, CMD_START, CMD_STOP, CameraFrame, Command as Cmd, Features, GroundTruth, HELLO_READY,
+    Hello, PROTOCOL_VERSION, PlantState, ROLE_CONTROLLER, ROLE_PLANT, ROLE_VISION, ServiceNames,
+    Torque, monotonic_ns,
+};
+
+use crate::metrics::Metrics;
+use crate::record::{ImageOptions, Record, Recorder};
+use crate::trace::{Digest, Trace};
+
+/// Everything `vservo run` was asked for.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// `--scenario` as given (passed on to the stages).
+    pub scenario: String,
+    /// `--law` as given.
+    pub law: Option<String>,
+    /// `--maneuver-time` as given.
+    pub maneuver_time: Option<f64>,
+    /// Pacing.
+    pub mode: Mode,
+    /// Instance name: services live under `vservo/<instance>/`.
+    pub instance: String,
+    /// MCAP output.
+    pub record: Option<PathBuf>,
+    /// Image recording.
+    pub images: ImageOptions,
+    /// How long a stage may take to report ready.
+    pub ready_timeout: Duration,
+    /// Timer slack the plant requests in realtime mode (ns).
+    pub timer_slack_ns: u64,
+    /// Keep the per-step series (for plots).
+    pub keep_trace: bool,
+    /// Pin the plant to one CPU and the other processes to another.
+    pub pin: bool,
+    /// Lockstep: µs the plant spins for a torque before blocking.
+    pub spin_us: u64,
+    /// Print a progress line to stderr every this many simulated seconds.
+    pub progress_every: Option<f64>,
+}
+
+/// CPU of each role when pinning: the plant alone on the last CPU (it spins
+/// for torques in lockstep), the chain vision → controller and the
+/// supervisor on the one before, where their hand-offs are same-CPU
+/// wake-ups.
+fn cpu_of(role: u32) -> usize {
+    // The machine's CPUs, not this process's affinity (the supervisor pins itself).
+    let n = std::fs::read_to_string("/sys/devices/system/cpu/online")
+        .ok()
+        .and_then(|s| {
+            s.trim()
+                .rsplit(['-', ','])
+                .next()
+                .and_then(|v| v.parse::<usize>().ok())
+        })
+        .map_or(2, |last| last + 1)
+        .max(2);
+    if role == ROLE_PLANT { n - 1 } else { n - 2 }
+}
+
+/// The outcome of a run.
+pub struct RunOutcome {
+    /// The report (SPEC §7).
+    pub report: Value,
+    /// Process exit code.
+    pub code: i32,
+    /// Metrics.
+    pub metrics: Metrics,
+    /// Series, when kept.
+    pub trace: Option<Trace>,
+}
+
+const ROLES: [(u32, &str); 3] = [
+    (ROLE_PLANT, "plant"),
+    (ROLE_VISION, "vision"),
+    (ROLE_CONTROLLER, "controller"),
+];
+
+struct Stage {
+    role: u32,
+    name: &'static str,
+    child: Child,
+    stderr_path: PathBuf,
+    exit: Option<i32>,
+    ready: bool,
+    last_hello: Option<Hello>,
+}
+
+impl Stage {
+    fn poll_exit(&mut self) -> Option<i32> {
+        if self.exit.is_none()
+            && let Ok(Some(st)) = self.child.try_wait()
+        {
+            use std::os::unix::process::ExitStatusExt;
+            self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
+        }
+        self.exit
+    }
+}
+
+/// A stage's stderr log: its last `n` bytes, preceded by its first lines
+/// when it is longer (a panic message comes before its backtrace).
+fn tail(path: &Path, n: u64) -> String {
+    let Ok(mut f) = File::open(path) else {
+        return String::new();
+    };
+    let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut head = String::new();
+    if len > n {
+        let mut buf = vec![0u8; 600];
+        let k = f.read(&mut buf).unwrap_or(0);
+        head = String::from_utf8_lossy(&buf[..k])
+            .lines()
+            .take(4)
+            .collect::<Vec<_>>()
+            .join("\n");
+        head.push_str("\n[…]\n");
+    }
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(n)));
+    let mut s = String::new();
+    let _ = f.read_to_string(&mut s);
+    format!("{head}{}", s.trim())
+}
+
+fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Result<Stage> {
+    let exe = std::env::current_exe().context("locating the vservo executable")?;
+    let stderr_path = run_dir.join(format!("{name}.stderr"));
+    let err = File::create(&stderr_path)?;
+    let mut cmd = Command::new(exe);
+    cmd.arg(name)
+        .args([
+            "--instance",
+            &opts.instance,
+            "--scenario",
+            &opts.scenario,
+            "--mode",
+            opts.mode.name(),
+        ])
+        .args(["--parent", &std::process::id().to_string()])
+        .args(["--timer-slack-ns", &opts.timer_slack_ns.to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err)
+        // Own process group: a terminal's Ctrl-C reaches the supervisor
+        // alone, which then stops the stages in order.
+        .process_group(0);
+    if let Some(l) = &opts.law {
+        cmd.args(["--law", l]);
+    }
+    if opts.pin {
+        cmd.args(["--cpu", &cpu_of(role).to_string()]);
+    }
+    if opts.mode == Mode::Lockstep {
+        cmd.args(["--spin-us", &opts.spin_us.to_string()]);
+    }
+    if let Some(t) = opts.maneuver_time {
+        cmd.args(["--maneuver-time", &t.to_string()]);
+    }
+    if let Ok(extra) = std::env::var(format!("VSERVO_{}_ARGS", name.to_uppercase())) {
+        cmd.args(extra.split_whitespace());
+    }
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("spawning the {name} stage"))?;
+    Ok(Stage {
+        role,
+        name,
+        child,
+        stderr_path,
+        exit: None,
+        ready: false,
+        last_hello: None,
+    })
+}
+
+/// Per-hop latency histograms (ns).
+struct Latency {
+    loop_: Histogram<u64>,
+    camera: Histogram<u64>,
+    vision: Histogram<u64>,
+    features: Histogram<u64>,
+    controller: Histogram<u64>,
+    torque: Histogram<u64>,
+    lateness: Histogram<u64>,
+}
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
+}
+
+/// Percentiles in µs.
+pub fn percentiles_us(h: &Histogram<u64>) -> Value {
+    if h.is_empty() {
+        return json!({"p50": null, "p99": null, "p999": null, "max": null, "count": 0});
+    }
+    let us = |v: u64| v as f64 / 1e3;
+    json!({
+        "p50": us(h.value_at_quantile(0.5)),
+        "p99": us(h.value_at_quantile(0.99)),
+        "p999": us(h.value_at_quantile(0.999)),
+        "max": us(h.max()),
+        "count": h.len(),
+    })
+}
+
+fn rec(h: &mut Histogram<u64>, from: u64, to: u64) {
+    if from != 0 && to >= from {
+        let _ = h.record((to - from).max(1));
+    }
+}
+
+/// Samples of one step, gathered as they arrive.
+#[derive(Clone, Copy, Default)]
+struct Slot {
+    step: u64,
+    state: Option<PlantState>,
+    truth: Option<GroundTruth>,
+    features: Option<Features>,
+    torque: Option<Torque>,
+}
+
+const RING: usize = 8192;
+
+/// Runs the scenario in four processes.
+pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
+    vservo_ipc::install_signal_handlers();
+    if opts.pin {
+        vservo_ipc::pin_to_cpu(cpu_of(ROLE_VISION));
+    }
+    let node = vservo_ipc::node("vservo-supervisor")?;
+    let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
+    let names = ServiceNames::new(&opts.instance);
+    let state_in = Inbox::<PlantState>::open_polled(&node, &names.plant_state, Depth::Supervisor)?;
+    let truth_in =
+        Inbox::<GroundTruth>::open_polled(&node, &names.ground_truth, Depth::Supervisor)?;
+    let features_in = Inbox::<Features>::open_polled(&node, &names.features, Depth::Supervisor)?;
+    let torque_in = Inbox::<Torque>::open_polled(&node, &names.torque, Depth::Supervisor)?;
+    let hello_in = Inbox::<Hello>::open(&node, &names.hello, Depth::Supervisor)?;
+    let frame_in =
+        Inbox::<CameraFrame>::open_polled(&node, &names.camera_frame, Depth::Supervisor)?;
+    let command_out = Outbox::<Cmd>::open(&node, &names.command)?;
+
+    let run_dir =
+        std::env::temp_dir().join(format!("vservo-{}-{}", opts.instance, std::process::id()));
+    std::fs::create_dir_all(&run_dir)?;
+    let mut recorder = match &opts.record {
+        Some(p) => {
+            let mut meta = BTreeMap::new();
+            meta.insert("scenario".into(), sc.name.clone());
+            meta.insert("mode".into(), opts.mode.name().into());
+            meta.insert("instance".into(), opts.instance.clone());
+            Some(Recorder::start(p, opts.images, meta)?)
+        }
+        None => None,
+    };
+    let mut cmd_seq = 0u64;
+    let mut send_cmd = |kind: u32, reason: u32, rec: &mut Option<Recorder>| -> Result<()> {
+        cmd_seq += 1;
+        let c = Cmd {
+            seq: cmd_seq,
+            kind,
+            reason,
+        };
+        command_out.send(&c)?;
+        if let Some(r) = rec.as_mut() {
+            r.push(Record::Command(c, monotonic_ns()));
+        }
+        Ok(())
+    };
+
+    let mut stages = Vec::new();
+    for (role, name) in ROLES {
+        match spawn(opts, &run_dir, role, name) {
+            Ok(s) => stages.push(s),
+            Err(e) => {
+                shutdown(&mut stages, &mut send_cmd, &mut recorder);
+                return Err(e);
+            }
+        }
+    }
+
+    // Wait until each stage reports ready.
+    let started = Instant::now();
+    let mut failure: Option<anyhow::Error> = None;
+    while failure.is_none() && !stages.iter().all(|s| s.ready) {
+        hello_in.wait(Duration::from_millis(10))?;
+        while let Some(h) = hello_in.take()? {
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Hello(h));
+            }
+            if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                if h.protocol != PROTOCOL_VERSION {
+                    failure = Some(anyhow!(
+                        "stage {} speaks protocol {}, expected {PROTOCOL_VERSION}",
+                        s.name,
+                        h.protocol
+                    ));
+                }
+                if h.state == HELLO_READY {
+                    s.ready = true;
+                }
+            }
+        }
+        for s in stages.iter_mut() {
+            if !s.ready
+                && let Some(code) = s.poll_exit()
+            {
+                failure = Some(anyhow!(
+                    "stage {} exited with code {code} before it was ready; its stderr ends:\n{}",
+                    s.name,
+                    tail(&s.stderr_path, 2000)
+                ));
+            }
+        }
+        if vservo_ipc::stop_requested() {
+            failure = Some(anyhow!("interrupted while starting the stages"));
+        }
+        if failure.is_none() && started.elapsed() > opts.ready_timeout {
+            let s = stages.iter().find(|s| !s.ready).expect("one is not ready");
+            failure = Some(anyhow!(
+                "stage {} did not report ready within {:?}; its stderr ends:\n{}",
+                s.name,
+                opts.ready_timeout,
+                tail(&s.stderr_path, 2000)
+            ));
+        }
+    }
+    if let Some(e) = failure {
+        shutdown(&mut stages, &mut send_cmd, &mut recorder);
+        if let Some(r) = recorder {
+            let _ = r.finish();
+        }
+        return Err(e);
+    }
+
+    // The run.
+    let controller = vservo_controller::Controller::new(
+        sc,
+        opts.law.as_deref().and_then(vservo_model::Law::parse),
+    );
+    let info = controller.info();
+    let steps = sc.steps();
+    let dt = sc.dt();
+    let mut metrics = Metrics::new(controller.desired(), info.feature_set.len(), 1.0);
+    let mut trace = opts
+        .keep_trace
+        .then(|| Trace::with_capacity(steps as usize + 1));
+    let mut digest = Digest::default();
+    let mut lat = Latency {
+        loop_: hist(),
+        camera: hist(),
+        vision: hist(),
+        features: hist(),
+        controller: hist(),
+        torque: hist(),
+        lateness: hist(),
+    };
+    let progress_steps = opts
+        .progress_every
+        .map(|s| ((s / dt).round() as u64).max(1));
+    let mut ring = vec![Slot::default(); RING];
+    let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
+    let mut next = 0u64;
+    let mut incomplete_steps = 0u64;
+    let mut prev_state: Option<PlantState> = None;
+    let mut prev_torque: Option<Torque> = None;
+    let mut events: Vec<Value> = Vec::new();
+    let mut outcome_error: Option<String> = None;
+    let mut interrupted = false;
+    let mut plant_done = false;
+    send_cmd(CMD_START, 0, &mut recorder)?;
+    eprintln!(
+        "vservo: run started: instance {}, mode {}, {} steps, stages {}",
+        opts.instance,
+        opts.mode.name(),
+        steps,
+        stages
+            .iter()
+            .map(|s| format!("{}={}", s.name, s.child.id()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    let t_start = Instant::now();
+    let mut last_liveness = Instant::now();
+    'run: loop {
+        // The supervisor follows the loop in batches: it wakes at most once
+        // a millisecond (or on a stage's hello) instead of on every step, so
+        // it does not take CPU time from the stages on a two-core machine.
+        // Its queues hold a thousand samples per service.
+        hello_in.wait(Duration::from_millis(1))?;
+        torque_in.drain_events()?;
+        state_in.drain_events()?;
+        truth_in.drain_events()?;
+        features_in.drain_events()?;
+        frame_in.drain_events()?;
+        hello_in.drain_events()?;
+        macro_rules! gather {
+            ($inbox:expr, $field:ident, $key:expr, $variant:ident) => {
+                while let Some(v) = $inbox.take()? {
+                    *counts.entry($key).or_insert(0) += 1;
+                    if v.step >= next {
+                        let slot = &mut ring[(v.step % RING as u64) as usize];
+                        if slot.step != v.step {
+                            *slot = Slot {
+                                step: v.step,
+                                ..Slot::default()
+                            };
+                        }
+                        slot.$field = Some(v);
+                    }
+                    if let Some(r) = recorder.as_mut() {
+                        r.push(Record::$variant(v));
+                    }
+                }
+            };
+        }
+        gather!(state_in, state, "plant/state", State);
+        gather!(truth_in, truth, "plant/truth", Truth);
+        gather!(features_in, features, "vision/features", Features);
+        gather!(torque_in, torque, "controller/torque", Torque);
+        while let Some(f) = frame_in.receive()? {
+            *counts.entry("camera/frame").or_insert(0) += 1;
+            if let Some(r) = recorder.as_mut() {
+                r.push_frame(f.payload());
+            }
+        }
+        while let Some(h) = hello_in.take()? {
+            *counts.entry("hello").or_insert(0) += 1;
+            if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                s.last_hello = Some(h);
+            }
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Hello(h));
+            }
+        }
+        // Handle complete steps in order. In realtime a step may stay
+        // incomplete (its torque missed the deadline and the controller
+        // moved on); it is closed once the plant is far past it.
+        loop {
+            let slot = ring[(next % RING as u64) as usize];
+            let complete = slot.step == next
+                && slot.state.is_some()
+                && slot.truth.is_some()
+                && slot.features.is_some()
+                && slot.torque.is_some();
+            let newest = ring[((next + 256) % RING as u64) as usize];
+            let stale = plant_done || (newest.step == next + 256 && newest.state.is_some());
+            if !(complete
+                || (stale && slot.step == next && slot.state.is_some() && slot.truth.is_some()))
+            {
+                break;
+            }
+            let state = slot.state.expect("checked");
+            let truth = slot.truth.expect("checked");
+            let features = slot.features.unwrap_or_default();
+            let torque = match slot.torque {
+                Some(t) => t,
+                None => {
+                    incomplete_steps += 1;
+                    Torque {
+                        step: next,
+                        held: 1,
+                        ..Torque::default()
+                    }
+                }
+            };
+            let t = next as f64 * dt;
+            metrics.record(t, &truth, &features, &torque);
+            digest.add(&state, &torque);
+            if let Some(tr) = trace.as_mut() {
+                tr.push(t, &state, &truth, &features, &torque, &metrics);
+            }
+            if let Some(p) = prev_state
+                && state.torque_rx_ns != 0
+            {
+                rec(&mut lat.loop_, p.t_pub_ns, state.torque_rx_ns);
+                if let Some(pt) = prev_torque.filter(|pt| pt.step == p.step) {
+                    rec(&mut lat.torque, pt.t_ctrl_ns, state.torque_rx_ns);
+                }
+            }
+            rec(&mut lat.camera, state.t_pub_ns, features.t_frame_rx_ns);
+            rec(
+                &mut lat.vision,
+                features.t_frame_rx_ns,
+                features.t_vision_ns,
+            );
+            rec(
+                &mut lat.features,
+                features.t_vision_ns,
+                torque.t_features_rx_ns,
+            );
+            rec(
+                &mut lat.controller,
+                torque.t_features_rx_ns,
+                torque.t_ctrl_ns,
+            );
+            if state.tick_ns != 0 {
+                rec(&mut lat.lateness, state.tick_ns, state.t_pub_ns);
+            }
+            prev_state = Some(state);
+            prev_torque = slot.torque;
+            if let Some(every) = progress_steps
+                && next > 0
+                && next.is_multiple_of(every)
+            {
+                eprintln!(
+                    "vservo: t = {:.3} s, step {next} of {steps}",
+                    next as f64 * dt
+                );
+            }
+            next += 1;
+            if state.last != 0 || next > steps {
+                break 'run;
+            }
+        }
+        if last_liveness.elapsed() >= Duration::from_millis(1) {
+            last_liveness = Instant::now();
+            for s in stages.iter_mut() {
+                if s.role == ROLE_PLANT
+                    && s.poll_exit() == Some(0)
+                    && s.last_hello
+                        .is_some_and(|h| h.state == vservo_shm_types::HELLO_EXIT && h.step >= steps)
+                {
+                    // A plant that finished the run leaves on its own; the
+                    // supervisor drains what is still queued.
+                    plant_done = true;
+                    continue;
+                }
+                if let Some(code) = s.poll_exit() {
+                    let t_ns = monotonic_ns();
+                    let detail = format!("stage {} exited with code {code} at step {next}", s.name);
+                    events.push(json!({"kind": "stage_exit", "stage": s.name, "t_s": next as f64 * dt, "exit_code": code}));
+                    if let Some(r) = recorder.as_mut() {
+                        r.push(Record::Event {
+                            t_ns,
+                            kind: "stage_exit".into(),
+                            detail: detail.clone(),
+                        });
+                    }
+                    outcome_error = Some(format!(
+                        "{detail}; its stderr ends:\n{}",
+                        tail(&s.stderr_path, 2000)
+                    ));
+                    if s.role != ROLE_PLANT {
+                        send_cmd(CMD_HOLD, 1, &mut recorder)?;
+                    }
+                    break 'run;
+                }
+            }
+        }
+        if vservo_ipc::stop_requested() {
+            interrupted = true;
+            let sig = vservo_ipc::stop_signal().unwrap_or(0);
+            events.push(json!({"kind": "interrupted", "signal": sig, "t_s": next as f64 * dt}));
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Event {
+                    t_ns: monotonic_ns(),
+                    kind: "interrupted".into(),
+                    detail: format!("signal {sig} at step {next}"),
+                });
+            }
+            send_cmd(CMD_HOLD, 2, &mut recorder)?;
+            break 'run;
+        }
+    }
+    let wall = t_start.elapsed().as_secs_f64();
+    shutdown(&mut stages, &mut send_cmd, &mut recorder);
+    // Late hellos carry the final counts (deadline misses, CPU time).
+    while let Some(h) = hello_in.take()? {
+        if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+            s.last_hello = Some(h);
+        }
+        if let Some(r) = recorder.as_mut() {
+            r.push(Record::Hello(h));
+        }
+    }
+    let mut recording = Value::Null;
+    if let Some(r) = recorder {
+        let dropped = r.dropped;
+        let counts = r.finish()?;
+        recording = json!({"path": opts.record.as_ref().map(|p| p.display().to_string()), "messages": counts, "dropped": dropped});
+    }
+    let misses = stages
+        .iter()
+        .find(|s| s.role == ROLE_PLANT)
+        .and_then(|s| s.last_hello)
+        .map(|h| h.deadline_misses)
+        .unwrap_or(0);
+    let all_clean = stages.iter().all(|s| s.exit == Some(0));
+    let completed = next > steps;
+    let processes: Vec<Value> = stages
+        .iter()
+        .map(|s| {
+            json!({
+                "role": s.name,
+                "pid": s.child.id(),
+                "exit_code": s.exit,
+                "cpu_s": s.last_hello.map(|h| h.cpu_ns as f64 * 1e-9),
+            })
+        })
+        .collect();
+    let mut report = json!({
+        "scenario": sc.name,
+        "law": info.law.name(),
+        "feature_set": info.feature_set.name(),
+        "target_motion": info.target_motion,
+        "vision": "pixels",
+        "mode": opts.mode.name(),
+        "instance": opts.instance,
+        "transport": "iceoryx2",
+        "pinned": opts.pin,
+        "spin_us": if opts.mode == Mode::Lockstep { opts.spin_us } else { 0 },
+        "maneuver_time_s": sc.master.maneuver_time,
+        "steps": next.saturating_sub(1),
+        "steps_per_s": next as f64 / wall,
+        "completed": completed,
+        "interrupted": interrupted,
+        "trajectory_digest": digest.hex(),
+        "processes": processes,
+        "messages": counts,
+        "latency_us": percentiles_us(&lat.loop_),
+        "hops_us": {
+            "camera": percentiles_us(&lat.camera),
+            "vision": percentiles_us(&lat.vision),
+            "features": percentiles_us(&lat.features),
+            "controller": percentiles_us(&lat.controller),
+            "torque": percentiles_us(&lat.torque),
+        },
+        "tick_lateness_us": percentiles_us(&lat.lateness),
+        "deadline_misses": misses,
+        "incomplete_steps": incomplete_steps,
+        "cleaned_dead_nodes": cleaned,
+        "events": events,
+        "recording": recording,
+    });
+    crate::cli::merge(&mut report, metrics.to_json());
+    let _ = std::fs::remove_dir_all(&run_dir);
+    let code = if let Some(e) = &outcome_error {
+        report["error"] = json!(e);
+        crate::cli::EXIT_FAILURE
+    } else if interrupted || !all_clean || !completed {
+        crate::cli::EXIT_FAILURE
+    } else {
+        crate::cli::EXIT_OK
+    };
+    Ok(RunOutcome {
+        report,
+        code,
+        metrics,
+        trace,
+    })
+}
+
+/// Stops the stages in order — controller and vision first, then the plant
+/// (which brakes) — and reaps them; a stage that does not leave within 2 s
+/// is killed.
+fn shutdown(
+    stages: &mut [Stage],
+    send_cmd: &mut impl FnMut(u32, u32, &mut Option<Recorder>) -> Result<()>,
+    rec: &mut Option<Recorder>,
+) {
+    let _ = send_cmd(CMD_STOP, 0, rec);
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        let mut running = false;
+        for s in stages.iter_mut() {
+            running |= s.poll_exit().is_none();
+        }
+        if !running {
+            break;
+        }
+        if Instant::now() > deadline {
+            for s in stages.iter_mut() {
+                if s.poll_exit().is_none() {
+                    let _ = s.child.kill();
+                    let _ = s.child.wait();
+                    s.exit = Some(137);
+                }
+            }
+            break;
+        }
+        // Reaping has no event to wait on; poll at a coarse period.
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}

@@ -1,0 +1,506 @@
+//! MCAP recording: one channel per service, JSON-schema encoded so Foxglove
+//! opens it, camera frames downsampled as `foxglove.RawImage`. The writer
+//! runs on its own thread; the loop only hands it copies of the samples.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+
+use anyhow::{Context, Result, anyhow};
+use base64::Engine;
+use serde_json::{Value, json};
+use vservo_shm_types::{
+    CameraFrame, Command, Features, GroundTruth, Hello, PlantState, SupervisorStatus, Torque,
+};
+
+/// One thing to record.
+pub enum Record {
+    /// PlantState sample.
+    State(PlantState),
+    /// GroundTruth sample.
+    Truth(GroundTruth),
+    /// Features sample.
+    Features(Features),
+    /// Torque sample.
+    Torque(Torque),
+    /// Command sent by the supervisor.
+    Command(Command, u64),
+    /// Hello received from a stage.
+    Hello(Hello),
+    /// Monitor status.
+    Status(SupervisorStatus),
+    /// A downsampled frame (buffer from the pool).
+    Image(Image),
+    /// A supervisor event (fault, hold, stage death, …).
+    Event {
+        /// Monotonic time (ns).
+        t_ns: u64,
+        /// Short kind, e.g. `safe_hold`.
+        kind: String,
+        /// Free text.
+        detail: String,
+    },
+}
+
+/// A downsampled grey image.
+pub struct Image {
+    /// Step of the frame.
+    pub step: u64,
+    /// Plant publish time (ns).
+    pub t_pub_ns: u64,
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// Pixels, row-major; returned to the pool after writing.
+    pub data: Vec<u8>,
+}
+
+/// How images are recorded.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageOptions {
+    /// Record every Nth frame (0: none).
+    pub every: u64,
+    /// Downsampling factor per side (1: full size).
+    pub scale: u32,
+}
+
+/// The recorder's handle, held by the supervisor loop.
+pub struct Recorder {
+    tx: Option<SyncSender<Record>>,
+    pool_rx: Receiver<Vec<u8>>,
+    thread: Option<JoinHandle<Result<BTreeMap<String, u64>>>>,
+    /// Records dropped because the writer fell behind.
+    pub dropped: u64,
+    /// Image options.
+    pub images: ImageOptions,
+    path: PathBuf,
+}
+
+const TOPICS: &[(&str, &str)] = &[
+    ("state", "/vservo/plant/state"),
+    ("truth", "/vservo/plant/truth"),
+    ("features", "/vservo/vision/features"),
+    ("torque", "/vservo/controller/torque"),
+    ("command", "/vservo/supervisor/command"),
+    ("status", "/vservo/supervisor/status"),
+    ("hello", "/vservo/hello"),
+    ("image", "/vservo/camera/image"),
+    ("event", "/vservo/supervisor/events"),
+];
+
+impl Recorder {
+    /// Opens `path` and starts the writer thread.
+    pub fn start(
+        path: &Path,
+        images: ImageOptions,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<Self> {
+        let file =
+            File::create(path).with_context(|| format!("creating recording {}", path.display()))?;
+        let (tx, rx) = sync_channel::<Record>(1 << 14);
+        let (pool_tx, pool_rx) = sync_channel::<Vec<u8>>(16);
+        for _ in 0..8 {
+            let _ = pool_tx.try_send(Vec::with_capacity(640 * 480));
+        }
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || write_loop(file, rx, pool_tx, metadata))?;
+        Ok(Self {
+            tx: Some(tx),
+            pool_rx,
+            thread: Some(thread),
+            dropped: 0,
+            images,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Hands a record to the writer without blocking; counts it as dropped
+    /// when the writer is behind.
+    pub fn push(&mut self, r: Record) {
+        if let Some(tx) = &self.tx {
+            match tx.try_send(r) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                    self.dropped += 1
+                }
+            }
+        }
+    }
+
+    /// Downsamples `frame` into a pooled buffer and records it, if this step
+    /// is one to record and a buffer is free.
+    pub fn push_frame(&mut self, frame: &CameraFrame) {
+        let every = self.images.every;
+        if every == 0 || !frame.step.is_multiple_of(every) || frame.dropped != 0 {
+            return;
+        }
+        let Ok(mut buf) = self.pool_rx.try_recv() else {
+            self.dropped += 1;
+            return;
+        };
+        let s = self.images.scale.max(1) as usize;
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let (ow, oh) = (w / s, h / s);
+        buf.clear();
+        for oy in 0..oh {
+            for ox in 0..ow {
+                let mut acc = 0u32;
+                for dy in 0..s {
+                    let row = (oy * s + dy) * w + ox * s;
+                    acc += frame.pixels[row..row + s]
+                        .iter()
+                        .map(|&p| p as u32)
+                        .sum::<u32>();
+                }
+                buf.push((acc / (s * s) as u32) as u8);
+            }
+        }
+        self.push(Record::Image(Image {
+            step: frame.step,
+            t_pub_ns: frame.t_pub_ns,
+            width: ow as u32,
+            height: oh as u32,
+            data: buf,
+        }));
+    }
+
+    /// Flushes everything, writes the summary and index, and returns the
+    /// message count per topic.
+    pub fn finish(mut self) -> Result<BTreeMap<String, u64>> {
+        drop(self.tx.take());
+        let t = self.thread.take().expect("finished once");
+        t.join()
+            .map_err(|_| anyhow!("the MCAP writer thread panicked"))?
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+fn time_offset_ns() -> i128 {
+    let wall = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i128)
+        .unwrap_or(0);
+    wall - vservo_shm_types::monotonic_ns() as i128
+}
+
+fn schema(title: &str, props: Value) -> Vec<u8> {
+    serde_json::to_vec(&json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "type": "object",
+        "properties": props,
+    }))
+    .expect("schemas serialise")
+}
+
+fn num() -> Value {
+    json!({"type": "number"})
+}
+fn int() -> Value {
+    json!({"type": "integer"})
+}
+fn arr(n: usize) -> Value {
+    json!({"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n})
+}
+
+fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
+    let stamp = json!({"type": "object", "properties": {"sec": int(), "nsec": int()}});
+    vec![
+        (
+            "state",
+            "vservo.PlantState",
+            schema(
+                "vservo.PlantState",
+                json!({
+            "step": int(), "t_pub_ns": int(), "sim_time": num(), "tick_ns": int(), "q": arr(2), "qd": arr(2),
+            "applied_torque": arr(2), "torque_rx_ns": int(), "hold": int(), "last": int()}),
+            ),
+        ),
+        (
+            "truth",
+            "vservo.GroundTruth",
+            schema(
+                "vservo.GroundTruth",
+                json!({
+            "step": int(), "t_pub_ns": int(), "master_q": arr(2), "master_qd": arr(2), "master_tip": arr(2),
+            "master_tip_dot": arr(2), "master_tip_ddot": arr(2), "pi": arr(4), "pi_dot": arr(4),
+            "pi_ddot": arr(4), "slave_tip": arr(2), "tip_error_m": num()}),
+            ),
+        ),
+        (
+            "features",
+            "vservo.Features",
+            schema(
+                "vservo.Features",
+                json!({
+            "step": int(), "t_pub_ns": int(), "t_frame_rx_ns": int(), "t_vision_ns": int(), "points": arr(4),
+            "depth": num(), "valid": int(), "blobs": int()}),
+            ),
+        ),
+        (
+            "torque",
+            "vservo.Torque",
+            schema(
+                "vservo.Torque",
+                json!({
+            "step": int(), "t_pub_ns": int(), "t_features_rx_ns": int(), "t_ctrl_ns": int(), "tau": arr(2),
+            "saturated": int(), "held": int()}),
+            ),
+        ),
+        (
+            "command",
+            "vservo.Command",
+            schema(
+                "vservo.Command",
+                json!({
+            "seq": int(), "kind": {"type": "string"}, "reason": int()}),
+            ),
+        ),
+        (
+            "status",
+            "vservo.SupervisorStatus",
+            schema(
+                "vservo.SupervisorStatus",
+                json!({
+            "step": int(), "t_pub_ns": int(), "state": {"type": "string"}, "reason": int(), "psi": num(),
+            "r1": num(), "r2": num(), "feature_error": num(), "tip_error": num()}),
+            ),
+        ),
+        (
+            "hello",
+            "vservo.Hello",
+            schema(
+                "vservo.Hello",
+                json!({
+            "role": {"type": "string"}, "pid": int(), "protocol": int(), "state": int(), "step": int(),
+            "t_ns": int(), "deadline_misses": int(), "cpu_ns": int()}),
+            ),
+        ),
+        (
+            "image",
+            "foxglove.RawImage",
+            schema(
+                "foxglove.RawImage",
+                json!({
+            "timestamp": stamp, "frame_id": {"type": "string"}, "width": int(), "height": int(),
+            "encoding": {"type": "string"}, "step": int(),
+            "data": {"type": "string", "contentEncoding": "base64"}}),
+            ),
+        ),
+        (
+            "event",
+            "vservo.Event",
+            schema(
+                "vservo.Event",
+                json!({
+            "t_ns": int(), "kind": {"type": "string"}, "detail": {"type": "string"}}),
+            ),
+        ),
+    ]
+}
+
+fn nan_to_null(v: f64) -> Value {
+    if v.is_finite() { json!(v) } else { Value::Null }
+}
+
+fn role_name(r: u32) -> &'static str {
+    match r {
+        vservo_shm_types::ROLE_PLANT => "plant",
+        vservo_shm_types::ROLE_VISION => "vision",
+        vservo_shm_types::ROLE_CONTROLLER => "controller",
+        vservo_shm_types::ROLE_SUPERVISOR => "supervisor",
+        _ => "unknown",
+    }
+}
+
+fn write_loop(
+    file: File,
+    rx: Receiver<Record>,
+    pool: SyncSender<Vec<u8>>,
+    metadata: BTreeMap<String, String>,
+) -> Result<BTreeMap<String, u64>> {
+    let opts = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Lz4))
+        .profile("vservo");
+    let mut w = opts.create(BufWriter::new(file))?;
+    let mut ids = BTreeMap::new();
+    for (key, name, data) in schemas() {
+        let sid = w.add_schema(name, "jsonschema", &data)?;
+        let topic = TOPICS
+            .iter()
+            .find(|(k, _)| *k == key)
+            .expect("every schema has a topic")
+            .1;
+        let cid = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+        ids.insert(key, cid);
+    }
+    w.write_metadata(&mcap::records::Metadata {
+        name: "vservo.run".into(),
+        metadata,
+    })?;
+    let off = time_offset_ns();
+    let wall = |mono: u64| (mono as i128 + off).max(0) as u64;
+    let mut seq = 0u32;
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let b64 = base64::engine::general_purpose::STANDARD;
+    for r in rx {
+        let (key, t, v) = match r {
+            Record::State(s) => (
+                "state",
+                s.t_pub_ns,
+                json!({
+                "step": s.step, "t_pub_ns": s.t_pub_ns, "sim_time": s.sim_time, "tick_ns": s.tick_ns,
+                "q": s.q, "qd": s.qd, "applied_torque": s.applied_torque, "torque_rx_ns": s.torque_rx_ns,
+                "hold": s.hold, "last": s.last}),
+            ),
+            Record::Truth(g) => {
+                let e = ((g.slave_tip[0] - g.master_tip[0]).powi(2)
+                    + (g.slave_tip[1] - g.master_tip[1]).powi(2))
+                .sqrt();
+                (
+                    "truth",
+                    g.t_pub_ns,
+                    json!({
+                    "step": g.step, "t_pub_ns": g.t_pub_ns, "master_q": g.master_q, "master_qd": g.master_qd,
+                    "master_tip": g.master_tip, "master_tip_dot": g.master_tip_dot,
+                    "master_tip_ddot": g.master_tip_ddot, "pi": g.pi, "pi_dot": g.pi_dot, "pi_ddot": g.pi_ddot,
+                    "slave_tip": g.slave_tip, "tip_error_m": e}),
+                )
+            }
+            Record::Features(f) => (
+                "features",
+                f.t_pub_ns,
+                json!({
+                "step": f.step, "t_pub_ns": f.t_pub_ns, "t_frame_rx_ns": f.t_frame_rx_ns,
+                "t_vision_ns": f.t_vision_ns, "points": f.points.map(nan_to_null), "depth": nan_to_null(f.depth),
+                "valid": f.valid, "blobs": f.blobs}),
+            ),
+            Record::Torque(t) => (
+                "torque",
+                t.t_pub_ns,
+                json!({
+                "step": t.step, "t_pub_ns": t.t_pub_ns, "t_features_rx_ns": t.t_features_rx_ns,
+                "t_ctrl_ns": t.t_ctrl_ns, "tau": t.tau.map(nan_to_null), "saturated": t.saturated, "held": t.held}),
+            ),
+            Record::Command(c, t) => (
+                "command",
+                t,
+                json!({
+                "seq": c.seq,
+                "kind": match c.kind { vservo_shm_types::CMD_START => "start", vservo_shm_types::CMD_HOLD => "hold", vservo_shm_types::CMD_STOP => "stop", _ => "unknown" },
+                "reason": c.reason}),
+            ),
+            Record::Hello(h) => (
+                "hello",
+                h.t_ns,
+                json!({
+                "role": role_name(h.role), "pid": h.pid, "protocol": h.protocol, "state": h.state,
+                "step": h.step, "t_ns": h.t_ns, "deadline_misses": h.deadline_misses, "cpu_ns": h.cpu_ns}),
+            ),
+            Record::Status(s) => (
+                "status",
+                s.t_pub_ns,
+                json!({
+                "step": s.step, "t_pub_ns": s.t_pub_ns,
+                "state": match s.state { 0 => "ok", 1 => "warn", _ => "fault" }, "reason": s.reason,
+                "psi": nan_to_null(s.psi), "r1": nan_to_null(s.r1), "r2": nan_to_null(s.r2),
+                "feature_error": nan_to_null(s.feature_error), "tip_error": nan_to_null(s.tip_error)}),
+            ),
+            Record::Image(img) => {
+                let t = wall(img.t_pub_ns);
+                let v = json!({
+                    "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
+                    "frame_id": "camera", "width": img.width, "height": img.height, "encoding": "mono8",
+                    "step": img.width, "data": b64.encode(&img.data)});
+                let _ = pool.try_send(img.data);
+                ("image", img.t_pub_ns, v)
+            }
+            Record::Event { t_ns, kind, detail } => (
+                "event",
+                t_ns,
+                json!({"t_ns": t_ns, "kind": kind, "detail": detail}),
+            ),
+        };
+        let data = serde_json::to_vec(&v)?;
+        seq = seq.wrapping_add(1);
+        let ts = wall(t);
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ids[key],
+                sequence: seq,
+                log_time: ts,
+                publish_time: ts,
+            },
+            &data,
+        )?;
+        *counts.entry(key.to_string()).or_insert(0) += 1;
+    }
+    w.finish()?;
+    Ok(counts)
+}
+
+/// `vservo inspect`: channels, schemas and message counts of a recording.
+pub fn inspect(path: &Path) -> Result<String> {
+    let buf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let summary = mcap::read::Summary::read(&buf)
+        .with_context(|| format!("{}: not a readable MCAP file", path.display()))?
+        .ok_or_else(|| {
+            anyhow!(
+                "{}: no summary section (the recording was not finished)",
+                path.display()
+            )
+        })?;
+    let stats = summary.stats.as_ref();
+    let mut chans: Vec<_> = summary.channels.values().collect();
+    chans.sort_by_key(|c| c.id);
+    let mut out = format!("{}\n", path.display());
+    if let Some(s) = stats {
+        out += &format!(
+            "  {} messages, {} channels, {:.3} s\n",
+            s.message_count,
+            s.channel_count,
+            (s.message_end_time.saturating_sub(s.message_start_time)) as f64 * 1e-9
+        );
+    }
+    out += &format!(
+        "  {:<28} {:<26} {:<10} {:>10}\n",
+        "topic", "schema", "encoding", "messages"
+    );
+    for c in chans {
+        let n = stats
+            .and_then(|s| s.channel_message_counts.get(&c.id))
+            .copied()
+            .unwrap_or(0);
+        let schema = c
+            .schema
+            .as_ref()
+            .map(|s| format!("{} ({})", s.name, s.encoding))
+            .unwrap_or_default();
+        out += &format!(
+            "  {:<28} {:<26} {:<10} {:>10}\n",
+            c.topic, schema, c.message_encoding, n
+        );
+    }
+    Ok(out)
+}
+
+/// Message counts per topic of a finished recording.
+pub fn message_counts(path: &Path) -> Result<BTreeMap<String, u64>> {
+    let buf = std::fs::read(path)?;
+    let summary = mcap::read::Summary::read(&buf)?.ok_or_else(|| anyhow!("no summary"))?;
+    let mut out = BTreeMap::new();
+    if let Some(s) = &summary.stats {
+        for c in summary.channels.values() {
+            out.insert(
+                c.topic.clone(),
+                s.channel_message_counts.get(&c.id).copied().unwrap_or(0),
+            );
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,219 @@
+//! The four-process loop over real iceoryx2 shared memory: the supervisor
+//! launches plant, vision and controller as processes of the real executable.
+
+use std::io::{BufRead, BufReader};
+use std::process::Stdio;
+
+use vservo_tests::{alive, instance, report, scratch, vservo};
+
+fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
+    let r = dir.join("sim.json");
+    let out = vservo()
+        .arg("sim")
+        .args(args)
+        .arg("--report")
+        .arg(&r)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    report(&r)
+}
+
+fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
+    let r = dir.join(format!("{name}.json"));
+    let out = vservo()
+        .arg("run")
+        .args(args)
+        .args(["--instance", &instance(name), "--report"])
+        .arg(&r)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    let code = out.status.code().unwrap_or(-1);
+    let v = if r.exists() {
+        report(&r)
+    } else {
+        serde_json::Value::Null
+    };
+    (code, v, err)
+}
+
+fn assert_all_exited(v: &serde_json::Value) {
+    for p in v["processes"].as_array().expect("processes") {
+        let pid = p["pid"].as_u64().unwrap() as u32;
+        assert!(!alive(pid), "{} (pid {pid}) is still running", p["role"]);
+    }
+}
+
+#[test]
+fn lockstep_run_equals_the_in_process_sim() {
+    let dir = scratch("lockstep");
+    for args in [
+        &[
+            "--scenario",
+            "paper",
+            "--law",
+            "full",
+            "--maneuver-time",
+            "5",
+        ][..],
+        &["--scenario", "certified", "--maneuver-time", "3"][..],
+    ] {
+        let sim = sim_digest(&dir, args);
+        let (code, v, err) = run(&dir, "lock", args);
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(v["mode"], "lockstep");
+        assert_eq!(v["steps"], sim["steps"]);
+        // Bit for bit: the digest folds in every state and torque.
+        assert_eq!(v["trajectory_digest"], sim["trajectory_digest"], "{args:?}");
+        assert_eq!(v["tip_error_mm"]["max"], sim["tip_error_mm"]["max"]);
+        let procs = v["processes"].as_array().unwrap();
+        assert_eq!(procs.len(), 3);
+        assert!(procs.iter().all(|p| p["exit_code"] == 0), "{procs:?}");
+        let steps = v["steps"].as_u64().unwrap();
+        assert_eq!(v["messages"]["controller/torque"].as_u64(), Some(steps + 1));
+        assert!(v["latency_us"]["p50"].as_f64().unwrap() > 0.0);
+        assert_all_exited(&v);
+    }
+}
+
+#[test]
+fn realtime_run_accounts_for_every_step() {
+    let dir = scratch("realtime");
+    let (code, v, err) = run(
+        &dir,
+        "rt",
+        &[
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "1",
+            "--law",
+            "full",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["mode"], "realtime");
+    let steps = v["steps"].as_u64().unwrap();
+    assert_eq!(steps, 3000);
+    assert_eq!(v["messages"]["plant/state"].as_u64(), Some(steps + 1));
+    // Each step's torque either arrived in time or was counted as a miss.
+    let misses = v["deadline_misses"].as_u64().unwrap();
+    let torques = v["messages"]["controller/torque"].as_u64().unwrap();
+    assert!(
+        torques + misses >= steps,
+        "torques {torques} + misses {misses} < {steps}"
+    );
+    assert!(v["tick_lateness_us"]["count"].as_u64().unwrap() > steps);
+    assert_all_exited(&v);
+}
+
+#[test]
+fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
+    let dir = scratch("sigint");
+    let rec = dir.join("run.mcap");
+    let rep = dir.join("run.json");
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "20",
+            "--progress-every",
+            "0.5",
+        ])
+        .args(["--instance", &instance("sigint"), "--record"])
+        .arg(&rec)
+        .arg("--report")
+        .arg(&rep)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    // Mid-run: the supervisor reports progress every 0.5 s of the run.
+    let started = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .any(|l| l.contains("step 500 of"));
+    assert!(started, "the run never got going");
+    // SAFETY: sending SIGINT to our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "an interrupted run is not a completed one"
+    );
+    let v = report(&rep);
+    assert_eq!(v["interrupted"], true);
+    assert_all_exited(&v);
+    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for topic in [
+        "/vservo/plant/state",
+        "/vservo/controller/torque",
+        "/vservo/camera/image",
+        "/vservo/supervisor/events",
+    ] {
+        assert!(text.contains(topic), "{topic} missing in\n{text}");
+    }
+    let n = v["recording"]["messages"]["state"].as_u64().unwrap();
+    assert!(n > 0 && n == v["messages"]["plant/state"].as_u64().unwrap());
+}
+
+#[test]
+fn a_stage_that_fails_at_start_is_reported_by_name() {
+    let dir = scratch("failstart");
+    let out = vservo()
+        .args([
+            "run",
+            "--maneuver-time",
+            "1",
+            "--instance",
+            &instance("failstart"),
+        ])
+        .env("VSERVO_CONTROLLER_ARGS", "--fail-at-start")
+        .output()
+        .unwrap();
+    let _ = dir;
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("stage controller exited") && err.contains("--fail-at-start"),
+        "{err}"
+    );
+}
+
+#[test]
+fn two_instances_run_side_by_side() {
+    let dir = scratch("parallel");
+    let args = [
+        "--scenario",
+        "paper",
+        "--maneuver-time",
+        "2",
+        "--law",
+        "simplified",
+    ];
+    let sim = sim_digest(&dir, &args);
+    let d1 = dir.clone();
+    let a = std::thread::spawn(move || run(&d1, "para", &args));
+    let (c2, v2, e2) = run(&dir, "parb", &args);
+    let (c1, v1, e1) = a.join().unwrap();
+    assert_eq!(c1, 0, "{e1}");
+    assert_eq!(c2, 0, "{e2}");
+    assert_ne!(v1["instance"], v2["instance"]);
+    assert_eq!(v1["trajectory_digest"], sim["trajectory_digest"]);
+    assert_eq!(v2["trajectory_digest"], sim["trajectory_digest"]);
+}
