@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::{Law, Scenario};
 use vservo_shm_types::{
     Features, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_CONTROLLER, ServiceNames,
@@ -38,13 +38,15 @@ impl<T: Copy + Default> StepRing<T> {
 }
 
 /// Runs the controller until told to stop or orphaned; returns torques sent.
-/// `spin`: how long to poll for the next features before blocking (lockstep).
+/// `spin`: lockstep, how long to poll for the next features before blocking;
+/// realtime, how early to start polling before they are due.
 pub fn run(
     sc: &Scenario,
     law: Option<Law>,
     names: &ServiceNames,
     parent: Option<u32>,
     spin: Duration,
+    mode: Mode,
 ) -> Result<u64> {
     let node = vservo_ipc::node("vservo-controller")?;
     let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
@@ -66,13 +68,20 @@ pub fn run(
     let mut truths = StepRing::<GroundTruth>::new();
     let mut sent = 0u64;
     let mut last_beat = 0u64;
+    let period_ns = (sc.dt() * 1e9).round() as u64;
+    let mut expected: Option<u64> = None;
     if !link.ready_and_wait_start()? {
         return Ok(0);
     }
     loop {
-        features_in.spin_then_wait(spin, Duration::from_millis(10))?;
+        match mode {
+            Mode::Lockstep => features_in.spin_then_wait(spin, Duration::from_millis(10))?,
+            Mode::Realtime => features_in.await_near(expected, spin, Duration::from_millis(10))?,
+        };
         while let Some(f) = features_in.take()? {
             let rx = monotonic_ns();
+            // Features come a camera and a vision hop after the plant's tick.
+            expected = Some(f.t_vision_ns.max(f.t_pub_ns) + period_ns);
             while let Some(s) = state_in.take()? {
                 states.put(s.step, s);
             }

@@ -173,12 +173,48 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         self.notify()
     }
 
+    /// Loans a sample to fill in place now and send later with
+    /// [`Outbox::send_loaned`] (the plant renders a frame before its tick).
+    pub fn loan(&self) -> Result<Loaned<T>> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+        Ok(Loaned { sample })
+    }
+
+    /// Sends a loaned sample that the caller has fully initialised, and
+    /// wakes the subscribers.
+    ///
+    /// # Safety
+    /// Every byte of the payload must have been written.
+    pub unsafe fn send_loaned(&self, l: Loaned<T>) -> Result<()> {
+        // SAFETY: the caller initialised the payload.
+        let sample = unsafe { l.sample.assume_init() };
+        sample
+            .send()
+            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+        self.notify()
+    }
+
     /// Wakes the subscribers without sending.
     pub fn notify(&self) -> Result<()> {
         self.notifier
             .notify()
             .map(|_| ())
             .map_err(|e| anyhow!("notify on {}: {e:?}", self.name))
+    }
+}
+
+/// A sample loaned from an [`Outbox`], not yet sent.
+pub struct Loaned<T: Debug + ZeroCopySend + 'static> {
+    sample: iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Loaned<T> {
+    /// The payload in shared memory.
+    pub fn payload_mut(&mut self) -> &mut MaybeUninit<T> {
+        self.sample.payload_mut()
     }
 }
 
@@ -298,6 +334,34 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         }
         if timeout.is_zero() {
             return Ok(false);
+        }
+        self.wait(timeout)
+    }
+
+    /// Realtime: the next sample is due near `expected_ns` (the previous
+    /// one's time plus a period). Sleeps on the clock until `guard` before
+    /// it, then polls as [`Inbox::spin_then_wait`] does for up to
+    /// `2 × guard`, then blocks for `timeout`. A sample already queued is
+    /// taken at once. This keeps the per-hop wake-up off the critical path
+    /// for a few percent of a CPU.
+    pub fn await_near(
+        &self,
+        expected_ns: Option<u64>,
+        guard: Duration,
+        timeout: Duration,
+    ) -> Result<bool> {
+        if self.subscriber.has_samples().unwrap_or(false) {
+            return Ok(true);
+        }
+        if let Some(e) = expected_ns {
+            let g = guard.as_nanos() as u64;
+            let now = vservo_shm_types::monotonic_ns();
+            // Only when the expected time is near: a stale estimate must not
+            // put the stage to sleep for long.
+            if e > now + g && e < now + 20 * g.max(50_000) {
+                sleep_until(e - g);
+            }
+            return self.spin_then_wait(2 * guard, timeout);
         }
         self.wait(timeout)
     }
@@ -429,6 +493,19 @@ pub fn pin_to_cpu(cpu: usize) -> bool {
 /// Number of CPUs this process may run on.
 pub fn cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Sleeps until `guard` before the absolute time `deadline_ns`, then polls
+/// the clock up to it: a wake-up exactly on the tick, not one timer latency
+/// (tens of µs on a virtual machine) after it.
+pub fn sleep_until_precise(deadline_ns: u64, guard: Duration) {
+    let g = guard.as_nanos() as u64;
+    if deadline_ns > g {
+        sleep_until(deadline_ns - g);
+    }
+    while vservo_shm_types::monotonic_ns() < deadline_ns && !stop_requested() {
+        std::hint::spin_loop();
+    }
 }
 
 /// CPU time (user + system) of this process so far, in nanoseconds.

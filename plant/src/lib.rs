@@ -136,12 +136,29 @@ impl Plant {
         };
     }
 
-    /// Renders the camera image of the current step in place into `frame`.
+    /// Renders the camera image of the current step in place into `frame`:
+    /// [`Plant::prepare_frame`] then [`Plant::draw_frame`].
     pub fn render<'a>(
         &mut self,
         t_pub_ns: u64,
         frame: &'a mut MaybeUninit<CameraFrame>,
     ) -> &'a mut CameraFrame {
+        let f = self.renderer.prepare(frame);
+        self.draw_frame(t_pub_ns, f);
+        f
+    }
+
+    /// Writes the background of a frame (every byte of it); independent of
+    /// the state, so it can be done ahead of the step.
+    pub fn prepare_frame<'a>(
+        &mut self,
+        frame: &'a mut MaybeUninit<CameraFrame>,
+    ) -> &'a mut CameraFrame {
+        self.renderer.prepare(frame)
+    }
+
+    /// Draws the target as seen from the current state into a prepared frame.
+    pub fn draw_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
         let tip = self.arm.tip(&self.state.q);
         let phi = self.state.q[0] + self.state.q[1];
         let (cu, cv) = self.camera.principal_point();
@@ -149,7 +166,7 @@ impl Plant {
         let a = self.camera.project(&tip, phi, &Vector2::new(pi[0], pi[1]));
         let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
         let dots = [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])];
-        self.renderer.render(frame, self.step, t_pub_ns, &dots)
+        self.renderer.draw(frame, self.step, t_pub_ns, &dots);
     }
 
     /// Integrates from step k to k + 1 with `torque` held over the step

@@ -9,7 +9,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink, sleep_until};
+use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_shm_types::{
     CameraFrame, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames,
@@ -29,7 +29,9 @@ pub struct PlantOptions {
     pub parent: Option<u32>,
     /// Timer slack to request in realtime mode (ns).
     pub timer_slack_ns: u64,
-    /// Lockstep: how long to spin for Torque k before blocking.
+    /// Lockstep: how long to spin for Torque k before blocking. Realtime:
+    /// how long before each tick to stop sleeping and poll the clock
+    /// (0: plain absolute sleep).
     pub spin: Duration,
 }
 
@@ -70,13 +72,20 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let t0 = monotonic_ns() + 2 * period_ns;
     let mut tau = [0.0f64; 2];
     let mut last_beat = 0u64;
+    let mut next = frame_out.loan()?;
+    plant.prepare_frame(next.payload_mut());
     loop {
         let k = plant.step();
         let tick = t0 + k * period_ns;
+        // The frame of step k is rendered into shared memory first — the
+        // camera's exposure and read-out — and published with the state at
+        // the tick (in realtime) or at once (lockstep).
+        // SAFETY: `next` was prepared (every byte written) when it was loaned.
+        plant.draw_frame(0, unsafe { next.payload_mut().assume_init_mut() });
+        let mut frame = next;
         if opts.mode == Mode::Realtime {
-            sleep_until(tick);
+            vservo_ipc::sleep_until_precise(tick, opts.spin);
         }
-        // Torque k − 1 was applied over the step that led here; publish step k.
         let t_pub = monotonic_ns();
         let mut state = PlantState::default();
         let mut truth = GroundTruth::default();
@@ -84,11 +93,16 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         if opts.mode == Mode::Realtime {
             state.tick_ns = tick;
         }
+        // SAFETY: render initialised the whole frame; only its time stamp changes.
+        unsafe { frame.payload_mut().assume_init_mut().t_pub_ns = t_pub };
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
-        frame_out.send_in_place(|f| {
-            plant.render(t_pub, f);
-        })?;
+        // SAFETY: the frame was fully rendered above.
+        unsafe { frame_out.send_loaned(frame)? };
+        // The next frame's background is written while vision and the
+        // controller work on this one.
+        next = frame_out.loan()?;
+        plant.prepare_frame(next.payload_mut());
         exit.last_step = k;
         if t_pub - last_beat > 50_000_000 {
             link.hello(HELLO_ALIVE, k, exit.deadline_misses)?;
@@ -97,14 +111,14 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         let got = match opts.mode {
             Mode::Lockstep => wait_torque(&torque_in, &link, &mut plant, k, opts.spin)?,
             Mode::Realtime => {
-                sleep_until(tick + period_ns);
-                match newest_torque(&torque_in, k)? {
-                    Some(t) => Some(t),
-                    None => {
-                        exit.deadline_misses += 1;
-                        None
-                    }
+                // Torque k counts if it is in by tick k + 1 (less a 50 µs
+                // margin in which the step is integrated); the integration
+                // happens before the sleep, so publishing k + 1 is on the tick.
+                let got = wait_torque_until(&torque_in, k, tick + period_ns, opts.spin)?;
+                if got.is_none() {
+                    exit.deadline_misses += 1;
                 }
+                got
             }
         };
         match link.poll()? {
@@ -171,16 +185,30 @@ fn wait_torque(
     }
 }
 
-/// Realtime: the newest torque in the queue if it answers step k.
-fn newest_torque(inbox: &Inbox<Torque>, k: u64) -> Result<Option<(Torque, u64)>> {
-    inbox.drain_events()?;
-    let mut found = None;
-    while let Some(t) = inbox.take()? {
-        if t.step == k {
-            found = Some((t, monotonic_ns()));
+/// Realtime: waits on the torque event for Torque k until shortly before
+/// `deadline_ns`, so its arrival time is measured, not rounded up to the tick.
+fn wait_torque_until(
+    inbox: &Inbox<Torque>,
+    k: u64,
+    deadline_ns: u64,
+    spin: Duration,
+) -> Result<Option<(Torque, u64)>> {
+    // Leave the last 50 µs to the absolute sleep, which is the precise one.
+    const MARGIN_NS: u64 = 50_000;
+    // Torque k is due within tens of µs of the frame: poll for it first.
+    inbox.spin_then_wait(2 * spin, Duration::ZERO)?;
+    loop {
+        while let Some(t) = inbox.take()? {
+            if t.step == k {
+                return Ok(Some((t, monotonic_ns())));
+            }
         }
+        let now = monotonic_ns();
+        if now + MARGIN_NS >= deadline_ns || vservo_ipc::stop_requested() {
+            return Ok(None);
+        }
+        inbox.wait(Duration::from_nanos(deadline_ns - MARGIN_NS - now))?;
     }
-    Ok(found)
 }
 
 /// The supervisor is gone: engage the damping brake and integrate 50 ms of it

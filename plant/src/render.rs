@@ -45,6 +45,7 @@ pub struct Renderer {
     tmp: Vec<f32>,
     kernel: Vec<f32>,
     noise: Vec<f32>,
+    noise_offset: usize,
     rng: SplitMix64,
 }
 
@@ -80,13 +81,15 @@ impl Renderer {
             tmp: vec![0.0; MAX_PATCH * MAX_PATCH],
             kernel,
             noise,
+            noise_offset: 0,
             rng,
         }
     }
 
     /// Renders dots centred at pixel coordinates `dots` (column u, row v; pixel
     /// i covers [i − 0.5, i + 0.5]) into `frame`, writing every byte of it,
-    /// and returns the now initialised frame.
+    /// and returns the now initialised frame: [`Renderer::prepare`] then
+    /// [`Renderer::draw`].
     pub fn render<'a>(
         &mut self,
         frame: &'a mut MaybeUninit<CameraFrame>,
@@ -94,13 +97,22 @@ impl Renderer {
         t_pub_ns: u64,
         dots: &[(f64, f64); 2],
     ) -> &'a mut CameraFrame {
+        let f = self.prepare(frame);
+        self.draw(f, step, t_pub_ns, dots);
+        f
+    }
+
+    /// Writes the header and the background (with its noise) into every byte
+    /// of `frame`. It depends on nothing of the arm's state, so the plant does
+    /// it while it waits for the torque, off the loop's critical path.
+    pub fn prepare<'a>(&mut self, frame: &'a mut MaybeUninit<CameraFrame>) -> &'a mut CameraFrame {
         let ptr = frame.as_mut_ptr();
-        // SAFETY: every field of the repr(C) frame is written below before
-        // the reference is formed; the struct has no padding (size test in
+        // SAFETY: every field of the repr(C) frame is written before the
+        // reference is formed; the struct has no padding (size test in
         // shm-types) and all its fields accept any bit pattern.
         unsafe {
-            (&raw mut (*ptr).step).write(step);
-            (&raw mut (*ptr).t_pub_ns).write(t_pub_ns);
+            (&raw mut (*ptr).step).write(0);
+            (&raw mut (*ptr).t_pub_ns).write(0);
             (&raw mut (*ptr).width).write(self.p.width as u32);
             (&raw mut (*ptr).height).write(self.p.height as u32);
             (&raw mut (*ptr).dropped).write(0);
@@ -111,13 +123,35 @@ impl Renderer {
         }
         // SAFETY: fully initialised above.
         let frame = unsafe { frame.assume_init_mut() };
+        if !self.noise.is_empty() {
+            self.noise_offset = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
+            let n = self.p.width * self.p.height;
+            let bg = self.p.background as f32;
+            for (i, p) in frame.pixels[..n].iter_mut().enumerate() {
+                *p = (bg + self.noise_at(i) + 0.5).clamp(0.0, 255.0) as u8;
+            }
+        }
+        frame
+    }
+
+    /// Draws the dots into a prepared frame and stamps it.
+    pub fn draw(
+        &mut self,
+        frame: &mut CameraFrame,
+        step: u64,
+        t_pub_ns: u64,
+        dots: &[(f64, f64); 2],
+    ) {
+        frame.step = step;
+        frame.t_pub_ns = t_pub_ns;
         for &(u, v) in dots {
             self.draw_dot(&mut frame.pixels, u, v);
         }
-        if !self.noise.is_empty() {
-            self.add_noise(&mut frame.pixels);
-        }
-        frame
+    }
+
+    /// The noise sample of pixel `i` in the current frame.
+    fn noise_at(&self, i: usize) -> f32 {
+        self.noise[(self.noise_offset + i) & (NOISE_LEN - 1)]
     }
 
     fn draw_dot(&mut self, px: &mut [u8], cu: f64, cv: f64) {
@@ -167,6 +201,7 @@ impl Renderer {
         }
         let amp = (self.p.level - self.p.background) as f32;
         let bg = self.p.background as f32;
+        let (noise_tab, noise_off) = (&self.noise, self.noise_offset);
         for j in 0..side {
             let v = v0 + j as i64;
             if v < 0 || v >= h {
@@ -180,23 +215,15 @@ impl Renderer {
                 let c = patch[j * side + i];
                 if c > 0.0 {
                     let idx = v as usize * self.p.width + u as usize;
-                    let val = (bg + amp * c + 0.5) as u8;
+                    let noise = if noise_tab.is_empty() {
+                        0.0
+                    } else {
+                        noise_tab[(noise_off + idx) & (NOISE_LEN - 1)]
+                    };
+                    let val = (bg + amp * c + noise + 0.5).clamp(0.0, 255.0) as u8;
+                    // Where two dots would overlap, the brighter pixel wins.
                     px[idx] = px[idx].max(val);
                 }
-            }
-        }
-    }
-
-    fn add_noise(&mut self, px: &mut [u8]) {
-        let n = self.p.width * self.p.height;
-        let off = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
-        let take = n.min(NOISE_LEN - off);
-        let (a, b) = px[..n].split_at_mut(take);
-        add(a, &self.noise[off..off + take]);
-        add(b, &self.noise[..n - take]);
-        fn add(px: &mut [u8], noise: &[f32]) {
-            for (p, &z) in px.iter_mut().zip(noise) {
-                *p = (*p as f32 + z + 0.5).clamp(0.0, 255.0) as u8;
             }
         }
     }

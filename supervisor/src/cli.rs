@@ -131,9 +131,11 @@ enum Command {
         /// the plant gets one and vision, controller and supervisor share another).
         #[arg(long)]
         no_pin: bool,
-        /// Lockstep: µs each stage polls for its next input (yielding the CPU) before blocking (0: always block).
-        #[arg(long, default_value_t = 200)]
-        spin_us: u64,
+        /// Lockstep: µs each stage polls for its next input (yielding the CPU)
+        /// before blocking (0: always block). Realtime: default 60; µs before an
+        /// input is due (or a tick) at which a stage stops sleeping and polls.
+        #[arg(long)]
+        spin_us: Option<u64>,
         /// Print a progress line to stderr every S simulated seconds.
         #[arg(long, value_name = "S")]
         progress_every: Option<f64>,
@@ -144,6 +146,14 @@ enum Command {
     Vision(StageArgs),
     /// The controller stage (started by `vservo run`).
     Controller(StageArgs),
+    /// Compute the stability certificate of Theorems 1–2 along the scenario's nominal trajectory.
+    Certify {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Write the certificate as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// List the channels, schemas and message counts of an MCAP recording.
     Inspect {
         /// The recording.
@@ -288,7 +298,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 timer_slack_ns,
                 keep_trace: plot.is_some(),
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
-                spin_us,
+                spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
                 progress_every,
             };
             cmd_run(&sc, &opts, report.as_deref(), plot.as_deref())
@@ -317,6 +327,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 &vservo_shm_types::ServiceNames::new(&a.instance),
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
+                parse_mode(&a.mode)?,
             )?;
             Ok(EXIT_OK)
         }
@@ -329,7 +340,17 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 &vservo_shm_types::ServiceNames::new(&a.instance),
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
+                parse_mode(&a.mode)?,
             )?;
+            Ok(EXIT_OK)
+        }
+        Command::Certify { scenario, json } => {
+            let sc = load_scenario(&scenario.scenario, scenario.maneuver_time)?;
+            let c = crate::certificate::certify(&sc);
+            print!("{}", crate::certificate::render(&c, &sc.name));
+            if let Some(p) = json {
+                write_json(&p, &c.to_json())?;
+            }
             Ok(EXIT_OK)
         }
         Command::Inspect { file } => {

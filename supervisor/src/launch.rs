@@ -168,9 +168,7 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
     if opts.pin {
         cmd.args(["--cpu", &cpu_of(role).to_string()]);
     }
-    if opts.mode == Mode::Lockstep {
-        cmd.args(["--spin-us", &opts.spin_us.to_string()]);
-    }
+    cmd.args(["--spin-us", &opts.spin_us.to_string()]);
     if let Some(t) = opts.maneuver_time {
         cmd.args(["--maneuver-time", &t.to_string()]);
     }
@@ -627,7 +625,7 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "instance": opts.instance,
         "transport": "iceoryx2",
         "pinned": opts.pin,
-        "spin_us": if opts.mode == Mode::Lockstep { opts.spin_us } else { 0 },
+        "spin_us": opts.spin_us,
         "maneuver_time_s": sc.master.maneuver_time,
         "steps": next.saturating_sub(1),
         "steps_per_s": next as f64 / wall,

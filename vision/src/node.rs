@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_shm_types::{
     CameraFrame, Features, HELLO_ALIVE, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
@@ -14,12 +14,14 @@ use vservo_shm_types::{
 use crate::Vision;
 
 /// Runs vision until told to stop or orphaned; returns frames handled.
-/// `spin`: how long to poll for the next frame before blocking (lockstep).
+/// `spin`: lockstep, how long to poll for the next frame before blocking;
+/// realtime, how early to start polling before the frame is due.
 pub fn run(
     sc: &Scenario,
     names: &ServiceNames,
     parent: Option<u32>,
     spin: Duration,
+    mode: Mode,
 ) -> Result<u64> {
     let node = vservo_ipc::node("vservo-vision")?;
     let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
@@ -28,15 +30,21 @@ pub fn run(
     let mut vision = Vision::new(sc);
     let mut handled = 0u64;
     let mut last_beat = 0u64;
+    let period_ns = (sc.dt() * 1e9).round() as u64;
+    let mut expected: Option<u64> = None;
     if !link.ready_and_wait_start()? {
         return Ok(0);
     }
     loop {
-        frames.spin_then_wait(spin, Duration::from_millis(10))?;
+        match mode {
+            Mode::Lockstep => frames.spin_then_wait(spin, Duration::from_millis(10))?,
+            Mode::Realtime => frames.await_near(expected, spin, Duration::from_millis(10))?,
+        };
         // Every frame in order: lockstep has one in flight, and skipping
         // frames would make the run differ from the in-process one.
         while let Some(sample) = frames.receive()? {
             let rx = monotonic_ns();
+            expected = Some(sample.payload().t_pub_ns + period_ns);
             let mut f = Features::default();
             vision.step(sample.payload(), 0, &mut f);
             drop(sample);

@@ -1,0 +1,691 @@
+//! The stability certificate of Theorems 1 and 2 (SPEC §4): the trajectory
+//! extremes σ_Rm, γ, σ_m, σ_TM, χ_M and ν, the H∞ norm of t(s), the
+//! stabilizing solution P_o of Riccati (9), β̃, ρ, condition (11) and the
+//! Lyapunov balls R1 < R2. Plain nalgebra code, no I/O.
+
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2};
+use serde_json::{Value, json};
+use vservo_model::linalg::{damped_pinv, singular_values_2};
+use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
+
+/// Inputs of the certificate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    /// β (rad/s).
+    pub beta: f64,
+    /// κ01.
+    pub kappa01: f64,
+    /// κ02.
+    pub kappa02: f64,
+    /// ς (px/rad).
+    pub varsigma: f64,
+}
+
+/// Extremes of the Jacobians and of the target acceleration along a trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extremes {
+    /// min σ_min(J_R) (px/rad).
+    pub sigma_rm: f64,
+    /// min σ_min(J) (J = [J_R J_T], its smallest of min(f, n + 4) values).
+    pub sigma_m: f64,
+    /// max σ_max(J_T) (px/m).
+    pub sigma_tm: f64,
+    /// max ‖Π̈‖ (m/s²).
+    pub chi_m: f64,
+    /// max sqrt(Σ_i ‖N_i‖²), N_i = ∂j_i/∂(q, Π).
+    pub nu: f64,
+    /// max ‖Δ‖ = ‖I − J_R J_R#‖.
+    pub delta_max: f64,
+    /// Samples taken.
+    pub samples: usize,
+}
+
+/// The certificate and every intermediate quantity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certificate {
+    /// Inputs.
+    pub inputs: Inputs,
+    /// Feature set (f).
+    pub feature_set: FeatureSet,
+    /// Trajectory extremes.
+    pub extremes: Extremes,
+    /// γ = ς² / (ς² + σ_Rm²).
+    pub gamma: f64,
+    /// Condition (8): A_o + I Hurwitz.
+    pub cond8: bool,
+    /// ‖t‖∞.
+    pub hinf_norm: f64,
+    /// Frequency of the peak of |t(jω)| (rad/s).
+    pub hinf_peak_rad_s: f64,
+    /// P_o (stabilizing solution of (9)), when it exists.
+    pub p_o: Option<Matrix2<f64>>,
+    /// Frobenius norm of the residual of (9) at P_o.
+    pub riccati_residual: Option<f64>,
+    /// Eigenvalues of P_o (ascending).
+    pub p_o_eigenvalues: Option<(f64, f64)>,
+    /// β̃ = β / sqrt(P_o[2,2]).
+    pub beta_tilde: Option<f64>,
+    /// ρ = σ_m² β̃ / ν (Theorem 1, law 4).
+    pub rho: Option<f64>,
+    /// Right-hand side of (11): (2/σ_m) sqrt(ν σ_TM χ_M).
+    pub cond11_threshold: f64,
+    /// R1 (Theorem 2), only when certified.
+    pub r1: Option<f64>,
+    /// R2 (Theorem 2), only when certified.
+    pub r2: Option<f64>,
+    /// Failed assumptions and checks, as sentences.
+    pub failed: Vec<String>,
+}
+
+impl Certificate {
+    /// Whether Theorem 2 gives R1 and R2 for this scenario.
+    pub fn certified(&self) -> bool {
+        self.failed.is_empty() && self.r1.is_some()
+    }
+
+    /// The JSON form (`vservo certify --json`).
+    pub fn to_json(&self) -> Value {
+        let e = &self.extremes;
+        json!({
+            "inputs": {
+                "beta": self.inputs.beta,
+                "kappa01": self.inputs.kappa01,
+                "kappa02": self.inputs.kappa02,
+                "varsigma": self.inputs.varsigma,
+            },
+            "feature_set": self.feature_set.name(),
+            "samples": e.samples,
+            "sigma_rm": e.sigma_rm,
+            "gamma": self.gamma,
+            "sigma_m": e.sigma_m,
+            "sigma_tm": e.sigma_tm,
+            "chi_m": e.chi_m,
+            "nu": e.nu,
+            "delta_max": e.delta_max,
+            "cond8": self.cond8,
+            "hinf_norm": self.hinf_norm,
+            "hinf_peak_rad_s": self.hinf_peak_rad_s,
+            "p_o": self.p_o.map(|p| vec![p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]]),
+            "riccati_residual": self.riccati_residual,
+            "p_o_eigenvalues": self.p_o_eigenvalues.map(|(a, b)| vec![a, b]),
+            "beta_tilde": self.beta_tilde,
+            "rho": self.rho,
+            "cond11_threshold": self.cond11_threshold,
+            "r1": self.r1,
+            "r2": self.r2,
+            "certified": self.certified(),
+            "failed": self.failed,
+        })
+    }
+}
+
+/// A_o = [[0, 1], [−κ01, −κ02]].
+pub fn a_o(kappa01: f64, kappa02: f64) -> Matrix2<f64> {
+    Matrix2::new(0.0, 1.0, -kappa01, -kappa02)
+}
+
+/// |t(jω)| for t(s) = Bᵀ A_o [s I − (A_o + I)]⁻¹ B, from the closed form
+/// t(s) = −(κ02 s + κ01 − κ02) / (s² + (κ02 − 2) s + κ01 − κ02 + 1).
+pub fn t_magnitude(kappa01: f64, kappa02: f64, w: f64) -> f64 {
+    let num = ((kappa01 - kappa02).powi(2) + (kappa02 * w).powi(2)).sqrt();
+    let re = kappa01 - kappa02 + 1.0 - w * w;
+    let im = (kappa02 - 2.0) * w;
+    num / (re * re + im * im).sqrt()
+}
+
+/// |t(jω)| evaluated from the state-space form, independently of the closed form.
+pub fn t_magnitude_state_space(kappa01: f64, kappa02: f64, w: f64) -> f64 {
+    let a = a_o(kappa01, kappa02) + Matrix2::identity();
+    // (jω I − A)⁻¹ B for a 2×2 real A, written out in complex arithmetic.
+    let (a11, a12, a21, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+    // M = jωI − A; det = (jω − a11)(jω − a22) − a12 a21.
+    let det_re = -w * w + a11 * a22 - a12 * a21;
+    let det_im = -w * (a11 + a22);
+    // adj(M) B = [a12; jω − a11]; C = Bᵀ A_o = [−κ01, −κ02].
+    let num_re = -kappa01 * a12 + -kappa02 * (-a11);
+    let num_im = -kappa02 * w;
+    (num_re * num_re + num_im * num_im).sqrt() / (det_re * det_re + det_im * det_im).sqrt()
+}
+
+/// ‖t‖∞ and the frequency of its peak: a log-spaced sweep over
+/// 10⁻⁴…10⁴ rad/s refined by golden-section search.
+pub fn hinf_norm(kappa01: f64, kappa02: f64) -> (f64, f64) {
+    let f = |w: f64| t_magnitude(kappa01, kappa02, w);
+    let mut best = (f(0.0), 0.0);
+    let n = 8000;
+    let mut best_i = 0usize;
+    let wi = |i: usize| 10f64.powf(-4.0 + 8.0 * i as f64 / n as f64);
+    for i in 0..=n {
+        let v = f(wi(i));
+        if v > best.0 {
+            best = (v, wi(i));
+            best_i = i;
+        }
+    }
+    if best.1 > 0.0 {
+        let (mut lo, mut hi) = (wi(best_i.saturating_sub(1)), wi((best_i + 1).min(n)));
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..200 {
+            let a = hi - g * (hi - lo);
+            let b = lo + g * (hi - lo);
+            if f(a) > f(b) {
+                hi = b;
+            } else {
+                lo = a;
+            }
+        }
+        let w = 0.5 * (lo + hi);
+        if f(w) > best.0 {
+            best = (f(w), w);
+        }
+    }
+    best
+}
+
+/// The residual (A_o + I)ᵀ P + P (A_o + I) + γ² P B Bᵀ P + A_oᵀ B Bᵀ A_o of (9).
+pub fn riccati_residual(p: &Matrix2<f64>, kappa01: f64, kappa02: f64, gamma: f64) -> Matrix2<f64> {
+    let ao = a_o(kappa01, kappa02);
+    let a = ao + Matrix2::identity();
+    let b = Vector2::new(0.0, 1.0);
+    let c = b.transpose() * ao;
+    a.transpose() * p + p * a + gamma * gamma * p * b * b.transpose() * p + c.transpose() * c
+}
+
+/// The stabilizing solution of Riccati (9) from the stable invariant subspace
+/// of its Hamiltonian H = [[A, γ² B Bᵀ], [−Cᵀ C, −Aᵀ]] (A = A_o + I,
+/// C = Bᵀ A_o), found with the matrix sign function: (sign H + I)[I; P] = 0.
+/// `None` when H has eigenvalues on the imaginary axis (no stabilizing
+/// solution) or the iteration fails.
+pub fn solve_riccati(kappa01: f64, kappa02: f64, gamma: f64) -> Option<Matrix2<f64>> {
+    let ao = a_o(kappa01, kappa02);
+    let a = ao + Matrix2::identity();
+    let b = Vector2::new(0.0, 1.0);
+    let c = b.transpose() * ao;
+    let r = gamma * gamma * b * b.transpose();
+    let q = c.transpose() * c;
+    let mut h = Matrix4::zeros();
+    h.fixed_view_mut::<2, 2>(0, 0).copy_from(&a);
+    h.fixed_view_mut::<2, 2>(0, 2).copy_from(&r);
+    h.fixed_view_mut::<2, 2>(2, 0).copy_from(&(-q));
+    h.fixed_view_mut::<2, 2>(2, 2).copy_from(&(-a.transpose()));
+    let mut z = h;
+    for _ in 0..100 {
+        let zi = z.try_inverse()?;
+        // Determinant scaling speeds the first iterations up.
+        let mu = (z.determinant().abs()).powf(-0.25);
+        let scale = if mu.is_finite() && mu > 0.0 { mu } else { 1.0 };
+        let next = 0.5 * (z * scale + zi / scale);
+        let done = (next - z).norm() <= 1e-14 * next.norm();
+        z = next;
+        if done {
+            break;
+        }
+    }
+    // Sign(H)² = I, or H had imaginary-axis eigenvalues.
+    if ((z * z) - Matrix4::identity()).norm() > 1e-8 {
+        return None;
+    }
+    let w11 = z.fixed_view::<2, 2>(0, 0).into_owned();
+    let w12 = z.fixed_view::<2, 2>(0, 2).into_owned();
+    let w21 = z.fixed_view::<2, 2>(2, 0).into_owned();
+    let w22 = z.fixed_view::<2, 2>(2, 2).into_owned();
+    let mut lhs = SMatrix::<f64, 4, 2>::zeros();
+    lhs.fixed_view_mut::<2, 2>(0, 0).copy_from(&w12);
+    lhs.fixed_view_mut::<2, 2>(2, 0)
+        .copy_from(&(w22 + Matrix2::identity()));
+    let mut rhs = SMatrix::<f64, 4, 2>::zeros();
+    rhs.fixed_view_mut::<2, 2>(0, 0)
+        .copy_from(&(-(w11 + Matrix2::identity())));
+    rhs.fixed_view_mut::<2, 2>(2, 0).copy_from(&(-w21));
+    let p = (lhs.transpose() * lhs).try_inverse()? * lhs.transpose() * rhs;
+    let p = 0.5 * (p + p.transpose());
+    // Newton refinement on the residual, for round-off-level accuracy.
+    let mut p = p;
+    for _ in 0..3 {
+        let ak = a + r * p;
+        let res = riccati_residual(&p, kappa01, kappa02, gamma);
+        // Solve akᵀ X + X ak = −res (a Lyapunov equation) for the correction.
+        let x = solve_lyapunov(&ak, &(-res))?;
+        p += x;
+    }
+    Some(0.5 * (p + p.transpose()))
+}
+
+/// Solves Aᵀ X + X A = Q for symmetric X (2 × 2), as a 3 × 3 linear system
+/// in (x11, x12, x22). `None` when singular.
+pub fn solve_lyapunov(a: &Matrix2<f64>, q: &Matrix2<f64>) -> Option<Matrix2<f64>> {
+    let (a11, a12, a21, a22) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+    let m = nalgebra::Matrix3::new(
+        2.0 * a11,
+        2.0 * a21,
+        0.0,
+        a12,
+        a11 + a22,
+        a21,
+        0.0,
+        2.0 * a12,
+        2.0 * a22,
+    );
+    let rhs = nalgebra::Vector3::new(q[(0, 0)], 0.5 * (q[(0, 1)] + q[(1, 0)]), q[(1, 1)]);
+    let x = m.try_inverse()? * rhs;
+    Some(Matrix2::new(x[0], x[1], x[1], x[2]))
+}
+
+/// Singular values of a column-major `rows` × `cols` matrix (off the hot path).
+fn svals(col_major: &[f64], rows: usize, cols: usize) -> nalgebra::DVector<f64> {
+    nalgebra::DMatrix::from_column_slice(rows, cols, col_major)
+        .svd(false, false)
+        .singular_values
+}
+
+fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
+    let model = ImageModel {
+        arm: sc.arm(),
+        camera: sc.camera(),
+    };
+    let traj = sc.master_trajectory();
+    let target = sc.target();
+    let n = sc.steps();
+    let dt = sc.dt();
+    let h = 1e-6;
+    let mut e = Extremes {
+        sigma_rm: f64::INFINITY,
+        sigma_m: f64::INFINITY,
+        sigma_tm: 0.0,
+        chi_m: 0.0,
+        nu: 0.0,
+        delta_max: 0.0,
+        samples: 0,
+    };
+    for k in 0..=n {
+        let m = traj.at(k as f64 * dt);
+        let tm = target.motion(&m);
+        // Nominal trajectory: the SLAVE pose equals the MASTER's.
+        let q = m.q;
+        let pi = tm.pi;
+        let j: ImageJacobian<F> = model.jacobian(&q, &pi);
+        let (smin_r, _) = singular_values_2(&j.jr);
+        e.sigma_rm = e.sigma_rm.min(smin_r);
+        let full = j.full();
+        let sv = svals(full.as_slice(), F, 6);
+        let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
+        e.sigma_m = e.sigma_m.min(smin);
+        let st = svals(j.jt.as_slice(), F, 4).max();
+        e.sigma_tm = e.sigma_tm.max(st);
+        e.chi_m = e.chi_m.max(tm.pi_ddot.norm());
+        if let Some(pinv) = damped_pinv(&j.jr, varsigma * varsigma) {
+            let delta = SMatrix::<f64, F, F>::identity() - j.jr * pinv;
+            e.delta_max = e.delta_max.max(svals(delta.as_slice(), F, F).max());
+        }
+        // ν: N_i = ∂j_i/∂(q, Π) by central differences of the analytic J.
+        let mut n_cols: [SMatrix<f64, F, 6>; 6] = [SMatrix::zeros(); 6];
+        for (c, col) in n_cols.iter_mut().enumerate() {
+            let mut dq = Vector2::zeros();
+            let mut dp = TargetPoints::zeros();
+            if c < 2 {
+                dq[c] = h;
+            } else {
+                dp[c - 2] = h;
+            }
+            let jp: ImageJacobian<F> = model.jacobian(&(q + dq), &(pi + dp));
+            let jm: ImageJacobian<F> = model.jacobian(&(q - dq), &(pi - dp));
+            *col = (jp.full() - jm.full()) / (2.0 * h);
+        }
+        let mut sum = 0.0;
+        for i in 0..F {
+            // N_i[r][c] = ∂J[i][r]/∂x_c.
+            let mut ni = nalgebra::Matrix6::<f64>::zeros();
+            for (c, col) in n_cols.iter().enumerate() {
+                for r in 0..6 {
+                    ni[(r, c)] = col[(i, r)];
+                }
+            }
+            let norm = ni.svd(false, false).singular_values.max();
+            sum += norm * norm;
+        }
+        e.nu = e.nu.max(sum.sqrt());
+        e.samples += 1;
+    }
+    e
+}
+
+/// Trajectory extremes for the scenario's feature set (nominal trajectory,
+/// sampled at the loop rate over the whole run).
+pub fn extremes(sc: &Scenario) -> Extremes {
+    match sc.feature_set() {
+        FeatureSet::Points => jacobian_extremes::<4>(sc, sc.controller.damping),
+        FeatureSet::Centroid => jacobian_extremes::<2>(sc, sc.controller.damping),
+    }
+}
+
+/// Computes the certificate from inputs and extremes.
+pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate {
+    let Inputs {
+        beta,
+        kappa01,
+        kappa02,
+        varsigma,
+    } = inputs;
+    let mut failed = Vec::new();
+    let gamma = varsigma * varsigma / (varsigma * varsigma + e.sigma_rm * e.sigma_rm);
+    let cond8 = kappa02 > 2.0 && kappa01 > kappa02 - 1.0;
+    if !cond8 {
+        failed.push(format!(
+            "condition (8) fails: A_o + I is not Hurwitz (needs κ02 > 2 and κ01 > κ02 − 1; κ01 = {kappa01}, κ02 = {kappa02})"
+        ));
+    }
+    let f = set.len();
+    if f > 2 {
+        failed.push(format!(
+            "Assumption 3 fails: with f = {f} features and n = 2 joints, Δ = I − J_R J_R# has a null direction of J_Rᵀ, so ‖Δ‖ = 1 (measured max {:.6}) > γ = {gamma:.6}; no certificate exists for the `{}` set",
+            e.delta_max,
+            set.name()
+        ));
+    }
+    if e.sigma_rm < 1e-9 * e.sigma_tm.max(1.0) {
+        failed.push(format!(
+            "Assumption 3 degenerates: σ_Rm = {:.3e} px/rad (J_R singular on the trajectory, e.g. the outstretched arm), so γ = {gamma:.6} → 1",
+            e.sigma_rm
+        ));
+    }
+    let (hinf, peak) = hinf_norm(kappa01, kappa02);
+    let hinf_ok = cond8 && hinf * gamma < 1.0;
+    if cond8 && !hinf_ok {
+        failed.push(format!(
+            "the H∞ condition fails: ‖t‖∞ = {hinf:.6} (peak at {peak:.4} rad/s) ≥ 1/γ = {:.6}",
+            1.0 / gamma
+        ));
+    }
+    let mut p_o = None;
+    let mut residual = None;
+    let mut eig = None;
+    let mut beta_tilde = None;
+    let mut rho = None;
+    if hinf_ok {
+        match solve_riccati(kappa01, kappa02, gamma) {
+            Some(p) => {
+                let res = riccati_residual(&p, kappa01, kappa02, gamma).norm();
+                let (l1, l2) = vservo_model::linalg::sym2_eigenvalues(&p);
+                if l1 <= 1.0 {
+                    failed.push(format!("Lemma 5 fails: P_o has an eigenvalue {l1:.6} ≤ 1"));
+                }
+                let bt = beta / p[(1, 1)].sqrt();
+                p_o = Some(p);
+                residual = Some(res);
+                eig = Some((l1, l2));
+                beta_tilde = Some(bt);
+                rho = Some(e.sigma_m * e.sigma_m * bt / e.nu);
+            }
+            None => failed.push("Riccati (9) has no stabilizing solution (its Hamiltonian has imaginary-axis eigenvalues)".into()),
+        }
+    }
+    let disc_term = 4.0 * e.nu * e.sigma_tm * e.chi_m;
+    let cond11_threshold = 2.0 / e.sigma_m * (e.nu * e.sigma_tm * e.chi_m).sqrt();
+    let (mut r1, mut r2) = (None, None);
+    if let Some(bt) = beta_tilde {
+        if bt > cond11_threshold {
+            let sm = e.sigma_m;
+            let disc = (sm * bt).powi(2) - disc_term;
+            let big = (sm * sm * bt + sm * disc.max(0.0).sqrt()) / (2.0 * e.nu);
+            if failed.is_empty() {
+                r2 = Some(big);
+                // Same root as the minus sign, without the cancellation.
+                r1 = Some(sm * sm * e.sigma_tm * e.chi_m / (e.nu * big));
+            }
+        } else {
+            failed.push(format!(
+                "condition (11) fails: β̃ = {bt:.6} ≤ (2/σ_m) sqrt(ν σ_TM χ_M) = {cond11_threshold:.6}"
+            ));
+        }
+    }
+    Certificate {
+        inputs,
+        feature_set: set,
+        extremes: e,
+        gamma,
+        cond8,
+        hinf_norm: hinf,
+        hinf_peak_rad_s: peak,
+        p_o,
+        riccati_residual: residual,
+        p_o_eigenvalues: eig,
+        beta_tilde,
+        rho,
+        cond11_threshold,
+        r1,
+        r2,
+        failed,
+    }
+}
+
+/// The certificate of a scenario along its nominal trajectory.
+pub fn certify(sc: &Scenario) -> Certificate {
+    let c = &sc.controller;
+    certify_with(
+        Inputs {
+            beta: c.beta,
+            kappa01: c.kappa01,
+            kappa02: c.kappa02,
+            varsigma: c.damping,
+        },
+        sc.feature_set(),
+        extremes(sc),
+    )
+}
+
+/// ‖ψ‖² = Σ_i E_iᵀ 𝐁 P_o 𝐁 E_i with E_i = (ξ̃_i, ξ̃̇_i), 𝐁 = diag(β, 1).
+pub fn psi_norm<const F: usize>(
+    p_o: &Matrix2<f64>,
+    beta: f64,
+    err: &SVector<f64, F>,
+    err_dot: &SVector<f64, F>,
+) -> f64 {
+    let bb = Matrix2::new(beta, 0.0, 0.0, 1.0);
+    let m = bb * p_o * bb;
+    let mut s = 0.0;
+    for i in 0..F {
+        let e = Vector2::new(err[i], err_dot[i]);
+        s += e.dot(&(m * e));
+    }
+    s.max(0.0).sqrt()
+}
+
+/// Human-readable certificate, a check a line.
+pub fn render(c: &Certificate, scenario: &str) -> String {
+    let e = &c.extremes;
+    let pf = |ok: bool| if ok { "pass" } else { "FAIL" };
+    let mut s = format!(
+        "certificate for scenario {scenario} ({} features, {} samples of the nominal trajectory)\n",
+        c.feature_set.name(),
+        e.samples
+    );
+    let i = &c.inputs;
+    s += &format!(
+        "  inputs: β = {}, κ01 = {}, κ02 = {}, ς = {} px/rad\n",
+        i.beta, i.kappa01, i.kappa02, i.varsigma
+    );
+    s += &format!(
+        "  σ_Rm = {:.6} px/rad   γ = {:.6}   max ‖Δ‖ = {:.6}\n",
+        e.sigma_rm, c.gamma, e.delta_max
+    );
+    s += &format!(
+        "  σ_m = {:.6}   σ_TM = {:.6} px/m   χ_M = {:.6} m/s²   ν = {:.6}\n",
+        e.sigma_m, e.sigma_tm, e.chi_m, e.nu
+    );
+    s += &format!("  [{}] condition (8): A_o + I Hurwitz\n", pf(c.cond8));
+    s += &format!(
+        "  [{}] Assumption 3: ‖Δ‖ ≤ γ ({:.6} vs {:.6})\n",
+        pf(e.delta_max <= c.gamma + 1e-12),
+        e.delta_max,
+        c.gamma
+    );
+    s += &format!(
+        "  [{}] ‖t‖∞ = {:.6} (peak at {:.4} rad/s) < 1/γ = {:.6}\n",
+        pf(c.hinf_norm * c.gamma < 1.0),
+        c.hinf_norm,
+        c.hinf_peak_rad_s,
+        1.0 / c.gamma
+    );
+    if let (Some(p), Some(r), Some((l1, l2))) = (c.p_o, c.riccati_residual, c.p_o_eigenvalues) {
+        s += &format!(
+            "  P_o = [[{:.6}, {:.6}], [{:.6}, {:.6}]]   residual {:.2e}   eigenvalues {:.6}, {:.6}\n",
+            p[(0, 0)],
+            p[(0, 1)],
+            p[(1, 0)],
+            p[(1, 1)],
+            r,
+            l1,
+            l2
+        );
+        s += &format!("  [{}] Lemma 5: eigenvalues of P_o > 1\n", pf(l1 > 1.0));
+    }
+    if let (Some(bt), Some(rho)) = (c.beta_tilde, c.rho) {
+        s += &format!("  β̃ = {bt:.6}   ρ (Theorem 1) = {rho:.6}\n");
+        s += &format!(
+            "  [{}] condition (11): β̃ > {:.6}\n",
+            pf(bt > c.cond11_threshold),
+            c.cond11_threshold
+        );
+    }
+    match (c.r1, c.r2) {
+        (Some(r1), Some(r2)) if c.certified() => {
+            s += &format!("  CERTIFIED (Theorem 2): R1 = {r1:.6}   R2 = {r2:.6}\n");
+        }
+        _ => {
+            s += "  NOT CERTIFIED: no R1/R2\n";
+            for f in &c.failed {
+                s += &format!("    - {f}\n");
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hinf_norm_matches_the_closed_form_and_the_state_space() {
+        for (k1, k2) in [(4.0, 3.0), (6.0, 2.5), (10.0, 4.0)] {
+            for w in [0.0, 0.3, 1.0, 1.7, 5.0, 40.0] {
+                let a = t_magnitude(k1, k2, w);
+                let b = t_magnitude_state_space(k1, k2, w);
+                assert!(
+                    (a - b).abs() < 1e-12 * a.max(1.0),
+                    "{k1} {k2} {w}: {a} vs {b}"
+                );
+            }
+            let (n, peak) = hinf_norm(k1, k2);
+            // No frequency on a fine grid beats the reported peak.
+            for i in 0..200_000 {
+                let w = i as f64 * 1e-4;
+                assert!(t_magnitude(k1, k2, w) <= n * (1.0 + 1e-9));
+            }
+            assert!((t_magnitude(k1, k2, peak) - n).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn riccati_residual_is_at_round_off_level() {
+        for gamma in [0.01, 0.1, 0.2, 0.3] {
+            let p = solve_riccati(4.0, 3.0, gamma).expect("a stabilizing solution");
+            let r = riccati_residual(&p, 4.0, 3.0, gamma).norm();
+            assert!(r < 1e-10 * p.norm(), "γ = {gamma}: residual {r}");
+            // Stabilizing: A + γ² B Bᵀ P is Hurwitz.
+            let a = a_o(4.0, 3.0)
+                + Matrix2::identity()
+                + gamma * gamma * Matrix2::new(0.0, 0.0, 0.0, 1.0) * p;
+            assert!(a.trace() < 0.0 && a.determinant() > 0.0);
+            let (l1, _) = vservo_model::linalg::sym2_eigenvalues(&p);
+            assert!(l1 > 1.0, "Lemma 5: {l1}");
+        }
+    }
+
+    #[test]
+    fn gamma_to_zero_is_the_lyapunov_solution() {
+        let a = a_o(4.0, 3.0) + Matrix2::identity();
+        let c = Vector2::new(0.0, 1.0).transpose() * a_o(4.0, 3.0);
+        let lyap = solve_lyapunov(&a, &(-(c.transpose() * c))).unwrap();
+        let p = solve_riccati(4.0, 3.0, 1e-7).unwrap();
+        assert!((p - lyap).norm() < 1e-9 * lyap.norm(), "{p} vs {lyap}");
+    }
+
+    #[test]
+    fn hinf_beyond_one_over_gamma_is_refused() {
+        let (n, _) = hinf_norm(4.0, 3.0);
+        let e = Extremes {
+            sigma_rm: 10.0,
+            sigma_m: 10.0,
+            sigma_tm: 500.0,
+            chi_m: 0.1,
+            nu: 1e4,
+            delta_max: 0.9,
+            samples: 1,
+        };
+        // ς chosen so that 1/γ < ‖t‖∞.
+        let gamma_target = 1.0 / n * 1.2;
+        let varsigma = (gamma_target * 100.0 / (1.0 - gamma_target)).sqrt();
+        let c = certify_with(
+            Inputs {
+                beta: 10.0,
+                kappa01: 4.0,
+                kappa02: 3.0,
+                varsigma,
+            },
+            FeatureSet::Centroid,
+            e,
+        );
+        assert!(!c.certified() && c.r1.is_none() && c.r2.is_none());
+        assert!(
+            c.failed.iter().any(|f| f.contains("‖t‖∞")),
+            "{:?}",
+            c.failed
+        );
+    }
+
+    #[test]
+    fn r1_times_r2_is_the_closed_form_product() {
+        let sc = Scenario::load("certified").unwrap();
+        let c = certify(&sc);
+        assert!(c.certified(), "{:?}", c.failed);
+        let e = c.extremes;
+        let (r1, r2) = (c.r1.unwrap(), c.r2.unwrap());
+        let prod = e.sigma_m * e.sigma_m * e.sigma_tm * e.chi_m / e.nu;
+        assert!((r1 * r2 - prod).abs() < 1e-9 * prod);
+        // The minus-sign root agrees with the cancellation-free form.
+        let bt = c.beta_tilde.unwrap();
+        let sm = e.sigma_m;
+        let r1_direct = (sm * sm * bt
+            - sm * ((sm * bt).powi(2) - 4.0 * e.nu * e.sigma_tm * e.chi_m).sqrt())
+            / (2.0 * e.nu);
+        assert!((r1 - r1_direct).abs() < 1e-6 * r1);
+        assert!(r1 < r2);
+    }
+
+    #[test]
+    fn paper_scenario_is_refused_for_the_right_reasons() {
+        let sc = Scenario::load("paper").unwrap();
+        let c = certify(&sc);
+        assert!(!c.certified() && c.r1.is_none());
+        assert!(
+            c.failed.iter().any(|f| f.contains("‖Δ‖ = 1")),
+            "{:?}",
+            c.failed
+        );
+        let mut centroid = sc.clone();
+        centroid.controller.feature_set = vservo_model::scenario::FeatureSetName::Centroid;
+        let c = certify(&centroid);
+        assert!(!c.certified());
+        assert!(
+            c.extremes.sigma_rm < 1e-6,
+            "outstretched start: σ_Rm = {}",
+            c.extremes.sigma_rm
+        );
+        assert!(
+            c.failed.iter().any(|f| f.contains("σ_Rm")),
+            "{:?}",
+            c.failed
+        );
+    }
+}
