@@ -479,46 +479,87 @@ fn cmd_run(
         write_json(p, &out.report)?;
     }
     if let (Some(p), Some(tr)) = (plot_path, out.trace.as_ref()) {
-        plot_trace(p, sc, out.report["law"].as_str().unwrap_or("?"), tr)?;
+        plot_trace(
+            p,
+            sc,
+            out.report["law"].as_str().unwrap_or("?"),
+            tr,
+            &out.report,
+        )?;
     }
     Ok(out.code)
 }
 
-fn plot_trace(p: &Path, sc: &Scenario, law: &str, tr: &crate::trace::Trace) -> Result<()> {
-    let tip: Vec<(f64, f64)> =
-        tr.t.iter()
-            .zip(&tr.tip_error)
-            .map(|(&t, &e)| (t, e * 1e3))
-            .collect();
-    let fe: Vec<(f64, f64)> =
-        tr.t.iter()
-            .zip(&tr.feature_error)
-            .map(|(&t, &e)| (t, e))
-            .collect();
+fn plot_trace(
+    p: &Path,
+    sc: &Scenario,
+    law: &str,
+    tr: &crate::trace::Trace,
+    report: &Value,
+) -> Result<()> {
+    let series = |v: &[f64], scale: f64| -> Vec<(f64, f64)> {
+        tr.t.iter().zip(v).map(|(&t, &e)| (t, e * scale)).collect()
+    };
+    let (tip, fe, psi) = (
+        series(&tr.tip_error, 1e3),
+        series(&tr.feature_error, 1.0),
+        series(&tr.psi, 1.0),
+    );
+    let (t0, t1) = (
+        tr.t.first().copied().unwrap_or(0.0),
+        tr.t.last().copied().unwrap_or(1.0),
+    );
+    let line = |key: &str| report["psi"][key].as_f64().map(|r| vec![(t0, r), (t1, r)]);
+    let (r1, r2) = (line("r1"), line("r2"));
+    let mut psi_series = vec![plot::Series {
+        label: "‖ψ‖".into(),
+        points: &psi,
+        color: 2,
+        reference: false,
+    }];
+    if let Some(r) = &r1 {
+        psi_series.push(plot::Series {
+            label: "R1".into(),
+            points: r,
+            color: 0,
+            reference: true,
+        });
+    }
+    if let Some(r) = &r2 {
+        psi_series.push(plot::Series {
+            label: "R2".into(),
+            points: r,
+            color: 1,
+            reference: true,
+        });
+    }
+    let mut panels = Vec::new();
+    if psi.iter().any(|p| p.1.is_finite()) {
+        panels.push(("‖ψ‖", psi_series));
+    }
+    panels.push((
+        "tip error (mm)",
+        vec![plot::Series {
+            label: "tip error".into(),
+            points: &tip,
+            color: 0,
+            reference: false,
+        }],
+    ));
+    panels.push((
+        "feature error (px)",
+        vec![plot::Series {
+            label: "‖ξd − ξ‖".into(),
+            points: &fe,
+            color: 1,
+            reference: false,
+        }],
+    ));
     plot::log_panels(
         p,
         &format!("{} / {} (T = {} s)", sc.name, law, sc.master.maneuver_time),
         "t (s)",
-        &[
-            (
-                "tip error (mm)",
-                vec![plot::Series {
-                    label: "tip error".into(),
-                    points: &tip,
-                    color: 0,
-                    reference: false,
-                }],
-            ),
-            (
-                "feature error (px)",
-                vec![plot::Series {
-                    label: "‖ξd − ξ‖".into(),
-                    points: &fe,
-                    color: 1,
-                    reference: false,
-                }],
-            ),
-        ],
+        &panels,
     )
 }
 
@@ -529,7 +570,7 @@ fn cmd_sim(
 ) -> Result<i32, Failure> {
     let sc = load_scenario(&args.scenario, args.maneuver_time)?;
     let law = args.law.as_deref().map(parse_law).transpose()?;
-    let res = sim::run(&sc, law, plot_path.is_some());
+    let res = sim::run(&sc, law, plot_path.is_some(), true);
     let info = res.controller;
     let mut v = json!({
         "scenario": sc.name,
@@ -544,14 +585,24 @@ fn cmd_sim(
         "trajectory_digest": res.digest.hex(),
     });
     merge(&mut v, res.metrics.to_json());
+    let mut code = EXIT_OK;
+    if let Some((cert, m)) = &res.monitor {
+        let (psi, mon) = m.to_json();
+        v["certificate"] = cert.to_json();
+        v["psi"] = psi;
+        v["monitor"] = mon;
+        if m.hold_at.is_some() {
+            code = EXIT_SAFE_HOLD;
+        }
+    }
     print_summary(&v);
     if let Some(p) = report {
         write_json(p, &v)?;
     }
     if let (Some(p), Some(tr)) = (plot_path, res.trace.as_ref()) {
-        plot_trace(p, &sc, info.law.name(), tr)?;
+        plot_trace(p, &sc, info.law.name(), tr, &v)?;
     }
-    Ok(EXIT_OK)
+    Ok(code)
 }
 
 /// Adds the keys of `extra` (an object) to `v` (an object).

@@ -23,8 +23,10 @@ use vservo_shm_types::{
 };
 
 use crate::metrics::Metrics;
+use crate::monitor::Monitor;
 use crate::record::{ImageOptions, Record, Recorder};
 use crate::trace::{Digest, Trace};
+use vservo_shm_types::SupervisorStatus;
 
 /// Everything `vservo run` was asked for.
 #[derive(Debug, Clone)]
@@ -255,6 +257,9 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let frame_in =
         Inbox::<CameraFrame>::open_polled(&node, &names.camera_frame, Depth::Supervisor)?;
     let command_out = Outbox::<Cmd>::open(&node, &names.command)?;
+    let status_out = Outbox::<SupervisorStatus>::open(&node, &names.status)?;
+    let certificate = crate::certificate::certify(sc);
+    let mut monitor = Monitor::new(sc, &certificate);
 
     let run_dir =
         std::env::temp_dir().join(format!("vservo-{}-{}", opts.instance, std::process::id()));
@@ -483,8 +488,27 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             let t = next as f64 * dt;
             metrics.record(t, &truth, &features, &torque);
             digest.add(&state, &torque);
+            let verdict = monitor.step(t, &state, &truth, &features);
+            status_out.send_quiet(&verdict.status)?;
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Status(verdict.status));
+            }
+            if verdict.hold_now {
+                let why = monitor.fault.map_or("fault", |(_, r)| r.text());
+                events
+                    .push(json!({"kind": "safe_hold", "stage": "plant", "t_s": t, "reason": why}));
+                if let Some(r) = recorder.as_mut() {
+                    r.push(Record::Event {
+                        t_ns: monotonic_ns(),
+                        kind: "safe_hold".into(),
+                        detail: format!("{why} at t = {t:.3} s (step {next})"),
+                    });
+                }
+                send_cmd(CMD_HOLD, verdict.status.reason, &mut recorder)?;
+            }
             if let Some(tr) = trace.as_mut() {
                 tr.push(t, &state, &truth, &features, &torque, &metrics);
+                tr.set_psi(verdict.status.psi);
             }
             if let Some(p) = prev_state
                 && state.torque_rx_ns != 0
@@ -650,10 +674,16 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "recording": recording,
     });
     crate::cli::merge(&mut report, metrics.to_json());
+    let (psi, mon) = monitor.to_json();
+    report["certificate"] = certificate.to_json();
+    report["psi"] = psi;
+    report["monitor"] = mon;
     let _ = std::fs::remove_dir_all(&run_dir);
     let code = if let Some(e) = &outcome_error {
         report["error"] = json!(e);
         crate::cli::EXIT_FAILURE
+    } else if monitor.hold_at.is_some() {
+        crate::cli::EXIT_SAFE_HOLD
     } else if interrupted || !all_clean || !completed {
         crate::cli::EXIT_FAILURE
     } else {

@@ -9,6 +9,7 @@ pub mod certificate;
 pub mod cli;
 pub mod launch;
 pub mod metrics;
+pub mod monitor;
 pub mod plot;
 pub mod record;
 pub mod sim;

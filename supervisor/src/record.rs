@@ -77,6 +77,7 @@ pub struct Recorder {
     pub dropped: u64,
     /// Image options.
     pub images: ImageOptions,
+    last_image_step: Option<u64>,
     path: PathBuf,
 }
 
@@ -115,6 +116,7 @@ impl Recorder {
             thread: Some(thread),
             dropped: 0,
             images,
+            last_image_step: None,
             path: path.to_path_buf(),
         })
     }
@@ -132,13 +134,19 @@ impl Recorder {
         }
     }
 
-    /// Downsamples `frame` into a pooled buffer and records it, if this step
-    /// is one to record and a buffer is free.
+    /// Downsamples `frame` into a pooled buffer and records it, if at least
+    /// `every` steps passed since the last recorded frame and a buffer is
+    /// free. (The supervisor sees only the newest few frames of a batch, so
+    /// a fixed step pattern would miss most.)
     pub fn push_frame(&mut self, frame: &CameraFrame) {
         let every = self.images.every;
-        if every == 0 || !frame.step.is_multiple_of(every) || frame.dropped != 0 {
+        if every == 0
+            || frame.dropped != 0
+            || self.last_image_step.is_some_and(|l| frame.step < l + every)
+        {
             return;
         }
+        self.last_image_step = Some(frame.step);
         let Ok(mut buf) = self.pool_rx.try_recv() else {
             self.dropped += 1;
             return;

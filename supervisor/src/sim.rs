@@ -10,7 +10,9 @@ use vservo_plant::Plant;
 use vservo_shm_types::{CameraFrame, Features, GroundTruth, PlantState, Torque, monotonic_ns};
 use vservo_vision::Vision;
 
+use crate::certificate::Certificate;
 use crate::metrics::Metrics;
+use crate::monitor::Monitor;
 use crate::trace::{Digest, Trace};
 
 /// Result of an in-process run.
@@ -27,6 +29,8 @@ pub struct SimResult {
     pub trace: Option<Trace>,
     /// What the controller used.
     pub controller: ControllerInfo,
+    /// The certificate and the monitor, when monitored.
+    pub monitor: Option<(Certificate, Monitor)>,
 }
 
 /// The whole loop in one process; [`InProcess::step`] runs one step.
@@ -45,6 +49,8 @@ pub struct InProcess {
     pub digest: Digest,
     /// Series, when kept.
     pub trace: Option<Trace>,
+    /// The certificate and its online monitor, when monitored.
+    pub monitor: Option<(Certificate, Monitor)>,
     frame: Box<MaybeUninit<CameraFrame>>,
     state: PlantState,
     truth: GroundTruth,
@@ -57,7 +63,7 @@ pub struct InProcess {
 
 impl InProcess {
     /// Stages at step 0; all buffers allocated here.
-    pub fn new(sc: &Scenario, law: Option<Law>, keep_trace: bool) -> Self {
+    pub fn new(sc: &Scenario, law: Option<Law>, keep_trace: bool, monitor: bool) -> Self {
         let plant = Plant::new(sc);
         let controller = Controller::new(sc, law);
         let info = controller.info();
@@ -70,6 +76,11 @@ impl InProcess {
             controller,
             info,
             digest: Digest::default(),
+            monitor: monitor.then(|| {
+                let cert = crate::certificate::certify(sc);
+                let m = Monitor::new(sc, &cert);
+                (cert, m)
+            }),
             frame: Box::new_uninit(),
             state: PlantState::default(),
             truth: GroundTruth::default(),
@@ -114,6 +125,14 @@ impl InProcess {
         self.metrics
             .record(t, &self.truth, &self.features, &self.torque);
         self.digest.add(&self.state, &self.torque);
+        let mut psi = f64::NAN;
+        if let Some((_, m)) = self.monitor.as_mut() {
+            let v = m.step(t, &self.state, &self.truth, &self.features);
+            psi = v.status.psi;
+            if v.hold_now {
+                self.plant.engage_hold();
+            }
+        }
         if let Some(tr) = self.trace.as_mut() {
             tr.push(
                 t,
@@ -123,6 +142,7 @@ impl InProcess {
                 &self.torque,
                 &self.metrics,
             );
+            tr.set_psi(psi);
         }
         if k < self.plant.steps() {
             self.plant.advance(&self.torque.tau, monotonic_ns());
@@ -134,8 +154,8 @@ impl InProcess {
 }
 
 /// Runs the scenario in one process.
-pub fn run(sc: &Scenario, law: Option<Law>, keep_trace: bool) -> SimResult {
-    let mut lp = InProcess::new(sc, law, keep_trace);
+pub fn run(sc: &Scenario, law: Option<Law>, keep_trace: bool, monitor: bool) -> SimResult {
+    let mut lp = InProcess::new(sc, law, keep_trace, monitor);
     let start = Instant::now();
     while lp.step() {}
     let secs = start.elapsed().as_secs_f64();
@@ -147,5 +167,6 @@ pub fn run(sc: &Scenario, law: Option<Law>, keep_trace: bool) -> SimResult {
         digest: lp.digest,
         trace: lp.trace,
         controller: lp.info,
+        monitor: lp.monitor,
     }
 }

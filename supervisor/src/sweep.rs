@@ -57,7 +57,7 @@ pub fn run(sc: &Scenario, laws: &[Law], times: &[f64], jobs: Option<usize>) -> R
                     let Some(&(law, t)) = grid.get(i) else { break };
                     let mut sc = sc.clone();
                     sc.master.maneuver_time = t;
-                    let r = sim::run(&sc, Some(law), false);
+                    let r = sim::run(&sc, Some(law), false, false);
                     let m = &r.metrics;
                     let row = Row {
                         law,

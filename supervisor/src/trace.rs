@@ -71,6 +71,13 @@ impl Trace {
         }
     }
 
+    /// Sets ‖ψ‖ of the step pushed last.
+    pub fn set_psi(&mut self, psi: f64) {
+        if let Some(p) = self.psi.last_mut() {
+            *p = psi;
+        }
+    }
+
     /// Appends one step.
     pub fn push(
         &mut self,

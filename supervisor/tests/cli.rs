@@ -157,3 +157,65 @@ fn sweep_writes_rows_and_a_plot() {
     let svg_text = std::fs::read_to_string(&svg).unwrap();
     assert!(svg_text.contains("<svg") && svg_text.contains("simplified"));
 }
+
+#[test]
+fn certify_prints_and_writes_the_certificate() {
+    let dir = tmp("certify");
+    let json = dir.join("c.json");
+    let out = vservo()
+        .args(["certify", "--scenario", "certified", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("CERTIFIED") && text.contains("[pass] condition (11)"),
+        "{text}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for k in [
+        "sigma_rm",
+        "gamma",
+        "sigma_m",
+        "sigma_tm",
+        "chi_m",
+        "nu",
+        "hinf_norm",
+        "hinf_peak_rad_s",
+        "p_o",
+        "riccati_residual",
+        "p_o_eigenvalues",
+        "beta_tilde",
+        "rho",
+        "cond11_threshold",
+        "r1",
+        "r2",
+        "certified",
+        "failed",
+    ] {
+        assert!(v.get(k).is_some(), "certificate lacks {k}");
+    }
+    for k in ["beta", "kappa01", "kappa02", "varsigma"] {
+        assert!(v["inputs"][k].is_number());
+    }
+    assert_eq!(v["certified"], true);
+    assert_eq!(v["p_o"].as_array().unwrap().len(), 4);
+    let (r1, r2) = (v["r1"].as_f64().unwrap(), v["r2"].as_f64().unwrap());
+    assert!(
+        (7.0..10.0).contains(&r1) && (1.2e3..1.7e3).contains(&r2),
+        "R1 {r1} R2 {r2}"
+    );
+    let out = vservo()
+        .args(["certify", "--scenario", "paper", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["certified"], false);
+    assert!(v["r1"].is_null() && v["r2"].is_null());
+    assert!(!v["failed"].as_array().unwrap().is_empty());
+}

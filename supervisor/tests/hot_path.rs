@@ -40,7 +40,7 @@ fn in_process_steps_do_not_allocate() {
         ("paper", Law::TaskCt),
     ] {
         let sc = Scenario::load(name).unwrap();
-        let mut lp = InProcess::new(&sc, Some(law), true);
+        let mut lp = InProcess::new(&sc, Some(law), true, true);
         for _ in 0..10 {
             lp.step();
         }

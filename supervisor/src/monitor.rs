@@ -1,0 +1,466 @@
+//! The online Lyapunov-ball monitor (SPEC §4, §6): ‖ψ‖ every step against
+//! the certificate's R1 and R2, the bounds of Assumptions 3–5 checked on the
+//! real state, and the ok / warn / fault state machine that commands the
+//! safe hold. Without a certificate it watches the raw feature error and says
+//! so. No allocation per step.
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use serde_json::{Value, json};
+use vservo_model::linalg::damped_pinv;
+use vservo_model::scenario::SafetyPolicy;
+use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
+use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus};
+
+use crate::certificate::{Certificate, psi_norm};
+
+/// Monitor states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum State {
+    /// Inside R1 (or feature error small).
+    Ok,
+    /// Between R1 and R2, or features stale.
+    Warn,
+    /// Outside R2, features lost past the limit, or a stage dead.
+    Fault,
+}
+
+impl State {
+    /// Report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            State::Ok => "ok",
+            State::Warn => "warn",
+            State::Fault => "fault",
+        }
+    }
+    fn code(self) -> u32 {
+        match self {
+            State::Ok => 0,
+            State::Warn => 1,
+            State::Fault => 2,
+        }
+    }
+}
+
+/// Why the state changed (also [`SupervisorStatus::reason`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reason {
+    /// Back to normal.
+    Nominal = 0,
+    /// ‖ψ‖ ≥ R1.
+    PsiAboveR1 = 1,
+    /// ‖ψ‖ ≥ R2: no guarantee left.
+    PsiAboveR2 = 2,
+    /// Features invalid or missing this step.
+    FeaturesStale = 3,
+    /// Features invalid for longer than the limit.
+    FeaturesLost = 4,
+    /// Feature error above the warn threshold (uncertified scenarios).
+    FeatureErrorHigh = 5,
+    /// Feature error above the fault threshold (uncertified scenarios).
+    FeatureErrorFault = 6,
+    /// A stage process died.
+    StageDead = 7,
+}
+
+impl Reason {
+    /// Report text.
+    pub fn text(self) -> &'static str {
+        match self {
+            Reason::Nominal => "nominal",
+            Reason::PsiAboveR1 => "‖ψ‖ ≥ R1",
+            Reason::PsiAboveR2 => "‖ψ‖ ≥ R2: the guarantee of Theorem 2 is gone",
+            Reason::FeaturesStale => "features invalid or stale",
+            Reason::FeaturesLost => "features lost past the age limit",
+            Reason::FeatureErrorHigh => "feature error above the warn threshold",
+            Reason::FeatureErrorFault => "feature error above the fault threshold",
+            Reason::StageDead => "a stage died",
+        }
+    }
+}
+
+/// Feature-error thresholds used when no certificate exists (px).
+pub const RAW_WARN_PX: f64 = 20.0;
+/// See [`RAW_WARN_PX`].
+pub const RAW_FAULT_PX: f64 = 200.0;
+
+const MAX_TRANSITIONS: usize = 256;
+
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    p_o: Matrix2<f64>,
+    r1: f64,
+    r2: f64,
+    gamma: f64,
+    nu: f64,
+    sigma_m: f64,
+    sigma_tm: f64,
+    chi_m: f64,
+}
+
+/// Counts of online assumption violations.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Violations {
+    /// ‖Δ‖ > γ (Assumption 3).
+    pub a3: u64,
+    /// ‖d1‖ > ν ‖ξ̃̇‖² / σ_m² (Assumption 4 as written).
+    pub a4_as_written: u64,
+    /// ‖d1‖ > ν ‖(q̇, Π̇)‖² (the bound Assumption 4 stands for).
+    pub a4_state: u64,
+    /// ‖d2‖ > σ_TM χ_M (Assumption 5).
+    pub a5: u64,
+    /// Steps checked.
+    pub checked: u64,
+}
+
+/// What the loop must do after a monitor step.
+#[derive(Debug, Clone, Copy)]
+pub struct Verdict {
+    /// The status sample of this step.
+    pub status: SupervisorStatus,
+    /// Engage the safe hold now (first fault under the `hold` policy).
+    pub hold_now: bool,
+}
+
+/// The monitor.
+pub struct Monitor {
+    bounds: Option<Bounds>,
+    beta: f64,
+    set: FeatureSet,
+    xi_d: SVector<f64, 4>,
+    model: ImageModel,
+    alpha_lambda: f64,
+    varsigma: f64,
+    dt: f64,
+    rate_alpha: f64,
+    policy: SafetyPolicy,
+    age_limit_steps: u64,
+    prev_xi: Option<SVector<f64, 4>>,
+    rate: SVector<f64, 4>,
+    last_valid_step: Option<u64>,
+    state: State,
+    transitions: Vec<(f64, State, Reason)>,
+    dropped_transitions: u64,
+    /// Largest ‖ψ‖ seen.
+    pub psi_max: f64,
+    /// Last ‖ψ‖.
+    pub psi_last: f64,
+    /// ‖ψ‖ at step 0.
+    pub psi_first: Option<f64>,
+    /// Time from which ‖ψ‖ stayed below R1 (None while outside).
+    pub inside_r1_since: Option<f64>,
+    /// Whether ‖ψ‖ ever reached R2.
+    pub left_r2: bool,
+    /// Assumption checks.
+    pub violations: Violations,
+    /// The first fault: time and reason.
+    pub fault: Option<(f64, Reason)>,
+    /// When the hold was commanded.
+    pub hold_at: Option<f64>,
+}
+
+impl Monitor {
+    /// A monitor for the scenario with its certificate.
+    pub fn new(sc: &Scenario, cert: &Certificate) -> Self {
+        let bounds = match (cert.certified(), cert.p_o, cert.r1, cert.r2) {
+            (true, Some(p_o), Some(r1), Some(r2)) => Some(Bounds {
+                p_o,
+                r1,
+                r2,
+                gamma: cert.gamma,
+                nu: cert.extremes.nu,
+                sigma_m: cert.extremes.sigma_m,
+                sigma_tm: cert.extremes.sigma_tm,
+                chi_m: cert.extremes.chi_m,
+            }),
+            _ => None,
+        };
+        let cam = sc.camera();
+        let set = sc.feature_set();
+        let dt = sc.dt();
+        let tau = sc.controller.rate_filter_tau;
+        Self {
+            bounds,
+            beta: sc.controller.beta,
+            set,
+            xi_d: set.desired(cam.k(), 0.5 * sc.target.segment_length),
+            model: ImageModel {
+                arm: sc.arm(),
+                camera: cam,
+            },
+            alpha_lambda: cam.alpha_lambda(),
+            varsigma: sc.controller.damping,
+            dt,
+            rate_alpha: tau / (tau + dt),
+            policy: sc.supervisor.policy,
+            age_limit_steps: ((sc.supervisor.feature_age_limit_ms * 1e-3) / dt)
+                .round()
+                .max(1.0) as u64,
+            prev_xi: None,
+            rate: SVector::zeros(),
+            last_valid_step: None,
+            state: State::Ok,
+            transitions: Vec::with_capacity(MAX_TRANSITIONS),
+            dropped_transitions: 0,
+            psi_max: 0.0,
+            psi_last: f64::NAN,
+            psi_first: None,
+            inside_r1_since: None,
+            left_r2: false,
+            violations: Violations::default(),
+            fault: None,
+            hold_at: None,
+        }
+    }
+
+    /// Whether the monitor has Lyapunov bounds (a certificate).
+    pub fn certified(&self) -> bool {
+        self.bounds.is_some()
+    }
+
+    /// Current state.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    fn set_state(&mut self, t: f64, s: State, r: Reason) {
+        if s == self.state {
+            return;
+        }
+        // A fault is latched: only a new run clears it.
+        if self.state == State::Fault {
+            return;
+        }
+        self.state = s;
+        if self.transitions.len() < MAX_TRANSITIONS {
+            self.transitions.push((t, s, r));
+        } else {
+            self.dropped_transitions += 1;
+        }
+        if s == State::Fault && self.fault.is_none() {
+            self.fault = Some((t, r));
+        }
+    }
+
+    /// Records an external fault (a stage died); returns whether to hold.
+    pub fn external_fault(&mut self, t: f64, r: Reason) -> bool {
+        self.set_state(t, State::Fault, r);
+        self.hold_decision(t)
+    }
+
+    fn hold_decision(&mut self, t: f64) -> bool {
+        if self.state == State::Fault && self.hold_at.is_none() && self.policy == SafetyPolicy::Hold
+        {
+            self.hold_at = Some(t);
+            return true;
+        }
+        false
+    }
+
+    /// One step: ‖ψ‖ (or the raw error), the assumption checks and the state.
+    pub fn step(
+        &mut self,
+        t: f64,
+        st: &PlantState,
+        truth: &GroundTruth,
+        feat: &Features,
+    ) -> Verdict {
+        let valid = feat.valid != 0 && feat.points.iter().all(|v| v.is_finite());
+        let mut psi = f64::NAN;
+        let mut ferr = f64::NAN;
+        if valid {
+            self.last_valid_step = Some(st.step);
+            let xi = self.set.from_points(&SVector::from(feat.points));
+            if let Some(prev) = self.prev_xi {
+                let raw = (xi - prev) / self.dt;
+                self.rate = self.rate_alpha * self.rate + (1.0 - self.rate_alpha) * raw;
+            }
+            self.prev_xi = Some(xi);
+            let f = self.set.len();
+            let err = self.xi_d - xi;
+            ferr = err.rows(0, f).norm();
+            let err_dot = -self.rate;
+            if let Some(b) = self.bounds {
+                psi = match self.set {
+                    FeatureSet::Points => psi_norm::<4>(&b.p_o, self.beta, &err, &err_dot),
+                    FeatureSet::Centroid => psi_norm::<2>(
+                        &b.p_o,
+                        self.beta,
+                        &err.fixed_rows::<2>(0).into_owned(),
+                        &err_dot.fixed_rows::<2>(0).into_owned(),
+                    ),
+                };
+                match self.set {
+                    FeatureSet::Points => {
+                        self.check_assumptions::<4>(st, truth, feat, &err_dot, &b)
+                    }
+                    FeatureSet::Centroid => {
+                        self.check_assumptions::<2>(st, truth, feat, &err_dot, &b)
+                    }
+                }
+            }
+        }
+        // The state machine.
+        let stale_for = self.last_valid_step.map_or(st.step + 1, |s| st.step - s);
+        if let Some(b) = self.bounds {
+            if psi.is_finite() {
+                self.psi_first.get_or_insert(psi);
+                self.psi_max = self.psi_max.max(psi);
+                self.psi_last = psi;
+                if psi >= b.r2 {
+                    self.left_r2 = true;
+                    self.set_state(t, State::Fault, Reason::PsiAboveR2);
+                } else if psi >= b.r1 {
+                    self.inside_r1_since = None;
+                    self.set_state(t, State::Warn, Reason::PsiAboveR1);
+                } else {
+                    self.inside_r1_since.get_or_insert(t);
+                    self.set_state(t, State::Ok, Reason::Nominal);
+                }
+            }
+        } else if ferr.is_finite() {
+            if ferr >= RAW_FAULT_PX {
+                self.set_state(t, State::Fault, Reason::FeatureErrorFault);
+            } else if ferr >= RAW_WARN_PX {
+                self.set_state(t, State::Warn, Reason::FeatureErrorHigh);
+            } else {
+                self.set_state(t, State::Ok, Reason::Nominal);
+            }
+        }
+        if !valid {
+            if stale_for > self.age_limit_steps {
+                self.set_state(t, State::Fault, Reason::FeaturesLost);
+            } else {
+                self.set_state(t, State::Warn, Reason::FeaturesStale);
+            }
+        }
+        let hold_now = self.hold_decision(t);
+        let reason = self.transitions.last().map_or(0, |(_, _, r)| *r as u32);
+        let (r1, r2) = self.bounds.map_or((f64::NAN, f64::NAN), |b| (b.r1, b.r2));
+        let tip = ((truth.slave_tip[0] - truth.master_tip[0]).powi(2)
+            + (truth.slave_tip[1] - truth.master_tip[1]).powi(2))
+        .sqrt();
+        Verdict {
+            status: SupervisorStatus {
+                step: st.step,
+                t_pub_ns: st.t_pub_ns,
+                state: self.state.code(),
+                reason,
+                psi,
+                r1,
+                r2,
+                feature_error: ferr,
+                tip_error: tip,
+            },
+            hold_now,
+        }
+    }
+
+    fn check_assumptions<const F: usize>(
+        &mut self,
+        st: &PlantState,
+        truth: &GroundTruth,
+        feat: &Features,
+        err_dot: &SVector<f64, 4>,
+        b: &Bounds,
+    ) {
+        let q = Vector2::from(st.q);
+        let qd = Vector2::from(st.qd);
+        let pi = TargetPoints::from(truth.pi);
+        let pid = TargetPoints::from(truth.pi_dot);
+        let pidd = TargetPoints::from(truth.pi_ddot);
+        // Assumption 3 on the Jacobian the controller uses (measured ξ, Ẑ).
+        let k_hat = self.alpha_lambda / feat.depth;
+        let jm = ImageJacobian::<F>::from_points(
+            &SVector::from(feat.points),
+            k_hat,
+            q[0] + q[1],
+            &self.model.arm.jacobian(&q),
+        );
+        if let Some(pinv) = damped_pinv(&jm.jr, self.varsigma * self.varsigma) {
+            let delta = SMatrix::<f64, F, F>::identity() - jm.jr * pinv;
+            if spectral_norm(&delta) > b.gamma * (1.0 + 1e-9) {
+                self.violations.a3 += 1;
+            }
+        }
+        // Assumptions 4 and 5 on the true motion.
+        let j: ImageJacobian<F> = self.model.jacobian(&q, &pi);
+        let jd: ImageJacobian<F> = self.model.jacobian_dot(&q, &qd, &pi, &pid);
+        let d1 = -(jd.jr * qd + jd.jt * pid);
+        let d2 = -(j.jt * pidd);
+        let rate_sq = err_dot.rows(0, F).norm_squared();
+        if d1.norm() > b.nu * rate_sq / (b.sigma_m * b.sigma_m) {
+            self.violations.a4_as_written += 1;
+        }
+        let motion_sq = qd.norm_squared() + pid.norm_squared();
+        if d1.norm() > b.nu * motion_sq * (1.0 + 1e-9) {
+            self.violations.a4_state += 1;
+        }
+        if d2.norm() > b.sigma_tm * b.chi_m * (1.0 + 1e-9) {
+            self.violations.a5 += 1;
+        }
+        self.violations.checked += 1;
+    }
+
+    /// Report sections `psi` and `monitor`.
+    pub fn to_json(&self) -> (Value, Value) {
+        let (r1, r2) = self
+            .bounds
+            .map_or((None, None), |b| (Some(b.r1), Some(b.r2)));
+        let psi = if self.bounds.is_some() {
+            json!({
+                "max": self.psi_max,
+                "initial": self.psi_first,
+                "final": if self.psi_last.is_finite() { Some(self.psi_last) } else { None },
+                "entered_r1_s": self.inside_r1_since,
+                "r1": r1,
+                "r2": r2,
+                "left_r2": self.left_r2,
+            })
+        } else {
+            json!({"max": null, "final": null, "entered_r1_s": null, "r1": null, "r2": null,
+                   "note": "no certificate for this scenario: ‖ψ‖ has no bound to be held against"})
+        };
+        let v = &self.violations;
+        let monitor = json!({
+            "watches": if self.bounds.is_some() { "lyapunov-ball" } else { "feature-error" },
+            "note": if self.bounds.is_some() {
+                "‖ψ‖ against R1 and R2 of Theorem 2".to_string()
+            } else {
+                format!("not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)")
+            },
+            "violations": {
+                "assumption3_delta": v.a3,
+                "assumption4_as_written": v.a4_as_written,
+                "assumption4_state_bound": v.a4_state,
+                "assumption5": v.a5,
+                "checked_steps": v.checked,
+            },
+            "state_changes": self.transitions.iter().map(|(t, s, r)| json!({"t_s": t, "state": s.name(), "reason": r.text()})).collect::<Vec<_>>(),
+            "state_changes_dropped": self.dropped_transitions,
+            "final_state": self.state.name(),
+            "fault": self.fault.map(|(t, r)| json!({"t_s": t, "reason": r.text()})),
+            "hold": self.hold_at.map(|t| json!({"t_s": t, "reason": self.fault.map(|(_, r)| r.text())})),
+            "policy": match self.policy { SafetyPolicy::Hold => "hold", SafetyPolicy::AlarmOnly => "alarm-only" },
+        });
+        (psi, monitor)
+    }
+}
+
+/// Largest singular value by power iteration on AᵀA (allocation-free).
+fn spectral_norm<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> f64 {
+    let ata = a.transpose() * a;
+    // An uneven start vector, so it is not orthogonal to the top singular vector of a structured Δ.
+    let mut v = SVector::<f64, C>::from_fn(|i, _| 1.0 + 0.37 * i as f64);
+    let mut lambda = 0.0;
+    for _ in 0..50 {
+        let w = ata * v;
+        let n = w.norm();
+        if n == 0.0 {
+            return 0.0;
+        }
+        v = w / n;
+        lambda = n;
+    }
+    lambda.sqrt()
+}

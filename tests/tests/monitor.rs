@@ -1,0 +1,136 @@
+//! Theorem 2 tested empirically, and the safe hold when the guarantee is gone,
+//! in one process and in four.
+
+use vservo_tests::{instance, report, scratch, vservo};
+
+fn check_certified(v: &serde_json::Value) {
+    assert_eq!(v["certificate"]["certified"], true);
+    let psi = &v["psi"];
+    let (r1, r2) = (psi["r1"].as_f64().unwrap(), psi["r2"].as_f64().unwrap());
+    let initial = psi["initial"].as_f64().unwrap();
+    assert!(
+        initial > r1 && initial < r2,
+        "‖ψ(0)‖ = {initial} not in ({r1}, {r2})"
+    );
+    assert!(psi["max"].as_f64().unwrap() < r2, "left R2");
+    let entered = psi["entered_r1_s"]
+        .as_f64()
+        .expect("ψ entered R1 and stayed");
+    assert!(entered > 0.0 && entered < 2.0, "entered R1 at {entered} s");
+    assert!(psi["final"].as_f64().unwrap() < r1);
+    assert_eq!(v["monitor"]["final_state"], "ok");
+    assert!(v["monitor"]["hold"].is_null());
+}
+
+#[test]
+fn certified_scenario_enters_r1_and_stays_in_sim_and_four_processes() {
+    let dir = scratch("certified");
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args(["sim", "--scenario", "certified", "--report"])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    check_certified(&report(&sim));
+    let run = dir.join("run.json");
+    let out = vservo()
+        .args([
+            "run",
+            "--scenario",
+            "certified",
+            "--instance",
+            &instance("cert"),
+            "--report",
+        ])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = report(&run);
+    check_certified(&v);
+    assert_eq!(
+        v["psi"]["entered_r1_s"],
+        report(&sim)["psi"]["entered_r1_s"]
+    );
+}
+
+#[test]
+fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
+    let dir = scratch("outside-r2");
+    let sc = dir.join("far.toml");
+    std::fs::write(
+        &sc,
+        "name = \"far\"\n[master]\nq_start_deg = [0.0, 120.0]\nq_o_deg = [0.0, 0.0]\nq_f_deg = [90.0, 0.0]\nmaneuver_time = 2.0\n\
+         [controller]\nfeature_set = \"centroid\"\n[slave]\ninitial_offset_deg = [6.0, -6.0]\n",
+    )
+    .unwrap();
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .arg("sim")
+        .arg("--scenario")
+        .arg(&sc)
+        .arg("--report")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = report(&sim);
+    assert_eq!(v["monitor"]["final_state"], "fault");
+    assert!(
+        v["monitor"]["hold"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("R2")
+    );
+    let (run, rec) = (dir.join("run.json"), dir.join("run.mcap"));
+    let out = vservo()
+        .arg("run")
+        .arg("--scenario")
+        .arg(&sc)
+        .args(["--instance", &instance("far"), "--report"])
+        .arg(&run)
+        .arg("--record")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = report(&run);
+    assert!(
+        v["monitor"]["fault"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("R2")
+    );
+    assert!(
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e["kind"] == "safe_hold")
+    );
+    let counts = &v["recording"]["messages"];
+    assert!(counts["event"].as_u64().unwrap() >= 1, "{counts}");
+    assert!(counts["status"].as_u64().unwrap() > 0);
+    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("/vservo/supervisor/events"));
+}
