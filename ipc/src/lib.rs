@@ -490,6 +490,27 @@ pub fn pin_to_cpu(cpu: usize) -> bool {
     }
 }
 
+/// The CPU affinity of this process, to restore after pinning.
+pub struct Affinity(libc::cpu_set_t);
+
+impl Affinity {
+    /// The current affinity.
+    pub fn current() -> Self {
+        // SAFETY: sched_getaffinity fills the zeroed set we own.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set);
+            Affinity(set)
+        }
+    }
+
+    /// Restores it.
+    pub fn restore(&self) {
+        // SAFETY: the set came from sched_getaffinity.
+        unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &self.0) };
+    }
+}
+
 /// Number of CPUs this process may run on.
 pub fn cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

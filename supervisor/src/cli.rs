@@ -154,6 +154,40 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Measure loop throughput and latency against the in-process floor, raw IPC and a timer loop.
+    Bench {
+        /// Short runs: a smoke test of the benchmark itself.
+        #[arg(long)]
+        quick: bool,
+        /// Length of the realtime run (s; default 20, with --quick 5).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Write the results as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The echo side of the benchmark's ping-pong (started by `vservo bench`).
+    #[command(hide = true)]
+    BenchEcho {
+        /// iceoryx2 instance.
+        #[arg(long)]
+        instance: Option<String>,
+        /// Echo 307 KB frames.
+        #[arg(long)]
+        frame: bool,
+        /// Echo 64 B samples.
+        #[arg(long)]
+        small: bool,
+        /// Unix socket path (instead of iceoryx2).
+        #[arg(long)]
+        uds: Option<String>,
+        /// Message size for the Unix socket.
+        #[arg(long, default_value_t = 64)]
+        size: usize,
+        /// Parent pid.
+        #[arg(long)]
+        parent: Option<u32>,
+    },
     /// List the channels, schemas and message counts of an MCAP recording.
     Inspect {
         /// The recording.
@@ -350,6 +384,40 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             print!("{}", crate::certificate::render(&c, &sc.name));
             if let Some(p) = json {
                 write_json(&p, &c.to_json())?;
+            }
+            Ok(EXIT_OK)
+        }
+        Command::Bench {
+            quick,
+            duration,
+            json,
+        } => {
+            let opts = crate::bench::BenchOptions {
+                quick,
+                duration: duration.unwrap_or(if quick { 5.0 } else { 20.0 }),
+            };
+            let (v, table) = crate::bench::run(&opts)?;
+            print!("{table}");
+            if let Some(p) = json {
+                write_json(&p, &v)?;
+            }
+            Ok(EXIT_OK)
+        }
+        Command::BenchEcho {
+            instance,
+            frame,
+            small: _,
+            uds,
+            size,
+            parent,
+        } => {
+            match uds {
+                Some(path) => crate::bench::echo_uds(&path, size)?,
+                None => crate::bench::echo_iceoryx2(
+                    instance.as_deref().unwrap_or("bench"),
+                    frame,
+                    parent,
+                )?,
             }
             Ok(EXIT_OK)
         }

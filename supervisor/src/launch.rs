@@ -241,6 +241,14 @@ const RING: usize = 8192;
 
 /// Runs the scenario in four processes.
 pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
+    // The supervisor pins itself for the run only.
+    let affinity = vservo_ipc::Affinity::current();
+    let out = run_pinned(sc, opts);
+    affinity.restore();
+    out
+}
+
+fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     vservo_ipc::install_signal_handlers();
     if opts.pin {
         vservo_ipc::pin_to_cpu(cpu_of(ROLE_VISION));

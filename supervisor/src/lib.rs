@@ -5,6 +5,7 @@
 //! Exit codes of `vservo`: 0 the run completed, 2 bad input (scenario file or
 //! arguments), 3 the run ended in a safe hold (fault), 1 anything else.
 
+pub mod bench;
 pub mod certificate;
 pub mod cli;
 pub mod launch;

@@ -1,0 +1,490 @@
+//! `vservo bench`: loop throughput and latency against the in-process floor,
+//! raw iceoryx2 and Unix-socket ping-pong between two processes, and a
+//! realtime run next to a timer loop with no IPC, all measured in one run so
+//! the ratios are meaningful on a shared, noisy machine.
+
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::ZeroCopySend;
+use serde_json::{Value, json};
+use vservo_ipc::{Depth, Inbox, Mode, Outbox};
+use vservo_model::Scenario;
+use vservo_shm_types::{CameraFrame, FRAME_BYTES, monotonic_ns};
+
+use crate::launch::{self, RunOptions, percentiles_us};
+use crate::record::ImageOptions;
+
+/// A 64-byte ping-pong payload.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("vservo::bench::Ping64::v1")]
+pub struct Ping64 {
+    /// Sequence number.
+    pub seq: u64,
+    /// Filler up to 64 bytes.
+    pub pad: [u64; 7],
+}
+
+/// What `bench` measures.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Short durations (a smoke run).
+    pub quick: bool,
+    /// Realtime run length (s).
+    pub duration: f64,
+}
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
+}
+
+fn machine() -> Value {
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_default();
+    json!({"cpus": vservo_ipc::cpus(), "kernel": kernel.trim(), "cpu_model": model})
+}
+
+fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
+    RunOptions {
+        scenario: "paper".into(),
+        law: Some("full".into()),
+        maneuver_time: Some(t),
+        mode,
+        instance,
+        record: None,
+        images: ImageOptions { every: 0, scale: 1 },
+        ready_timeout: Duration::from_secs(30),
+        timer_slack_ns: 1,
+        keep_trace: false,
+        pin: vservo_ipc::cpus() >= 2,
+        spin_us: if mode == Mode::Lockstep { 200 } else { 60 },
+        progress_every: None,
+    }
+}
+
+/// The echo side of the iceoryx2 ping-pong (`vservo bench-echo`), in its own process.
+pub fn echo_iceoryx2(instance: &str, frame: bool, parent: Option<u32>) -> Result<()> {
+    vservo_ipc::install_signal_handlers();
+    vservo_ipc::die_with_parent(parent);
+    let node = vservo_ipc::node("vservo-bench-echo")?;
+    let (ping, pong) = (
+        format!("vservo/{instance}/bench/ping"),
+        format!("vservo/{instance}/bench/pong"),
+    );
+    if frame {
+        let rx = Inbox::<CameraFrame>::open(&node, &ping, Depth::Stage)?;
+        let tx = Outbox::<CameraFrame>::open(&node, &pong)?;
+        tx.notify()?;
+        loop {
+            rx.wait(Duration::from_millis(50))?;
+            while let Some(s) = rx.receive()? {
+                let seq = s.payload().step;
+                if seq == u64::MAX {
+                    return Ok(());
+                }
+                drop(s);
+                tx.send_in_place(|f| {
+                    let p = f.as_mut_ptr();
+                    // SAFETY: the whole frame is written: header fields, then every pixel.
+                    unsafe {
+                        (&raw mut (*p).step).write(seq);
+                        (&raw mut (*p).t_pub_ns).write(0);
+                        (&raw mut (*p).width).write(640);
+                        (&raw mut (*p).height).write(480);
+                        (&raw mut (*p).dropped).write(0);
+                        (&raw mut (*p).reserved).write(0);
+                        (&raw mut (*p).pixels)
+                            .cast::<u8>()
+                            .write_bytes(seq as u8, FRAME_BYTES);
+                    }
+                })?;
+            }
+            if vservo_ipc::stop_requested() {
+                return Ok(());
+            }
+        }
+    } else {
+        let rx = Inbox::<Ping64>::open(&node, &ping, Depth::Stage)?;
+        let tx = Outbox::<Ping64>::open(&node, &pong)?;
+        tx.notify()?;
+        loop {
+            rx.wait(Duration::from_millis(50))?;
+            while let Some(p) = rx.take()? {
+                if p.seq == u64::MAX {
+                    return Ok(());
+                }
+                tx.send(&p)?;
+            }
+            if vservo_ipc::stop_requested() {
+                return Ok(());
+            }
+        }
+    }
+}
+
+/// The echo side of the Unix-socket ping-pong.
+pub fn echo_uds(path: &str, size: usize) -> Result<()> {
+    let mut s = UnixStream::connect(path).with_context(|| format!("connecting to {path}"))?;
+    let mut buf = vec![0u8; size];
+    loop {
+        if s.read_exact(&mut buf).is_err() {
+            return Ok(());
+        }
+        s.write_all(&buf)?;
+    }
+}
+
+fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
+    Command::new(std::env::current_exe()?)
+        .arg("bench-echo")
+        .args(args)
+        .args(["--parent", &std::process::id().to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .context("spawning the echo process")
+}
+
+fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
+    let instance = format!(
+        "bench{}{}",
+        std::process::id(),
+        if frame { "f" } else { "s" }
+    );
+    let node = vservo_ipc::node("vservo-bench")?;
+    let (ping, pong) = (
+        format!("vservo/{instance}/bench/ping"),
+        format!("vservo/{instance}/bench/pong"),
+    );
+    let mut child = spawn_echo(&[
+        "--instance",
+        &instance,
+        if frame { "--frame" } else { "--small" },
+    ])?;
+    let mut h = hist();
+    let result = (|| -> Result<()> {
+        macro_rules! run {
+            ($t:ty, $send:expr, $seq:expr) => {{
+                let tx = Outbox::<$t>::open(&node, &ping)?;
+                let rx = Inbox::<$t>::open(&node, &pong, Depth::Stage)?;
+                // The echo announces itself with a notification once its ports are open.
+                let t0 = Instant::now();
+                while !rx.wait(Duration::from_millis(100))? {
+                    if t0.elapsed() > Duration::from_secs(20) {
+                        return Err(anyhow!("the echo process did not come up"));
+                    }
+                }
+                let warm = rounds / 10;
+                for i in 0..rounds + warm {
+                    let t = monotonic_ns();
+                    $send(&tx, i)?;
+                    loop {
+                        match rx.take()? {
+                            Some(v) if $seq(&v) == i => break,
+                            Some(_) => continue,
+                            None => {
+                                rx.wait(Duration::from_millis(100))?;
+                            }
+                        }
+                    }
+                    if i >= warm {
+                        let _ = h.record((monotonic_ns() - t).max(1));
+                    }
+                }
+                $send(&tx, u64::MAX)?;
+                Ok(())
+            }};
+        }
+        if frame {
+            run!(
+                CameraFrame,
+                |tx: &Outbox<CameraFrame>, i: u64| tx.send_in_place(|f| {
+                    let p = f.as_mut_ptr();
+                    // SAFETY: the whole frame is written: header fields, then every pixel.
+                    unsafe {
+                        (&raw mut (*p).step).write(i);
+                        (&raw mut (*p).t_pub_ns).write(0);
+                        (&raw mut (*p).width).write(640);
+                        (&raw mut (*p).height).write(480);
+                        (&raw mut (*p).dropped).write(0);
+                        (&raw mut (*p).reserved).write(0);
+                        (&raw mut (*p).pixels)
+                            .cast::<u8>()
+                            .write_bytes(i as u8, FRAME_BYTES);
+                    }
+                }),
+                |v: &CameraFrame| v.step
+            )
+        } else {
+            run!(
+                Ping64,
+                |tx: &Outbox<Ping64>, i: u64| tx.send(&Ping64 {
+                    seq: i,
+                    pad: [0; 7]
+                }),
+                |v: &Ping64| v.seq
+            )
+        }
+    })();
+    let _ = child.wait();
+    result?;
+    Ok(
+        json!({"bytes": if frame { std::mem::size_of::<CameraFrame>() } else { 64 }, "rtt_us": percentiles_us(&h)}),
+    )
+}
+
+fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
+    let path =
+        std::env::temp_dir().join(format!("vservo-bench-{}-{size}.sock", std::process::id()));
+    let _ = std::fs::remove_file(&path);
+    let listener = UnixListener::bind(&path)?;
+    let p = path.to_string_lossy().to_string();
+    let mut child = spawn_echo(&["--uds", &p, "--size", &size.to_string()])?;
+    let (mut s, _) = listener.accept()?;
+    let mut buf = vec![7u8; size];
+    let mut h = hist();
+    let warm = rounds / 10;
+    for i in 0..rounds + warm {
+        let t = monotonic_ns();
+        buf[0] = i as u8;
+        s.write_all(&buf)?;
+        s.read_exact(&mut buf)?;
+        if i >= warm {
+            let _ = h.record((monotonic_ns() - t).max(1));
+        }
+    }
+    drop(s);
+    let _ = child.wait();
+    let _ = std::fs::remove_file(&path);
+    Ok(json!({"bytes": size, "transport": "unix stream socket", "rtt_us": percentiles_us(&h)}))
+}
+
+/// A timer loop with no IPC: absolute 1 ms ticks for `secs`, the machine's own floor.
+fn timer_floor(secs: f64) -> Value {
+    vservo_ipc::set_timer_slack(1);
+    let period = 1_000_000u64;
+    let ticks = (secs * 1e3) as u64;
+    let t0 = monotonic_ns() + period;
+    let mut h = hist();
+    let mut late_1ms = 0u64;
+    for k in 0..ticks {
+        let tick = t0 + k * period;
+        vservo_ipc::sleep_until(tick);
+        let late = monotonic_ns().saturating_sub(tick);
+        if late > period {
+            late_1ms += 1;
+        }
+        let _ = h.record(late.max(1));
+    }
+    json!({"ticks": ticks, "late_over_1ms": late_1ms, "lateness_us": percentiles_us(&h), "timer_slack_ns": 1})
+}
+
+/// Runs the whole benchmark; returns the JSON and the printed table.
+pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
+    let t_loop = if opts.quick { 2.0 } else { 8.0 };
+    let rounds = if opts.quick { 2_000 } else { 20_000 };
+    let rt_secs = opts.duration.max(3.0);
+    // 1. The compute floor.
+    let mut sc = Scenario::load("paper")?;
+    sc.master.maneuver_time = t_loop;
+    let inproc = crate::sim::run(&sc, Some(vservo_model::Law::Full), false, false);
+    // 2. The four-process iceoryx2 loop, lockstep.
+    let pid = std::process::id();
+    let lock = launch::run(
+        &sc,
+        &run_opts(Mode::Lockstep, format!("bench{pid}l"), t_loop),
+    )?;
+    // 3. Raw ping-pong.
+    let small = pingpong_iceoryx2(false, rounds)?;
+    let frame = pingpong_iceoryx2(true, rounds / 4)?;
+    let uds_small = pingpong_uds(64, rounds)?;
+    let uds_frame = pingpong_uds(FRAME_BYTES, rounds / 4)?;
+    // 4. Realtime, then the timer floor for as long.
+    let mut rt_sc = sc.clone();
+    rt_sc.master.maneuver_time = (rt_secs - rt_sc.run.settle_time).max(0.5);
+    let cpu0 = vservo_ipc::cpu_time_ns();
+    let t0 = Instant::now();
+    let rt = launch::run(
+        &rt_sc,
+        &run_opts(
+            Mode::Realtime,
+            format!("bench{pid}r"),
+            rt_sc.master.maneuver_time,
+        ),
+    )?;
+    let wall = t0.elapsed().as_secs_f64();
+    let sup_cpu = (vservo_ipc::cpu_time_ns() - cpu0) as f64 * 1e-9;
+    let floor = timer_floor(rt_secs);
+
+    let r = &rt.report;
+    let mut cpu = serde_json::Map::new();
+    for p in r["processes"].as_array().into_iter().flatten() {
+        if let (Some(role), Some(c)) = (p["role"].as_str(), p["cpu_s"].as_f64()) {
+            cpu.insert(role.to_string(), json!(100.0 * c / wall));
+        }
+    }
+    cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
+    let lock_cpu: serde_json::Map<String, Value> = lock.report["processes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|p| Some((p["role"].as_str()?.to_string(), json!(p["cpu_s"].as_f64()?))))
+        .collect();
+    let ice_sps = lock.report["steps_per_s"].as_f64().unwrap_or(f64::NAN);
+    let hop_sum: f64 = ["camera", "features", "torque"]
+        .iter()
+        .filter_map(|h| lock.report["hops_us"][h]["p50"].as_f64())
+        .sum();
+    let v = json!({
+        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        "machine": machine(),
+        "quick": opts.quick,
+        "inprocess": {"steps_per_s": inproc.steps_per_s, "steps": inproc.steps},
+        "iceoryx2": {
+            "steps_per_s": ice_sps,
+            "ratio_to_inprocess": ice_sps / inproc.steps_per_s,
+            "latency_us": lock.report["latency_us"],
+            "hops_us": lock.report["hops_us"],
+            "cpu_s": lock_cpu,
+            "spin_us": 200,
+            "trajectory_digest_matches_inprocess": lock.report["trajectory_digest"] == json!(inproc.digest.hex()),
+            "hop_p50_sum_us": hop_sum,
+        },
+        "uds": {
+            "steps_per_s": null,
+            "latency_us": null,
+            "note": "the four-process loop over Unix sockets is not implemented yet; see uds_pingpong for the socket floor",
+        },
+        "pingpong": {"small": small, "frame": frame},
+        "uds_pingpong": {"small": uds_small, "frame": uds_frame},
+        "realtime": {
+            "ticks": r["steps"],
+            "deadline_misses": r["deadline_misses"],
+            "lateness_us": r["tick_lateness_us"],
+            "latency_us": r["latency_us"],
+            "seconds": wall,
+        },
+        "timer_floor": floor,
+        "cpu_percent": cpu,
+    });
+    let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let mut t = String::new();
+    t += &format!(
+        "vservo bench ({} CPUs, kernel {})\n",
+        v["machine"]["cpus"],
+        v["machine"]["kernel"].as_str().unwrap_or("?")
+    );
+    t += &format!(
+        "{:<44} {:>12} {:>9} {:>9} {:>9} {:>9}\n",
+        "measurement", "steps/s", "p50 µs", "p99 µs", "p99.9 µs", "max µs"
+    );
+    t += &format!(
+        "{:<44} {:>12.0}\n",
+        "in-process loop (compute floor)",
+        f("/inprocess/steps_per_s")
+    );
+    t += &format!(
+        "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+        "iceoryx2 four-process lockstep (loop)",
+        ice_sps,
+        f("/iceoryx2/latency_us/p50"),
+        f("/iceoryx2/latency_us/p99"),
+        f("/iceoryx2/latency_us/p999"),
+        f("/iceoryx2/latency_us/max")
+    );
+    for h in ["camera", "vision", "features", "controller", "torque"] {
+        t += &format!(
+            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+            format!("  hop {h}"),
+            "",
+            f(&format!("/iceoryx2/hops_us/{h}/p50")),
+            f(&format!("/iceoryx2/hops_us/{h}/p99")),
+            f(&format!("/iceoryx2/hops_us/{h}/p999")),
+            f(&format!("/iceoryx2/hops_us/{h}/max"))
+        );
+    }
+    t += &format!(
+        "{:<44} {:>12}\n",
+        "Unix-socket four-process loop", "not built"
+    );
+    for (label, key) in [
+        ("iceoryx2 ping-pong 64 B (round trip)", "/pingpong/small"),
+        (
+            "iceoryx2 ping-pong 307 KB frame (round trip)",
+            "/pingpong/frame",
+        ),
+        (
+            "Unix stream socket 64 B (round trip)",
+            "/uds_pingpong/small",
+        ),
+        (
+            "Unix stream socket 307 KB (round trip)",
+            "/uds_pingpong/frame",
+        ),
+    ] {
+        t += &format!(
+            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+            label,
+            "",
+            f(&format!("{key}/rtt_us/p50")),
+            f(&format!("{key}/rtt_us/p99")),
+            f(&format!("{key}/rtt_us/p999")),
+            f(&format!("{key}/rtt_us/max"))
+        );
+    }
+    t += &format!(
+        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+        format!("realtime 1 kHz loop latency ({:.0} s)", wall),
+        "",
+        f("/realtime/latency_us/p50"),
+        f("/realtime/latency_us/p99"),
+        f("/realtime/latency_us/p999"),
+        f("/realtime/latency_us/max")
+    );
+    t += &format!(
+        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+        "realtime tick lateness",
+        "",
+        f("/realtime/lateness_us/p50"),
+        f("/realtime/lateness_us/p99"),
+        f("/realtime/lateness_us/p999"),
+        f("/realtime/lateness_us/max")
+    );
+    t += &format!(
+        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+        "timer loop without IPC, lateness",
+        "",
+        f("/timer_floor/lateness_us/p50"),
+        f("/timer_floor/lateness_us/p99"),
+        f("/timer_floor/lateness_us/p999"),
+        f("/timer_floor/lateness_us/max")
+    );
+    t += &format!(
+        "ratio iceoryx2 / in-process: {:.2}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
+        f("/iceoryx2/ratio_to_inprocess"),
+        v["realtime"]["deadline_misses"],
+        v["realtime"]["ticks"],
+        v["timer_floor"]["late_over_1ms"],
+        v["timer_floor"]["ticks"]
+    );
+    t += &format!(
+        "CPU % during the realtime run: plant {:.1}  vision {:.1}  controller {:.1}  supervisor {:.1}\n",
+        f("/cpu_percent/plant"),
+        f("/cpu_percent/vision"),
+        f("/cpu_percent/controller"),
+        f("/cpu_percent/supervisor")
+    );
+    Ok((v, t))
+}
