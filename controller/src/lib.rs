@@ -10,7 +10,7 @@ pub mod node;
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use vservo_model::linalg::{damped_pinv, variable_damped_pinv};
-use vservo_model::scenario::{FeatureRate, TargetMotionSource};
+use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
 use vservo_vision::TargetEstimator;
@@ -57,6 +57,7 @@ pub struct Controller {
     xi_rate: SVector<f64, 4>,
     last_valid: Option<([f64; 4], f64)>,
     last_tau: [f64; 2],
+    gap: GapPolicy,
 }
 
 /// What the controller used, for the run report.
@@ -117,6 +118,7 @@ impl Controller {
             xi_rate: SVector::zeros(),
             last_valid: None,
             last_tau: [0.0; 2],
+            gap: c.gap_policy,
         }
     }
 
@@ -161,6 +163,26 @@ impl Controller {
             && features.depth > 0.0;
         if usable {
             self.last_valid = Some((features.points, features.depth));
+        }
+        if !usable
+            && self.gap == GapPolicy::Predict
+            && let Some((pts, depth)) = self.last_valid
+        {
+            // Propagate the held features over the gap with the model
+            // ξ̇ = J_R q̇ + J_T Π̇̂ (the estimator predicts Π̇ meanwhile).
+            let k_hat = self.alpha_lambda / depth;
+            let j4 = ImageJacobian::<4>::from_points(
+                &SVector::from(pts),
+                k_hat,
+                q[0] + q[1],
+                &self.model.jacobian(&q),
+            );
+            let pi_dot = self.estimator.estimate().pi_dot;
+            let rate = j4.jr * qd + j4.jt * pi_dot;
+            let next: [f64; 4] = (SVector::from(pts) + rate * self.dt).into();
+            if next.iter().all(|v| v.is_finite()) {
+                self.last_valid = Some((next, depth));
+            }
         }
         let (points, depth) = self.last_valid.unwrap_or(([0.0; 4], f64::NAN));
         let k_hat = self.alpha_lambda / depth;

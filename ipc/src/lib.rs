@@ -75,6 +75,22 @@ pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
     node.try_cleanup_dead_nodes().cleanups
 }
 
+/// Counts the iceoryx2 nodes on this machine: (alive, dead).
+pub fn count_nodes() -> Result<(u64, u64)> {
+    set_log_level(LogLevel::Error);
+    let (mut alive, mut dead) = (0, 0);
+    Node::<Svc>::list(Config::global_config(), |state| {
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(_) => dead += 1,
+            _ => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("listing iceoryx2 nodes: {e:?}"))?;
+    Ok((alive, dead))
+}
+
 fn service_name(name: &str) -> Result<ServiceName> {
     name.try_into()
         .map_err(|e| anyhow!("service name {name}: {e:?}"))

@@ -308,6 +308,8 @@ pub struct ControllerConfig {
     pub estimator_jerk_psd: f64,
     /// Target-motion estimator: measurement noise σ (m).
     pub estimator_meas_sigma: f64,
+    /// What to do over a gap in the features.
+    pub gap_policy: GapPolicy,
 }
 
 impl Default for ControllerConfig {
@@ -331,6 +333,7 @@ impl Default for ControllerConfig {
             kelly_kv: 10.0,
             estimator_jerk_psd: 1.0,
             estimator_meas_sigma: 2e-5,
+            gap_policy: GapPolicy::Hold,
         }
     }
 }
@@ -398,6 +401,51 @@ impl Default for SupervisorConfig {
     }
 }
 
+/// What the controller does over a gap in the features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GapPolicy {
+    /// Keep the last valid features.
+    Hold,
+    /// Propagate them with ξ̇ = J_R q̇ + J_T Π̇̂ over the gap.
+    Predict,
+}
+
+impl GapPolicy {
+    /// Report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            GapPolicy::Hold => "hold",
+            GapPolicy::Predict => "predict",
+        }
+    }
+}
+
+/// `[faults]`: injected faults.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultConfig {
+    /// Probability that a frame is dropped at the camera → vision boundary.
+    pub drop_frames: f64,
+    /// Frames per burst of drops (0: no bursts).
+    pub drop_burst: u64,
+    /// A burst every this many frames (the first after this many).
+    pub drop_every: u64,
+    /// Seed of the random drops.
+    pub seed: u64,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            drop_frames: 0.0,
+            drop_burst: 0,
+            drop_every: 0,
+            seed: 1,
+        }
+    }
+}
+
 /// A whole scenario.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -424,6 +472,8 @@ pub struct Scenario {
     pub run: RunConfig,
     /// `[supervisor]`.
     pub supervisor: SupervisorConfig,
+    /// `[faults]`.
+    pub faults: FaultConfig,
 }
 
 fn deg(v: [f64; 2]) -> Vector2<f64> {
@@ -674,6 +724,22 @@ impl Scenario {
                 format!(
                     "expected a positive age in ms, got {}",
                     self.supervisor.feature_age_limit_ms
+                ),
+            );
+        }
+        let f = &self.faults;
+        if !(f.drop_frames.is_finite() && (0.0..=1.0).contains(&f.drop_frames)) {
+            return err(
+                "faults.drop_frames",
+                format!("expected a probability in [0, 1], got {}", f.drop_frames),
+            );
+        }
+        if f.drop_burst > 0 && f.drop_every <= f.drop_burst {
+            return err(
+                "faults.drop_every",
+                format!(
+                    "expected more frames between bursts than the burst ({}), got {}",
+                    f.drop_burst, f.drop_every
                 ),
             );
         }

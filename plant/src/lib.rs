@@ -35,8 +35,29 @@ pub struct Plant {
     hold: bool,
     applied: Vector2<f64>,
     torque_rx_ns: u64,
+    frame_dropped: bool,
     master: JointMotion,
     motion: TargetMotion,
+    drops: DropPattern,
+}
+
+/// Which frames are dropped at the camera → vision boundary: a seeded random
+/// fraction and periodic bursts.
+#[derive(Debug, Clone)]
+struct DropPattern {
+    p: f64,
+    burst: u64,
+    every: u64,
+    rng: SplitMix64,
+}
+
+impl DropPattern {
+    fn dropped(&mut self, k: u64) -> bool {
+        // The draw happens every frame so the pattern does not depend on p.
+        let r = self.rng.uniform();
+        let burst = self.burst > 0 && k >= self.every && k % self.every < self.burst;
+        burst || r < self.p
+    }
 }
 
 impl Plant {
@@ -74,8 +95,15 @@ impl Plant {
             hold: false,
             applied: Vector2::zeros(),
             torque_rx_ns: 0,
+            frame_dropped: false,
             motion: target.motion(&master),
             master,
+            drops: DropPattern {
+                p: sc.faults.drop_frames,
+                burst: sc.faults.drop_burst,
+                every: sc.faults.drop_every.max(1),
+                rng: SplitMix64(sc.faults.seed ^ 0x005E_ED0F_D50F),
+            },
         }
     }
 
@@ -133,6 +161,7 @@ impl Plant {
             pi_dot: m.pi_dot.into(),
             pi_ddot: m.pi_ddot.into(),
             slave_tip: self.arm.tip(&s.q).into(),
+            frame_dropped: self.frame_dropped as u64,
         };
     }
 
@@ -157,8 +186,17 @@ impl Plant {
         self.renderer.prepare(frame)
     }
 
-    /// Draws the target as seen from the current state into a prepared frame.
+    /// Draws the target as seen from the current state into a prepared frame,
+    /// or marks it dropped (fault injection): then vision gets no pixels.
     pub fn draw_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
+        if self.drops.dropped(self.step) {
+            frame.step = self.step;
+            frame.t_pub_ns = t_pub_ns;
+            frame.dropped = 1;
+            self.frame_dropped = true;
+            return;
+        }
+        self.frame_dropped = false;
         let tip = self.arm.tip(&self.state.q);
         let phi = self.state.q[0] + self.state.q[1];
         let (cu, cv) = self.camera.principal_point();

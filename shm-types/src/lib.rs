@@ -74,6 +74,8 @@ pub struct GroundTruth {
     pub pi_ddot: [f64; 4],
     /// SLAVE tip p_S (m), for the tip error.
     pub slave_tip: [f64; 2],
+    /// 1 when frame k was dropped at the camera → vision boundary (fault injection).
+    pub frame_dropped: u64,
 }
 
 /// The camera image of step k (plant → vision), rendered in place into the
@@ -286,7 +288,7 @@ mod tests {
     #[test]
     fn sizes_and_alignments_are_the_contract() {
         assert_eq!(size_of::<PlantState>(), 96);
-        assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2));
+        assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2) + 8);
         assert_eq!(size_of::<CameraFrame>(), 32 + FRAME_BYTES);
         assert_eq!(size_of::<Features>(), 80);
         assert_eq!(size_of::<Torque>(), 56);

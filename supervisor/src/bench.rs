@@ -61,6 +61,7 @@ fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
         scenario: "paper".into(),
         law: Some("full".into()),
         maneuver_time: Some(t),
+        forwarded: Vec::new(),
         mode,
         instance,
         record: None,
@@ -71,6 +72,7 @@ fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
         pin: vservo_ipc::cpus() >= 2,
         spin_us: if mode == Mode::Lockstep { 200 } else { 60 },
         progress_every: None,
+        stall_timeout: Duration::from_millis(500),
     }
 }
 

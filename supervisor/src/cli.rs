@@ -65,6 +65,73 @@ struct ScenarioArgs {
     /// Maneuver time T in seconds (default: the scenario's).
     #[arg(long)]
     maneuver_time: Option<f64>,
+    /// Probability that a frame is dropped at the camera → vision boundary.
+    #[arg(long, value_name = "P")]
+    drop_frames: Option<f64>,
+    /// Drop bursts of N consecutive frames (with --drop-every).
+    #[arg(long, value_name = "N")]
+    drop_burst: Option<u64>,
+    /// A burst every M frames.
+    #[arg(long, value_name = "M")]
+    drop_every: Option<u64>,
+    /// Seed of the random drops.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Controller policy over a gap in the features: hold or predict.
+    #[arg(long)]
+    gap_policy: Option<String>,
+}
+
+impl ScenarioArgs {
+    /// The overrides as command-line arguments, for the stage processes.
+    fn forwarded(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        let mut push = |k: &str, v: Option<String>| {
+            if let Some(v) = v {
+                a.push(k.to_string());
+                a.push(v);
+            }
+        };
+        push("--drop-frames", self.drop_frames.map(|v| v.to_string()));
+        push("--drop-burst", self.drop_burst.map(|v| v.to_string()));
+        push("--drop-every", self.drop_every.map(|v| v.to_string()));
+        push("--seed", self.seed.map(|v| v.to_string()));
+        push("--gap-policy", self.gap_policy.clone());
+        a
+    }
+
+    /// Loads the scenario with every override applied.
+    fn load(&self) -> Result<Scenario> {
+        let mut sc = load_scenario(&self.scenario, self.maneuver_time)?;
+        if let Some(p) = self.drop_frames {
+            sc.faults.drop_frames = p;
+        }
+        if let Some(n) = self.drop_burst {
+            sc.faults.drop_burst = n;
+        }
+        if let Some(m) = self.drop_every {
+            sc.faults.drop_every = m;
+        }
+        if let Some(s) = self.seed {
+            sc.faults.seed = s;
+        }
+        if let Some(g) = &self.gap_policy {
+            sc.controller.gap_policy = match g.as_str() {
+                "hold" => vservo_model::scenario::GapPolicy::Hold,
+                "predict" => vservo_model::scenario::GapPolicy::Predict,
+                _ => {
+                    return Err(BadInput(format!(
+                        "--gap-policy: expected hold or predict, got `{g}`"
+                    ))
+                    .into());
+                }
+            };
+        }
+        sc.validate().map_err(|(key, message)| {
+            BadInput(format!("{key} (from the command line): {message}"))
+        })?;
+        Ok(sc)
+    }
 }
 
 #[derive(clap::Args, Clone)]
@@ -139,6 +206,11 @@ enum Command {
         /// Print a progress line to stderr every S simulated seconds.
         #[arg(long, value_name = "S")]
         progress_every: Option<f64>,
+        /// A loop that does not advance for this many ms is a hung stage: fault
+        /// and safe hold (default: 20 in realtime, 500 in lockstep, whose pace
+        /// depends on the CPU share it gets).
+        #[arg(long)]
+        stall_ms: Option<f64>,
     },
     /// The plant stage (started by `vservo run`).
     Plant(StageArgs),
@@ -187,6 +259,12 @@ enum Command {
         /// Parent pid.
         #[arg(long)]
         parent: Option<u32>,
+    },
+    /// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
+    Nodes {
+        /// Remove the resources of dead nodes.
+        #[arg(long)]
+        clean: bool,
     },
     /// List the channels, schemas and message counts of an MCAP recording.
     Inspect {
@@ -309,8 +387,9 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             no_pin,
             spin_us,
             progress_every,
+            stall_ms,
         } => {
-            let sc = load_scenario(&scenario.scenario, scenario.maneuver_time)?;
+            let sc = scenario.load()?;
             if let Some(l) = &scenario.law {
                 parse_law(l)?;
             }
@@ -321,6 +400,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 scenario: scenario.scenario.clone(),
                 law: scenario.law.clone(),
                 maneuver_time: scenario.maneuver_time,
+                forwarded: scenario.forwarded(),
                 mode: parse_mode(&mode)?,
                 instance: instance.unwrap_or_else(|| format!("run{}", std::process::id())),
                 record,
@@ -334,6 +414,12 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
                 spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
                 progress_every,
+                stall_timeout: std::time::Duration::from_secs_f64(
+                    stall_ms
+                        .unwrap_or(if mode == "realtime" { 20.0 } else { 250.0 })
+                        .max(1.0)
+                        * 1e-3,
+                ),
             };
             cmd_run(&sc, &opts, report.as_deref(), plot.as_deref())
         }
@@ -379,7 +465,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             Ok(EXIT_OK)
         }
         Command::Certify { scenario, json } => {
-            let sc = load_scenario(&scenario.scenario, scenario.maneuver_time)?;
+            let sc = scenario.load()?;
             let c = crate::certificate::certify(&sc);
             print!("{}", crate::certificate::render(&c, &sc.name));
             if let Some(p) = json {
@@ -419,6 +505,19 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                     parent,
                 )?,
             }
+            Ok(EXIT_OK)
+        }
+        Command::Nodes { clean } => {
+            let cleaned = if clean {
+                vservo_ipc::cleanup_dead_nodes(&vservo_ipc::node("vservo-nodes")?)
+            } else {
+                0
+            };
+            let (alive, dead) = vservo_ipc::count_nodes()?;
+            println!(
+                "{}",
+                json!({"alive": alive, "dead": dead, "cleaned": cleaned})
+            );
             Ok(EXIT_OK)
         }
         Command::Inspect { file } => {
@@ -481,7 +580,7 @@ fn stage_start(a: &StageArgs) -> Result<Scenario> {
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");
     }
-    load_scenario(&a.scenario.scenario, a.scenario.maneuver_time)
+    a.scenario.load()
 }
 
 fn print_summary(v: &Value) {
@@ -636,7 +735,7 @@ fn cmd_sim(
     report: Option<&Path>,
     plot_path: Option<&Path>,
 ) -> Result<i32, Failure> {
-    let sc = load_scenario(&args.scenario, args.maneuver_time)?;
+    let sc = args.load()?;
     let law = args.law.as_deref().map(parse_law).transpose()?;
     let res = sim::run(&sc, law, plot_path.is_some(), true);
     let info = res.controller;
@@ -648,6 +747,8 @@ fn cmd_sim(
         "vision": match sc.vision.mode { vservo_model::scenario::VisionMode::Pixels => "pixels", vservo_model::scenario::VisionMode::Ideal => "ideal" },
         "mode": "inprocess",
         "maneuver_time_s": sc.master.maneuver_time,
+        "gap_policy": sc.controller.gap_policy.name(),
+        "gap_policy": sc.controller.gap_policy.name(),
         "steps": res.steps,
         "steps_per_s": res.steps_per_s,
         "trajectory_digest": res.digest.hex(),

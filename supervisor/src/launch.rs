@@ -37,6 +37,8 @@ pub struct RunOptions {
     pub law: Option<String>,
     /// `--maneuver-time` as given.
     pub maneuver_time: Option<f64>,
+    /// Further scenario overrides, passed on to every stage as given.
+    pub forwarded: Vec<String>,
     /// Pacing.
     pub mode: Mode,
     /// Instance name: services live under `vservo/<instance>/`.
@@ -57,6 +59,8 @@ pub struct RunOptions {
     pub spin_us: u64,
     /// Print a progress line to stderr every this many simulated seconds.
     pub progress_every: Option<f64>,
+    /// A loop that does not advance for this long is a hung stage (fault).
+    pub stall_timeout: Duration,
 }
 
 /// CPU of each role when pinning: the plant alone on the last CPU (it spins
@@ -170,6 +174,7 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
     if opts.pin {
         cmd.args(["--cpu", &cpu_of(role).to_string()]);
     }
+    cmd.args(&opts.forwarded);
     cmd.args(["--spin-us", &opts.spin_us.to_string()]);
     if let Some(t) = opts.maneuver_time {
         cmd.args(["--maneuver-time", &t.to_string()]);
@@ -370,7 +375,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let info = controller.info();
     let steps = sc.steps();
     let dt = sc.dt();
-    let mut metrics = Metrics::new(controller.desired(), info.feature_set.len(), 1.0);
+    let mut metrics = Metrics::new(controller.desired(), info.feature_set.len(), 1.0, sc.dt());
     let mut trace = opts
         .keep_trace
         .then(|| Trace::with_capacity(steps as usize + 1));
@@ -397,6 +402,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut outcome_error: Option<String> = None;
     let mut interrupted = false;
     let mut plant_done = false;
+    let mut stall_step = 0u64;
+    let mut stall_since = Instant::now();
     send_cmd(CMD_START, 0, &mut recorder)?;
     eprintln!(
         "vservo: run started: instance {}, mode {}, {} steps, stages {}",
@@ -562,6 +569,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             }
         }
         if last_liveness.elapsed() >= Duration::from_millis(1) {
+            // The stage was seen alive at the previous check: the detection
+            // time is at most the time since then.
+            let since_check_ms = last_liveness.elapsed().as_secs_f64() * 1e3;
             last_liveness = Instant::now();
             for s in stages.iter_mut() {
                 if s.role == ROLE_PLANT
@@ -577,7 +587,14 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 if let Some(code) = s.poll_exit() {
                     let t_ns = monotonic_ns();
                     let detail = format!("stage {} exited with code {code} at step {next}", s.name);
-                    events.push(json!({"kind": "stage_exit", "stage": s.name, "t_s": next as f64 * dt, "exit_code": code}));
+                    events.push(json!({
+                        "kind": if code == 0 { "stage_exit" } else { "stage_died" },
+                        "stage": s.name,
+                        "t_s": next as f64 * dt,
+                        "exit_code": code,
+                        "detection_ms": since_check_ms,
+                        "resumed_ms": null,
+                    }));
                     if let Some(r) = recorder.as_mut() {
                         r.push(Record::Event {
                             t_ns,
@@ -589,12 +606,48 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                         "{detail}; its stderr ends:\n{}",
                         tail(&s.stderr_path, 2000)
                     ));
-                    if s.role != ROLE_PLANT {
+                    if s.role != ROLE_PLANT
+                        && monitor
+                            .external_fault(next as f64 * dt, crate::monitor::Reason::StageDead)
+                    {
                         send_cmd(CMD_HOLD, 1, &mut recorder)?;
                     }
                     break 'run;
                 }
             }
+        }
+        // A hung stage (stopped, deadlocked) shows as a loop that stops
+        // advancing: name the stage whose sample of the pending step is missing.
+        if next > 0 && next != stall_step {
+            stall_step = next;
+            stall_since = Instant::now();
+        } else if next > 0 && !plant_done && stall_since.elapsed() >= opts.stall_timeout {
+            let slot = ring[(next % RING as u64) as usize];
+            let here = slot.step == next;
+            let stage = if !here || slot.state.is_none() {
+                "plant"
+            } else if slot.features.is_none() {
+                "vision"
+            } else {
+                "controller"
+            };
+            let ms = stall_since.elapsed().as_secs_f64() * 1e3;
+            let detail = format!(
+                "no progress for {ms:.1} ms at step {next}: stage {stage} is not answering"
+            );
+            events.push(json!({"kind": "stage_hung", "stage": stage, "t_s": next as f64 * dt, "detection_ms": ms, "resumed_ms": null}));
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Event {
+                    t_ns: monotonic_ns(),
+                    kind: "stage_hung".into(),
+                    detail: detail.clone(),
+                });
+            }
+            if monitor.external_fault(next as f64 * dt, crate::monitor::Reason::StageDead) {
+                send_cmd(CMD_HOLD, 1, &mut recorder)?;
+            }
+            outcome_error = Some(detail);
+            break 'run;
         }
         if vservo_ipc::stop_requested() {
             interrupted = true;
@@ -659,6 +712,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "pinned": opts.pin,
         "spin_us": opts.spin_us,
         "maneuver_time_s": sc.master.maneuver_time,
+        "gap_policy": sc.controller.gap_policy.name(),
         "steps": next.saturating_sub(1),
         "steps_per_s": next as f64 / wall,
         "completed": completed,
@@ -687,12 +741,13 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     report["psi"] = psi;
     report["monitor"] = mon;
     let _ = std::fs::remove_dir_all(&run_dir);
-    let code = if let Some(e) = &outcome_error {
+    if let Some(e) = &outcome_error {
         report["error"] = json!(e);
-        crate::cli::EXIT_FAILURE
-    } else if monitor.hold_at.is_some() {
+    }
+    // A run that engaged the safe hold ended in a fault (3), whatever caused it.
+    let code = if monitor.hold_at.is_some() {
         crate::cli::EXIT_SAFE_HOLD
-    } else if interrupted || !all_clean || !completed {
+    } else if outcome_error.is_some() || interrupted || !all_clean || !completed {
         crate::cli::EXIT_FAILURE
     } else {
         crate::cli::EXIT_OK

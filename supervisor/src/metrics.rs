@@ -56,6 +56,12 @@ pub struct Metrics {
     pub invalid_features: u64,
     /// Samples recorded.
     pub samples: u64,
+    /// Frames dropped at the camera → vision boundary.
+    pub frames_dropped: u64,
+    /// Longest run of consecutive steps without valid features.
+    pub longest_gap_steps: u64,
+    gap: u64,
+    dt: f64,
     xi_d: SVector<f64, 4>,
     f: usize,
     set_centroid: bool,
@@ -63,7 +69,7 @@ pub struct Metrics {
 
 impl Metrics {
     /// Empty metrics; `xi_d` and `f` describe the feature set.
-    pub fn new(xi_d: SVector<f64, 4>, f: usize, steady_from: f64) -> Self {
+    pub fn new(xi_d: SVector<f64, 4>, f: usize, steady_from: f64, dt: f64) -> Self {
         Self {
             steady_from,
             tip: ErrorStats::default(),
@@ -74,6 +80,10 @@ impl Metrics {
             held_torques: 0,
             invalid_features: 0,
             samples: 0,
+            frames_dropped: 0,
+            longest_gap_steps: 0,
+            gap: 0,
+            dt,
             xi_d,
             f,
             set_centroid: f == 2,
@@ -109,9 +119,17 @@ impl Metrics {
             self.tip_transient.add(e);
         }
         match self.feature_error(feat) {
-            Some(fe) => self.feature.add(fe),
-            None => self.invalid_features += 1,
+            Some(fe) => {
+                self.feature.add(fe);
+                self.gap = 0;
+            }
+            None => {
+                self.invalid_features += 1;
+                self.gap += 1;
+                self.longest_gap_steps = self.longest_gap_steps.max(self.gap);
+            }
         }
+        self.frames_dropped += truth.frame_dropped;
         self.saturations += torque.saturated as u64;
         self.held_torques += torque.held as u64;
         self.samples += 1;
@@ -138,6 +156,8 @@ impl Metrics {
             "held_torques": self.held_torques,
             "invalid_features": self.invalid_features,
             "samples": self.samples,
+            "frames_dropped": self.frames_dropped,
+            "longest_gap_ms": self.longest_gap_steps as f64 * self.dt * 1e3,
         })
     }
 }

@@ -69,7 +69,7 @@ impl InProcess {
         let info = controller.info();
         let steps = plant.steps();
         Self {
-            metrics: Metrics::new(controller.desired(), info.feature_set.len(), 1.0),
+            metrics: Metrics::new(controller.desired(), info.feature_set.len(), 1.0, sc.dt()),
             trace: keep_trace.then(|| Trace::with_capacity(steps as usize + 1)),
             vision: Vision::new(sc),
             plant,
@@ -105,12 +105,17 @@ impl InProcess {
         }
         let k = self.plant.step();
         let t_pub = monotonic_ns();
-        self.plant.sense(t_pub, &mut self.state, &mut self.truth);
+        // Render first, as the plant process does: the frame (and whether it
+        // was dropped) belongs to the state sensed at the same instant.
         match &self.ideal {
-            Some(model) => Vision::ideal(model, &self.state, &self.truth, &mut self.features),
+            Some(model) => {
+                self.plant.sense(t_pub, &mut self.state, &mut self.truth);
+                Vision::ideal(model, &self.state, &self.truth, &mut self.features);
+            }
             None => {
                 let f = self.plant.render(t_pub, &mut self.frame);
                 self.vision.step(f, monotonic_ns(), &mut self.features);
+                self.plant.sense(t_pub, &mut self.state, &mut self.truth);
             }
         }
         let gt = self.info.needs_truth.then_some(&self.truth);

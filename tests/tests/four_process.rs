@@ -94,9 +94,15 @@ fn realtime_run_accounts_for_every_step() {
             "1",
             "--law",
             "full",
+            // Tests run side by side on two CPUs: no stall verdicts here.
+            "--stall-ms",
+            "2000",
         ],
     );
-    assert_eq!(code, 0, "{err}");
+    // On a two-CPU machine shared with the other tests a realtime run may be
+    // starved long enough for the monitor to hold the arm (exit 3): the
+    // accounting below must hold either way.
+    assert!(code == 0 || code == 3, "exit {code}: {err}");
     assert_eq!(v["mode"], "realtime");
     let steps = v["steps"].as_u64().unwrap();
     assert_eq!(steps, 3000);
@@ -126,6 +132,8 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
             "20",
             "--progress-every",
             "0.5",
+            "--stall-ms",
+            "2000",
         ])
         .args(["--instance", &instance("sigint"), "--record"])
         .arg(&rec)

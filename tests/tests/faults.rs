@@ -1,0 +1,337 @@
+//! Fault injection with the real processes: dropped frames, a dead
+//! supervisor, bad files.
+
+use std::io::{BufRead, BufReader};
+use std::process::Stdio;
+use std::time::Duration;
+
+use vservo_tests::{alive, instance, report, scratch, vservo};
+
+fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
+    let r = dir.join(format!("{name}.json"));
+    let out = vservo()
+        .arg("run")
+        .args(args)
+        .args(["--instance", &instance(name), "--report"])
+        .arg(&r)
+        .output()
+        .unwrap();
+    let v = if r.exists() {
+        report(&r)
+    } else {
+        serde_json::Value::Null
+    };
+    (
+        out.status.code().unwrap_or(-1),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn five_percent_random_drops_on_certified_complete_inside_r2() {
+    let dir = scratch("drops5");
+    let (code, v, err) = run(
+        &dir,
+        "drop5",
+        &[
+            "--scenario",
+            "certified",
+            "--drop-frames",
+            "0.05",
+            "--seed",
+            "7",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let dropped = v["frames_dropped"].as_u64().unwrap();
+    // 12 001 frames at 5 %: about 600.
+    assert!((450..750).contains(&dropped), "dropped {dropped}");
+    assert!(v["longest_gap_ms"].as_f64().unwrap() >= 1.0);
+    assert!(v["psi"]["max"].as_f64().unwrap() < v["psi"]["r2"].as_f64().unwrap());
+    assert!(v["monitor"]["hold"].is_null());
+    // The same drops in one process give the same trajectory.
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "certified",
+            "--drop-frames",
+            "0.05",
+            "--seed",
+            "7",
+            "--report",
+        ])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+}
+
+#[test]
+fn a_200_ms_burst_ends_in_a_safe_hold_with_exit_code_3() {
+    let dir = scratch("burst");
+    let rec = dir.join("burst.mcap");
+    let rec_s = rec.to_string_lossy().to_string();
+    let (code, v, err) = run(
+        &dir,
+        "burst",
+        &[
+            "--scenario",
+            "certified",
+            "--drop-burst",
+            "200",
+            "--drop-every",
+            "3000",
+            "--record",
+            &rec_s,
+        ],
+    );
+    assert_eq!(code, 3, "{err}");
+    let reason = v["monitor"]["fault"]["reason"].as_str().unwrap();
+    assert!(reason.contains("features lost"), "{reason}");
+    assert!(
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e["kind"] == "safe_hold")
+    );
+    let t = v["monitor"]["hold"]["t_s"].as_f64().unwrap();
+    assert!(
+        (3.0..3.2).contains(&t),
+        "hold at {t} s, the burst starts at 3 s"
+    );
+    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    assert!(out.status.success());
+    assert!(v["recording"]["messages"]["event"].as_u64().unwrap() >= 1);
+}
+
+/// Waits for a process (not our child) to exit, with pidfd and poll.
+fn wait_gone(pid: u32, timeout: Duration) -> bool {
+    // SAFETY: pidfd_open takes a pid and flags; the fd is closed below.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) } as i32;
+    if fd < 0 {
+        return !alive(pid);
+    }
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let r = unsafe { libc::poll(&mut pfd, 1, timeout.as_millis() as i32) };
+    // SAFETY: closing our own descriptor.
+    unsafe { libc::close(fd) };
+    r == 1 || !alive(pid)
+}
+
+#[test]
+fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
+    let dir = scratch("killsup");
+    let inst = instance("killsup");
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "30",
+            "--progress-every",
+            "0.2",
+            "--stall-ms",
+            "2000",
+        ])
+        .args(["--instance", &inst])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap())
+        .lines()
+        .map_while(Result::ok);
+    let started = lines
+        .by_ref()
+        .find(|l| l.contains("run started"))
+        .expect("the run started");
+    let pids: Vec<u32> = started
+        .split_whitespace()
+        .filter_map(|w| w.split_once('=').and_then(|(_, p)| p.parse().ok()))
+        .collect();
+    assert_eq!(pids.len(), 3, "{started}");
+    assert!(
+        lines.any(|l| l.contains("step 200 of")),
+        "the run got going"
+    );
+    child.kill().unwrap(); // SIGKILL: no cleanup of its own
+    child.wait().unwrap();
+    for pid in &pids {
+        assert!(
+            wait_gone(*pid, Duration::from_secs(5)),
+            "stage {pid} outlived the supervisor"
+        );
+    }
+    // The dead supervisor's iceoryx2 node is cleaned by the next run (or by
+    // another test's run, side by side), which runs normally.
+    let (code, v, err) = run(&dir, "killsup", &["--maneuver-time", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let out = vservo().arg("nodes").output().unwrap();
+    let nodes: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        v["cleaned_dead_nodes"].as_u64().unwrap() >= 1 || nodes["dead"] == 0,
+        "no cleanup and dead nodes remain: {nodes}"
+    );
+}
+
+#[test]
+fn a_scenario_with_an_unknown_key_exits_2_naming_it() {
+    let dir = scratch("badkey-run");
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, "[faults]\ndrop_frame = 0.1\n").unwrap();
+    let out = vservo()
+        .arg("run")
+        .arg("--scenario")
+        .arg(&f)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("faults.drop_frame") && err.contains(":2"),
+        "{err}"
+    );
+    let out = vservo()
+        .args(["run", "--drop-frames", "1.5"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("faults.drop_frames"));
+}
+
+#[test]
+fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
+    let dir = scratch("killvision");
+    let rep = dir.join("kv.json");
+    let rec = dir.join("kv.mcap");
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "30",
+            "--progress-every",
+            "0.2",
+            "--stall-ms",
+            "2000",
+        ])
+        .args(["--instance", &instance("killvision"), "--report"])
+        .arg(&rep)
+        .arg("--record")
+        .arg(&rec)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap())
+        .lines()
+        .map_while(Result::ok);
+    let started = lines
+        .by_ref()
+        .find(|l| l.contains("run started"))
+        .expect("the run started");
+    let vision: u32 = started
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("vision=").and_then(|p| p.parse().ok()))
+        .expect("vision pid");
+    assert!(lines.any(|l| l.contains("step 200 of")));
+    // SAFETY: SIGKILL to a process of this test's run.
+    unsafe { libc::kill(vision as i32, libc::SIGKILL) };
+    let status = child.wait().unwrap();
+    // The plant lived, so the supervisor held it: a fault, exit code 3.
+    assert_eq!(status.code(), Some(3));
+    let v = report(&rep);
+    assert!(!v["monitor"]["hold"].is_null());
+    let ev = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "stage_died")
+        .expect("a stage_died event");
+    assert_eq!(ev["stage"], "vision");
+    assert!(ev["detection_ms"].as_f64().is_some());
+    assert!(v["error"].as_str().unwrap().contains("stage vision exited"));
+    for p in v["processes"].as_array().unwrap() {
+        let pid = p["pid"].as_u64().unwrap() as u32;
+        assert!(
+            wait_gone(pid, Duration::from_secs(5)),
+            "{} left behind",
+            p["role"]
+        );
+    }
+    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_hung_stage_is_noticed_by_the_stalled_loop() {
+    let dir = scratch("hang");
+    let rep = dir.join("hang.json");
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "30",
+            "--progress-every",
+            "0.2",
+            "--stall-ms",
+            "200",
+        ])
+        .args(["--instance", &instance("hang"), "--report"])
+        .arg(&rep)
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap())
+        .lines()
+        .map_while(Result::ok);
+    let started = lines
+        .by_ref()
+        .find(|l| l.contains("run started"))
+        .expect("the run started");
+    let controller: u32 = started
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("controller=").and_then(|p| p.parse().ok()))
+        .expect("controller pid");
+    assert!(lines.any(|l| l.contains("step 200 of")));
+    // SAFETY: SIGSTOP to a process of this test's run (the supervisor kills it at shutdown).
+    unsafe { libc::kill(controller as i32, libc::SIGSTOP) };
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(3));
+    let v = report(&rep);
+    let ev = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "stage_hung")
+        .expect("a stage_hung event");
+    assert_eq!(ev["stage"], "controller");
+    assert_eq!(v["monitor"]["final_state"], "fault");
+    for p in v["processes"].as_array().unwrap() {
+        let pid = p["pid"].as_u64().unwrap() as u32;
+        assert!(
+            wait_gone(pid, Duration::from_secs(5)),
+            "{} left behind",
+            p["role"]
+        );
+    }
+}
