@@ -6,6 +6,9 @@
 //! Every process opens its services through [`Outbox`] and [`Inbox`], so the
 //! service settings — which iceoryx2 checks on open — are the same everywhere.
 
+mod uds;
+
+use std::cell::{Ref, RefCell};
 use std::fmt::Debug;
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
@@ -21,6 +24,55 @@ use iceoryx2::sample::Sample;
 
 /// The iceoryx2 service flavour every vservo port uses.
 pub type Svc = ipc::Service;
+
+/// Which transport the ports of this process use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transport {
+    /// iceoryx2 shared memory, zero-copy (the default).
+    Iceoryx2,
+    /// Unix-domain stream sockets, every sample copied whole (the baseline).
+    Uds,
+}
+
+impl Transport {
+    /// Command-line and report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Iceoryx2 => "iceoryx2",
+            Transport::Uds => "uds",
+        }
+    }
+}
+
+/// The transport of this process: `VSERVO_TRANSPORT=uds` selects the
+/// Unix-socket one (the launcher sets it for its stages with `--transport`).
+pub fn transport() -> Transport {
+    match TRANSPORT.load(Ordering::Relaxed) {
+        1 => Transport::Iceoryx2,
+        2 => Transport::Uds,
+        _ => {
+            let t = match std::env::var("VSERVO_TRANSPORT").as_deref() {
+                Ok("uds") => Transport::Uds,
+                _ => Transport::Iceoryx2,
+            };
+            set_transport(t);
+            t
+        }
+    }
+}
+
+static TRANSPORT: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// Selects the transport for ports opened from now on in this process.
+pub fn set_transport(t: Transport) {
+    TRANSPORT.store(
+        match t {
+            Transport::Iceoryx2 => 1,
+            Transport::Uds => 2,
+        },
+        Ordering::Relaxed,
+    );
+}
 
 /// Most subscribers a service accepts (stages, supervisor, restarts).
 const MAX_SUBSCRIBERS: usize = 6;
@@ -75,6 +127,11 @@ pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
     node.try_cleanup_dead_nodes().cleanups
 }
 
+/// Removes the (now empty) socket folders of an instance's services.
+pub fn remove_uds_folders(instance: &str) {
+    uds::remove_folders(&format!("vservo/{instance}/"));
+}
+
 /// Counts the iceoryx2 nodes on this machine: (alive, dead).
 pub fn count_nodes() -> Result<(u64, u64)> {
     set_log_level(LogLevel::Error);
@@ -126,28 +183,48 @@ fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
         .map_err(|e| anyhow!("opening service {name}: {e:?}"))
 }
 
-/// A publisher plus the notifier that wakes its subscribers.
+/// A publisher plus the notifier that wakes its subscribers (or, with the
+/// Unix-socket transport, the connections to them).
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
-    publisher: Publisher<Svc, T, ()>,
-    notifier: Notifier<Svc>,
+    inner: OutImpl<T>,
     name: String,
+}
+
+// The iceoryx2 ports are large; an outbox exists a handful of times per process.
+#[allow(clippy::large_enum_variant)]
+enum OutImpl<T: Debug + ZeroCopySend + 'static> {
+    Shm {
+        publisher: Publisher<Svc, T, ()>,
+        notifier: Notifier<Svc>,
+    },
+    Uds {
+        out: RefCell<uds::UdsOut>,
+        spare: RefCell<Option<Box<MaybeUninit<T>>>>,
+    },
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     /// Opens (or creates) the service `name` and its event.
     pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
-        let publisher = pubsub_service::<T>(node, name)?
-            .publisher_builder()
-            .max_loaned_samples(2)
-            .create()
-            .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?;
-        let notifier = event_service(node, name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("notifier on {name}: {e:?}"))?;
+        let inner = match transport() {
+            Transport::Uds => OutImpl::Uds {
+                out: RefCell::new(uds::UdsOut::open(name)?),
+                spare: RefCell::new(Some(Box::new_uninit())),
+            },
+            Transport::Iceoryx2 => OutImpl::Shm {
+                publisher: pubsub_service::<T>(node, name)?
+                    .publisher_builder()
+                    .max_loaned_samples(2)
+                    .create()
+                    .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?,
+                notifier: event_service(node, name)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| anyhow!("notifier on {name}: {e:?}"))?,
+            },
+        };
         Ok(Self {
-            publisher,
-            notifier,
+            inner,
             name: name.to_string(),
         })
     }
@@ -162,41 +239,44 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     /// pick up when another sample of the same step wakes them (PlantState k
     /// is read when Features k arrive), which saves a system call per reader.
     pub fn send_quiet(&self, value: &T) -> Result<()> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
-        sample
-            .write_payload(*value)
-            .send()
-            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
-        Ok(())
+        match &self.inner {
+            OutImpl::Shm { publisher, .. } => {
+                let sample = publisher
+                    .loan_uninit()
+                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+                sample
+                    .write_payload(*value)
+                    .send()
+                    .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+                Ok(())
+            }
+            OutImpl::Uds { out, .. } => out.borrow_mut().send(value),
+        }
     }
 
-    /// Builds the sample in place in shared memory (no copy), then sends it.
+    /// Builds the sample in place (in shared memory, no copy), then sends it.
     /// `fill` must initialise the whole payload.
     pub fn send_in_place(&self, fill: impl FnOnce(&mut MaybeUninit<T>)) -> Result<()> {
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
-        fill(sample.payload_mut());
+        let mut l = self.loan()?;
+        fill(l.payload_mut());
         // SAFETY: `fill` initialised the payload (its contract).
-        let sample = unsafe { sample.assume_init() };
-        sample
-            .send()
-            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
-        self.notify()
+        unsafe { self.send_loaned(l) }
     }
 
     /// Loans a sample to fill in place now and send later with
     /// [`Outbox::send_loaned`] (the plant renders a frame before its tick).
     pub fn loan(&self) -> Result<Loaned<T>> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
-        Ok(Loaned { sample })
+        match &self.inner {
+            OutImpl::Shm { publisher, .. } => {
+                let sample = publisher
+                    .loan_uninit()
+                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+                Ok(Loaned::Shm(sample))
+            }
+            OutImpl::Uds { spare, .. } => Ok(Loaned::Heap(
+                spare.borrow_mut().take().unwrap_or_else(Box::new_uninit),
+            )),
+        }
     }
 
     /// Sends a loaned sample that the caller has fully initialised, and
@@ -205,39 +285,86 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     /// # Safety
     /// Every byte of the payload must have been written.
     pub unsafe fn send_loaned(&self, l: Loaned<T>) -> Result<()> {
-        // SAFETY: the caller initialised the payload.
-        let sample = unsafe { l.sample.assume_init() };
-        sample
-            .send()
-            .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
-        self.notify()
+        match (l, &self.inner) {
+            (Loaned::Shm(sample), _) => {
+                // SAFETY: the caller initialised the payload.
+                let sample = unsafe { sample.assume_init() };
+                sample
+                    .send()
+                    .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+                self.notify()
+            }
+            (Loaned::Heap(b), OutImpl::Uds { out, spare }) => {
+                // SAFETY: the caller initialised the payload.
+                let r = out.borrow_mut().send(unsafe { b.assume_init_ref() });
+                *spare.borrow_mut() = Some(b);
+                r
+            }
+            (Loaned::Heap(_), OutImpl::Shm { .. }) => {
+                Err(anyhow!("a heap loan on an iceoryx2 outbox"))
+            }
+        }
     }
 
-    /// Wakes the subscribers without sending.
+    /// Wakes the subscribers without sending (the Unix-socket transport's
+    /// data wakes its readers by itself).
     pub fn notify(&self) -> Result<()> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| anyhow!("notify on {}: {e:?}", self.name))
+        match &self.inner {
+            OutImpl::Shm { notifier, .. } => notifier
+                .notify()
+                .map(|_| ())
+                .map_err(|e| anyhow!("notify on {}: {e:?}", self.name)),
+            OutImpl::Uds { .. } => Ok(()),
+        }
     }
 }
 
 /// A sample loaned from an [`Outbox`], not yet sent.
-pub struct Loaned<T: Debug + ZeroCopySend + 'static> {
-    sample: iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>,
+pub enum Loaned<T: Debug + ZeroCopySend + 'static> {
+    /// In iceoryx2 shared memory.
+    Shm(iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>),
+    /// A reused buffer of the Unix-socket transport.
+    Heap(Box<MaybeUninit<T>>),
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Loaned<T> {
-    /// The payload in shared memory.
+    /// The payload.
     pub fn payload_mut(&mut self) -> &mut MaybeUninit<T> {
-        self.sample.payload_mut()
+        match self {
+            Loaned::Shm(s) => s.payload_mut(),
+            Loaned::Heap(b) => b,
+        }
     }
 }
 
-/// A subscriber plus the listener its publisher notifies.
+/// A received sample: borrowed from shared memory, or the Unix-socket
+/// inbox's buffer.
+pub enum Received<'a, T: Debug + ZeroCopySend + 'static> {
+    /// iceoryx2.
+    Shm(Sample<Svc, T, ()>),
+    /// Unix socket.
+    Uds(Ref<'a, uds::UdsIn>),
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Received<'_, T> {
+    /// The sample.
+    pub fn payload(&self) -> &T {
+        match self {
+            Received::Shm(s) => s.payload(),
+            // SAFETY: the inbox was opened for `T`.
+            Received::Uds(r) => unsafe { r.current::<T>() },
+        }
+    }
+}
+
+/// An iceoryx2 subscriber and, unless polled, the listener its publisher notifies.
+type ShmIn<T> = (Subscriber<Svc, T, ()>, Option<Listener<Svc>>);
+
+/// A subscriber plus the listener its publisher notifies (or, with the
+/// Unix-socket transport, a listening socket).
 pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
-    subscriber: Subscriber<Svc, T, ()>,
-    listener: Option<Listener<Svc>>,
+    shm: Option<ShmIn<T>>,
+    uds: Option<RefCell<uds::UdsIn>>,
     spins: std::cell::Cell<u64>,
     name: String,
 }
@@ -255,6 +382,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 
     fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
+        if transport() == Transport::Uds {
+            return Ok(Self {
+                shm: None,
+                uds: Some(RefCell::new(uds::UdsIn::open(
+                    name,
+                    std::mem::size_of::<T>(),
+                )?)),
+                spins: std::cell::Cell::new(0),
+                name: name.to_string(),
+            });
+        }
         let subscriber = pubsub_service::<T>(node, name)?
             .subscriber_builder()
             .buffer_size(depth::<T>(d))
@@ -273,17 +411,28 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
             None
         };
         Ok(Self {
-            subscriber,
-            listener,
+            shm: Some((subscriber, listener)),
+            uds: None,
             spins: std::cell::Cell::new(0),
             name: name.to_string(),
         })
     }
 
+    fn has_samples(&self) -> bool {
+        match (&self.shm, &self.uds) {
+            (Some((sub, _)), _) => sub.has_samples().unwrap_or(false),
+            (_, Some(u)) => u.borrow_mut().has_sample(),
+            _ => false,
+        }
+    }
+
     /// Waits up to `timeout` for a notification and consumes every pending
     /// one; true when woken by a notification (samples may be waiting).
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
-        let Some(listener) = &self.listener else {
+        if let Some(u) = &self.uds {
+            return u.borrow_mut().wait(timeout);
+        }
+        let Some((_, Some(listener))) = &self.shm else {
             return Err(anyhow!("{} is polled, not waited on", self.name));
         };
         // ppoll on the listener's socket, then a non-blocking drain: one
@@ -318,10 +467,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         Ok(n > 0)
     }
 
-    /// Polls shared memory for a sample for up to `budget` — yielding the
-    /// CPU between polls, so a process woken on the same CPU runs at once —
-    /// then falls back to blocking in [`Inbox::wait`] for `timeout`. True when
-    /// a sample is (likely) there.
+    /// Polls for a sample for up to `budget` — yielding the CPU between
+    /// polls, so a process woken on the same CPU runs at once — then falls
+    /// back to blocking in [`Inbox::wait`] for `timeout`. True when a sample
+    /// is (likely) there.
     ///
     /// In lockstep the next sample is due within microseconds, and this
     /// replaces a blocking wake-up (10–20 µs on a virtual machine) with a
@@ -330,7 +479,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         if !budget.is_zero() {
             let t0 = std::time::Instant::now();
             loop {
-                if self.subscriber.has_samples().unwrap_or(false) {
+                if self.has_samples() {
                     // The notifications that arrived meanwhile are drained
                     // now and then, not on every sample: each drain costs
                     // system calls.
@@ -366,7 +515,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         guard: Duration,
         timeout: Duration,
     ) -> Result<bool> {
-        if self.subscriber.has_samples().unwrap_or(false) {
+        if self.has_samples() {
             return Ok(true);
         }
         if let Some(e) = expected_ns {
@@ -384,7 +533,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
 
     /// Consumes pending notifications without blocking.
     pub fn drain_events(&self) -> Result<()> {
-        let Some(listener) = &self.listener else {
+        let Some((_, Some(listener))) = &self.shm else {
             return Ok(());
         };
         listener
@@ -393,10 +542,18 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
             .map_err(|e| anyhow!("draining {}: {e:?}", self.name))
     }
 
-    /// The oldest unread sample, borrowed from shared memory.
-    pub fn receive(&self) -> Result<Option<Sample<Svc, T, ()>>> {
-        self.subscriber
-            .receive()
+    /// The oldest unread sample, borrowed from shared memory (or from the
+    /// socket inbox's buffer).
+    pub fn receive(&self) -> Result<Option<Received<'_, T>>> {
+        if let Some(u) = &self.uds {
+            if !u.borrow_mut().take_into_current() {
+                return Ok(None);
+            }
+            return Ok(Some(Received::Uds(u.borrow())));
+        }
+        let (sub, _) = self.shm.as_ref().expect("one transport is open");
+        sub.receive()
+            .map(|o| o.map(Received::Shm))
             .map_err(|e| anyhow!("receive on {}: {e:?}", self.name))
     }
 

@@ -57,6 +57,15 @@ fn machine() -> Value {
 }
 
 fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
+    run_opts_over(mode, instance, t, vservo_ipc::Transport::Iceoryx2)
+}
+
+fn run_opts_over(
+    mode: Mode,
+    instance: String,
+    t: f64,
+    transport: vservo_ipc::Transport,
+) -> RunOptions {
     RunOptions {
         scenario: "paper".into(),
         law: Some("full".into()),
@@ -73,6 +82,7 @@ fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
         spin_us: if mode == Mode::Lockstep { 200 } else { 60 },
         progress_every: None,
         stall_timeout: Duration::from_millis(500),
+        transport,
     }
 }
 
@@ -308,6 +318,16 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         &sc,
         &run_opts(Mode::Lockstep, format!("bench{pid}l"), t_loop),
     )?;
+    // The same four processes over Unix sockets, frames written whole.
+    let uds = launch::run(
+        &sc,
+        &run_opts_over(
+            Mode::Lockstep,
+            format!("bench{pid}u"),
+            t_loop,
+            vservo_ipc::Transport::Uds,
+        ),
+    )?;
     // 3. Raw ping-pong.
     let small = pingpong_iceoryx2(false, rounds)?;
     let frame = pingpong_iceoryx2(true, rounds / 4)?;
@@ -365,9 +385,11 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "hop_p50_sum_us": hop_sum,
         },
         "uds": {
-            "steps_per_s": null,
-            "latency_us": null,
-            "note": "the four-process loop over Unix sockets is not implemented yet; see uds_pingpong for the socket floor",
+            "steps_per_s": uds.report["steps_per_s"],
+            "latency_us": uds.report["latency_us"],
+            "hops_us": uds.report["hops_us"],
+            "trajectory_digest_matches_inprocess": uds.report["trajectory_digest"] == json!(inproc.digest.hex()),
+            "iceoryx2_speedup": ice_sps / uds.report["steps_per_s"].as_f64().unwrap_or(f64::NAN),
         },
         "pingpong": {"small": small, "frame": frame},
         "uds_pingpong": {"small": uds_small, "frame": uds_frame},
@@ -418,8 +440,13 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         );
     }
     t += &format!(
-        "{:<44} {:>12}\n",
-        "Unix-socket four-process loop", "not built"
+        "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+        "Unix-socket four-process lockstep (loop)",
+        f("/uds/steps_per_s"),
+        f("/uds/latency_us/p50"),
+        f("/uds/latency_us/p99"),
+        f("/uds/latency_us/p999"),
+        f("/uds/latency_us/max")
     );
     for (label, key) in [
         ("iceoryx2 ping-pong 64 B (round trip)", "/pingpong/small"),
@@ -474,8 +501,9 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         f("/timer_floor/lateness_us/max")
     );
     t += &format!(
-        "ratio iceoryx2 / in-process: {:.2}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
+        "ratio iceoryx2 / in-process: {:.2}   iceoryx2 / Unix sockets: {:.2}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
         f("/iceoryx2/ratio_to_inprocess"),
+        f("/uds/iceoryx2_speedup"),
         v["realtime"]["deadline_misses"],
         v["realtime"]["ticks"],
         v["timer_floor"]["late_over_1ms"],

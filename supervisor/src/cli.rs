@@ -206,6 +206,10 @@ enum Command {
         /// Print a progress line to stderr every S simulated seconds.
         #[arg(long, value_name = "S")]
         progress_every: Option<f64>,
+        /// Transport between the processes: iceoryx2 (zero-copy shared memory)
+        /// or uds (Unix stream sockets, every sample copied whole; the baseline).
+        #[arg(long, default_value = "iceoryx2")]
+        transport: String,
         /// A loop that does not advance for this many ms is a hung stage: fault
         /// and safe hold (default: 20 in realtime, 500 in lockstep, whose pace
         /// depends on the CPU share it gets).
@@ -388,6 +392,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             spin_us,
             progress_every,
             stall_ms,
+            transport,
         } => {
             let sc = scenario.load()?;
             if let Some(l) = &scenario.law {
@@ -414,6 +419,16 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
                 spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
                 progress_every,
+                transport: match transport.as_str() {
+                    "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
+                    "uds" => vservo_ipc::Transport::Uds,
+                    _ => {
+                        return Err(BadInput(format!(
+                            "--transport: expected iceoryx2 or uds, got `{transport}`"
+                        ))
+                        .into());
+                    }
+                },
                 stall_timeout: std::time::Duration::from_secs_f64(
                     stall_ms
                         .unwrap_or(if mode == "realtime" { 20.0 } else { 250.0 })

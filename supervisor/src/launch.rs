@@ -61,6 +61,8 @@ pub struct RunOptions {
     pub progress_every: Option<f64>,
     /// A loop that does not advance for this long is a hung stage (fault).
     pub stall_timeout: Duration,
+    /// The transport between the processes.
+    pub transport: vservo_ipc::Transport,
 }
 
 /// CPU of each role when pinning: the plant alone on the last CPU (it spins
@@ -162,6 +164,7 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
         ])
         .args(["--parent", &std::process::id().to_string()])
         .args(["--timer-slack-ns", &opts.timer_slack_ns.to_string()])
+        .env("VSERVO_TRANSPORT", opts.transport.name())
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(err)
@@ -248,7 +251,10 @@ const RING: usize = 8192;
 pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // The supervisor pins itself for the run only.
     let affinity = vservo_ipc::Affinity::current();
+    let transport = vservo_ipc::transport();
+    vservo_ipc::set_transport(opts.transport);
     let out = run_pinned(sc, opts);
+    vservo_ipc::set_transport(transport);
     affinity.restore();
     out
 }
@@ -267,8 +273,15 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let features_in = Inbox::<Features>::open_polled(&node, &names.features, Depth::Supervisor)?;
     let torque_in = Inbox::<Torque>::open_polled(&node, &names.torque, Depth::Supervisor)?;
     let hello_in = Inbox::<Hello>::open(&node, &names.hello, Depth::Supervisor)?;
-    let frame_in =
-        Inbox::<CameraFrame>::open_polled(&node, &names.camera_frame, Depth::Supervisor)?;
+    // Frames are read only to record them.
+    let frame_in = match &opts.record {
+        Some(_) => Some(Inbox::<CameraFrame>::open_polled(
+            &node,
+            &names.camera_frame,
+            Depth::Supervisor,
+        )?),
+        None => None,
+    };
     let command_out = Outbox::<Cmd>::open(&node, &names.command)?;
     let status_out = Outbox::<SupervisorStatus>::open(&node, &names.status)?;
     let certificate = crate::certificate::certify(sc);
@@ -428,7 +441,6 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         state_in.drain_events()?;
         truth_in.drain_events()?;
         features_in.drain_events()?;
-        frame_in.drain_events()?;
         hello_in.drain_events()?;
         macro_rules! gather {
             ($inbox:expr, $field:ident, $key:expr, $variant:ident) => {
@@ -454,10 +466,12 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         gather!(truth_in, truth, "plant/truth", Truth);
         gather!(features_in, features, "vision/features", Features);
         gather!(torque_in, torque, "controller/torque", Torque);
-        while let Some(f) = frame_in.receive()? {
-            *counts.entry("camera/frame").or_insert(0) += 1;
-            if let Some(r) = recorder.as_mut() {
-                r.push_frame(f.payload());
+        if let Some(frames) = &frame_in {
+            while let Some(f) = frames.receive()? {
+                *counts.entry("camera/frame").or_insert(0) += 1;
+                if let Some(r) = recorder.as_mut() {
+                    r.push_frame(f.payload());
+                }
             }
         }
         while let Some(h) = hello_in.take()? {
@@ -708,7 +722,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "vision": "pixels",
         "mode": opts.mode.name(),
         "instance": opts.instance,
-        "transport": "iceoryx2",
+        "transport": opts.transport.name(),
         "pinned": opts.pin,
         "spin_us": opts.spin_us,
         "maneuver_time_s": sc.master.maneuver_time,
@@ -741,6 +755,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     report["psi"] = psi;
     report["monitor"] = mon;
     let _ = std::fs::remove_dir_all(&run_dir);
+    if opts.transport == vservo_ipc::Transport::Uds {
+        vservo_ipc::remove_uds_folders(&opts.instance);
+    }
     if let Some(e) = &outcome_error {
         report["error"] = json!(e);
     }

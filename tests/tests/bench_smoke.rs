@@ -49,6 +49,8 @@ fn bench_quick_writes_the_contract_keys() {
     }
     assert!(v["inprocess"]["steps_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(v["iceoryx2"]["trajectory_digest_matches_inprocess"], true);
+    assert_eq!(v["uds"]["trajectory_digest_matches_inprocess"], true);
+    assert!(v["uds"]["steps_per_s"].as_f64().unwrap() > 0.0);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
 }

@@ -82,6 +82,27 @@ fn lockstep_run_equals_the_in_process_sim() {
 }
 
 #[test]
+fn lockstep_over_unix_sockets_equals_the_in_process_sim() {
+    let dir = scratch("uds");
+    let args = [
+        "--scenario",
+        "paper",
+        "--law",
+        "full",
+        "--maneuver-time",
+        "1",
+    ];
+    let sim = sim_digest(&dir, &args);
+    let mut all = args.to_vec();
+    all.extend(["--transport", "uds"]);
+    let (code, v, err) = run(&dir, "uds", &all);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["transport"], "uds");
+    assert_eq!(v["trajectory_digest"], sim["trajectory_digest"]);
+    assert_all_exited(&v);
+}
+
+#[test]
 fn realtime_run_accounts_for_every_step() {
     let dir = scratch("realtime");
     let (code, v, err) = run(

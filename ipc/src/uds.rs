@@ -1,0 +1,250 @@
+//! The Unix-domain-socket transport, the way such a loop is written by hand:
+//! every subscriber listens on a stream socket in the service's folder, every
+//! publisher connects to the sockets it finds there and writes each sample
+//! whole (a 307 KB frame is 307 KB written and read, per reader). Samples are
+//! fixed-size records, so the stream needs no framing. It sits behind the
+//! same [`crate::Outbox`] / [`crate::Inbox`] interface as iceoryx2, so the
+//! stage code is the same for both.
+
+use std::io::{ErrorKind, Read, Write};
+use std::os::fd::AsRawFd;
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+
+static SEQ: AtomicU64 = AtomicU64::new(0);
+
+/// The folder of a service's subscriber sockets.
+fn service_dir(name: &str) -> PathBuf {
+    std::env::temp_dir()
+        .join("vservo-uds")
+        .join(name.replace('/', "_"))
+}
+
+/// Removes the socket folders of services whose names start with `prefix`.
+pub fn remove_folders(prefix: &str) {
+    let root = std::env::temp_dir().join("vservo-uds");
+    let p = prefix.replace('/', "_");
+    if let Ok(rd) = std::fs::read_dir(&root) {
+        for e in rd.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&p) {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+}
+
+/// Bytes of a fixed-size sample.
+fn as_bytes<T>(v: &T) -> &[u8] {
+    // SAFETY: samples are repr(C) plain data; reading their bytes is fine.
+    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// The publishing side.
+pub struct UdsOut {
+    dir: PathBuf,
+    conns: Vec<(PathBuf, UnixStream)>,
+    last_scan: Option<Instant>,
+}
+
+impl UdsOut {
+    /// Opens the service folder.
+    pub fn open(name: &str) -> Result<Self> {
+        let dir = service_dir(name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        Ok(Self {
+            dir,
+            conns: Vec::new(),
+            last_scan: None,
+        })
+    }
+
+    /// Connects to subscribers that appeared since the last look (at most
+    /// every 50 ms: a directory scan is a handful of system calls).
+    fn scan(&mut self, force: bool) {
+        if !force
+            && self
+                .last_scan
+                .is_some_and(|t| t.elapsed() < Duration::from_millis(50))
+        {
+            return;
+        }
+        self.last_scan = Some(Instant::now());
+        let Ok(rd) = std::fs::read_dir(&self.dir) else {
+            return;
+        };
+        for e in rd.flatten() {
+            let p = e.path();
+            if self.conns.iter().any(|(q, _)| *q == p) {
+                continue;
+            }
+            if let Ok(s) = UnixStream::connect(&p) {
+                self.conns.push((p, s));
+            }
+        }
+    }
+
+    /// Writes the sample whole to every subscriber; a subscriber that went
+    /// away is dropped.
+    pub fn send<T>(&mut self, v: &T) -> Result<()> {
+        self.scan(self.conns.is_empty());
+        let bytes = as_bytes(v);
+        self.conns.retain_mut(|(_, s)| s.write_all(bytes).is_ok());
+        Ok(())
+    }
+}
+
+/// The subscribing side.
+pub struct UdsIn {
+    path: PathBuf,
+    listener: UnixListener,
+    conns: Vec<Conn>,
+    size: usize,
+    /// The last sample taken, 8-byte aligned, for borrowing large samples.
+    current: Vec<u64>,
+}
+
+struct Conn {
+    s: UnixStream,
+    buf: Vec<u8>,
+    fill: usize,
+}
+
+impl UdsIn {
+    /// Creates this subscriber's socket in the service folder.
+    pub fn open(name: &str, size: usize) -> Result<Self> {
+        let dir = service_dir(name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let path = dir.join(format!(
+            "sub-{}-{}.sock",
+            std::process::id(),
+            SEQ.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_file(&path);
+        let listener =
+            UnixListener::bind(&path).with_context(|| format!("binding {}", path.display()))?;
+        listener.set_nonblocking(true)?;
+        Ok(Self {
+            path,
+            listener,
+            conns: Vec::new(),
+            size,
+            current: vec![0; size.div_ceil(8)],
+        })
+    }
+
+    fn accept(&mut self) {
+        while let Ok((s, _)) = self.listener.accept() {
+            let _ = s.set_nonblocking(true);
+            self.conns.push(Conn {
+                s,
+                buf: vec![0; self.size * 4],
+                fill: 0,
+            });
+        }
+    }
+
+    /// Reads what is available without blocking.
+    fn pump(&mut self) {
+        self.accept();
+        for c in &mut self.conns {
+            while c.fill < c.buf.len() {
+                match c.s.read(&mut c.buf[c.fill..]) {
+                    Ok(0) => break,
+                    Ok(n) => c.fill += n,
+                    Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                    Err(_) => break,
+                }
+            }
+        }
+    }
+
+    /// True when a whole sample is buffered.
+    pub fn has_sample(&mut self) -> bool {
+        if self.conns.iter().any(|c| c.fill >= self.size) {
+            return true;
+        }
+        self.pump();
+        self.conns.iter().any(|c| c.fill >= self.size)
+    }
+
+    /// Moves the oldest whole sample of any connection into `current`.
+    pub fn take_into_current(&mut self) -> bool {
+        if !self.has_sample() {
+            return false;
+        }
+        let size = self.size;
+        let Some(c) = self.conns.iter_mut().find(|c| c.fill >= size) else {
+            return false;
+        };
+        // SAFETY: `current` holds at least `size` bytes.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                c.buf.as_ptr(),
+                self.current.as_mut_ptr().cast::<u8>(),
+                size,
+            )
+        };
+        c.buf.copy_within(size..c.fill, 0);
+        c.fill -= size;
+        true
+    }
+
+    /// The sample last moved by [`UdsIn::take_into_current`].
+    ///
+    /// # Safety
+    /// `T` must be the plain-data sample type this inbox was opened for.
+    pub unsafe fn current<T>(&self) -> &T {
+        debug_assert_eq!(std::mem::size_of::<T>(), self.size);
+        // SAFETY: aligned to 8, `size` bytes long, written from a `T`.
+        unsafe { &*self.current.as_ptr().cast::<T>() }
+    }
+
+    /// Blocks until a connection or the listener is readable, or `timeout`.
+    pub fn wait(&mut self, timeout: Duration) -> Result<bool> {
+        if self.has_sample() {
+            return Ok(true);
+        }
+        let mut fds: [libc::pollfd; 16] = [libc::pollfd {
+            fd: -1,
+            events: 0,
+            revents: 0,
+        }; 16];
+        fds[0] = libc::pollfd {
+            fd: self.listener.as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let n = 1 + self.conns.len().min(15);
+        for (i, c) in self.conns.iter().take(15).enumerate() {
+            fds[i + 1] = libc::pollfd {
+                fd: c.s.as_raw_fd(),
+                events: libc::POLLIN,
+                revents: 0,
+            };
+        }
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: `n` valid pollfds and a timespec we own.
+        let r = unsafe { libc::ppoll(fds.as_mut_ptr(), n as libc::nfds_t, &ts, std::ptr::null()) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == ErrorKind::Interrupted {
+                return Ok(false);
+            }
+            return Err(anyhow!("polling {}: {e}", self.path.display()));
+        }
+        Ok(self.has_sample())
+    }
+}
+
+impl Drop for UdsIn {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
