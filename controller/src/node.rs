@@ -47,6 +47,7 @@ pub fn run(
     parent: Option<u32>,
     spin: Duration,
     mode: Mode,
+    fault: vservo_ipc::Injection,
 ) -> Result<u64> {
     let node = vservo_ipc::node("vservo-controller")?;
     let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
@@ -106,6 +107,9 @@ pub fn run(
             controller.step(&state, &f, truth, 0, &mut torque);
             torque.t_features_rx_ns = rx;
             torque.t_ctrl_ns = monotonic_ns();
+            if fault.apply(torque.step) {
+                torque.tau[0] = f64::NAN;
+            }
             out.send(&torque)?;
             sent += 1;
             if torque.t_ctrl_ns - last_beat > 50_000_000 {

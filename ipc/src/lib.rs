@@ -650,6 +650,26 @@ pub fn sleep_until(deadline_ns: u64) {
     }
 }
 
+/// Fault injection at a stage's output: added latency and one NaN sample.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Injection {
+    /// Sleep this long before publishing (0: none).
+    pub delay: Duration,
+    /// Write NaN into the sample of this step.
+    pub nan_at: Option<u64>,
+}
+
+impl Injection {
+    /// Applies the delay (before publishing step `step`); true when this
+    /// step's sample must carry a NaN.
+    pub fn apply(&self, step: u64) -> bool {
+        if !self.delay.is_zero() {
+            std::thread::sleep(self.delay);
+        }
+        self.nan_at == Some(step)
+    }
+}
+
 /// Pins this process to one CPU; false when the kernel refused.
 pub fn pin_to_cpu(cpu: usize) -> bool {
     if cpu >= libc::CPU_SETSIZE as usize {

@@ -433,6 +433,13 @@ pub struct FaultConfig {
     pub drop_every: u64,
     /// Seed of the random drops.
     pub seed: u64,
+    /// Extra latency added at one hop (µs; `vservo run` only).
+    pub delay_us: u64,
+    /// The hop that gets it: camera, features or torque.
+    pub delay_hop: Hop,
+    /// Write NaN into one sample: `HOP@STEP` with HOP state, features or
+    /// torque (empty: none).
+    pub inject_nan: String,
 }
 
 impl Default for FaultConfig {
@@ -442,7 +449,45 @@ impl Default for FaultConfig {
             drop_burst: 0,
             drop_every: 0,
             seed: 1,
+            delay_us: 0,
+            delay_hop: Hop::Features,
+            inject_nan: String::new(),
         }
+    }
+}
+
+/// A hop of the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hop {
+    /// Plant → vision (frames).
+    Camera,
+    /// Vision → controller.
+    Features,
+    /// Controller → plant.
+    Torque,
+    /// Plant → controller (encoders).
+    State,
+}
+
+impl Hop {
+    /// Parses a name.
+    pub fn parse(s: &str) -> Option<Hop> {
+        match s {
+            "camera" => Some(Hop::Camera),
+            "features" => Some(Hop::Features),
+            "torque" => Some(Hop::Torque),
+            "state" => Some(Hop::State),
+            _ => None,
+        }
+    }
+}
+
+impl FaultConfig {
+    /// The NaN injection, parsed: (hop, step).
+    pub fn nan_injection(&self) -> Option<(Hop, u64)> {
+        let (h, k) = self.inject_nan.split_once('@')?;
+        Some((Hop::parse(h)?, k.parse().ok()?))
     }
 }
 
@@ -740,6 +785,24 @@ impl Scenario {
                 format!(
                     "expected more frames between bursts than the burst ({}), got {}",
                     f.drop_burst, f.drop_every
+                ),
+            );
+        }
+        if !f.inject_nan.is_empty() && f.nan_injection().is_none_or(|(h, _)| h == Hop::Camera) {
+            return err(
+                "faults.inject_nan",
+                format!(
+                    "expected HOP@STEP with HOP state, features or torque, got `{}`",
+                    f.inject_nan
+                ),
+            );
+        }
+        if f.delay_us > 1_000_000 {
+            return err(
+                "faults.delay_us",
+                format!(
+                    "expected at most 1 s of added latency, got {} µs",
+                    f.delay_us
                 ),
             );
         }

@@ -36,6 +36,7 @@ pub struct Plant {
     applied: Vector2<f64>,
     torque_rx_ns: u64,
     frame_dropped: bool,
+    rejected_torques: u64,
     master: JointMotion,
     motion: TargetMotion,
     drops: DropPattern,
@@ -96,6 +97,7 @@ impl Plant {
             applied: Vector2::zeros(),
             torque_rx_ns: 0,
             frame_dropped: false,
+            rejected_torques: 0,
             motion: target.motion(&master),
             master,
             drops: DropPattern {
@@ -147,6 +149,7 @@ impl Plant {
             torque_rx_ns: self.torque_rx_ns,
             hold: self.hold as u32,
             last: (self.step >= self.steps) as u32,
+            rejected_torques: self.rejected_torques,
         };
         let m = &self.motion;
         *truth = GroundTruth {
@@ -225,7 +228,10 @@ impl Plant {
             if t.iter().all(|v| v.is_finite()) {
                 t
             } else {
-                Vector2::zeros()
+                // A non-finite torque never reaches the motors: the
+                // previous one is held and the rejection counted.
+                self.rejected_torques += 1;
+                self.applied
             }
         };
         self.state = rk4_step(&self.arm, &self.state, &u, self.dt);

@@ -29,6 +29,10 @@ pub struct PlantOptions {
     pub parent: Option<u32>,
     /// Timer slack to request in realtime mode (ns).
     pub timer_slack_ns: u64,
+    /// Fault injection on the frames (delay) and on the state (NaN).
+    pub camera_fault: vservo_ipc::Injection,
+    /// NaN injection into PlantState.
+    pub state_nan_at: Option<u64>,
     /// Lockstep: how long to spin for Torque k before blocking. Realtime:
     /// how long before each tick to stop sleeping and poll the clock
     /// (0: plain absolute sleep).
@@ -95,8 +99,12 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         }
         // SAFETY: render initialised the whole frame; only its time stamp changes.
         unsafe { frame.payload_mut().assume_init_mut().t_pub_ns = t_pub };
+        if opts.state_nan_at == Some(k) {
+            state.q[0] = f64::NAN;
+        }
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
+        opts.camera_fault.apply(k);
         // SAFETY: the frame was fully rendered above.
         unsafe { frame_out.send_loaned(frame)? };
         // The next frame's background is written while vision and the

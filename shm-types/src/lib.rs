@@ -45,6 +45,8 @@ pub struct PlantState {
     pub hold: u32,
     /// 1 on the last step of the run.
     pub last: u32,
+    /// Torques the plant rejected so far (non-finite; the previous one was held).
+    pub rejected_torques: u64,
 }
 
 /// MASTER and target ground truth at step k: for logging and `oracle` only.
@@ -287,7 +289,7 @@ mod tests {
 
     #[test]
     fn sizes_and_alignments_are_the_contract() {
-        assert_eq!(size_of::<PlantState>(), 96);
+        assert_eq!(size_of::<PlantState>(), 104);
         assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2) + 8);
         assert_eq!(size_of::<CameraFrame>(), 32 + FRAME_BYTES);
         assert_eq!(size_of::<Features>(), 80);

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use serde_json::{Value, json};
+use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario, ScenarioError};
 
 use crate::{launch, plot, record, sim, sweep};
@@ -80,6 +81,15 @@ struct ScenarioArgs {
     /// Controller policy over a gap in the features: hold or predict.
     #[arg(long)]
     gap_policy: Option<String>,
+    /// Add this many µs of latency at one hop (`vservo run`).
+    #[arg(long, value_name = "D")]
+    delay_us: Option<u64>,
+    /// The hop for --delay-us: camera, features or torque.
+    #[arg(long, value_name = "HOP")]
+    delay_hop: Option<String>,
+    /// Write NaN into one sample: HOP@STEP, HOP = state, features or torque.
+    #[arg(long, value_name = "HOP@STEP")]
+    inject_nan: Option<String>,
 }
 
 impl ScenarioArgs {
@@ -97,6 +107,9 @@ impl ScenarioArgs {
         push("--drop-every", self.drop_every.map(|v| v.to_string()));
         push("--seed", self.seed.map(|v| v.to_string()));
         push("--gap-policy", self.gap_policy.clone());
+        push("--delay-us", self.delay_us.map(|v| v.to_string()));
+        push("--delay-hop", self.delay_hop.clone());
+        push("--inject-nan", self.inject_nan.clone());
         a
     }
 
@@ -126,6 +139,19 @@ impl ScenarioArgs {
                     .into());
                 }
             };
+        }
+        if let Some(d) = self.delay_us {
+            sc.faults.delay_us = d;
+        }
+        if let Some(h) = &self.delay_hop {
+            sc.faults.delay_hop = Hop::parse(h).filter(|h| *h != Hop::State).ok_or_else(|| {
+                BadInput(format!(
+                    "--delay-hop: expected camera, features or torque, got `{h}`"
+                ))
+            })?;
+        }
+        if let Some(n) = &self.inject_nan {
+            sc.faults.inject_nan = n.clone();
         }
         sc.validate().map_err(|(key, message)| {
             BadInput(format!("{key} (from the command line): {message}"))
@@ -446,6 +472,8 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 parent: a.parent,
                 timer_slack_ns: a.timer_slack_ns,
                 spin: std::time::Duration::from_micros(a.spin_us),
+                camera_fault: injection(&sc, Hop::Camera),
+                state_nan_at: injection(&sc, Hop::State).nan_at,
             };
             let exit = vservo_plant::node::run(&sc, &opts)?;
             tracing::info!(
@@ -463,6 +491,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
                 parse_mode(&a.mode)?,
+                injection(&sc, Hop::Features),
             )?;
             Ok(EXIT_OK)
         }
@@ -476,6 +505,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
                 parse_mode(&a.mode)?,
+                injection(&sc, Hop::Torque),
             )?;
             Ok(EXIT_OK)
         }
@@ -575,6 +605,19 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             }
             Ok(EXIT_OK)
         }
+    }
+}
+
+/// The scenario's fault injection at the output of the stage that publishes `hop`.
+fn injection(sc: &Scenario, hop: Hop) -> vservo_ipc::Injection {
+    let f = &sc.faults;
+    vservo_ipc::Injection {
+        delay: if f.delay_hop == hop {
+            std::time::Duration::from_micros(f.delay_us)
+        } else {
+            std::time::Duration::ZERO
+        },
+        nan_at: f.nan_injection().filter(|(h, _)| *h == hop).map(|(_, k)| k),
     }
 }
 

@@ -415,8 +415,13 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut outcome_error: Option<String> = None;
     let mut interrupted = false;
     let mut plant_done = false;
-    let mut stall_step = 0u64;
-    let mut stall_since = Instant::now();
+    // Newest step seen of PlantState, Features and Torque, and when it last moved.
+    let mut newest: [(Option<u64>, Instant); 3] = [(None, Instant::now()); 3];
+    let (mut seen_state, mut seen_features, mut seen_torque): (
+        Option<u64>,
+        Option<u64>,
+        Option<u64>,
+    ) = (None, None, None);
     send_cmd(CMD_START, 0, &mut recorder)?;
     eprintln!(
         "vservo: run started: instance {}, mode {}, {} steps, stages {}",
@@ -443,9 +448,10 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         features_in.drain_events()?;
         hello_in.drain_events()?;
         macro_rules! gather {
-            ($inbox:expr, $field:ident, $key:expr, $variant:ident) => {
+            ($inbox:expr, $field:ident, $key:expr, $variant:ident, $seen:ident) => {
                 while let Some(v) = $inbox.take()? {
                     *counts.entry($key).or_insert(0) += 1;
+                    $seen = Some($seen.map_or(v.step, |s: u64| s.max(v.step)));
                     if v.step >= next {
                         let slot = &mut ring[(v.step % RING as u64) as usize];
                         if slot.step != v.step {
@@ -462,10 +468,18 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
             };
         }
-        gather!(state_in, state, "plant/state", State);
-        gather!(truth_in, truth, "plant/truth", Truth);
-        gather!(features_in, features, "vision/features", Features);
-        gather!(torque_in, torque, "controller/torque", Torque);
+        let mut seen_truth: Option<u64> = None;
+        gather!(state_in, state, "plant/state", State, seen_state);
+        gather!(truth_in, truth, "plant/truth", Truth, seen_truth);
+        gather!(
+            features_in,
+            features,
+            "vision/features",
+            Features,
+            seen_features
+        );
+        gather!(torque_in, torque, "controller/torque", Torque, seen_torque);
+        let _ = seen_truth;
         if let Some(frames) = &frame_in {
             while let Some(f) = frames.receive()? {
                 *counts.entry("camera/frame").or_insert(0) += 1;
@@ -515,6 +529,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
             };
             let t = next as f64 * dt;
+            metrics.rejected_torques = state.rejected_torques;
             metrics.record(t, &truth, &features, &torque);
             digest.add(&state, &torque);
             let verdict = monitor.step(t, &state, &truth, &features);
@@ -630,21 +645,44 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
             }
         }
-        // A hung stage (stopped, deadlocked) shows as a loop that stops
-        // advancing: name the stage whose sample of the pending step is missing.
-        if next > 0 && next != stall_step {
-            stall_step = next;
-            stall_since = Instant::now();
-        } else if next > 0 && !plant_done && stall_since.elapsed() >= opts.stall_timeout {
-            let slot = ring[(next % RING as u64) as usize];
-            let here = slot.step == next;
-            let stage = if !here || slot.state.is_none() {
-                "plant"
-            } else if slot.features.is_none() {
+        // A hung stage (stopped, deadlocked) shows as an output that stops
+        // advancing while its input moves on (realtime), or as the whole loop
+        // stopping (lockstep): then the culprit is the first stage whose
+        // output lags its input.
+        let now = Instant::now();
+        for (i, step) in [newest[0].0, newest[1].0, newest[2].0]
+            .into_iter()
+            .enumerate()
+        {
+            let seen = [seen_state, seen_features, seen_torque][i];
+            if seen.is_some_and(|s| Some(s) != step) {
+                newest[i] = (seen, now);
+            }
+        }
+        let stale = |i: usize| now.duration_since(newest[i].1) >= opts.stall_timeout;
+        let lags = |i: usize| newest[i].0.unwrap_or(0) < newest[i - 1].0.unwrap_or(0);
+        let hung = if newest[0].0.is_none() || plant_done {
+            None
+        } else if stale(0) && stale(1) && stale(2) {
+            Some(if lags(1) {
                 "vision"
-            } else {
+            } else if lags(2) {
                 "controller"
-            };
+            } else {
+                "plant"
+            })
+        } else if stale(1) && lags(1) {
+            Some("vision")
+        } else if stale(2) && lags(2) {
+            Some("controller")
+        } else {
+            None
+        };
+        if let Some(stage) = hung {
+            let stall_since = [newest[0].1, newest[1].1, newest[2].1]
+                .into_iter()
+                .max()
+                .unwrap_or(now);
             let ms = stall_since.elapsed().as_secs_f64() * 1e3;
             let detail = format!(
                 "no progress for {ms:.1} ms at step {next}: stage {stage} is not answering"

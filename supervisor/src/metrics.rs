@@ -58,6 +58,8 @@ pub struct Metrics {
     pub samples: u64,
     /// Frames dropped at the camera → vision boundary.
     pub frames_dropped: u64,
+    /// Non-finite torques the plant rejected (it held the previous one).
+    pub rejected_torques: u64,
     /// Longest run of consecutive steps without valid features.
     pub longest_gap_steps: u64,
     gap: u64,
@@ -81,6 +83,7 @@ impl Metrics {
             invalid_features: 0,
             samples: 0,
             frames_dropped: 0,
+            rejected_torques: 0,
             longest_gap_steps: 0,
             gap: 0,
             dt,
@@ -97,7 +100,8 @@ impl Metrics {
 
     /// Feature error of one step (px), or `None` for invalid features.
     pub fn feature_error(&self, feat: &Features) -> Option<f64> {
-        if feat.valid == 0 {
+        // Invalid or non-finite features are rejected, and counted as invalid.
+        if feat.valid == 0 || !feat.points.iter().all(|v| v.is_finite()) {
             return None;
         }
         let p = feat.points;
@@ -157,6 +161,7 @@ impl Metrics {
             "invalid_features": self.invalid_features,
             "samples": self.samples,
             "frames_dropped": self.frames_dropped,
+            "rejected_torques": self.rejected_torques,
             "longest_gap_ms": self.longest_gap_steps as f64 * self.dt * 1e3,
         })
     }

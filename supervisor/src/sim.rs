@@ -59,6 +59,7 @@ pub struct InProcess {
     dt: f64,
     done: bool,
     ideal: Option<vservo_model::ImageModel>,
+    nan: Option<(vservo_model::scenario::Hop, u64)>,
 }
 
 impl InProcess {
@@ -88,6 +89,7 @@ impl InProcess {
             torque: Torque::default(),
             dt: sc.dt(),
             done: false,
+            nan: sc.faults.nan_injection(),
             ideal: (sc.vision.mode == vservo_model::scenario::VisionMode::Ideal).then(|| {
                 vservo_model::ImageModel {
                     arm: sc.arm(),
@@ -118,6 +120,13 @@ impl InProcess {
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
             }
         }
+        // The same NaN injection as the stage processes do at their outputs.
+        use vservo_model::scenario::Hop;
+        match self.nan {
+            Some((Hop::State, s)) if s == k => self.state.q[0] = f64::NAN,
+            Some((Hop::Features, s)) if s == k => self.features.points[0] = f64::NAN,
+            _ => {}
+        }
         let gt = self.info.needs_truth.then_some(&self.truth);
         self.controller.step(
             &self.state,
@@ -126,7 +135,11 @@ impl InProcess {
             monotonic_ns(),
             &mut self.torque,
         );
+        if matches!(self.nan, Some((Hop::Torque, s)) if s == k) {
+            self.torque.tau[0] = f64::NAN;
+        }
         let t = k as f64 * self.dt;
+        self.metrics.rejected_torques = self.state.rejected_torques;
         self.metrics
             .record(t, &self.truth, &self.features, &self.torque);
         self.digest.add(&self.state, &self.torque);

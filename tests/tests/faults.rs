@@ -335,3 +335,86 @@ fn a_hung_stage_is_noticed_by_the_stalled_loop() {
         );
     }
 }
+
+#[test]
+fn nan_samples_are_rejected_and_counted_never_turned_into_torque() {
+    let dir = scratch("nan");
+    for (inj, key) in [
+        ("state@500", "held_torques"),
+        ("features@500", "invalid_features"),
+        ("torque@500", "rejected_torques"),
+    ] {
+        let sim = dir.join("sim.json");
+        let out = vservo()
+            .args([
+                "sim",
+                "--maneuver-time",
+                "2",
+                "--inject-nan",
+                inj,
+                "--report",
+            ])
+            .arg(&sim)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let s = report(&sim);
+        let (code, v, err) = run(&dir, "nan", &["--maneuver-time", "2", "--inject-nan", inj]);
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(v[key], 1, "{inj}: {key} = {}", v[key]);
+        assert_eq!(s[key], 1, "{inj} in sim: {key} = {}", s[key]);
+        assert_eq!(v["trajectory_digest"], s["trajectory_digest"], "{inj}");
+        assert!(v["tip_error_mm"]["max"].as_f64().unwrap().is_finite());
+    }
+}
+
+#[test]
+fn latency_added_at_a_hop_shows_as_deadline_misses_in_realtime() {
+    let dir = scratch("delay");
+    let (_, v, err) = run(
+        &dir,
+        "delay",
+        &[
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "0.5",
+            "--delay-us",
+            "1500",
+            "--delay-hop",
+            "torque",
+            "--stall-ms",
+            "2000",
+        ],
+    );
+    let misses = v["deadline_misses"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(
+        misses > 1000,
+        "a 1.5 ms torque delay must miss every tick: {misses}"
+    );
+    let (_, v, err) = run(
+        &dir,
+        "nodelay",
+        &[
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "0.5",
+            "--delay-us",
+            "200",
+            "--delay-hop",
+            "torque",
+            "--stall-ms",
+            "2000",
+        ],
+    );
+    let lat = v["latency_us"]["p50"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(
+        lat >= 200.0,
+        "the loop latency includes the 200 µs delay: {lat}"
+    );
+}

@@ -22,6 +22,7 @@ pub fn run(
     parent: Option<u32>,
     spin: Duration,
     mode: Mode,
+    fault: vservo_ipc::Injection,
 ) -> Result<u64> {
     let node = vservo_ipc::node("vservo-vision")?;
     let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
@@ -50,6 +51,9 @@ pub fn run(
             drop(sample);
             f.t_frame_rx_ns = rx;
             f.t_vision_ns = monotonic_ns();
+            if fault.apply(f.step) {
+                f.points[0] = f64::NAN;
+            }
             out.send(&f)?;
             handled += 1;
             if f.t_vision_ns - last_beat > 50_000_000 {
