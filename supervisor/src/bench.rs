@@ -107,21 +107,7 @@ pub fn echo_iceoryx2(instance: &str, frame: bool, parent: Option<u32>) -> Result
                     return Ok(());
                 }
                 drop(s);
-                tx.send_in_place(|f| {
-                    let p = f.as_mut_ptr();
-                    // SAFETY: the whole frame is written: header fields, then every pixel.
-                    unsafe {
-                        (&raw mut (*p).step).write(seq);
-                        (&raw mut (*p).t_pub_ns).write(0);
-                        (&raw mut (*p).width).write(640);
-                        (&raw mut (*p).height).write(480);
-                        (&raw mut (*p).dropped).write(0);
-                        (&raw mut (*p).reserved).write(0);
-                        (&raw mut (*p).pixels)
-                            .cast::<u8>()
-                            .write_bytes(seq as u8, FRAME_BYTES);
-                    }
-                })?;
+                tx.send_in_place(|f| fill_frame(f, seq))?;
             }
             if vservo_ipc::stop_requested() {
                 return Ok(());
@@ -155,6 +141,23 @@ pub fn echo_uds(path: &str, size: usize) -> Result<()> {
             return Ok(());
         }
         s.write_all(&buf)?;
+    }
+}
+
+/// Writes a whole frame (header and every pixel) for the ping-pong.
+fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) {
+    let p = f.as_mut_ptr();
+    // SAFETY: the whole frame is written: header fields, then every pixel.
+    unsafe {
+        (&raw mut (*p).step).write(seq);
+        (&raw mut (*p).t_pub_ns).write(0);
+        (&raw mut (*p).width).write(640);
+        (&raw mut (*p).height).write(480);
+        (&raw mut (*p).dropped).write(0);
+        (&raw mut (*p).reserved).write(0);
+        (&raw mut (*p).pixels)
+            .cast::<u8>()
+            .write_bytes(seq as u8, FRAME_BYTES);
     }
 }
 
@@ -222,21 +225,7 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
         if frame {
             run!(
                 CameraFrame,
-                |tx: &Outbox<CameraFrame>, i: u64| tx.send_in_place(|f| {
-                    let p = f.as_mut_ptr();
-                    // SAFETY: the whole frame is written: header fields, then every pixel.
-                    unsafe {
-                        (&raw mut (*p).step).write(i);
-                        (&raw mut (*p).t_pub_ns).write(0);
-                        (&raw mut (*p).width).write(640);
-                        (&raw mut (*p).height).write(480);
-                        (&raw mut (*p).dropped).write(0);
-                        (&raw mut (*p).reserved).write(0);
-                        (&raw mut (*p).pixels)
-                            .cast::<u8>()
-                            .write_bytes(i as u8, FRAME_BYTES);
-                    }
-                }),
+                |tx: &Outbox<CameraFrame>, i: u64| tx.send_in_place(|f| fill_frame(f, i)),
                 |v: &CameraFrame| v.step
             )
         } else {

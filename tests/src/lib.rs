@@ -58,3 +58,83 @@ pub fn alive(pid: u32) -> bool {
         Err(_) => false,
     }
 }
+
+/// A realtime run started in the background, past its first 200 steps.
+pub struct LiveRun {
+    /// The supervisor process.
+    pub child: std::process::Child,
+    /// Stage pids by role.
+    pub pids: std::collections::BTreeMap<String, u32>,
+}
+
+/// Starts `vservo run --mode realtime` for 30 s with `extra` arguments and
+/// returns once the supervisor reports step 200 (it prints its stages' pids
+/// when the run starts and a progress line every 0.2 s): a synchronisation
+/// on what the run says, not on time.
+pub fn start_realtime(instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
+    use std::io::{BufRead, BufReader};
+    // Tests run side by side on two CPUs: no stall verdicts unless asked for.
+    let stall: &[&str] = if extra.iter().any(|a| *a == "--stall-ms") {
+        &[]
+    } else {
+        &["--stall-ms", "2000"]
+    };
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "30",
+            "--progress-every",
+            "0.2",
+        ])
+        .args(stall)
+        .args(["--instance", instance])
+        .args(extra)
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("spawning vservo run");
+    let mut lines = BufReader::new(child.stderr.take().expect("piped stderr"))
+        .lines()
+        .map_while(Result::ok);
+    let started = lines
+        .by_ref()
+        .find(|l| l.contains("run started"))
+        .expect("the run started");
+    let pids = started
+        .split_whitespace()
+        .filter_map(|w| {
+            w.split_once('=')
+                .and_then(|(r, p)| Some((r.to_string(), p.parse().ok()?)))
+        })
+        .collect();
+    assert!(
+        lines.by_ref().any(|l| l.contains("step 200 of")),
+        "the run got going"
+    );
+    // Keep draining stderr so the supervisor never blocks on a full pipe.
+    std::thread::spawn(move || lines.for_each(drop));
+    LiveRun { child, pids }
+}
+
+/// Waits for a process (not necessarily our child) to exit, with pidfd and
+/// poll; true when it is gone within `timeout`.
+pub fn wait_gone(pid: u32, timeout: std::time::Duration) -> bool {
+    // SAFETY: pidfd_open takes a pid and flags; the fd is closed below.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) } as i32;
+    if fd < 0 {
+        return !alive(pid);
+    }
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let r = unsafe { libc::poll(&mut pfd, 1, timeout.as_millis() as i32) };
+    // SAFETY: closing our own descriptor.
+    unsafe { libc::close(fd) };
+    r == 1 || !alive(pid)
+}

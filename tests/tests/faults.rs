@@ -1,11 +1,9 @@
 //! Fault injection with the real processes: dropped frames, a dead
 //! supervisor, bad files.
 
-use std::io::{BufRead, BufReader};
-use std::process::Stdio;
 use std::time::Duration;
 
-use vservo_tests::{alive, instance, report, scratch, vservo};
+use vservo_tests::{instance, report, scratch, start_realtime, vservo, wait_gone};
 
 fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
     let r = dir.join(format!("{name}.json"));
@@ -109,62 +107,13 @@ fn a_200_ms_burst_ends_in_a_safe_hold_with_exit_code_3() {
     assert!(v["recording"]["messages"]["event"].as_u64().unwrap() >= 1);
 }
 
-/// Waits for a process (not our child) to exit, with pidfd and poll.
-fn wait_gone(pid: u32, timeout: Duration) -> bool {
-    // SAFETY: pidfd_open takes a pid and flags; the fd is closed below.
-    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::pid_t, 0) } as i32;
-    if fd < 0 {
-        return !alive(pid);
-    }
-    let mut pfd = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    // SAFETY: one valid pollfd.
-    let r = unsafe { libc::poll(&mut pfd, 1, timeout.as_millis() as i32) };
-    // SAFETY: closing our own descriptor.
-    unsafe { libc::close(fd) };
-    r == 1 || !alive(pid)
-}
-
 #[test]
 fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
     let dir = scratch("killsup");
-    let inst = instance("killsup");
-    let mut child = vservo()
-        .args([
-            "run",
-            "--mode",
-            "realtime",
-            "--maneuver-time",
-            "30",
-            "--progress-every",
-            "0.2",
-            "--stall-ms",
-            "2000",
-        ])
-        .args(["--instance", &inst])
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap())
-        .lines()
-        .map_while(Result::ok);
-    let started = lines
-        .by_ref()
-        .find(|l| l.contains("run started"))
-        .expect("the run started");
-    let pids: Vec<u32> = started
-        .split_whitespace()
-        .filter_map(|w| w.split_once('=').and_then(|(_, p)| p.parse().ok()))
-        .collect();
-    assert_eq!(pids.len(), 3, "{started}");
-    assert!(
-        lines.any(|l| l.contains("step 200 of")),
-        "the run got going"
-    );
+    let mut live = start_realtime(&instance("killsup"), &[]);
+    let pids: Vec<u32> = live.pids.values().copied().collect();
+    assert_eq!(pids.len(), 3);
+    let child = &mut live.child;
     child.kill().unwrap(); // SIGKILL: no cleanup of its own
     child.wait().unwrap();
     for pid in &pids {
@@ -215,38 +164,17 @@ fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
     let dir = scratch("killvision");
     let rep = dir.join("kv.json");
     let rec = dir.join("kv.mcap");
-    let mut child = vservo()
-        .args([
-            "run",
-            "--mode",
-            "realtime",
-            "--maneuver-time",
-            "30",
-            "--progress-every",
-            "0.2",
-            "--stall-ms",
-            "2000",
-        ])
-        .args(["--instance", &instance("killvision"), "--report"])
-        .arg(&rep)
-        .arg("--record")
-        .arg(&rec)
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap())
-        .lines()
-        .map_while(Result::ok);
-    let started = lines
-        .by_ref()
-        .find(|l| l.contains("run started"))
-        .expect("the run started");
-    let vision: u32 = started
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix("vision=").and_then(|p| p.parse().ok()))
-        .expect("vision pid");
-    assert!(lines.any(|l| l.contains("step 200 of")));
+    let mut live = start_realtime(
+        &instance("killvision"),
+        &[
+            "--report".as_ref(),
+            rep.as_os_str(),
+            "--record".as_ref(),
+            rec.as_os_str(),
+        ],
+    );
+    let vision = live.pids["vision"];
+    let child = &mut live.child;
     // SAFETY: SIGKILL to a process of this test's run.
     unsafe { libc::kill(vision as i32, libc::SIGKILL) };
     let status = child.wait().unwrap();
@@ -283,36 +211,17 @@ fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
 fn a_hung_stage_is_noticed_by_the_stalled_loop() {
     let dir = scratch("hang");
     let rep = dir.join("hang.json");
-    let mut child = vservo()
-        .args([
-            "run",
-            "--mode",
-            "realtime",
-            "--maneuver-time",
-            "30",
-            "--progress-every",
-            "0.2",
-            "--stall-ms",
-            "200",
-        ])
-        .args(["--instance", &instance("hang"), "--report"])
-        .arg(&rep)
-        .stderr(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap())
-        .lines()
-        .map_while(Result::ok);
-    let started = lines
-        .by_ref()
-        .find(|l| l.contains("run started"))
-        .expect("the run started");
-    let controller: u32 = started
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix("controller=").and_then(|p| p.parse().ok()))
-        .expect("controller pid");
-    assert!(lines.any(|l| l.contains("step 200 of")));
+    let mut live = start_realtime(
+        &instance("hang"),
+        &[
+            "--stall-ms".as_ref(),
+            "200".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    let controller = live.pids["controller"];
+    let child = &mut live.child;
     // SAFETY: SIGSTOP to a process of this test's run (the supervisor kills it at shutdown).
     unsafe { libc::kill(controller as i32, libc::SIGSTOP) };
     let status = child.wait().unwrap();
