@@ -757,6 +757,7 @@ pub struct StageLink {
     commands: Inbox<vservo_shm_types::Command>,
     role: u32,
     parent: Option<u32>,
+    last_parent_check: std::cell::Cell<u64>,
 }
 
 /// What a stage should do after looking at its commands.
@@ -787,6 +788,7 @@ impl StageLink {
             commands: Inbox::open(node, &names.command, Depth::Stage)?,
             role,
             parent,
+            last_parent_check: std::cell::Cell::new(0),
         })
     }
 
@@ -805,8 +807,18 @@ impl StageLink {
     }
 
     /// True when a termination signal arrived or the supervisor is gone.
+    /// The parent's liveness (a system call) is checked at most every 5 ms:
+    /// the kernel's parent-death signal is the fast path.
     pub fn orphaned(&self) -> bool {
-        stop_requested() || self.parent.is_some_and(|p| !process_alive(p))
+        if stop_requested() {
+            return true;
+        }
+        let now = vservo_shm_types::monotonic_ns();
+        if now.saturating_sub(self.last_parent_check.get()) < 5_000_000 {
+            return false;
+        }
+        self.last_parent_check.set(now);
+        self.parent.is_some_and(|p| !process_alive(p))
     }
 
     /// Reads every pending command; the strongest wins (stop over hold).
