@@ -767,6 +767,10 @@ pub enum Directive {
     Continue,
     /// Engage the safe hold (plant) and carry on.
     Hold,
+    /// Release the safe hold (plant).
+    Release,
+    /// Publish the current step again (plant).
+    Resync,
     /// Leave cleanly.
     Stop,
 }
@@ -821,18 +825,21 @@ impl StageLink {
         self.parent.is_some_and(|p| !process_alive(p))
     }
 
-    /// Reads every pending command; the strongest wins (stop over hold).
-    /// Reads shared memory only — no system call — so it can run every step.
+    /// Reads the next pending command (in order: a hold, a resync and a
+    /// release sent together are each seen). Reads shared memory only — no
+    /// system call — so it can run every step.
     pub fn poll(&self) -> Result<Directive> {
-        let mut d = Directive::Continue;
         while let Some(c) = self.commands.take()? {
-            match c.kind {
-                vservo_shm_types::CMD_STOP => d = Directive::Stop,
-                vservo_shm_types::CMD_HOLD if d != Directive::Stop => d = Directive::Hold,
-                _ => {}
-            }
+            let d = match c.kind {
+                vservo_shm_types::CMD_STOP => Directive::Stop,
+                vservo_shm_types::CMD_HOLD => Directive::Hold,
+                vservo_shm_types::CMD_RELEASE => Directive::Release,
+                vservo_shm_types::CMD_RESYNC => Directive::Resync,
+                _ => continue,
+            };
+            return Ok(d);
         }
-        Ok(d)
+        Ok(Directive::Continue)
     }
 
     /// Announces readiness and blocks until the supervisor says start; false

@@ -135,6 +135,11 @@ impl Plant {
         self.hold = true;
     }
 
+    /// Releases the safe hold: the controller's torque applies again.
+    pub fn release_hold(&mut self) {
+        self.hold = false;
+    }
+
     /// Writes the encoder sample and the ground truth of the current step.
     pub fn sense(&self, t_pub_ns: u64, state: &mut PlantState, truth: &mut GroundTruth) {
         let s = &self.state;

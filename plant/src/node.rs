@@ -117,7 +117,12 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
             last_beat = t_pub;
         }
         let got = match opts.mode {
-            Mode::Lockstep => wait_torque(&torque_in, &link, &mut plant, k, opts.spin)?,
+            Mode::Lockstep => match wait_torque(&torque_in, &link, &mut plant, k, opts.spin)? {
+                Wait::Got(t, rx) => Some((t, rx)),
+                Wait::Stopped => None,
+                // A restarted stage missed step k: publish it again.
+                Wait::Resync => continue,
+            },
             Mode::Realtime => {
                 // Torque k counts if it is in by tick k + 1 (less a 50 µs
                 // margin in which the step is integrated); the integration
@@ -129,13 +134,20 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
                 got
             }
         };
-        match link.poll()? {
-            Directive::Hold => plant.engage_hold(),
-            Directive::Stop => {
-                exit.interrupted = k < plant.steps();
-                break;
+        let mut stop = false;
+        loop {
+            match link.poll()? {
+                Directive::Hold => plant.engage_hold(),
+                Directive::Release => plant.release_hold(),
+                Directive::Stop => stop = true,
+                // Realtime publishes every tick anyway.
+                Directive::Resync => {}
+                Directive::Continue => break,
             }
-            Directive::Continue => {}
+        }
+        if stop {
+            exit.interrupted = k < plant.steps();
+            break;
         }
         if link.orphaned() {
             brake(&mut plant, tau);
@@ -163,19 +175,29 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     Ok(exit)
 }
 
+/// How a lockstep wait for a torque ended.
+enum Wait {
+    /// Torque k and when it arrived.
+    Got(Torque, u64),
+    /// Stopped, or the supervisor is gone.
+    Stopped,
+    /// The supervisor asks for step k again.
+    Resync,
+}
+
 /// Lockstep: waits for Torque k, discarding older ones (a late sample must not
-/// leave the loop a step behind). `None` when stopped or orphaned.
+/// leave the loop a step behind).
 fn wait_torque(
     inbox: &Inbox<Torque>,
     link: &StageLink,
     plant: &mut Plant,
     k: u64,
     spin: Duration,
-) -> Result<Option<(Torque, u64)>> {
+) -> Result<Wait> {
     loop {
         while let Some(t) = inbox.take()? {
             if t.step == k {
-                return Ok(Some((t, monotonic_ns())));
+                return Ok(Wait::Got(t, monotonic_ns()));
             }
         }
         if inbox.spin_then_wait(spin, Duration::from_millis(10))? {
@@ -183,12 +205,16 @@ fn wait_torque(
         }
         // Nothing for 10 ms: look after the supervisor and its commands.
         if link.orphaned() {
-            return Ok(None);
+            return Ok(Wait::Stopped);
         }
-        match link.poll()? {
-            Directive::Stop => return Ok(None),
-            Directive::Hold => plant.engage_hold(),
-            Directive::Continue => {}
+        loop {
+            match link.poll()? {
+                Directive::Stop => return Ok(Wait::Stopped),
+                Directive::Hold => plant.engage_hold(),
+                Directive::Release => plant.release_hold(),
+                Directive::Resync => return Ok(Wait::Resync),
+                Directive::Continue => break,
+            }
         }
     }
 }

@@ -168,6 +168,11 @@ pub const CMD_START: u32 = 1;
 pub const CMD_HOLD: u32 = 2;
 /// [`Command::kind`]: stop and exit cleanly.
 pub const CMD_STOP: u32 = 3;
+/// [`Command::kind`]: release the safe hold (control resumes).
+pub const CMD_RELEASE: u32 = 4;
+/// [`Command::kind`]: publish the current step again (a restarted stage
+/// missed it).
+pub const CMD_RESYNC: u32 = 5;
 
 /// Monitor state and bounds at step k (supervisor → recorder, stages).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

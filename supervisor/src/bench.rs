@@ -83,6 +83,7 @@ fn run_opts_over(
         progress_every: None,
         stall_timeout: Duration::from_millis(500),
         transport,
+        restart: false,
     }
 }
 

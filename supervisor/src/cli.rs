@@ -232,6 +232,10 @@ enum Command {
         /// Print a progress line to stderr every S simulated seconds.
         #[arg(long, value_name = "S")]
         progress_every: Option<f64>,
+        /// What to do when vision or the controller dies: no (stop in a safe
+        /// hold) or on-failure (hold, restart it, resume the run).
+        #[arg(long, default_value = "no")]
+        restart: String,
         /// Transport between the processes: iceoryx2 (zero-copy shared memory)
         /// or uds (Unix stream sockets, every sample copied whole; the baseline).
         #[arg(long, default_value = "iceoryx2")]
@@ -419,6 +423,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             progress_every,
             stall_ms,
             transport,
+            restart,
         } => {
             let sc = scenario.load()?;
             if let Some(l) = &scenario.law {
@@ -445,6 +450,16 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
                 spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
                 progress_every,
+                restart: match restart.as_str() {
+                    "no" => false,
+                    "on-failure" => true,
+                    _ => {
+                        return Err(BadInput(format!(
+                            "--restart: expected no or on-failure, got `{restart}`"
+                        ))
+                        .into());
+                    }
+                },
                 transport: match transport.as_str() {
                     "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
                     "uds" => vservo_ipc::Transport::Uds,

@@ -17,9 +17,9 @@ use serde_json::{Value, json};
 use vservo_ipc::{Depth, Inbox, Mode, Outbox};
 use vservo_model::Scenario;
 use vservo_shm_types::{
-    CMD_HOLD, CMD_START, CMD_STOP, CameraFrame, Command as Cmd, Features, GroundTruth, HELLO_READY,
-    Hello, PROTOCOL_VERSION, PlantState, ROLE_CONTROLLER, ROLE_PLANT, ROLE_VISION, ServiceNames,
-    Torque, monotonic_ns,
+    CMD_HOLD, CMD_RELEASE, CMD_RESYNC, CMD_START, CMD_STOP, CameraFrame, Command as Cmd, Features,
+    GroundTruth, HELLO_READY, Hello, PROTOCOL_VERSION, PlantState, ROLE_CONTROLLER, ROLE_PLANT,
+    ROLE_VISION, ServiceNames, Torque, monotonic_ns,
 };
 
 use crate::metrics::Metrics;
@@ -63,7 +63,12 @@ pub struct RunOptions {
     pub stall_timeout: Duration,
     /// The transport between the processes.
     pub transport: vservo_ipc::Transport,
+    /// Restart a vision or controller stage that dies, and resume the run.
+    pub restart: bool,
 }
+
+/// Restarts of dead stages allowed in one run.
+const MAX_RESTARTS: u32 = 3;
 
 /// CPU of each role when pinning: the plant alone on the last CPU (it spins
 /// for torques in lockstep), the chain vision → controller and the
@@ -415,6 +420,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut outcome_error: Option<String> = None;
     let mut interrupted = false;
     let mut plant_done = false;
+    let mut restarts = 0u32;
+    // (event index, detection time, step): filled in when the loop moves again.
+    let mut resume_pending: Option<(usize, Instant, u64)> = None;
     // Newest step seen of PlantState, Features and Torque, and when it last moved.
     let mut newest: [(Option<u64>, Instant); 3] = [(None, Instant::now()); 3];
     let (mut seen_state, mut seen_features, mut seen_torque): (
@@ -583,6 +591,14 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             }
             prev_state = Some(state);
             prev_torque = slot.torque;
+            if let Some((i, t, k)) = resume_pending
+                && next > k
+                && slot.torque.is_some()
+            {
+                events[i]["resumed_ms"] = json!(t.elapsed().as_secs_f64() * 1e3);
+                events[i]["restarted"] = json!(true);
+                resume_pending = None;
+            }
             if let Some(every) = progress_steps
                 && next > 0
                 && next.is_multiple_of(every)
@@ -615,6 +631,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
                 if let Some(code) = s.poll_exit() {
                     let t_ns = monotonic_ns();
+                    let t_detect = Instant::now();
                     let detail = format!("stage {} exited with code {code} at step {next}", s.name);
                     events.push(json!({
                         "kind": if code == 0 { "stage_exit" } else { "stage_died" },
@@ -630,6 +647,46 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                             kind: "stage_exit".into(),
                             detail: detail.clone(),
                         });
+                    }
+                    if opts.restart && s.role != ROLE_PLANT && restarts < MAX_RESTARTS {
+                        // Hold the arm, start the stage again, have the plant
+                        // publish the step the dead stage missed, release.
+                        restarts += 1;
+                        send_cmd(CMD_HOLD, 1, &mut recorder)?;
+                        let fresh = spawn(opts, &run_dir, s.role, s.name)?;
+                        *s = fresh;
+                        let t0 = Instant::now();
+                        while !s.ready {
+                            hello_in.wait(Duration::from_millis(5))?;
+                            while let Some(h) = hello_in.take()? {
+                                if h.role == s.role && h.state == HELLO_READY {
+                                    s.ready = true;
+                                }
+                            }
+                            if let Some(c) = s.poll_exit() {
+                                return Err(anyhow!(
+                                    "the restarted {} exited with code {c}:\n{}",
+                                    s.name,
+                                    tail(&s.stderr_path, 2000)
+                                ));
+                            }
+                            if t0.elapsed() > opts.ready_timeout {
+                                return Err(anyhow!(
+                                    "the restarted {} did not report ready",
+                                    s.name
+                                ));
+                            }
+                        }
+                        send_cmd(CMD_START, 0, &mut recorder)?;
+                        send_cmd(CMD_RESYNC, 0, &mut recorder)?;
+                        send_cmd(CMD_RELEASE, 0, &mut recorder)?;
+                        resume_pending = Some((events.len() - 1, t_detect, next));
+                        // The stall clock restarts with the stage.
+                        let now = Instant::now();
+                        for n in newest.iter_mut() {
+                            n.1 = now;
+                        }
+                        continue;
                     }
                     outcome_error = Some(format!(
                         "{detail}; its stderr ends:\n{}",
@@ -785,6 +842,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "incomplete_steps": incomplete_steps,
         "cleaned_dead_nodes": cleaned,
         "events": events,
+        "restarts": restarts,
         "recording": recording,
     });
     crate::cli::merge(&mut report, metrics.to_json());

@@ -72,6 +72,11 @@ pub struct LiveRun {
 /// when the run starts and a progress line every 0.2 s): a synchronisation
 /// on what the run says, not on time.
 pub fn start_realtime(instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
+    start_run("realtime", instance, extra)
+}
+
+/// [`start_realtime`] in either mode.
+pub fn start_run(mode: &str, instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
     use std::io::{BufRead, BufReader};
     // Tests run side by side on two CPUs: no stall verdicts unless asked for.
     let stall: &[&str] = if extra.iter().any(|a| *a == "--stall-ms") {
@@ -83,7 +88,7 @@ pub fn start_realtime(instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
         .args([
             "run",
             "--mode",
-            "realtime",
+            mode,
             "--maneuver-time",
             "30",
             "--progress-every",

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use vservo_tests::{instance, report, scratch, start_realtime, vservo, wait_gone};
+use vservo_tests::{instance, report, scratch, start_realtime, start_run, vservo, wait_gone};
 
 fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
     let r = dir.join(format!("{name}.json"));
@@ -326,4 +326,45 @@ fn latency_added_at_a_hop_shows_as_deadline_misses_in_realtime() {
         lat >= 200.0,
         "the loop latency includes the 200 µs delay: {lat}"
     );
+}
+
+#[test]
+fn a_killed_vision_is_restarted_and_the_run_completes() {
+    let dir = scratch("restart");
+    let rep = dir.join("restart.json");
+    let mut live = start_run(
+        "lockstep",
+        &instance("restart"),
+        &[
+            "--restart".as_ref(),
+            "on-failure".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    // SAFETY: SIGKILL to a process of this test's run.
+    unsafe { libc::kill(live.pids["vision"] as i32, libc::SIGKILL) };
+    let status = live.child.wait().unwrap();
+    assert_eq!(status.code(), Some(0));
+    let v = report(&rep);
+    assert_eq!(v["completed"], true);
+    assert_eq!(v["restarts"], 1);
+    let ev = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "stage_died")
+        .expect("the death is recorded");
+    assert_eq!(ev["stage"], "vision");
+    assert_eq!(ev["restarted"], true);
+    assert!(ev["detection_ms"].as_f64().is_some() && ev["resumed_ms"].as_f64().is_some());
+    // In lockstep no time passes while vision is away: the run still equals sim.
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args(["sim", "--maneuver-time", "30", "--report"])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
 }
