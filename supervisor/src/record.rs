@@ -356,7 +356,14 @@ fn write_loop(
     let mut seq = 0u32;
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let b64 = base64::engine::general_purpose::STANDARD;
+    let mut last_flush = std::time::Instant::now();
     for r in rx {
+        // Close the chunk and flush every 200 ms, so that a supervisor killed
+        // outright loses at most that much of the recording.
+        if last_flush.elapsed() >= std::time::Duration::from_millis(200) {
+            w.flush()?;
+            last_flush = std::time::Instant::now();
+        }
         let (key, t, v) = match r {
             Record::State(s) => (
                 "state",
@@ -455,14 +462,12 @@ fn write_loop(
 /// `vservo inspect`: channels, schemas and message counts of a recording.
 pub fn inspect(path: &Path) -> Result<String> {
     let buf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let summary = mcap::read::Summary::read(&buf)
-        .with_context(|| format!("{}: not a readable MCAP file", path.display()))?
-        .ok_or_else(|| {
-            anyhow!(
-                "{}: no summary section (the recording was not finished)",
-                path.display()
-            )
-        })?;
+    let summary = match mcap::read::Summary::read(&buf) {
+        Ok(Some(s)) => s,
+        // A recording cut short (its writer was killed): recover what was
+        // written by reading the chunks in order.
+        _ => return inspect_linear(path, &buf),
+    };
     let stats = summary.stats.as_ref();
     let mut chans: Vec<_> = summary.channels.values().collect();
     chans.sort_by_key(|c| c.id);
@@ -493,6 +498,39 @@ pub fn inspect(path: &Path) -> Result<String> {
             "  {:<28} {:<26} {:<10} {:>10}\n",
             c.topic, schema, c.message_encoding, n
         );
+    }
+    Ok(out)
+}
+
+fn inspect_linear(path: &Path, buf: &[u8]) -> Result<String> {
+    let stream = mcap::read::MessageStream::new_with_options(
+        buf,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .with_context(|| format!("{}: not a readable MCAP file", path.display()))?;
+    let mut counts: BTreeMap<String, (String, u64)> = BTreeMap::new();
+    let mut total = 0u64;
+    for m in stream {
+        let Ok(m) = m else { break };
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        counts
+            .entry(m.channel.topic.clone())
+            .or_insert((schema, 0))
+            .1 += 1;
+        total += 1;
+    }
+    let mut out = format!(
+        "{}\n  no summary: the recording was cut short; {total} messages recovered by a linear scan\n",
+        path.display()
+    );
+    out += &format!("  {:<28} {:<26} {:>10}\n", "topic", "schema", "messages");
+    for (topic, (schema, n)) in counts {
+        out += &format!("  {topic:<28} {schema:<26} {n:>10}\n");
     }
     Ok(out)
 }

@@ -110,7 +110,11 @@ fn a_200_ms_burst_ends_in_a_safe_hold_with_exit_code_3() {
 #[test]
 fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
     let dir = scratch("killsup");
-    let mut live = start_realtime(&instance("killsup"), &[]);
+    let rec = dir.join("killed.mcap");
+    let mut live = start_realtime(
+        &instance("killsup"),
+        &["--record".as_ref(), rec.as_os_str()],
+    );
     let pids: Vec<u32> = live.pids.values().copied().collect();
     assert_eq!(pids.len(), 3);
     let child = &mut live.child;
@@ -122,6 +126,18 @@ fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
             "stage {pid} outlived the supervisor"
         );
     }
+    // What was recorded before the kill is still readable.
+    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("cut short") && text.contains("/vservo/plant/state"),
+        "{text}"
+    );
     // The dead supervisor's iceoryx2 node is cleaned by the next run (or by
     // another test's run, side by side), which runs normally.
     let (code, v, err) = run(&dir, "killsup", &["--maneuver-time", "1"]);
