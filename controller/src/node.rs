@@ -9,8 +9,8 @@ use anyhow::Result;
 use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::{Law, Scenario};
 use vservo_shm_types::{
-    Features, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_CONTROLLER, ServiceNames,
-    Torque, monotonic_ns,
+    Features, GroundTruth, HELLO_EXIT, PlantState, ROLE_CONTROLLER, ServiceNames, Torque,
+    monotonic_ns,
 };
 
 use crate::Controller;
@@ -68,7 +68,6 @@ pub fn run(
     let mut states = StepRing::<PlantState>::new();
     let mut truths = StepRing::<GroundTruth>::new();
     let mut sent = 0u64;
-    let mut last_beat = 0u64;
     let period_ns = (sc.dt() * 1e9).round() as u64;
     let mut expected: Option<u64> = None;
     if !link.ready_and_wait_start()? {
@@ -112,10 +111,7 @@ pub fn run(
             }
             out.send(&torque)?;
             sent += 1;
-            if torque.t_ctrl_ns - last_beat > 50_000_000 {
-                link.hello(HELLO_ALIVE, f.step, 0)?;
-                last_beat = torque.t_ctrl_ns;
-            }
+            link.beat(f.step, 0)?;
         }
         if link.poll()? == Directive::Stop || link.orphaned() {
             break;

@@ -758,6 +758,7 @@ pub struct StageLink {
     role: u32,
     parent: Option<u32>,
     last_parent_check: std::cell::Cell<u64>,
+    last_beat: std::cell::Cell<u64>,
 }
 
 /// What a stage should do after looking at its commands.
@@ -793,6 +794,7 @@ impl StageLink {
             role,
             parent,
             last_parent_check: std::cell::Cell::new(0),
+            last_beat: std::cell::Cell::new(0),
         })
     }
 
@@ -808,6 +810,17 @@ impl StageLink {
             deadline_misses,
             cpu_ns: cpu_time_ns(),
         })
+    }
+
+    /// Sends an alive hello for `step` if the last one is older than 50 ms:
+    /// the liveness signal every stage gives, at a rate that costs nothing.
+    pub fn beat(&self, step: u64, deadline_misses: u64) -> Result<()> {
+        let now = vservo_shm_types::monotonic_ns();
+        if now.saturating_sub(self.last_beat.get()) < 50_000_000 {
+            return Ok(());
+        }
+        self.last_beat.set(now);
+        self.hello(vservo_shm_types::HELLO_ALIVE, step, deadline_misses)
     }
 
     /// True when a termination signal arrived or the supervisor is gone.

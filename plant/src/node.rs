@@ -12,8 +12,8 @@ use anyhow::Result;
 use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_shm_types::{
-    CameraFrame, GroundTruth, HELLO_ALIVE, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames,
-    Torque, monotonic_ns,
+    CameraFrame, GroundTruth, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames, Torque,
+    monotonic_ns,
 };
 
 use crate::Plant;
@@ -75,7 +75,6 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let period_ns = (sc.dt() * 1e9).round() as u64;
     let t0 = monotonic_ns() + 2 * period_ns;
     let mut tau = [0.0f64; 2];
-    let mut last_beat = 0u64;
     let mut next = frame_out.loan()?;
     plant.prepare_frame(next.payload_mut());
     loop {
@@ -112,10 +111,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         next = frame_out.loan()?;
         plant.prepare_frame(next.payload_mut());
         exit.last_step = k;
-        if t_pub - last_beat > 50_000_000 {
-            link.hello(HELLO_ALIVE, k, exit.deadline_misses)?;
-            last_beat = t_pub;
-        }
+        link.beat(k, exit.deadline_misses)?;
         let got = match opts.mode {
             Mode::Lockstep => match wait_torque(&torque_in, &link, &mut plant, k, opts.spin)? {
                 Wait::Got(t, rx) => Some((t, rx)),

@@ -143,3 +143,30 @@ pub fn wait_gone(pid: u32, timeout: std::time::Duration) -> bool {
     unsafe { libc::close(fd) };
     r == 1 || !alive(pid)
 }
+
+/// Runs `vservo run ARGS --instance <unique> --report DIR/NAME.json` to the
+/// end: (exit code, report or null, stderr).
+pub fn run_vservo(
+    dir: &std::path::Path,
+    name: &str,
+    args: &[&str],
+) -> (i32, serde_json::Value, String) {
+    let r = dir.join(format!("{name}.json"));
+    let out = vservo()
+        .arg("run")
+        .args(args)
+        .args(["--instance", &instance(name), "--report"])
+        .arg(&r)
+        .output()
+        .expect("running vservo");
+    let v = if r.exists() {
+        report(&r)
+    } else {
+        serde_json::Value::Null
+    };
+    (
+        out.status.code().unwrap_or(-1),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}

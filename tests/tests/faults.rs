@@ -5,26 +5,7 @@ use std::time::Duration;
 
 use vservo_tests::{instance, report, scratch, start_realtime, start_run, vservo, wait_gone};
 
-fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
-    let r = dir.join(format!("{name}.json"));
-    let out = vservo()
-        .arg("run")
-        .args(args)
-        .args(["--instance", &instance(name), "--report"])
-        .arg(&r)
-        .output()
-        .unwrap();
-    let v = if r.exists() {
-        report(&r)
-    } else {
-        serde_json::Value::Null
-    };
-    (
-        out.status.code().unwrap_or(-1),
-        v,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
+use vservo_tests::run_vservo as run;
 
 #[test]
 fn five_percent_random_drops_on_certified_complete_inside_r2() {

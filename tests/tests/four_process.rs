@@ -23,24 +23,7 @@ fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
     report(&r)
 }
 
-fn run(dir: &std::path::Path, name: &str, args: &[&str]) -> (i32, serde_json::Value, String) {
-    let r = dir.join(format!("{name}.json"));
-    let out = vservo()
-        .arg("run")
-        .args(args)
-        .args(["--instance", &instance(name), "--report"])
-        .arg(&r)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    let code = out.status.code().unwrap_or(-1);
-    let v = if r.exists() {
-        report(&r)
-    } else {
-        serde_json::Value::Null
-    };
-    (code, v, err)
-}
+use vservo_tests::run_vservo as run;
 
 fn assert_all_exited(v: &serde_json::Value) {
     for p in v["processes"].as_array().expect("processes") {

@@ -8,7 +8,7 @@ use anyhow::Result;
 use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_shm_types::{
-    CameraFrame, Features, HELLO_ALIVE, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
+    CameraFrame, Features, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
 };
 
 use crate::Vision;
@@ -30,7 +30,6 @@ pub fn run(
     let out = Outbox::<Features>::open(&node, &names.features)?;
     let mut vision = Vision::new(sc);
     let mut handled = 0u64;
-    let mut last_beat = 0u64;
     let period_ns = (sc.dt() * 1e9).round() as u64;
     let mut expected: Option<u64> = None;
     if !link.ready_and_wait_start()? {
@@ -56,10 +55,7 @@ pub fn run(
             }
             out.send(&f)?;
             handled += 1;
-            if f.t_vision_ns - last_beat > 50_000_000 {
-                link.hello(HELLO_ALIVE, f.step, 0)?;
-                last_beat = f.t_vision_ns;
-            }
+            link.beat(f.step, 0)?;
         }
         if link.poll()? == Directive::Stop || link.orphaned() {
             break;
