@@ -704,6 +704,67 @@ impl Affinity {
     }
 }
 
+/// A thread's CPU scheduling policy, as the kernel reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sched {
+    /// `SCHED_FIFO` (true) or one of the time-sharing policies (false).
+    pub fifo: bool,
+    /// The real-time priority (1–99; 0 for time sharing).
+    pub priority: i32,
+}
+
+impl Sched {
+    /// The policy's name as the report writes it: `fifo` or `other`.
+    pub fn name(&self) -> &'static str {
+        if self.fifo { "fifo" } else { "other" }
+    }
+}
+
+/// Puts the calling thread under `SCHED_FIFO` at `priority` (1–99), so a
+/// wake-up preempts every time-sharing task on its CPU at once instead of
+/// waiting out their slice. Needs root, `CAP_SYS_NICE` or an `RLIMIT_RTPRIO`
+/// of at least `priority`; the error says which was missing.
+pub fn set_fifo(priority: i32) -> std::io::Result<()> {
+    let p = libc::sched_param {
+        sched_priority: priority,
+    };
+    // Nothing this thread spawns afterwards (a restarted stage, a thread)
+    // inherits the real-time policy.
+    let policy = libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK;
+    // SAFETY: pid 0 is the calling thread; the param is a plain struct we own.
+    if unsafe { libc::sched_setscheduler(0, policy, &p) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Puts the calling thread back under the default time-sharing policy.
+pub fn set_time_sharing() {
+    let p = libc::sched_param { sched_priority: 0 };
+    // SAFETY: as in `set_fifo`; dropping to SCHED_OTHER is always allowed.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &p) };
+}
+
+/// The scheduling policy of process `pid` (its main thread; 0: the calling
+/// thread), or None when it is gone.
+pub fn sched_of(pid: u32) -> Option<Sched> {
+    let pid = pid as libc::pid_t;
+    // SAFETY: sched_getscheduler and sched_getparam only read kernel state
+    // into the param we own.
+    unsafe {
+        let policy = libc::sched_getscheduler(pid);
+        let mut p = libc::sched_param { sched_priority: 0 };
+        if policy < 0 || libc::sched_getparam(pid, &mut p) != 0 {
+            return None;
+        }
+        Some(Sched {
+            fifo: policy & !libc::SCHED_RESET_ON_FORK == libc::SCHED_FIFO,
+            priority: p.sched_priority,
+        })
+    }
+}
+
 /// Number of CPUs this process may run on.
 pub fn cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

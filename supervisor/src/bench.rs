@@ -37,6 +37,10 @@ pub struct BenchOptions {
     pub quick: bool,
     /// Realtime run length (s).
     pub duration: f64,
+    /// SCHED_FIFO base priority of the realtime run (0: time sharing only).
+    pub rt_priority: i32,
+    /// Busy processes competing for the CPUs during the realtime runs.
+    pub load: u32,
 }
 
 fn hist() -> Histogram<u64> {
@@ -84,6 +88,7 @@ fn run_opts_over(
         stall_timeout: Duration::from_millis(500),
         transport,
         restart: false,
+        rt_priority: 0,
     }
 }
 
@@ -273,8 +278,71 @@ fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
     Ok(json!({"bytes": size, "transport": "unix stream socket", "rtt_us": percentiles_us(&h)}))
 }
 
-/// A timer loop with no IPC: absolute 1 ms ticks for `secs`, the machine's own floor.
-fn timer_floor(secs: f64) -> Value {
+/// A timer loop with no IPC: absolute 1 ms ticks for `secs`, the machine's
+/// own floor. It runs where and as the plant does: on the plant's CPU, at the
+/// plant's priority (`priority` 0: time sharing).
+fn timer_floor(secs: f64, priority: i32) -> Value {
+    let affinity = vservo_ipc::Affinity::current();
+    if vservo_ipc::cpus() >= 2 {
+        vservo_ipc::pin_to_cpu(launch::cpu_of(vservo_shm_types::ROLE_PLANT));
+    }
+    let fifo = priority > 0 && vservo_ipc::set_fifo(priority).is_ok();
+    let v = timer_loop(secs);
+    if fifo {
+        vservo_ipc::set_time_sharing();
+    }
+    affinity.restore();
+    let mut v = v;
+    v["sched"] = json!(if fifo { "fifo" } else { "other" });
+    v
+}
+
+/// Busy processes (`vservo bench-load`), one per CPU asked for, that stop
+/// when dropped or when this process dies.
+struct Load(Vec<std::process::Child>);
+
+impl Load {
+    fn start(n: u32) -> Result<Load> {
+        let exe = std::env::current_exe()?;
+        let mut v = Vec::new();
+        for _ in 0..n {
+            v.push(
+                Command::new(&exe)
+                    .args(["bench-load", "--parent", &std::process::id().to_string()])
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .spawn()
+                    .context("spawning a load process")?,
+            );
+        }
+        Ok(Load(v))
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// The body of `vservo bench-load`: burns a CPU, time-shared, until its parent is gone.
+pub fn burn(parent: Option<u32>) {
+    vservo_ipc::install_signal_handlers();
+    if !vservo_ipc::die_with_parent(parent) {
+        return;
+    }
+    let mut x = 0u64;
+    while !vservo_ipc::stop_requested() {
+        for i in 0..1_000_000u64 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(i));
+        }
+    }
+}
+
+fn timer_loop(secs: f64) -> Value {
     vservo_ipc::set_timer_slack(1);
     let period = 1_000_000u64;
     let ticks = (secs * 1e3) as u64;
@@ -326,19 +394,45 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     // 4. Realtime, then the timer floor for as long.
     let mut rt_sc = sc.clone();
     rt_sc.master.maneuver_time = (rt_secs - rt_sc.run.settle_time).max(0.5);
+    let load = Load::start(opts.load)?;
     let cpu0 = vservo_ipc::cpu_time_ns();
     let t0 = Instant::now();
-    let rt = launch::run(
-        &rt_sc,
-        &run_opts(
-            Mode::Realtime,
-            format!("bench{pid}r"),
-            rt_sc.master.maneuver_time,
-        ),
-    )?;
+    let mut rt_opts = run_opts(
+        Mode::Realtime,
+        format!("bench{pid}r"),
+        rt_sc.master.maneuver_time,
+    );
+    rt_opts.rt_priority = opts.rt_priority;
+    let rt = launch::run(&rt_sc, &rt_opts)?;
     let wall = t0.elapsed().as_secs_f64();
     let sup_cpu = (vservo_ipc::cpu_time_ns() - cpu0) as f64 * 1e-9;
-    let floor = timer_floor(rt_secs);
+    // The same run time-shared: what the real-time policy buys, measured now.
+    let shared = if opts.rt_priority > 0 {
+        rt_opts.rt_priority = 0;
+        rt_opts.instance = format!("bench{pid}s");
+        Some(launch::run(&rt_sc, &rt_opts)?)
+    } else {
+        None
+    };
+    let plant_priority = rt.report["processes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find(|p| p["role"] == "plant")
+        .and_then(|p| p["rt_priority"].as_i64())
+        .unwrap_or(0) as i32;
+    let floor = timer_floor(rt_secs, plant_priority);
+    drop(load);
+    let sched: serde_json::Map<String, Value> = rt.report["processes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|p| Some((p["role"].as_str()?.to_string(), p["sched"].clone())))
+        .chain(std::iter::once((
+            "supervisor".to_string(),
+            rt.report["sched"]["supervisor"].clone(),
+        )))
+        .collect();
 
     let r = &rt.report;
     let mut cpu = serde_json::Map::new();
@@ -389,7 +483,15 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "lateness_us": r["tick_lateness_us"],
             "latency_us": r["latency_us"],
             "seconds": wall,
+            "sched": sched,
+            "load_processes": opts.load,
         },
+        "realtime_time_shared": shared.as_ref().map(|s| json!({
+            "ticks": s.report["steps"],
+            "deadline_misses": s.report["deadline_misses"],
+            "lateness_us": s.report["tick_lateness_us"],
+            "latency_us": s.report["latency_us"],
+        })),
         "timer_floor": floor,
         "cpu_percent": cpu,
     });
@@ -465,13 +567,28 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     }
     t += &format!(
         "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-        format!("realtime 1 kHz loop latency ({:.0} s)", wall),
+        format!(
+            "realtime 1 kHz loop latency ({:.0} s, {})",
+            wall,
+            sched.get("plant").and_then(Value::as_str).unwrap_or("?")
+        ),
         "",
         f("/realtime/latency_us/p50"),
         f("/realtime/latency_us/p99"),
         f("/realtime/latency_us/p999"),
         f("/realtime/latency_us/max")
     );
+    if shared.is_some() {
+        t += &format!(
+            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+            "  the same, time-shared (SCHED_OTHER)",
+            "",
+            f("/realtime_time_shared/latency_us/p50"),
+            f("/realtime_time_shared/latency_us/p99"),
+            f("/realtime_time_shared/latency_us/p999"),
+            f("/realtime_time_shared/latency_us/max")
+        );
+    }
     t += &format!(
         "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
         "realtime tick lateness",
@@ -499,6 +616,18 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         v["timer_floor"]["late_over_1ms"],
         v["timer_floor"]["ticks"]
     );
+    if shared.is_some() {
+        t += &format!(
+            "time-shared realtime deadline misses: {} of {} ticks\n",
+            v["realtime_time_shared"]["deadline_misses"], v["realtime_time_shared"]["ticks"]
+        );
+    }
+    if opts.load > 0 {
+        t += &format!(
+            "{} busy time-shared processes ran during the realtime runs and the timer loop\n",
+            opts.load
+        );
+    }
     t += &format!(
         "CPU % during the realtime run: plant {:.1}  vision {:.1}  controller {:.1}  supervisor {:.1}\n",
         f("/cpu_percent/plant"),

@@ -182,6 +182,9 @@ struct StageArgs {
     /// Lockstep: µs to poll for the next input before blocking.
     #[arg(long, default_value_t = 0)]
     spin_us: u64,
+    /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
+    #[arg(long, default_value_t = 0)]
+    rt_priority: i32,
     /// Fault injection for tests: exit with an error before reporting ready.
     #[arg(long, hide = true)]
     fail_at_start: bool,
@@ -245,6 +248,13 @@ enum Command {
         /// depends on the CPU share it gets).
         #[arg(long)]
         stall_ms: Option<f64>,
+        /// Realtime: run the loop under SCHED_FIFO — the supervisor's loop at
+        /// P, vision and the controller at P + 1, the plant at P + 2 — so no
+        /// time-sharing task delays a wake-up (0: time sharing; needs root or
+        /// CAP_SYS_NICE, else the run warns and goes on time-shared).
+        #[arg(long, value_name = "P", default_value_t = 50,
+              value_parser = clap::value_parser!(i32).range(0..=97))]
+        rt_priority: i32,
     },
     /// The plant stage (started by `vservo run`).
     Plant(StageArgs),
@@ -271,6 +281,23 @@ enum Command {
         /// Write the results as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// SCHED_FIFO base priority of the realtime run, as `run
+        /// --rt-priority`; the same run is then repeated time-shared for
+        /// comparison (0: time-shared only).
+        #[arg(long, value_name = "P", default_value_t = 50,
+              value_parser = clap::value_parser!(i32).range(0..=97))]
+        rt_priority: i32,
+        /// Start N busy time-shared processes for the realtime runs and the
+        /// timer loop: the loop's latency under load.
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        load: u32,
+    },
+    /// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
+    #[command(hide = true)]
+    BenchLoad {
+        /// Parent pid: stop when it is gone.
+        #[arg(long)]
+        parent: Option<u32>,
     },
     /// The echo side of the benchmark's ping-pong (started by `vservo bench`).
     #[command(hide = true)]
@@ -424,6 +451,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             stall_ms,
             transport,
             restart,
+            rt_priority,
         } => {
             let sc = scenario.load()?;
             if let Some(l) = &scenario.law {
@@ -450,6 +478,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
                 spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
                 progress_every,
+                rt_priority: if mode == "realtime" { rt_priority } else { 0 },
                 restart: match restart.as_str() {
                     "no" => false,
                     "on-failure" => true,
@@ -472,7 +501,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 },
                 stall_timeout: std::time::Duration::from_secs_f64(
                     stall_ms
-                        .unwrap_or(if mode == "realtime" { 20.0 } else { 250.0 })
+                        .unwrap_or(if mode == "realtime" { 20.0 } else { 500.0 })
                         .max(1.0)
                         * 1e-3,
                 ),
@@ -537,16 +566,24 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             quick,
             duration,
             json,
+            rt_priority,
+            load,
         } => {
             let opts = crate::bench::BenchOptions {
                 quick,
                 duration: duration.unwrap_or(if quick { 5.0 } else { 20.0 }),
+                rt_priority,
+                load,
             };
             let (v, table) = crate::bench::run(&opts)?;
             print!("{table}");
             if let Some(p) = json {
                 write_json(&p, &v)?;
             }
+            Ok(EXIT_OK)
+        }
+        Command::BenchLoad { parent } => {
+            crate::bench::burn(parent);
             Ok(EXIT_OK)
         }
         Command::BenchEcho {
@@ -649,6 +686,15 @@ fn stage_start(a: &StageArgs) -> Result<Scenario> {
         && !vservo_ipc::pin_to_cpu(c)
     {
         tracing::warn!(cpu = c, "could not pin to the CPU");
+    }
+    if a.rt_priority > 0
+        && a.mode == "realtime"
+        && let Err(e) = vservo_ipc::set_fifo(a.rt_priority)
+    {
+        eprintln!(
+            "vservo: warning: SCHED_FIFO priority {} refused ({e}); running time-shared",
+            a.rt_priority
+        );
     }
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");

@@ -65,6 +65,9 @@ pub struct RunOptions {
     pub transport: vservo_ipc::Transport,
     /// Restart a vision or controller stage that dies, and resume the run.
     pub restart: bool,
+    /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get
+    /// one (vision, controller) or two (plant) above it. 0: time sharing.
+    pub rt_priority: i32,
 }
 
 /// Restarts of dead stages allowed in one run.
@@ -74,7 +77,7 @@ const MAX_RESTARTS: u32 = 3;
 /// for torques in lockstep), the chain vision → controller and the
 /// supervisor on the one before, where their hand-offs are same-CPU
 /// wake-ups.
-fn cpu_of(role: u32) -> usize {
+pub(crate) fn cpu_of(role: u32) -> usize {
     // The machine's CPUs, not this process's affinity (the supervisor pins itself).
     let n = std::fs::read_to_string("/sys/devices/system/cpu/online")
         .ok()
@@ -115,6 +118,8 @@ struct Stage {
     exit: Option<i32>,
     ready: bool,
     last_hello: Option<Hello>,
+    /// The scheduling policy it runs under, read once it is ready.
+    sched: Option<vservo_ipc::Sched>,
 }
 
 impl Stage {
@@ -182,6 +187,10 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
     if opts.pin {
         cmd.args(["--cpu", &cpu_of(role).to_string()]);
     }
+    if opts.rt_priority > 0 {
+        let above = if role == ROLE_PLANT { 2 } else { 1 };
+        cmd.args(["--rt-priority", &(opts.rt_priority + above).to_string()]);
+    }
     cmd.args(&opts.forwarded);
     cmd.args(["--spin-us", &opts.spin_us.to_string()]);
     if let Some(t) = opts.maneuver_time {
@@ -201,7 +210,26 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
         exit: None,
         ready: false,
         last_hello: None,
+        sched: None,
     })
+}
+
+/// The folder of the stages' stderr files, removed however the run ends
+/// (their tails are copied into any error first).
+struct RunDir(PathBuf);
+
+impl RunDir {
+    fn create(instance: &str) -> Result<RunDir> {
+        let d = std::env::temp_dir().join(format!("vservo-{instance}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Ok(RunDir(d))
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// Per-hop latency histograms (ns).
@@ -256,11 +284,19 @@ const RING: usize = 8192;
 pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // The supervisor pins itself for the run only.
     let affinity = vservo_ipc::Affinity::current();
+    let sched = vservo_ipc::sched_of(0);
     let transport = vservo_ipc::transport();
     vservo_ipc::set_transport(opts.transport);
     let out = run_pinned(sc, opts);
     vservo_ipc::set_transport(transport);
     affinity.restore();
+    // `bench` goes on in this thread under the policy it had.
+    match sched {
+        Some(p) if p.fifo => {
+            let _ = vservo_ipc::set_fifo(p.priority);
+        }
+        _ => vservo_ipc::set_time_sharing(),
+    }
     out
 }
 
@@ -292,9 +328,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let certificate = crate::certificate::certify(sc);
     let mut monitor = Monitor::new(sc, &certificate);
 
-    let run_dir =
-        std::env::temp_dir().join(format!("vservo-{}-{}", opts.instance, std::process::id()));
-    std::fs::create_dir_all(&run_dir)?;
+    let dir = RunDir::create(&opts.instance)?;
+    let run_dir = dir.0.as_path();
     let mut recorder = match &opts.record {
         Some(p) => {
             let mut meta = BTreeMap::new();
@@ -322,7 +357,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 
     let mut stages = Vec::new();
     for (role, name) in ROLES {
-        match spawn(opts, &run_dir, role, name) {
+        match spawn(opts, run_dir, role, name) {
             Ok(s) => stages.push(s),
             Err(e) => {
                 shutdown(&mut stages, &mut send_cmd, &mut recorder);
@@ -350,6 +385,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
                 if h.state == HELLO_READY {
                     s.ready = true;
+                    s.sched = vservo_ipc::sched_of(s.child.id());
                 }
             }
         }
@@ -430,6 +466,19 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         Option<u64>,
         Option<u64>,
     ) = (None, None, None);
+    // The supervisor's own loop goes real-time last: the stages and the
+    // recorder thread were started time-shared.
+    let supervisor_sched = if opts.rt_priority > 0 {
+        if let Err(e) = vservo_ipc::set_fifo(opts.rt_priority) {
+            eprintln!(
+                "vservo: warning: SCHED_FIFO priority {} refused ({e}); running time-shared",
+                opts.rt_priority
+            );
+        }
+        vservo_ipc::sched_of(0)
+    } else {
+        None
+    };
     send_cmd(CMD_START, 0, &mut recorder)?;
     eprintln!(
         "vservo: run started: instance {}, mode {}, {} steps, stages {}",
@@ -653,7 +702,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                         // publish the step the dead stage missed, release.
                         restarts += 1;
                         send_cmd(CMD_HOLD, 1, &mut recorder)?;
-                        let fresh = spawn(opts, &run_dir, s.role, s.name)?;
+                        let fresh = spawn(opts, run_dir, s.role, s.name)?;
                         *s = fresh;
                         let t0 = Instant::now();
                         while !s.ready {
@@ -661,6 +710,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                             while let Some(h) = hello_in.take()? {
                                 if h.role == s.role && h.state == HELLO_READY {
                                     s.ready = true;
+                                    s.sched = vservo_ipc::sched_of(s.child.id());
                                 }
                             }
                             if let Some(c) = s.poll_exit() {
@@ -806,6 +856,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 "pid": s.child.id(),
                 "exit_code": s.exit,
                 "cpu_s": s.last_hello.map(|h| h.cpu_ns as f64 * 1e-9),
+                "sched": s.sched.map(|p| p.name()),
+                "rt_priority": s.sched.map(|p| p.priority),
             })
         })
         .collect();
@@ -819,6 +871,11 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "instance": opts.instance,
         "transport": opts.transport.name(),
         "pinned": opts.pin,
+        "sched": {
+            "requested_priority": opts.rt_priority,
+            "supervisor": supervisor_sched.map(|p| p.name()).unwrap_or("other"),
+            "supervisor_rt_priority": supervisor_sched.map_or(0, |p| p.priority),
+        },
         "spin_us": opts.spin_us,
         "maneuver_time_s": sc.master.maneuver_time,
         "gap_policy": sc.controller.gap_policy.name(),
@@ -850,7 +907,6 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     report["certificate"] = certificate.to_json();
     report["psi"] = psi;
     report["monitor"] = mon;
-    let _ = std::fs::remove_dir_all(&run_dir);
     if opts.transport == vservo_ipc::Transport::Uds {
         vservo_ipc::remove_uds_folders(&opts.instance);
     }

@@ -122,6 +122,58 @@ fn realtime_run_accounts_for_every_step() {
     assert_all_exited(&v);
 }
 
+/// Whether this machine lets a process take SCHED_FIFO, tried on a thread of
+/// our own that ends right after.
+fn fifo_permitted() -> bool {
+    std::thread::spawn(|| {
+        let p = libc::sched_param { sched_priority: 1 };
+        // SAFETY: pid 0 is this short-lived thread; the param is ours.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) == 0 }
+    })
+    .join()
+    .unwrap()
+}
+
+#[test]
+fn realtime_stages_run_at_the_priorities_asked_for() {
+    let dir = scratch("rt-sched");
+    let expect = if fifo_permitted() { "fifo" } else { "other" };
+    for (tag, prio) in [("sched-p40", 40), ("sched-p0", 0)] {
+        let (code, v, err) = run(
+            &dir,
+            tag,
+            &[
+                "--mode",
+                "realtime",
+                "--maneuver-time",
+                "0.2",
+                "--rt-priority",
+                &prio.to_string(),
+                "--stall-ms",
+                "2000",
+            ],
+        );
+        assert!(code == 0 || code == 3, "exit {code}: {err}");
+        let procs = v["processes"].as_array().unwrap();
+        assert_eq!(procs.len(), 3);
+        for p in procs {
+            let (want, want_prio) = match (prio, expect) {
+                (0, _) | (_, "other") => ("other", 0),
+                _ if p["role"] == "plant" => ("fifo", prio + 2),
+                _ => ("fifo", prio + 1),
+            };
+            assert_eq!(p["sched"], want, "{tag}: {p}");
+            assert_eq!(p["rt_priority"], want_prio, "{tag}: {p}");
+        }
+        let sup = if prio == 0 { "other" } else { expect };
+        assert_eq!(v["sched"]["supervisor"], sup, "{tag}");
+        assert_eq!(v["sched"]["requested_priority"], prio, "{tag}");
+        if expect == "other" && prio > 0 {
+            assert!(err.contains("SCHED_FIFO priority"), "no warning: {err}");
+        }
+    }
+}
+
 #[test]
 fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
     let dir = scratch("sigint");
