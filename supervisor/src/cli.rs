@@ -220,7 +220,7 @@ enum Command {
         /// How long each stage may take to report ready (s).
         #[arg(long, default_value_t = 30.0)]
         ready_timeout: f64,
-        /// Timer slack the plant requests in realtime mode (ns; Linux default 50000).
+        /// Timer slack the stages request in realtime mode (ns; Linux default 50000).
         #[arg(long, default_value_t = 1)]
         timer_slack_ns: u64,
         /// Do not pin the stages to CPUs (by default, with two or more CPUs,
@@ -686,6 +686,11 @@ fn stage_start(a: &StageArgs) -> Result<Scenario> {
         && !vservo_ipc::pin_to_cpu(c)
     {
         tracing::warn!(cpu = c, "could not pin to the CPU");
+    }
+    if a.mode == "realtime" {
+        // Vision and the controller sleep to shortly before their input is
+        // due; with the default 50 µs slack they would wake after it.
+        vservo_ipc::set_timer_slack(a.timer_slack_ns);
     }
     if a.rt_priority > 0
         && a.mode == "realtime"

@@ -49,7 +49,7 @@ pub struct RunOptions {
     pub images: ImageOptions,
     /// How long a stage may take to report ready.
     pub ready_timeout: Duration,
-    /// Timer slack the plant requests in realtime mode (ns).
+    /// Timer slack the stages request in realtime mode (ns).
     pub timer_slack_ns: u64,
     /// Keep the per-step series (for plots).
     pub keep_trace: bool,
@@ -235,6 +235,9 @@ impl Drop for RunDir {
 /// Per-hop latency histograms (ns).
 struct Latency {
     loop_: Histogram<u64>,
+    /// Plant publish → controller publish, for every torque, late ones too
+    /// (`loop_` only sees the torques the plant took in time).
+    torque_out: Histogram<u64>,
     camera: Histogram<u64>,
     vision: Histogram<u64>,
     features: Histogram<u64>,
@@ -436,6 +439,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut digest = Digest::default();
     let mut lat = Latency {
         loop_: hist(),
+        torque_out: hist(),
         camera: hist(),
         vision: hist(),
         features: hist(),
@@ -618,6 +622,10 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 if let Some(pt) = prev_torque.filter(|pt| pt.step == p.step) {
                     rec(&mut lat.torque, pt.t_ctrl_ns, state.torque_rx_ns);
                 }
+            }
+            // The torque of the last sample is never applied.
+            if state.step < steps {
+                rec(&mut lat.torque_out, state.t_pub_ns, torque.t_ctrl_ns);
             }
             rec(&mut lat.camera, state.t_pub_ns, features.t_frame_rx_ns);
             rec(
@@ -887,6 +895,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "processes": processes,
         "messages": counts,
         "latency_us": percentiles_us(&lat.loop_),
+        "torque_out_us": percentiles_us(&lat.torque_out),
         "hops_us": {
             "camera": percentiles_us(&lat.camera),
             "vision": percentiles_us(&lat.vision),

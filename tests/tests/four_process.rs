@@ -60,6 +60,16 @@ fn lockstep_run_equals_the_in_process_sim() {
         let steps = v["steps"].as_u64().unwrap();
         assert_eq!(v["messages"]["controller/torque"].as_u64(), Some(steps + 1));
         assert!(v["latency_us"]["p50"].as_f64().unwrap() > 0.0);
+        // Every torque is taken in lockstep, and each leaves the controller
+        // before it reaches the plant.
+        let (out, loop_) = (&v["torque_out_us"], &v["latency_us"]);
+        assert_eq!(out["count"], loop_["count"]);
+        for q in ["p50", "p99", "max"] {
+            assert!(
+                out[q].as_f64().unwrap() <= loop_[q].as_f64().unwrap(),
+                "{q}"
+            );
+        }
         assert_all_exited(&v);
     }
 }
@@ -119,6 +129,10 @@ fn realtime_run_accounts_for_every_step() {
         "torques {torques} + misses {misses} < {steps}"
     );
     assert!(v["tick_lateness_us"]["count"].as_u64().unwrap() > steps);
+    // The latency counts the torques taken in time; late ones are misses.
+    let taken = v["latency_us"]["count"].as_u64().unwrap();
+    assert!(taken + misses >= steps, "taken {taken} + misses {misses}");
+    assert!(v["torque_out_us"]["count"].as_u64().unwrap() >= taken);
     assert_all_exited(&v);
 }
 
