@@ -278,6 +278,79 @@ fn svals(col_major: &[f64], rows: usize, cols: usize) -> nalgebra::DVector<f64> 
         .singular_values
 }
 
+/// The quantities whose extremes the certificate takes, at one pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtPose {
+    /// σ_min(J_R) (px/rad).
+    pub sigma_r: f64,
+    /// σ_min(J), its smallest of min(f, n + 4) values.
+    pub sigma: f64,
+    /// σ_max(J_T) (px/m).
+    pub sigma_t: f64,
+    /// ‖Π̈‖ (m/s²).
+    pub accel: f64,
+    /// sqrt(Σ_i ‖N_i‖²), N_i = ∂j_i/∂(q, Π).
+    pub nu: f64,
+}
+
+/// [`AtPose`] at the SLAVE joints `q` and target points `pi` with target
+/// acceleration `pi_ddot`. Fixed-size linear algebra only, so the online
+/// monitor evaluates it every step without allocating; the certificate
+/// folds it along the nominal trajectory.
+pub fn at_pose<const F: usize>(
+    model: &ImageModel,
+    q: &Vector2<f64>,
+    pi: &TargetPoints,
+    pi_ddot: &TargetPoints,
+) -> AtPose {
+    const H: f64 = 1e-6;
+    let j: ImageJacobian<F> = model.jacobian(q, pi);
+    let (sigma_r, _) = singular_values_2(&j.jr);
+    let full = j.full();
+    // The f ≤ 4 eigenvalues of J Jᵀ, padded into a 4 × 4 with a value above
+    // them all, so one fixed-size symmetric eigensolver serves both sets.
+    let jjt = full * full.transpose();
+    let pad = jjt.trace() + 1.0;
+    let mut m4 = Matrix4::<f64>::identity() * pad;
+    m4.fixed_view_mut::<F, F>(0, 0).copy_from(&jjt);
+    let sigma = m4.symmetric_eigenvalues().min().max(0.0).sqrt();
+    let jtj = j.jt.transpose() * j.jt;
+    let sigma_t = jtj.symmetric_eigenvalues().max().max(0.0).sqrt();
+    // ν: N_i = ∂j_i/∂(q, Π) by central differences of the analytic J.
+    let mut n_cols: [SMatrix<f64, F, 6>; 6] = [SMatrix::zeros(); 6];
+    for (c, col) in n_cols.iter_mut().enumerate() {
+        let mut dq = Vector2::zeros();
+        let mut dp = TargetPoints::zeros();
+        if c < 2 {
+            dq[c] = H;
+        } else {
+            dp[c - 2] = H;
+        }
+        let jp: ImageJacobian<F> = model.jacobian(&(q + dq), &(pi + dp));
+        let jm: ImageJacobian<F> = model.jacobian(&(q - dq), &(pi - dp));
+        *col = (jp.full() - jm.full()) / (2.0 * H);
+    }
+    let mut sum = 0.0;
+    for i in 0..F {
+        // N_i[r][c] = ∂J[i][r]/∂x_c.
+        let mut ni = nalgebra::Matrix6::<f64>::zeros();
+        for (c, col) in n_cols.iter().enumerate() {
+            for r in 0..6 {
+                ni[(r, c)] = col[(i, r)];
+            }
+        }
+        let norm = ni.svd(false, false).singular_values.max();
+        sum += norm * norm;
+    }
+    AtPose {
+        sigma_r,
+        sigma,
+        sigma_t,
+        accel: pi_ddot.norm(),
+        nu: sum.sqrt(),
+    }
+}
+
 fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
     let model = ImageModel {
         arm: sc.arm(),
@@ -287,7 +360,6 @@ fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
     let target = sc.target();
     let n = sc.steps();
     let dt = sc.dt();
-    let h = 1e-6;
     let mut e = Extremes {
         sigma_rm: f64::INFINITY,
         sigma_m: f64::INFINITY,
@@ -301,52 +373,88 @@ fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
         let m = traj.at(k as f64 * dt);
         let tm = target.motion(&m);
         // Nominal trajectory: the SLAVE pose equals the MASTER's.
-        let q = m.q;
-        let pi = tm.pi;
-        let j: ImageJacobian<F> = model.jacobian(&q, &pi);
-        let (smin_r, _) = singular_values_2(&j.jr);
-        e.sigma_rm = e.sigma_rm.min(smin_r);
-        let full = j.full();
-        let sv = svals(full.as_slice(), F, 6);
-        let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
-        e.sigma_m = e.sigma_m.min(smin);
-        let st = svals(j.jt.as_slice(), F, 4).max();
-        e.sigma_tm = e.sigma_tm.max(st);
-        e.chi_m = e.chi_m.max(tm.pi_ddot.norm());
+        let a = at_pose::<F>(&model, &m.q, &tm.pi, &tm.pi_ddot);
+        e.sigma_rm = e.sigma_rm.min(a.sigma_r);
+        e.sigma_m = e.sigma_m.min(a.sigma);
+        e.sigma_tm = e.sigma_tm.max(a.sigma_t);
+        e.chi_m = e.chi_m.max(a.accel);
+        e.nu = e.nu.max(a.nu);
+        let j: ImageJacobian<F> = model.jacobian(&m.q, &tm.pi);
         if let Some(pinv) = damped_pinv(&j.jr, varsigma * varsigma) {
             let delta = SMatrix::<f64, F, F>::identity() - j.jr * pinv;
             e.delta_max = e.delta_max.max(svals(delta.as_slice(), F, F).max());
         }
-        // ν: N_i = ∂j_i/∂(q, Π) by central differences of the analytic J.
-        let mut n_cols: [SMatrix<f64, F, 6>; 6] = [SMatrix::zeros(); 6];
-        for (c, col) in n_cols.iter_mut().enumerate() {
-            let mut dq = Vector2::zeros();
-            let mut dp = TargetPoints::zeros();
-            if c < 2 {
-                dq[c] = h;
-            } else {
-                dp[c - 2] = h;
-            }
-            let jp: ImageJacobian<F> = model.jacobian(&(q + dq), &(pi + dp));
-            let jm: ImageJacobian<F> = model.jacobian(&(q - dq), &(pi - dp));
-            *col = (jp.full() - jm.full()) / (2.0 * h);
-        }
-        let mut sum = 0.0;
-        for i in 0..F {
-            // N_i[r][c] = ∂J[i][r]/∂x_c.
-            let mut ni = nalgebra::Matrix6::<f64>::zeros();
-            for (c, col) in n_cols.iter().enumerate() {
-                for r in 0..6 {
-                    ni[(r, c)] = col[(i, r)];
-                }
-            }
-            let norm = ni.svd(false, false).singular_values.max();
-            sum += norm * norm;
-        }
-        e.nu = e.nu.max(sum.sqrt());
         e.samples += 1;
     }
     e
+}
+
+/// The Lyapunov balls of Theorem 2 and what they rest on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Balls {
+    /// γ = ς² / (ς² + σ_Rm²).
+    pub gamma: f64,
+    /// P_o, the stabilizing solution of Riccati (9).
+    pub p_o: Matrix2<f64>,
+    /// R1.
+    pub r1: f64,
+    /// R2.
+    pub r2: f64,
+}
+
+/// Which step of Theorem 2 fails for a set of extremes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unbounded {
+    /// ‖t‖∞ ≥ 1/γ.
+    Hinf,
+    /// Riccati (9) has no stabilizing solution.
+    Riccati,
+    /// An eigenvalue of P_o is not above 1 (Lemma 5).
+    Lemma5,
+    /// Condition (11) fails.
+    Cond11,
+}
+
+impl Unbounded {
+    /// Report text.
+    pub fn text(self) -> &'static str {
+        match self {
+            Unbounded::Hinf => "‖t‖∞ ≥ 1/γ",
+            Unbounded::Riccati => "Riccati (9) has no stabilizing solution",
+            Unbounded::Lemma5 => "P_o has an eigenvalue ≤ 1 (Lemma 5)",
+            Unbounded::Cond11 => "condition (11) fails",
+        }
+    }
+}
+
+/// R1 and R2 from the inputs, ‖t‖∞ and the extremes, or the step that fails.
+/// The numbers of [`certify_with`], without its messages and without
+/// allocating: the monitor calls it again when it widens the extremes.
+pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounded> {
+    let vs2 = inputs.varsigma * inputs.varsigma;
+    let gamma = vs2 / (vs2 + e.sigma_rm * e.sigma_rm);
+    if hinf * gamma >= 1.0 {
+        return Err(Unbounded::Hinf);
+    }
+    let p = solve_riccati(inputs.kappa01, inputs.kappa02, gamma).ok_or(Unbounded::Riccati)?;
+    if vservo_model::linalg::sym2_eigenvalues(&p).0 <= 1.0 {
+        return Err(Unbounded::Lemma5);
+    }
+    let bt = inputs.beta / p[(1, 1)].sqrt();
+    let sm = e.sigma_m;
+    let threshold = 2.0 / sm * (e.nu * e.sigma_tm * e.chi_m).sqrt();
+    if bt <= threshold {
+        return Err(Unbounded::Cond11);
+    }
+    let disc = (sm * bt).powi(2) - 4.0 * e.nu * e.sigma_tm * e.chi_m;
+    let r2 = (sm * sm * bt + sm * disc.max(0.0).sqrt()) / (2.0 * e.nu);
+    Ok(Balls {
+        gamma,
+        p_o: p,
+        r2,
+        // Same root as the minus sign, without the cancellation.
+        r1: sm * sm * e.sigma_tm * e.chi_m / (e.nu * r2),
+    })
 }
 
 /// Trajectory extremes for the scenario's feature set (nominal trajectory,
@@ -661,6 +769,59 @@ mod tests {
             / (2.0 * e.nu);
         assert!((r1 - r1_direct).abs() < 1e-6 * r1);
         assert!(r1 < r2);
+    }
+
+    #[test]
+    fn balls_give_the_certificate_numbers_and_fail_where_it_does() {
+        let sc = Scenario::load("certified").unwrap();
+        let c = certify(&sc);
+        let b = balls(&c.inputs, c.hinf_norm, &c.extremes).unwrap();
+        assert_eq!(Some(b.r1), c.r1);
+        assert_eq!(Some(b.r2), c.r2);
+        assert_eq!(b.gamma, c.gamma);
+        assert_eq!(Some(b.p_o), c.p_o);
+        // A worse σ_Rm raises γ until the H∞ condition goes.
+        let mut e = c.extremes;
+        e.sigma_rm = 0.5 * c.inputs.varsigma;
+        assert_eq!(balls(&c.inputs, c.hinf_norm, &e), Err(Unbounded::Hinf));
+        // A larger ν shrinks R2 and grows R1 until (11) fails.
+        let mut e = c.extremes;
+        e.nu *= 1.5;
+        let w = balls(&c.inputs, c.hinf_norm, &e).unwrap();
+        assert!(w.r1 > b.r1 && w.r2 < b.r2);
+        e.nu = c.extremes.nu * 1e6;
+        assert_eq!(balls(&c.inputs, c.hinf_norm, &e), Err(Unbounded::Cond11));
+    }
+
+    #[test]
+    fn at_pose_matches_the_svd_for_both_feature_sets() {
+        let sc = Scenario::load("certified").unwrap();
+        let model = ImageModel {
+            arm: sc.arm(),
+            camera: sc.camera(),
+        };
+        let m = sc.master_trajectory().at(0.7);
+        let tm = sc.target().motion(&m);
+        for set in [2usize, 4] {
+            let (a, full, jt) = if set == 2 {
+                let j: ImageJacobian<2> = model.jacobian(&m.q, &tm.pi);
+                (
+                    at_pose::<2>(&model, &m.q, &tm.pi, &tm.pi_ddot),
+                    svals(j.full().as_slice(), 2, 6),
+                    svals(j.jt.as_slice(), 2, 4),
+                )
+            } else {
+                let j: ImageJacobian<4> = model.jacobian(&m.q, &tm.pi);
+                (
+                    at_pose::<4>(&model, &m.q, &tm.pi, &tm.pi_ddot),
+                    svals(j.full().as_slice(), 4, 6),
+                    svals(j.jt.as_slice(), 4, 4),
+                )
+            };
+            let smin = full.iter().copied().fold(f64::INFINITY, f64::min);
+            assert!((a.sigma - smin).abs() < 1e-9 * smin, "f = {set}");
+            assert!((a.sigma_t - jt.max()).abs() < 1e-9 * jt.max(), "f = {set}");
+        }
     }
 
     #[test]

@@ -753,6 +753,25 @@ fn print_summary(v: &Value) {
             .map(|m| format!(", deadline misses {m}"))
             .unwrap_or_default()
     );
+    if v["mode"] == "realtime"
+        && let Some(procs) = v["processes"].as_array()
+    {
+        let each: Vec<String> = procs
+            .iter()
+            .map(|p| {
+                let (name, prio) = (p["sched"].as_str().unwrap_or("?"), &p["rt_priority"]);
+                match name {
+                    "fifo" => format!("{} fifo {prio}", p["role"].as_str().unwrap_or("?")),
+                    _ => format!("{} {name}", p["role"].as_str().unwrap_or("?")),
+                }
+            })
+            .collect();
+        let sup = match v["sched"]["supervisor"].as_str() {
+            Some("fifo") => format!("fifo {}", v["sched"]["supervisor_rt_priority"]),
+            s => s.unwrap_or("?").to_string(),
+        };
+        println!("  scheduling: {}, supervisor {sup}", each.join(", "));
+    }
 }
 
 fn cmd_run(

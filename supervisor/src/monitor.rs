@@ -11,7 +11,9 @@ use vservo_model::scenario::SafetyPolicy;
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus};
 
-use crate::certificate::{Certificate, psi_norm};
+use crate::certificate::{
+    Balls, Certificate, Extremes, Inputs, Unbounded, at_pose, balls, psi_norm,
+};
 
 /// Monitor states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +63,9 @@ pub enum Reason {
     FeatureErrorFault = 6,
     /// A stage process died.
     StageDead = 7,
+    /// The run went so far beyond the certified extremes that, widened,
+    /// they no longer give a bound.
+    EnvelopeLost = 8,
 }
 
 impl Reason {
@@ -75,6 +80,9 @@ impl Reason {
             Reason::FeatureErrorHigh => "feature error above the warn threshold",
             Reason::FeatureErrorFault => "feature error above the fault threshold",
             Reason::StageDead => "a stage died",
+            Reason::EnvelopeLost => {
+                "the run left the certified envelope: with its extremes widened, Theorem 2 gives no bound"
+            }
         }
     }
 }
@@ -85,6 +93,13 @@ pub const RAW_WARN_PX: f64 = 20.0;
 pub const RAW_FAULT_PX: f64 = 200.0;
 
 const MAX_TRANSITIONS: usize = 256;
+
+/// How far beyond an observed value an extreme is widened (relative), so a
+/// run that creeps past it does not re-solve the certificate every step.
+const WIDEN_MARGIN: f64 = 0.01;
+
+/// Widenings kept for the report (they are counted beyond).
+const MAX_WIDENINGS: usize = 64;
 
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
@@ -97,6 +112,43 @@ struct Bounds {
     sigma_tm: f64,
     chi_m: f64,
 }
+
+impl Bounds {
+    fn from_balls(b: &Balls, e: &Extremes) -> Self {
+        Bounds {
+            p_o: b.p_o,
+            r1: b.r1,
+            r2: b.r2,
+            gamma: b.gamma,
+            nu: e.nu,
+            sigma_m: e.sigma_m,
+            sigma_tm: e.sigma_tm,
+            chi_m: e.chi_m,
+        }
+    }
+}
+
+/// The certificate's inputs and extremes as the run has widened them.
+#[derive(Debug, Clone, Copy)]
+struct Envelope {
+    inputs: Inputs,
+    hinf: f64,
+    nominal: Extremes,
+    extremes: Extremes,
+    nominal_r: (f64, f64),
+}
+
+/// One widening of the extremes: when, which, and the balls after it.
+#[derive(Debug, Clone, Copy)]
+struct Widening {
+    t: f64,
+    /// Bit i set: quantity i of [`EXTREME_NAMES`] was widened.
+    which: u8,
+    r1: f64,
+    r2: f64,
+}
+
+const EXTREME_NAMES: [&str; 5] = ["sigma_rm", "sigma_m", "sigma_tm", "chi_m", "nu"];
 
 /// Counts of online assumption violations.
 #[derive(Debug, Clone, Copy, Default)]
@@ -125,6 +177,11 @@ pub struct Verdict {
 /// The monitor.
 pub struct Monitor {
     bounds: Option<Bounds>,
+    envelope: Option<Envelope>,
+    widenings: Vec<Widening>,
+    widened: u64,
+    /// When and why the widened extremes stopped giving a bound.
+    lost: Option<(f64, Unbounded)>,
     beta: f64,
     set: FeatureSet,
     xi_d: SVector<f64, 4>,
@@ -175,12 +232,23 @@ impl Monitor {
             }),
             _ => None,
         };
+        let envelope = bounds.map(|b| Envelope {
+            inputs: cert.inputs,
+            hinf: cert.hinf_norm,
+            nominal: cert.extremes,
+            extremes: cert.extremes,
+            nominal_r: (b.r1, b.r2),
+        });
         let cam = sc.camera();
         let set = sc.feature_set();
         let dt = sc.dt();
         let tau = sc.controller.rate_filter_tau;
         Self {
             bounds,
+            envelope,
+            widenings: Vec::with_capacity(MAX_WIDENINGS),
+            widened: 0,
+            lost: None,
             beta: sc.controller.beta,
             set,
             xi_d: set.desired(cam.k(), 0.5 * sc.target.segment_length),
@@ -265,6 +333,12 @@ impl Monitor {
         truth: &GroundTruth,
         feat: &Features,
     ) -> Verdict {
+        if self.envelope.is_some() && self.lost.is_none() {
+            match self.set {
+                FeatureSet::Points => self.widen::<4>(t, st, truth),
+                FeatureSet::Centroid => self.widen::<2>(t, st, truth),
+            }
+        }
         let valid = feat.valid != 0 && feat.points.iter().all(|v| v.is_finite());
         let mut psi = f64::NAN;
         let mut ferr = f64::NAN;
@@ -356,6 +430,69 @@ impl Monitor {
         }
     }
 
+    /// Widens the extremes to the pose the run is at when it lies beyond
+    /// them (SPEC §4) and recomputes R1, R2 and P_o; a fault when, widened,
+    /// they give no bound.
+    fn widen<const F: usize>(&mut self, t: f64, st: &PlantState, truth: &GroundTruth) {
+        let Some(env) = self.envelope.as_mut() else {
+            return;
+        };
+        let q = Vector2::from(st.q);
+        if !q.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let a = at_pose::<F>(
+            &self.model,
+            &q,
+            &TargetPoints::from(truth.pi),
+            &TargetPoints::from(truth.pi_ddot),
+        );
+        let e = &mut env.extremes;
+        let (lo, hi) = (1.0 - WIDEN_MARGIN, 1.0 + WIDEN_MARGIN);
+        let mut which = 0u8;
+        if a.sigma_r < e.sigma_rm {
+            e.sigma_rm = a.sigma_r * lo;
+            which |= 1;
+        }
+        if a.sigma < e.sigma_m {
+            e.sigma_m = a.sigma * lo;
+            which |= 2;
+        }
+        if a.sigma_t > e.sigma_tm {
+            e.sigma_tm = a.sigma_t * hi;
+            which |= 4;
+        }
+        if a.accel > e.chi_m {
+            e.chi_m = a.accel * hi;
+            which |= 8;
+        }
+        if a.nu > e.nu {
+            e.nu = a.nu * hi;
+            which |= 16;
+        }
+        if which == 0 {
+            return;
+        }
+        self.widened += 1;
+        match balls(&env.inputs, env.hinf, &env.extremes) {
+            Ok(b) => {
+                self.bounds = Some(Bounds::from_balls(&b, &env.extremes));
+                if self.widenings.len() < MAX_WIDENINGS {
+                    self.widenings.push(Widening {
+                        t,
+                        which,
+                        r1: b.r1,
+                        r2: b.r2,
+                    });
+                }
+            }
+            Err(u) => {
+                self.lost = Some((t, u));
+                self.set_state(t, State::Fault, Reason::EnvelopeLost);
+            }
+        }
+    }
+
     fn check_assumptions<const F: usize>(
         &mut self,
         st: &PlantState,
@@ -407,7 +544,7 @@ impl Monitor {
         let (r1, r2) = self
             .bounds
             .map_or((None, None), |b| (Some(b.r1), Some(b.r2)));
-        let psi = if self.bounds.is_some() {
+        let psi = if let Some(env) = &self.envelope {
             json!({
                 "max": self.psi_max,
                 "initial": self.psi_first,
@@ -415,6 +552,8 @@ impl Monitor {
                 "entered_r1_s": self.inside_r1_since,
                 "r1": r1,
                 "r2": r2,
+                "r1_nominal": env.nominal_r.0,
+                "r2_nominal": env.nominal_r.1,
                 "left_r2": self.left_r2,
             })
         } else {
@@ -422,7 +561,29 @@ impl Monitor {
                    "note": "no certificate for this scenario: ‖ψ‖ has no bound to be held against"})
         };
         let v = &self.violations;
+        let envelope = self.envelope.as_ref().map(|env| {
+            let ex = |e: &Extremes| json!({
+                "sigma_rm": e.sigma_rm, "sigma_m": e.sigma_m, "sigma_tm": e.sigma_tm,
+                "chi_m": e.chi_m, "nu": e.nu,
+            });
+            json!({
+                "note": "the certificate's extremes are taken along the nominal trajectory; when the run's own pose lies beyond them they are widened to it (plus 1 %) and R1, R2 and P_o recomputed",
+                "nominal": ex(&env.nominal),
+                "widened_to": ex(&env.extremes),
+                "widenings": self.widened,
+                "first_widenings": self.widenings.iter().map(|w| json!({
+                    "t_s": w.t,
+                    "quantities": EXTREME_NAMES.iter().enumerate()
+                        .filter(|(i, _)| w.which & (1 << i) != 0)
+                        .map(|(_, n)| *n).collect::<Vec<_>>(),
+                    "r1": w.r1,
+                    "r2": w.r2,
+                })).collect::<Vec<_>>(),
+                "lost": self.lost.map(|(t, u)| json!({"t_s": t, "reason": u.text()})),
+            })
+        });
         let monitor = json!({
+            "envelope": envelope,
             "watches": if self.bounds.is_some() { "lyapunov-ball" } else { "feature-error" },
             "note": if self.bounds.is_some() {
                 "‖ψ‖ against R1 and R2 of Theorem 2".to_string()
@@ -463,4 +624,71 @@ fn spectral_norm<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> f64 
         lambda = n;
     }
     lambda.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::certificate::certify;
+
+    /// The samples of a step with the SLAVE at `q` over a MASTER at rest in
+    /// the same pose (features invalid: only the pose matters to the
+    /// envelope).
+    fn at(sc: &Scenario, q: Vector2<f64>) -> (PlantState, GroundTruth, Features) {
+        let mut m = sc.master_trajectory().at(0.0);
+        m.q = q;
+        let tm = sc.target().motion(&m);
+        let st = PlantState {
+            q: [q[0], q[1]],
+            ..Default::default()
+        };
+        let mut truth = GroundTruth::default();
+        truth.pi.copy_from_slice(tm.pi.as_slice());
+        truth.pi_ddot.copy_from_slice(tm.pi_ddot.as_slice());
+        (st, truth, Features::default())
+    }
+
+    #[test]
+    fn a_pose_beyond_the_extremes_widens_them_and_moves_the_balls() {
+        let sc = Scenario::load("certified").unwrap();
+        let cert = certify(&sc);
+        let (r1, r2) = (cert.r1.unwrap(), cert.r2.unwrap());
+        let q0 = sc.master_trajectory().at(0.0).q;
+        let mut m = Monitor::new(&sc, &cert);
+        let (st, truth, f) = at(&sc, q0);
+        m.step(0.0, &st, &truth, &f);
+        assert_eq!(m.widened, 0, "the nominal pose is inside its own extremes");
+        // The nominal path keeps the elbow at 120°; 10° straighter, J_R is
+        // closer to singular than anywhere on it.
+        let (st, truth, f) = at(&sc, q0 + Vector2::new(0.0, -10f64.to_radians()));
+        m.step(0.001, &st, &truth, &f);
+        assert_eq!(m.widened, 1);
+        let b = m.bounds.unwrap();
+        assert!(b.gamma > cert.gamma, "γ {} → {}", cert.gamma, b.gamma);
+        assert!(
+            b.r1 > r1 && b.r2 < r2,
+            "R1 {r1} → {}, R2 {r2} → {}",
+            b.r1,
+            b.r2
+        );
+        assert!(m.lost.is_none());
+        // The same pose again is covered now.
+        m.step(0.002, &st, &truth, &f);
+        assert_eq!(m.widened, 1);
+    }
+
+    #[test]
+    fn a_pose_that_leaves_no_bound_is_a_fault_and_a_hold() {
+        let sc = Scenario::load("certified").unwrap();
+        let cert = certify(&sc);
+        let mut m = Monitor::new(&sc, &cert);
+        // Nearly outstretched: σ_min(J_R) → 0, γ → 1 and ‖t‖∞ γ ≥ 1.
+        let q = Vector2::new(0.0, 2f64.to_radians());
+        let (st, truth, f) = at(&sc, q);
+        let v = m.step(0.0, &st, &truth, &f);
+        assert_eq!(m.lost.map(|(_, u)| u), Some(Unbounded::Hinf));
+        assert_eq!(m.state(), State::Fault);
+        assert_eq!(m.fault.map(|(_, r)| r), Some(Reason::EnvelopeLost));
+        assert!(v.hold_now);
+    }
 }

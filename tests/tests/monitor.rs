@@ -20,6 +20,17 @@ fn check_certified(v: &serde_json::Value) {
     assert!(psi["final"].as_f64().unwrap() < r1);
     assert_eq!(v["monitor"]["final_state"], "ok");
     assert!(v["monitor"]["hold"].is_null());
+    // The run starts 2° off the nominal path: the extremes widen to cover it,
+    // which can only grow R1 and shrink R2, and still leave a bound.
+    let env = &v["monitor"]["envelope"];
+    assert!(env["widenings"].as_u64().unwrap() >= 1, "{env}");
+    assert!(env["lost"].is_null(), "{env}");
+    assert!(r1 >= psi["r1_nominal"].as_f64().unwrap());
+    assert!(r2 <= psi["r2_nominal"].as_f64().unwrap());
+    assert!(
+        env["widened_to"]["sigma_rm"].as_f64().unwrap()
+            < env["nominal"]["sigma_rm"].as_f64().unwrap()
+    );
 }
 
 #[test]
@@ -58,10 +69,9 @@ fn certified_scenario_enters_r1_and_stays_in_sim_and_four_processes() {
     );
     let v = report(&run);
     check_certified(&v);
-    assert_eq!(
-        v["psi"]["entered_r1_s"],
-        report(&sim)["psi"]["entered_r1_s"]
-    );
+    let sim = report(&sim);
+    assert_eq!(v["psi"]["entered_r1_s"], sim["psi"]["entered_r1_s"]);
+    assert_eq!(v["monitor"]["envelope"], sim["monitor"]["envelope"]);
 }
 
 #[test]
