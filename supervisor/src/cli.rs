@@ -228,8 +228,9 @@ enum Command {
         #[arg(long)]
         no_pin: bool,
         /// Lockstep: µs each stage polls for its next input (yielding the CPU)
-        /// before blocking (0: always block). Realtime: default 60; µs before an
-        /// input is due (or a tick) at which a stage stops sleeping and polls.
+        /// before blocking (0: always block). Realtime: default 60 (0 on one
+        /// CPU); µs before an input is due (or a tick) at which a stage stops
+        /// sleeping and polls.
         #[arg(long)]
         spin_us: Option<u64>,
         /// Print a progress line to stderr every S simulated seconds.
@@ -476,7 +477,13 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 timer_slack_ns,
                 keep_trace: plot.is_some(),
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
-                spin_us: spin_us.unwrap_or(if mode == "realtime" { 60 } else { 200 }),
+                // On one CPU a real-time stage polling for its input only
+                // keeps the stage that produces it off the CPU.
+                spin_us: spin_us.unwrap_or(match mode.as_str() {
+                    "realtime" if vservo_ipc::cpus() < 2 => 0,
+                    "realtime" => 60,
+                    _ => 200,
+                }),
                 progress_every,
                 rt_priority: if mode == "realtime" { rt_priority } else { 0 },
                 restart: match restart.as_str() {
