@@ -477,13 +477,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 timer_slack_ns,
                 keep_trace: plot.is_some(),
                 pin: !no_pin && vservo_ipc::cpus() >= 2,
-                // On one CPU a real-time stage polling for its input only
-                // keeps the stage that produces it off the CPU.
-                spin_us: spin_us.unwrap_or(match mode.as_str() {
-                    "realtime" if vservo_ipc::cpus() < 2 => 0,
-                    "realtime" => 60,
-                    _ => 200,
-                }),
+                spin_us: spin_us.unwrap_or(launch::default_spin_us(parse_mode(&mode)?)),
                 progress_every,
                 rt_priority: if mode == "realtime" { rt_priority } else { 0 },
                 restart: match restart.as_str() {
