@@ -790,24 +790,12 @@ fn cmd_run(
         write_json(p, &out.report)?;
     }
     if let (Some(p), Some(tr)) = (plot_path, out.trace.as_ref()) {
-        plot_trace(
-            p,
-            sc,
-            out.report["law"].as_str().unwrap_or("?"),
-            tr,
-            &out.report,
-        )?;
+        plot_trace(p, sc, out.report["law"].as_str().unwrap_or("?"), tr)?;
     }
     Ok(out.code)
 }
 
-fn plot_trace(
-    p: &Path,
-    sc: &Scenario,
-    law: &str,
-    tr: &crate::trace::Trace,
-    report: &Value,
-) -> Result<()> {
+fn plot_trace(p: &Path, sc: &Scenario, law: &str, tr: &crate::trace::Trace) -> Result<()> {
     let series = |v: &[f64], scale: f64| -> Vec<(f64, f64)> {
         tr.t.iter().zip(v).map(|(&t, &e)| (t, e * scale)).collect()
     };
@@ -816,12 +804,17 @@ fn plot_trace(
         series(&tr.feature_error, 1.0),
         series(&tr.psi, 1.0),
     );
-    let (t0, t1) = (
-        tr.t.first().copied().unwrap_or(0.0),
-        tr.t.last().copied().unwrap_or(1.0),
-    );
-    let line = |key: &str| report["psi"][key].as_f64().map(|r| vec![(t0, r), (t1, r)]);
-    let (r1, r2) = (line("r1"), line("r2"));
+    // R1 and R2 as they were in force at each step: widening moves them.
+    let line = |i: usize| {
+        let pts: Vec<(f64, f64)> =
+            tr.t.iter()
+                .zip(&tr.balls)
+                .filter(|(_, b)| b[i].is_finite())
+                .map(|(&t, b)| (t, b[i]))
+                .collect();
+        (!pts.is_empty()).then_some(pts)
+    };
+    let (r1, r2) = (line(0), line(1));
     let mut psi_series = vec![plot::Series {
         label: "‖ψ‖".into(),
         points: &psi,
@@ -913,7 +906,7 @@ fn cmd_sim(
         write_json(p, &v)?;
     }
     if let (Some(p), Some(tr)) = (plot_path, res.trace.as_ref()) {
-        plot_trace(p, &sc, info.law.name(), tr, &v)?;
+        plot_trace(p, &sc, info.law.name(), tr)?;
     }
     Ok(code)
 }

@@ -624,7 +624,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             }
             if let Some(tr) = trace.as_mut() {
                 tr.push(t, &state, &truth, &features, &torque, &metrics);
-                tr.set_psi(verdict.status.psi);
+                let st = &verdict.status;
+                tr.set_psi(st.psi, st.r1, st.r2);
             }
             if let Some(p) = prev_state
                 && state.torque_rx_ns != 0

@@ -59,6 +59,9 @@ pub fn log_panels(
         if y0 > y1 {
             (y0, y1) = (1e-3, 1.0);
         }
+        // At most ten decades: an error that decays to round-off (‖ψ‖ reaches
+        // 1e-122 at rest) would squash everything else into the top row.
+        y0 = y0.max(y1 * 1e-10);
         let (y0, y1) = (
             10f64.powf(y0.log10().floor()),
             10f64.powf(y1.log10().ceil().max(y0.log10().floor() + 1.0)),
@@ -81,6 +84,7 @@ pub fn log_panels(
                 .iter()
                 .copied()
                 .filter(|p| p.1 > 0.0 && p.1.is_finite())
+                .map(|(x, y)| (x, y.max(y0)))
                 .collect();
             let style = if s.reference {
                 color.stroke_width(1)

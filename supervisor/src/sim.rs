@@ -143,10 +143,10 @@ impl InProcess {
         self.metrics
             .record(t, &self.truth, &self.features, &self.torque);
         self.digest.add(&self.state, &self.torque);
-        let mut psi = f64::NAN;
+        let mut psi = (f64::NAN, f64::NAN, f64::NAN);
         if let Some((_, m)) = self.monitor.as_mut() {
             let v = m.step(t, &self.state, &self.truth, &self.features);
-            psi = v.status.psi;
+            psi = (v.status.psi, v.status.r1, v.status.r2);
             if v.hold_now {
                 self.plant.engage_hold();
             }
@@ -160,7 +160,7 @@ impl InProcess {
                 &self.torque,
                 &self.metrics,
             );
-            tr.set_psi(psi);
+            tr.set_psi(psi.0, psi.1, psi.2);
         }
         if k < self.plant.steps() {
             self.plant.advance(&self.torque.tau, monotonic_ns());

@@ -52,6 +52,9 @@ pub struct Trace {
     pub feature_error: Vec<f64>,
     /// ‖ψ‖ (NaN when not monitored).
     pub psi: Vec<f64>,
+    /// R1 and R2 in force at each step (they move when the monitor widens
+    /// the extremes; NaN without a certificate).
+    pub balls: Vec<[f64; 2]>,
     /// Joint angles (rad).
     pub q: Vec<[f64; 2]>,
     /// Torques (N·m).
@@ -66,15 +69,19 @@ impl Trace {
             tip_error: Vec::with_capacity(n),
             feature_error: Vec::with_capacity(n),
             psi: Vec::with_capacity(n),
+            balls: Vec::with_capacity(n),
             q: Vec::with_capacity(n),
             tau: Vec::with_capacity(n),
         }
     }
 
-    /// Sets ‖ψ‖ of the step pushed last.
-    pub fn set_psi(&mut self, psi: f64) {
+    /// Sets ‖ψ‖, R1 and R2 of the step pushed last.
+    pub fn set_psi(&mut self, psi: f64, r1: f64, r2: f64) {
         if let Some(p) = self.psi.last_mut() {
             *p = psi;
+        }
+        if let Some(b) = self.balls.last_mut() {
+            *b = [r1, r2];
         }
     }
 
@@ -93,6 +100,7 @@ impl Trace {
         self.feature_error
             .push(metrics.feature_error(feat).unwrap_or(f64::NAN));
         self.psi.push(f64::NAN);
+        self.balls.push([f64::NAN; 2]);
         self.q.push(s.q);
         self.tau.push(torque.tau);
     }
