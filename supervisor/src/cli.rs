@@ -228,7 +228,7 @@ enum Command {
         #[arg(long)]
         no_pin: bool,
         /// Lockstep: µs each stage polls for its next input (yielding the CPU)
-        /// before blocking (0: always block). Realtime: default 60 (0 on one
+        /// before blocking (0: always block). Realtime: default 100 (0 on one
         /// CPU); µs before an input is due (or a tick) at which a stage stops
         /// sleeping and polls.
         #[arg(long)]

@@ -70,14 +70,15 @@ pub struct RunOptions {
     pub rt_priority: i32,
 }
 
-/// The default `--spin-us`: 200 µs of polling in lockstep, 60 µs before the
-/// input is due in realtime, and none in realtime on one CPU, where a
-/// real-time stage that polls only keeps the stage it waits for off the CPU.
+/// The default `--spin-us`: 200 µs of polling in lockstep, 100 µs before
+/// the input is due in realtime (a timer wake-up on a VM is late by more than
+/// 60 µs often enough to set the p99), and none in realtime on one CPU, where
+/// a real-time stage that polls only keeps the stage it waits for off the CPU.
 pub fn default_spin_us(mode: Mode) -> u64 {
     match mode {
         Mode::Lockstep => 200,
         Mode::Realtime if vservo_ipc::cpus() < 2 => 0,
-        Mode::Realtime => 60,
+        Mode::Realtime => 100,
     }
 }
 
