@@ -73,13 +73,15 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         vservo_ipc::set_timer_slack(opts.timer_slack_ns);
     }
     let period_ns = (sc.dt() * 1e9).round() as u64;
-    let t0 = monotonic_ns() + 2 * period_ns;
+    let mut t0 = monotonic_ns() + 2 * period_ns;
     let mut tau = [0.0f64; 2];
     let mut next = frame_out.loan()?;
     plant.prepare_frame(next.payload_mut());
     loop {
         let k = plant.step();
         let tick = t0 + k * period_ns;
+        // The tick step k is due by, after any re-anchoring below.
+        let mut due = tick;
         // The frame of step k is rendered into shared memory first — the
         // camera's exposure and read-out — and published with the state at
         // the tick (in realtime) or at once (lockstep).
@@ -88,6 +90,18 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         let mut frame = next;
         if opts.mode == Mode::Realtime {
             vservo_ipc::sleep_until_precise(tick, opts.spin);
+            // Woken a whole period or more late, the machine stalled the
+            // plant itself. The ticks it slept through are not replayed back
+            // to back, each with a stale torque: the schedule moves on by
+            // whole periods and step k runs on the tick it is at. The
+            // supervisor counts such overruns from `tick_ns`, which keeps
+            // the tick step k was first due at.
+            let late = monotonic_ns().saturating_sub(tick);
+            if late >= period_ns {
+                let shift = late / period_ns * period_ns;
+                t0 += shift;
+                due = tick + shift;
+            }
         }
         let t_pub = monotonic_ns();
         let mut state = PlantState::default();
@@ -122,8 +136,10 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
             Mode::Realtime => {
                 // Torque k counts if it is in by tick k + 1 (less a 50 µs
                 // margin in which the step is integrated); the integration
-                // happens before the sleep, so publishing k + 1 is on the tick.
-                let got = wait_torque_until(&torque_in, k, tick + period_ns, opts.spin)?;
+                // happens before the sleep, so publishing k + 1 is on the
+                // tick. After an overrun, tick k + 1 is a period after the
+                // tick step k ran on.
+                let got = wait_torque_until(&torque_in, k, due + period_ns, opts.spin)?;
                 if got.is_none() {
                     exit.deadline_misses += 1;
                 }

@@ -753,6 +753,13 @@ fn print_summary(v: &Value) {
         v.get("deadline_misses")
             .map(|m| format!(", deadline misses {m}"))
             .unwrap_or_default()
+            + &match (v.get("overruns"), v["mode"] == "realtime") {
+                (Some(o), true) => format!(
+                    ", plant overruns {o} ({} ticks skipped)",
+                    v["skipped_ticks"]
+                ),
+                _ => String::new(),
+            }
     );
     if v["mode"] == "realtime"
         && let Some(procs) = v["processes"].as_array()

@@ -466,6 +466,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
     let mut next = 0u64;
     let mut incomplete_steps = 0u64;
+    let (mut overruns, mut skipped_ticks) = (0u64, 0u64);
     let mut prev_state: Option<PlantState> = None;
     let mut prev_torque: Option<Torque> = None;
     let mut events: Vec<Value> = Vec::new();
@@ -658,6 +659,15 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             );
             if state.tick_ns != 0 {
                 rec(&mut lat.lateness, state.tick_ns, state.t_pub_ns);
+                // The plant woke a period or more late: the machine stalled
+                // it, and it moved its schedule on by the ticks it slept
+                // through.
+                let late = state.t_pub_ns.saturating_sub(state.tick_ns);
+                let period_ns = (dt * 1e9).round() as u64;
+                if late >= period_ns {
+                    overruns += 1;
+                    skipped_ticks += late / period_ns;
+                }
             }
             prev_state = Some(state);
             prev_torque = slot.torque;
@@ -918,6 +928,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         },
         "tick_lateness_us": percentiles_us(&lat.lateness),
         "deadline_misses": misses,
+        "overruns": overruns,
+        "skipped_ticks": skipped_ticks,
         "incomplete_steps": incomplete_steps,
         "cleaned_dead_nodes": cleaned,
         "events": events,

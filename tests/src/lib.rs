@@ -65,6 +65,25 @@ pub struct LiveRun {
     pub child: std::process::Child,
     /// Stage pids by role.
     pub pids: std::collections::BTreeMap<String, u32>,
+    /// The supervisor's stderr lines from here on.
+    pub lines: std::sync::mpsc::Receiver<String>,
+}
+
+impl LiveRun {
+    /// Waits until the supervisor prints `n` more progress lines (one per
+    /// 0.2 s of the run): the run has moved on by that many steps' worth.
+    pub fn progress(&self, n: usize) {
+        let mut seen = 0;
+        while seen < n {
+            let l = self
+                .lines
+                .recv()
+                .expect("the run ended before its progress");
+            if l.contains("step ") && l.contains(" of ") {
+                seen += 1;
+            }
+        }
+    }
 }
 
 /// Starts `vservo run --mode realtime` for 30 s with `extra` arguments and
@@ -120,8 +139,17 @@ pub fn start_run(mode: &str, instance: &str, extra: &[&std::ffi::OsStr]) -> Live
         "the run got going"
     );
     // Keep draining stderr so the supervisor never blocks on a full pipe.
-    std::thread::spawn(move || lines.for_each(drop));
-    LiveRun { child, pids }
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in lines {
+            let _ = tx.send(l);
+        }
+    });
+    LiveRun {
+        child,
+        pids,
+        lines: rx,
+    }
 }
 
 /// Waits for a process (not necessarily our child) to exit, with pidfd and

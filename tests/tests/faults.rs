@@ -243,6 +243,43 @@ fn a_hung_stage_is_noticed_by_the_stalled_loop() {
 }
 
 #[test]
+fn a_stalled_plant_moves_its_schedule_on_instead_of_replaying_the_ticks() {
+    let dir = scratch("overrun");
+    let rep = dir.join("overrun.json");
+    let mut live = start_realtime(
+        &instance("overrun"),
+        &["--report".as_ref(), rep.as_os_str()],
+    );
+    let plant = live.pids["plant"] as i32;
+    // The machine stalling the plant for 50 ms, as a VM's host can.
+    // SAFETY: signals to a process of this test's run.
+    unsafe { libc::kill(plant, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(50));
+    // SAFETY: as above.
+    unsafe { libc::kill(plant, libc::SIGCONT) };
+    live.progress(2);
+    // SAFETY: SIGINT to our own child, the supervisor.
+    unsafe { libc::kill(live.child.id() as i32, libc::SIGINT) };
+    live.child.wait().unwrap();
+    let v = report(&rep);
+    let (overruns, skipped, misses) = (
+        v["overruns"].as_u64().unwrap(),
+        v["skipped_ticks"].as_u64().unwrap(),
+        v["deadline_misses"].as_u64().unwrap(),
+    );
+    // One late wake-up, not a late step for every tick slept through.
+    assert!((1..=3).contains(&overruns), "{overruns} overruns");
+    assert!(
+        (45..=100).contains(&skipped),
+        "{skipped} ticks skipped for a 50 ms stall"
+    );
+    // Replaying the ticks slept through back to back misses about one
+    // torque per tick (measured: 60 and 62 for a 50 ms stall).
+    assert!(misses < 25, "{misses} misses for a 50 ms stall");
+    assert!(v["tick_lateness_us"]["max"].as_f64().unwrap() >= 45_000.0);
+}
+
+#[test]
 fn nan_samples_are_rejected_and_counted_never_turned_into_torque() {
     let dir = scratch("nan");
     for (inj, key) in [
