@@ -9,7 +9,7 @@
 pub mod node;
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
-use vservo_model::linalg::{damped_pinv, variable_damped_pinv};
+use vservo_model::linalg::{RateFilter, damped_pinv, variable_damped_pinv};
 use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
@@ -48,13 +48,11 @@ pub struct Controller {
     alpha_lambda: f64,
     xi_d: SVector<f64, 4>,
     rate: FeatureRate,
-    rate_alpha: f64,
     dt: f64,
     source: TargetMotionSource,
     torque_limit: f64,
     estimator: TargetEstimator,
-    prev_xi: Option<SVector<f64, 4>>,
-    xi_rate: SVector<f64, 4>,
+    xi_rate: RateFilter,
     last_valid: Option<([f64; 4], f64)>,
     last_tau: [f64; 2],
     gap: GapPolicy,
@@ -100,7 +98,6 @@ impl Controller {
                 0.5 * sc.target.segment_length,
             ),
             rate: c.feature_rate,
-            rate_alpha: c.rate_filter_tau / (c.rate_filter_tau + dt),
             dt,
             source: c.target_motion,
             torque_limit: if sc.arm.torque_limit > 0.0 {
@@ -114,8 +111,7 @@ impl Controller {
                 c.estimator_jerk_psd,
                 c.estimator_meas_sigma,
             ),
-            prev_xi: None,
-            xi_rate: SVector::zeros(),
+            xi_rate: RateFilter::new(c.rate_filter_tau, dt),
             last_valid: None,
             last_tau: [0.0; 2],
             gap: c.gap_policy,
@@ -244,13 +240,10 @@ impl Controller {
     /// First-order filtered derivative of ξ (zero-padded to four).
     fn filtered_rate(&mut self, xi: &SVector<f64, 4>, fresh: bool) -> SVector<f64, 4> {
         if fresh {
-            if let Some(prev) = self.prev_xi {
-                let raw = (xi - prev) / self.dt;
-                self.xi_rate = self.rate_alpha * self.xi_rate + (1.0 - self.rate_alpha) * raw;
-            }
-            self.prev_xi = Some(*xi);
+            self.xi_rate.update(xi)
+        } else {
+            self.xi_rate.rate()
         }
-        self.xi_rate
     }
 
     #[allow(clippy::too_many_arguments)]

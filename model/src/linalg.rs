@@ -1,6 +1,44 @@
 //! Small dense linear algebra the control laws and the certificate share.
 
-use nalgebra::{Matrix2, SMatrix};
+use nalgebra::{Matrix2, SMatrix, SVector};
+
+/// First-order filtered difference of the features (zero-padded to four):
+/// ξ̇ ← α ξ̇ + (1 − α)(ξ_k − ξ_{k−1})/dt with α = τ/(τ + dt). The controller
+/// and the monitor both estimate ξ̃̇ with it.
+#[derive(Debug, Clone, Copy)]
+pub struct RateFilter {
+    alpha: f64,
+    dt: f64,
+    prev: Option<SVector<f64, 4>>,
+    rate: SVector<f64, 4>,
+}
+
+impl RateFilter {
+    /// A filter with time constant `tau` (s) at step `dt` (s), at rest.
+    pub fn new(tau: f64, dt: f64) -> Self {
+        Self {
+            alpha: tau / (tau + dt),
+            dt,
+            prev: None,
+            rate: SVector::zeros(),
+        }
+    }
+
+    /// Takes the features of a new step and returns the filtered rate.
+    pub fn update(&mut self, xi: &SVector<f64, 4>) -> SVector<f64, 4> {
+        if let Some(prev) = self.prev {
+            let raw = (xi - prev) / self.dt;
+            self.rate = self.alpha * self.rate + (1.0 - self.alpha) * raw;
+        }
+        self.prev = Some(*xi);
+        self.rate
+    }
+
+    /// The rate as of the last update.
+    pub fn rate(&self) -> SVector<f64, 4> {
+        self.rate
+    }
+}
 
 /// Eigenvalues (ascending) of a symmetric 2 × 2 matrix, in closed form.
 pub fn sym2_eigenvalues(a: &Matrix2<f64>) -> (f64, f64) {

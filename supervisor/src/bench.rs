@@ -287,12 +287,11 @@ fn timer_floor(secs: f64, priority: i32) -> Value {
         vservo_ipc::pin_to_cpu(launch::cpu_of(vservo_shm_types::ROLE_PLANT));
     }
     let fifo = priority > 0 && vservo_ipc::set_fifo(priority).is_ok();
-    let v = timer_loop(secs);
+    let mut v = timer_loop(secs);
     if fifo {
         vservo_ipc::set_time_sharing();
     }
     affinity.restore();
-    let mut v = v;
     v["sched"] = json!(if fifo { "fifo" } else { "other" });
     v
 }

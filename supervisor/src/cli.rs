@@ -693,14 +693,8 @@ fn stage_start(a: &StageArgs) -> Result<Scenario> {
         // due; with the default 50 µs slack they would wake after it.
         vservo_ipc::set_timer_slack(a.timer_slack_ns);
     }
-    if a.rt_priority > 0
-        && a.mode == "realtime"
-        && let Err(e) = vservo_ipc::set_fifo(a.rt_priority)
-    {
-        eprintln!(
-            "vservo: warning: SCHED_FIFO priority {} refused ({e}); running time-shared",
-            a.rt_priority
-        );
+    if a.rt_priority > 0 && a.mode == "realtime" {
+        launch::take_fifo(a.rt_priority);
     }
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");

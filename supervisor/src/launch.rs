@@ -82,6 +82,16 @@ pub fn default_spin_us(mode: Mode) -> u64 {
     }
 }
 
+/// Puts the calling thread under `SCHED_FIFO` at `priority`, or says on
+/// stderr that the system refused and the run goes on time-shared.
+pub(crate) fn take_fifo(priority: i32) {
+    if let Err(e) = vservo_ipc::set_fifo(priority) {
+        eprintln!(
+            "vservo: warning: SCHED_FIFO priority {priority} refused ({e}); running time-shared"
+        );
+    }
+}
+
 /// Restarts of dead stages allowed in one run.
 const MAX_RESTARTS: u32 = 3;
 
@@ -467,6 +477,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut next = 0u64;
     let mut incomplete_steps = 0u64;
     let (mut overruns, mut skipped_ticks) = (0u64, 0u64);
+    let period_ns = (dt * 1e9).round() as u64;
     let mut prev_state: Option<PlantState> = None;
     let mut prev_torque: Option<Torque> = None;
     let mut events: Vec<Value> = Vec::new();
@@ -486,12 +497,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // The supervisor's own loop goes real-time last: the stages and the
     // recorder thread were started time-shared.
     let supervisor_sched = if opts.rt_priority > 0 {
-        if let Err(e) = vservo_ipc::set_fifo(opts.rt_priority) {
-            eprintln!(
-                "vservo: warning: SCHED_FIFO priority {} refused ({e}); running time-shared",
-                opts.rt_priority
-            );
-        }
+        take_fifo(opts.rt_priority);
         vservo_ipc::sched_of(0)
     } else {
         None
@@ -663,7 +669,6 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 // it, and it moved its schedule on by the ticks it slept
                 // through.
                 let late = state.t_pub_ns.saturating_sub(state.tick_ns);
-                let period_ns = (dt * 1e9).round() as u64;
                 if late >= period_ns {
                     overruns += 1;
                     skipped_ticks += late / period_ns;

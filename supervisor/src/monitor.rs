@@ -6,7 +6,7 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use serde_json::{Value, json};
-use vservo_model::linalg::damped_pinv;
+use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus};
@@ -188,12 +188,9 @@ pub struct Monitor {
     model: ImageModel,
     alpha_lambda: f64,
     varsigma: f64,
-    dt: f64,
-    rate_alpha: f64,
     policy: SafetyPolicy,
     age_limit_steps: u64,
-    prev_xi: Option<SVector<f64, 4>>,
-    rate: SVector<f64, 4>,
+    rate: RateFilter,
     last_valid_step: Option<u64>,
     state: State,
     transitions: Vec<(f64, State, Reason)>,
@@ -258,14 +255,11 @@ impl Monitor {
             },
             alpha_lambda: cam.alpha_lambda(),
             varsigma: sc.controller.damping,
-            dt,
-            rate_alpha: tau / (tau + dt),
             policy: sc.supervisor.policy,
             age_limit_steps: ((sc.supervisor.feature_age_limit_ms * 1e-3) / dt)
                 .round()
                 .max(1.0) as u64,
-            prev_xi: None,
-            rate: SVector::zeros(),
+            rate: RateFilter::new(tau, dt),
             last_valid_step: None,
             state: State::Ok,
             transitions: Vec::with_capacity(MAX_TRANSITIONS),
@@ -345,15 +339,10 @@ impl Monitor {
         if valid {
             self.last_valid_step = Some(st.step);
             let xi = self.set.from_points(&SVector::from(feat.points));
-            if let Some(prev) = self.prev_xi {
-                let raw = (xi - prev) / self.dt;
-                self.rate = self.rate_alpha * self.rate + (1.0 - self.rate_alpha) * raw;
-            }
-            self.prev_xi = Some(xi);
+            let err_dot = -self.rate.update(&xi);
             let f = self.set.len();
             let err = self.xi_d - xi;
             ferr = err.rows(0, f).norm();
-            let err_dot = -self.rate;
             if let Some(b) = self.bounds {
                 psi = match self.set {
                     FeatureSet::Points => psi_norm::<4>(&b.p_o, self.beta, &err, &err_dot),

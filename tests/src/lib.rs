@@ -198,3 +198,25 @@ pub fn run_vservo(
         String::from_utf8_lossy(&out.stderr).to_string(),
     )
 }
+
+/// The first event of `kind` in a run report; panics naming it when absent.
+pub fn event<'a>(report: &'a serde_json::Value, kind: &str) -> &'a serde_json::Value {
+    report["events"]
+        .as_array()
+        .expect("events in the report")
+        .iter()
+        .find(|e| e["kind"] == kind)
+        .unwrap_or_else(|| panic!("no {kind} event in {}", report["events"]))
+}
+
+/// Asserts that every stage process of a run report is gone within 5 s.
+pub fn assert_stages_gone(report: &serde_json::Value) {
+    for p in report["processes"].as_array().expect("processes") {
+        let pid = p["pid"].as_u64().expect("pid") as u32;
+        assert!(
+            wait_gone(pid, std::time::Duration::from_secs(5)),
+            "{} left behind",
+            p["role"]
+        );
+    }
+}

@@ -3,7 +3,10 @@
 
 use std::time::Duration;
 
-use vservo_tests::{instance, report, scratch, start_realtime, start_run, vservo, wait_gone};
+use vservo_tests::{
+    assert_stages_gone, event, instance, report, scratch, start_realtime, start_run, vservo,
+    wait_gone,
+};
 
 use vservo_tests::run_vservo as run;
 
@@ -179,23 +182,11 @@ fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
     assert_eq!(status.code(), Some(3));
     let v = report(&rep);
     assert!(!v["monitor"]["hold"].is_null());
-    let ev = v["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["kind"] == "stage_died")
-        .expect("a stage_died event");
+    let ev = event(&v, "stage_died");
     assert_eq!(ev["stage"], "vision");
     assert!(ev["detection_ms"].as_f64().is_some());
     assert!(v["error"].as_str().unwrap().contains("stage vision exited"));
-    for p in v["processes"].as_array().unwrap() {
-        let pid = p["pid"].as_u64().unwrap() as u32;
-        assert!(
-            wait_gone(pid, Duration::from_secs(5)),
-            "{} left behind",
-            p["role"]
-        );
-    }
+    assert_stages_gone(&v);
     let out = vservo().arg("inspect").arg(&rec).output().unwrap();
     assert!(
         out.status.success(),
@@ -224,22 +215,10 @@ fn a_hung_stage_is_noticed_by_the_stalled_loop() {
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(3));
     let v = report(&rep);
-    let ev = v["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["kind"] == "stage_hung")
-        .expect("a stage_hung event");
+    let ev = event(&v, "stage_hung");
     assert_eq!(ev["stage"], "controller");
     assert_eq!(v["monitor"]["final_state"], "fault");
-    for p in v["processes"].as_array().unwrap() {
-        let pid = p["pid"].as_u64().unwrap() as u32;
-        assert!(
-            wait_gone(pid, Duration::from_secs(5)),
-            "{} left behind",
-            p["role"]
-        );
-    }
+    assert_stages_gone(&v);
 }
 
 #[test]
@@ -383,12 +362,7 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     let v = report(&rep);
     assert_eq!(v["completed"], true);
     assert_eq!(v["restarts"], 1);
-    let ev = v["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["kind"] == "stage_died")
-        .expect("the death is recorded");
+    let ev = event(&v, "stage_died");
     assert_eq!(ev["stage"], "vision");
     assert_eq!(ev["restarted"], true);
     assert!(ev["detection_ms"].as_f64().is_some() && ev["resumed_ms"].as_f64().is_some());
