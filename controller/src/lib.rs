@@ -1,50 +1,35 @@
 //! The controller stage: the visual servo laws of Bascetta & Rocco (2005) —
-//! `full` (2), `accel` (4), `simplified` (5) — and the baselines `task-ct`
-//! and `kelly-pd`, all as u = f̂1(q, q̇) + M̂(q) v with the controller's own
-//! arm model, saturated at the torque limit.
+//! `full` (2), `accel` (4), `simplified` (5) — and the baselines `task-ct`,
+//! `kelly-pd` and `ibvs`, one file each under `laws/` behind the
+//! [`ControlLaw`] trait.
 //!
-//! [`Controller`] is a plain struct with no IPC; the `controller` process
-//! wraps it ([`node`]).
+//! [`Controller`] is a plain struct with no IPC: it pairs Features k with
+//! PlantState k, keeps the target-motion estimate ([`target`]) and the
+//! feature rate, bridges feature gaps, calls the law and saturates its torque.
+//! The `controller` process wraps it ([`node`]).
 
+pub mod law;
 pub mod node;
+pub mod target;
 
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
-use vservo_model::linalg::{RateFilter, damped_pinv, variable_damped_pinv};
+pub mod laws;
+
+pub use law::{ControlLaw, Gains, LawInput, Visual};
+pub use laws::AnyLaw;
+pub use target::{TargetEstimate, TargetEstimator};
+
+use nalgebra::{SVector, Vector2};
+use vservo_model::linalg::RateFilter;
 use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
-use vservo_vision::TargetEstimator;
-
-/// Gains of Assumption 2: K_P = ω_n² I, K_D = 2 ζ ω_n I.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Gains {
-    /// ω_n² = β² κ01 (1/s²).
-    pub kp: f64,
-    /// 2 ζ ω_n = β κ02 (1/s).
-    pub kd: f64,
-}
-
-impl Gains {
-    /// From β, κ01, κ02.
-    pub fn from_kappa(beta: f64, kappa01: f64, kappa02: f64) -> Self {
-        Self {
-            kp: beta * beta * kappa01,
-            kd: beta * kappa02,
-        }
-    }
-}
 
 /// The controller core.
 pub struct Controller {
-    law: Law,
+    law: AnyLaw,
     set: FeatureSet,
     gains: Gains,
-    damping: f64,
-    sigma0: f64,
     model: ArmParams,
-    task_arm: ArmParams,
-    task_damping: f64,
-    kelly: (f64, f64),
     alpha_lambda: f64,
     xi_d: SVector<f64, 4>,
     rate: FeatureRate,
@@ -72,31 +57,29 @@ pub struct ControllerInfo {
     pub needs_truth: bool,
 }
 
+/// The desired features ξ_d of a scenario (zero-padded to four).
+pub fn desired_features(sc: &Scenario) -> SVector<f64, 4> {
+    let cam = sc.camera();
+    sc.feature_set().desired(
+        cam.alpha_lambda() / cam.plane_distance,
+        0.5 * sc.target.segment_length,
+    )
+}
+
 impl Controller {
     /// A controller for the scenario, with its law overridden by `law` if given.
     pub fn new(sc: &Scenario, law: Option<Law>) -> Self {
         let c = &sc.controller;
-        let plant = sc.arm();
-        let model = plant.scaled(c.model_mass_scale, c.model_length_scale);
-        let task_arm = model.scaled(1.0, 1.0 + c.task_ct_length_error);
+        let model = sc.arm().scaled(c.model_mass_scale, c.model_length_scale);
         let cam = sc.camera();
-        let set = sc.feature_set();
         let dt = sc.dt();
         Self {
-            law: law.unwrap_or(c.law),
-            set,
+            law: AnyLaw::new(law.unwrap_or(c.law), sc, &model),
+            set: sc.feature_set(),
             gains: Gains::from_kappa(c.beta, c.kappa01, c.kappa02),
-            damping: c.damping,
-            sigma0: c.sigma0,
             model,
-            task_arm,
-            task_damping: c.task_ct_damping,
-            kelly: (c.kelly_kp, c.kelly_kv),
             alpha_lambda: cam.alpha_lambda(),
-            xi_d: set.desired(
-                cam.alpha_lambda() / cam.plane_distance,
-                0.5 * sc.target.segment_length,
-            ),
+            xi_d: desired_features(sc),
             rate: c.feature_rate,
             dt,
             source: c.target_motion,
@@ -125,15 +108,16 @@ impl Controller {
 
     /// What this controller uses, for reports.
     pub fn info(&self) -> ControllerInfo {
-        let uses_motion =
-            matches!(self.law, Law::Full | Law::Accel) || self.rate == FeatureRate::Model;
-        let target_motion = match self.law {
-            Law::TaskCt => "oracle",
-            _ if uses_motion => self.source.name(),
-            _ => "none",
+        let uses_motion = self.law.uses_target_motion() || self.rate == FeatureRate::Model;
+        let target_motion = if self.law.reads_truth() {
+            "oracle"
+        } else if uses_motion {
+            self.source.name()
+        } else {
+            "none"
         };
         ControllerInfo {
-            law: self.law,
+            law: self.law.law(),
             feature_set: self.set,
             target_motion,
             needs_truth: target_motion == "oracle",
@@ -141,8 +125,8 @@ impl Controller {
     }
 
     /// Computes Torque k from Features k and PlantState k. `truth` is read
-    /// only by `oracle` target motion and by `task-ct` (its reference is the
-    /// MASTER tip, known exactly).
+    /// only by `oracle` target motion and by the laws that read ground truth
+    /// (`task-ct`: its reference is the MASTER tip, known exactly).
     pub fn step(
         &mut self,
         state: &PlantState,
@@ -160,25 +144,8 @@ impl Controller {
         if usable {
             self.last_valid = Some((features.points, features.depth));
         }
-        if !usable
-            && self.gap == GapPolicy::Predict
-            && let Some((pts, depth)) = self.last_valid
-        {
-            // Propagate the held features over the gap with the model
-            // ξ̇ = J_R q̇ + J_T Π̇̂ (the estimator predicts Π̇ meanwhile).
-            let k_hat = self.alpha_lambda / depth;
-            let j4 = ImageJacobian::<4>::from_points(
-                &SVector::from(pts),
-                k_hat,
-                q[0] + q[1],
-                &self.model.jacobian(&q),
-            );
-            let pi_dot = self.estimator.estimate().pi_dot;
-            let rate = j4.jr * qd + j4.jt * pi_dot;
-            let next: [f64; 4] = (SVector::from(pts) + rate * self.dt).into();
-            if next.iter().all(|v| v.is_finite()) {
-                self.last_valid = Some((next, depth));
-            }
+        if !usable && self.gap == GapPolicy::Predict {
+            self.predict_over_gap(&q, &qd);
         }
         let (points, depth) = self.last_valid.unwrap_or(([0.0; 4], f64::NAN));
         let k_hat = self.alpha_lambda / depth;
@@ -189,31 +156,9 @@ impl Controller {
         } else {
             self.estimator.predict();
         }
-        let raw = match (self.law, self.last_valid.is_some()) {
-            (Law::TaskCt, _) => truth.map(|t| self.task_ct(&q, &qd, t)),
-            (_, false) => None,
-            _ => {
-                let pts = SVector::<f64, 4>::from(points);
-                let (pi_dot, pi_ddot) = match (self.source, truth) {
-                    (TargetMotionSource::Oracle, Some(t)) => {
-                        (TargetPoints::from(t.pi_dot), TargetPoints::from(t.pi_ddot))
-                    }
-                    _ => {
-                        let e = self.estimator.estimate();
-                        (e.pi_dot, e.pi_ddot)
-                    }
-                };
-                let xi = self.set.from_points(&pts);
-                let xi_rate = self.filtered_rate(&xi, usable);
-                match self.set {
-                    FeatureSet::Points => {
-                        self.visual::<4>(&q, &qd, &pts, k_hat, &xi, &xi_rate, &pi_dot, &pi_ddot)
-                    }
-                    FeatureSet::Centroid => {
-                        self.visual::<2>(&q, &qd, &pts, k_hat, &xi, &xi_rate, &pi_dot, &pi_ddot)
-                    }
-                }
-            }
+        let raw = match self.set {
+            FeatureSet::Points => self.law_torque::<4>(&q, &qd, points, k_hat, usable, truth),
+            FeatureSet::Centroid => self.law_torque::<2>(&q, &qd, points, k_hat, usable, truth),
         };
         let (tau, saturated, held) = match raw {
             Some(u) if u.iter().all(|v| v.is_finite()) => {
@@ -237,77 +182,95 @@ impl Controller {
         };
     }
 
-    /// First-order filtered derivative of ξ (zero-padded to four).
-    fn filtered_rate(&mut self, xi: &SVector<f64, 4>, fresh: bool) -> SVector<f64, 4> {
-        if fresh {
-            self.xi_rate.update(xi)
-        } else {
-            self.xi_rate.rate()
+    /// Propagates the held features over a gap with the model
+    /// ξ̇ = J_R q̇ + J_T Π̇̂ (the estimator predicts Π̇ meanwhile).
+    fn predict_over_gap(&mut self, q: &Vector2<f64>, qd: &Vector2<f64>) {
+        let Some((pts, depth)) = self.last_valid else {
+            return;
+        };
+        let k_hat = self.alpha_lambda / depth;
+        let j4 = ImageJacobian::<4>::from_points(
+            &SVector::from(pts),
+            k_hat,
+            q[0] + q[1],
+            &self.model.jacobian(q),
+        );
+        let pi_dot = self.estimator.estimate().pi_dot;
+        let rate = j4.jr * qd + j4.jt * pi_dot;
+        let next: [f64; 4] = (SVector::from(pts) + rate * self.dt).into();
+        if next.iter().all(|v| v.is_finite()) {
+            self.last_valid = Some((next, depth));
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn visual<const F: usize>(
-        &self,
+    /// The law's torque for F features, with the image-side inputs built
+    /// from the held points (none before the first valid features).
+    fn law_torque<const F: usize>(
+        &mut self,
         q: &Vector2<f64>,
         qd: &Vector2<f64>,
-        pts: &SVector<f64, 4>,
+        points: [f64; 4],
         k_hat: f64,
-        xi4: &SVector<f64, 4>,
-        xi_rate4: &SVector<f64, 4>,
-        pi_dot: &TargetPoints,
-        pi_ddot: &TargetPoints,
+        fresh: bool,
+        truth: Option<&GroundTruth>,
     ) -> Option<Vector2<f64>> {
+        let visual = (self.last_valid.is_some() && !self.law.reads_truth())
+            .then(|| self.visual::<F>(q, qd, points, k_hat, fresh, truth));
+        let input = LawInput {
+            q: *q,
+            qd: *qd,
+            model: &self.model,
+            gains: self.gains,
+            visual: visual.as_ref(),
+            truth,
+        };
+        self.law.torque(&input)
+    }
+
+    fn visual<const F: usize>(
+        &mut self,
+        q: &Vector2<f64>,
+        qd: &Vector2<f64>,
+        points: [f64; 4],
+        k_hat: f64,
+        fresh: bool,
+        truth: Option<&GroundTruth>,
+    ) -> Visual<F> {
+        let pts = SVector::<f64, 4>::from(points);
+        let (pi_dot, pi_ddot) = match (self.source, truth) {
+            (TargetMotionSource::Oracle, Some(t)) => {
+                (TargetPoints::from(t.pi_dot), TargetPoints::from(t.pi_ddot))
+            }
+            _ => {
+                let e = self.estimator.estimate();
+                (e.pi_dot, e.pi_ddot)
+            }
+        };
+        let xi4 = self.set.from_points(&pts);
+        // First-order filtered derivative of ξ, updated on fresh features only.
+        let xi_rate4 = if fresh {
+            self.xi_rate.update(&xi4)
+        } else {
+            self.xi_rate.rate()
+        };
         let phi = q[0] + q[1];
         let jp = self.model.jacobian(q);
-        let j = ImageJacobian::<F>::from_points(pts, k_hat, phi, &jp);
+        let j = ImageJacobian::<F>::from_points(&pts, k_hat, phi, &jp);
         let xi = xi4.fixed_rows::<F>(0).into_owned();
-        let err = self.xi_d.fixed_rows::<F>(0) - xi;
         let xi_dot: SVector<f64, F> = match self.rate {
             FeatureRate::Filtered => xi_rate4.fixed_rows::<F>(0).into_owned(),
             FeatureRate::Model => j.jr * qd + j.jt * pi_dot,
         };
-        let g = self.gains;
-        let pd: SVector<f64, F> = err * g.kp - xi_dot * g.kd;
-        let v = match self.law {
-            Law::Full => {
-                let j4 = ImageJacobian::<4>::from_points(pts, k_hat, phi, &jp);
-                let pts_dot = j4.jr * qd + j4.jt * pi_dot;
-                let jd = ImageJacobian::<F>::derivative(
-                    &pts_dot,
-                    k_hat,
-                    phi,
-                    qd[0] + qd[1],
-                    &jp,
-                    &self.model.jacobian_dot(q, qd),
-                );
-                let rhs = pd - j.jt * pi_ddot - jd.jr * qd - jd.jt * pi_dot;
-                variable_damped_pinv(&j.jr, self.damping, self.sigma0)? * rhs
-            }
-            Law::Accel => damped_pinv(&j.jr, self.damping * self.damping)? * (pd - j.jt * pi_ddot),
-            Law::Simplified => damped_pinv(&j.jr, self.damping * self.damping)? * pd,
-            Law::KellyPd => {
-                let (kp, kv) = self.kelly;
-                return Some(j.jr.transpose() * err * kp - kv * qd + self.model.gravity_torque(q));
-            }
-            Law::TaskCt => unreachable!("task-ct is not a visual law"),
-        };
-        Some(self.model.bias_torque(q, qd) + self.model.mass_matrix(q) * v)
-    }
-
-    /// Task-space computed torque on the MASTER tip with the (wrong) task
-    /// kinematics: v = Ĵ⁻¹ (p̈_d + K_D (ṗ_d − Ĵ q̇) + K_P (p_d − p̂) − J̇̂ q̇).
-    fn task_ct(&self, q: &Vector2<f64>, qd: &Vector2<f64>, t: &GroundTruth) -> Vector2<f64> {
-        let a = &self.task_arm;
-        let jp: Matrix2<f64> = a.jacobian(q);
-        let pd = Vector2::from(t.master_tip);
-        let pd_dot = Vector2::from(t.master_tip_dot);
-        let pd_ddot = Vector2::from(t.master_tip_ddot);
-        let g = self.gains;
-        let acc = pd_ddot + g.kd * (pd_dot - jp * qd) + g.kp * (pd - a.tip(q))
-            - a.jacobian_dot(q, qd) * qd;
-        let inv: SMatrix<f64, 2, 2> =
-            damped_pinv(&jp, self.task_damping * self.task_damping).unwrap_or_else(Matrix2::zeros);
-        self.model.bias_torque(q, qd) + self.model.mass_matrix(q) * (inv * acc)
+        Visual {
+            points: pts,
+            k_hat,
+            phi,
+            jp,
+            j,
+            err: self.xi_d.fixed_rows::<F>(0) - xi,
+            xi_dot,
+            pi_dot,
+            pi_ddot,
+        }
     }
 }

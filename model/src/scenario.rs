@@ -45,16 +45,19 @@ pub enum Law {
     TaskCt,
     /// Transpose-Jacobian visual PD, Kelly et al. 2000 (baseline).
     KellyPd,
+    /// Classic kinematic IBVS through a joint-velocity loop (baseline).
+    Ibvs,
 }
 
 impl Law {
     /// All laws, in report order.
-    pub const ALL: [Law; 5] = [
+    pub const ALL: [Law; 6] = [
         Law::Full,
         Law::Accel,
         Law::Simplified,
         Law::TaskCt,
         Law::KellyPd,
+        Law::Ibvs,
     ];
 
     /// Command-line and report name.
@@ -65,6 +68,7 @@ impl Law {
             Law::Simplified => "simplified",
             Law::TaskCt => "task-ct",
             Law::KellyPd => "kelly-pd",
+            Law::Ibvs => "ibvs",
         }
     }
 
@@ -304,6 +308,12 @@ pub struct ControllerConfig {
     pub kelly_kp: f64,
     /// `kelly-pd`: K_v (N·m·s/rad).
     pub kelly_kv: f64,
+    /// `ibvs`: gain λ of the outer image loop (1/s).
+    pub ibvs_lambda: f64,
+    /// `ibvs`: gain K_v of the inner joint-velocity loop (1/s).
+    pub ibvs_kv: f64,
+    /// `ibvs`: feed the target's estimated motion forward (−J_T Π̇̂).
+    pub ibvs_feedforward: bool,
     /// Target-motion estimator: white-jerk spectral density (m²/s⁵).
     pub estimator_jerk_psd: f64,
     /// Target-motion estimator: measurement noise σ (m).
@@ -331,6 +341,9 @@ impl Default for ControllerConfig {
             task_ct_damping: 0.01,
             kelly_kp: 2e-4,
             kelly_kv: 10.0,
+            ibvs_lambda: 10.0,
+            ibvs_kv: 100.0,
+            ibvs_feedforward: true,
             estimator_jerk_psd: 1.0,
             estimator_meas_sigma: 2e-5,
             gap_policy: GapPolicy::Hold,
@@ -723,6 +736,8 @@ impl Scenario {
             ("controller.task_ct_damping", k.task_ct_damping),
             ("controller.kelly_kp", k.kelly_kp),
             ("controller.kelly_kv", k.kelly_kv),
+            ("controller.ibvs_lambda", k.ibvs_lambda),
+            ("controller.ibvs_kv", k.ibvs_kv),
             ("controller.estimator_jerk_psd", k.estimator_jerk_psd),
             ("controller.estimator_meas_sigma", k.estimator_meas_sigma),
         ] {

@@ -1,17 +1,14 @@
 //! The vision stage: finds the two target dots in the camera frame and
 //! publishes their sub-pixel image coordinates, the depth estimate and a
-//! validity flag. It also holds the target-motion estimator, which runs where
-//! features and encoders meet (the controller).
+//! validity flag.
 //!
 //! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
 //! ([`node`]).
 
-mod estimator;
 mod extract;
 
 pub mod node;
 
-pub use estimator::{TargetEstimate, TargetEstimator};
 pub use extract::{Dot, ExtractParams, Extraction, Extractor};
 
 use vservo_model::Scenario;
