@@ -556,10 +556,25 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         }
         Command::Certify { scenario, json } => {
             let sc = scenario.load()?;
-            let c = crate::certificate::certify(&sc);
-            print!("{}", crate::certificate::render(&c, &sc.name));
+            let law = match scenario.law.as_deref() {
+                Some(l) => parse_law(l)?,
+                None => sc.controller.law,
+            };
+            let c = vservo_safety::certify(&sc);
+            let g = vservo_safety::Guarantee::of(law);
+            print!("{}", vservo_safety::certificate::render(&c, &sc.name));
+            println!("  law {}: {}", law.name(), certify_verdict(&c, g, law));
             if let Some(p) = json {
-                write_json(&p, &c.to_json())?;
+                let mut v = c.to_json();
+                v["law"] = json!(law.name());
+                v["guarantee"] = json!(g.name());
+                v["guarantee_note"] = json!(g.describe(law));
+                v["applies"] = json!(match g {
+                    vservo_safety::Guarantee::Theorem2 => c.certified(),
+                    vservo_safety::Guarantee::Theorem1 => c.theorem1_rho().is_some(),
+                    vservo_safety::Guarantee::None => false,
+                });
+                write_json(&p, &v)?;
             }
             Ok(EXIT_OK)
         }
@@ -671,6 +686,39 @@ fn injection(sc: &Scenario, hop: Hop) -> vservo_ipc::Injection {
             std::time::Duration::ZERO
         },
         nan_at: f.nan_injection().filter(|(h, _)| *h == hop).map(|(_, k)| k),
+    }
+}
+
+/// What the certificate means for the law of the run.
+fn certify_verdict(
+    c: &vservo_safety::Certificate,
+    g: vservo_safety::Guarantee,
+    law: Law,
+) -> String {
+    use vservo_safety::Guarantee;
+    match g {
+        Guarantee::Theorem2 if c.certified() => format!(
+            "{}; the monitor holds ‖ψ‖ against R1 and R2",
+            g.describe(law)
+        ),
+        Guarantee::Theorem1 => match c.theorem1_rho() {
+            Some(rho) => format!(
+                "{}; ρ = {rho:.6}, and the monitor holds ‖ψ‖ against it",
+                g.describe(law)
+            ),
+            None => format!(
+                "{}, but its assumptions fail here: the monitor watches the raw feature error",
+                g.describe(law)
+            ),
+        },
+        Guarantee::Theorem2 => format!(
+            "{}, but the certificate fails here: the monitor watches the raw feature error",
+            g.describe(law)
+        ),
+        Guarantee::None => format!(
+            "{}: the certificate above does not apply to it, and the monitor watches the raw feature error",
+            g.describe(law)
+        ),
     }
 }
 

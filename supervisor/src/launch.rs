@@ -23,9 +23,9 @@ use vservo_shm_types::{
 };
 
 use crate::metrics::Metrics;
-use crate::monitor::Monitor;
 use crate::record::{ImageOptions, Record, Recorder};
 use crate::trace::{Digest, Trace};
+use vservo_safety::Monitor;
 use vservo_shm_types::SupervisorStatus;
 
 /// Everything `vservo run` was asked for.
@@ -350,8 +350,12 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     };
     let command_out = Outbox::<Cmd>::open(&node, &names.command)?;
     let status_out = Outbox::<SupervisorStatus>::open(&node, &names.status)?;
-    let certificate = crate::certificate::certify(sc);
-    let mut monitor = Monitor::new(sc, &certificate);
+    let certificate = vservo_safety::certify(sc);
+    let law = match opts.law.as_deref() {
+        Some(l) => vservo_model::Law::parse(l).ok_or_else(|| anyhow!("unknown law `{l}`"))?,
+        None => sc.controller.law,
+    };
+    let mut monitor = Monitor::new(sc, &certificate, law);
 
     let dir = RunDir::create(&opts.instance)?;
     let run_dir = dir.0.as_path();
@@ -780,7 +784,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                     ));
                     if s.role != ROLE_PLANT
                         && monitor
-                            .external_fault(next as f64 * dt, crate::monitor::Reason::StageDead)
+                            .external_fault(next as f64 * dt, vservo_safety::Reason::StageDead)
                     {
                         send_cmd(CMD_HOLD, 1, &mut recorder)?;
                     }
@@ -838,7 +842,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                     detail: detail.clone(),
                 });
             }
-            if monitor.external_fault(next as f64 * dt, crate::monitor::Reason::StageDead) {
+            if monitor.external_fault(next as f64 * dt, vservo_safety::Reason::StageDead) {
                 send_cmd(CMD_HOLD, 1, &mut recorder)?;
             }
             outcome_error = Some(detail);

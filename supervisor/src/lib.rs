@@ -6,11 +6,9 @@
 //! arguments), 3 the run ended in a safe hold (fault), 1 anything else.
 
 pub mod bench;
-pub mod certificate;
 pub mod cli;
 pub mod launch;
 pub mod metrics;
-pub mod monitor;
 pub mod plot;
 pub mod record;
 pub mod sim;

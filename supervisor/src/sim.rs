@@ -10,10 +10,10 @@ use vservo_plant::Plant;
 use vservo_shm_types::{CameraFrame, Features, GroundTruth, PlantState, Torque, monotonic_ns};
 use vservo_vision::Vision;
 
-use crate::certificate::Certificate;
 use crate::metrics::Metrics;
-use crate::monitor::Monitor;
 use crate::trace::{Digest, Trace};
+use vservo_safety::Certificate;
+use vservo_safety::Monitor;
 
 /// Result of an in-process run.
 pub struct SimResult {
@@ -78,8 +78,8 @@ impl InProcess {
             info,
             digest: Digest::default(),
             monitor: monitor.then(|| {
-                let cert = crate::certificate::certify(sc);
-                let m = Monitor::new(sc, &cert);
+                let cert = vservo_safety::certify(sc);
+                let m = Monitor::new(sc, &cert, info.law);
                 (cert, m)
             }),
             frame: Box::new_uninit(),

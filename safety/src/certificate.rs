@@ -73,6 +73,8 @@ pub struct Certificate {
     pub r1: Option<f64>,
     /// R2 (Theorem 2), only when certified.
     pub r2: Option<f64>,
+    /// Whether Theorem 1 gives ρ (every check but condition (11) passes).
+    pub theorem1: bool,
     /// Failed assumptions and checks, as sentences.
     pub failed: Vec<String>,
 }
@@ -81,6 +83,11 @@ impl Certificate {
     /// Whether Theorem 2 gives R1 and R2 for this scenario.
     pub fn certified(&self) -> bool {
         self.failed.is_empty() && self.r1.is_some()
+    }
+
+    /// ρ, when Theorem 1 gives it.
+    pub fn theorem1_rho(&self) -> Option<f64> {
+        self.rho.filter(|_| self.theorem1)
     }
 
     /// The JSON form (`vservo certify --json`).
@@ -114,6 +121,7 @@ impl Certificate {
             "r1": self.r1,
             "r2": self.r2,
             "certified": self.certified(),
+            "theorem1": self.theorem1,
             "failed": self.failed,
         })
     }
@@ -389,6 +397,19 @@ fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
     e
 }
 
+/// Theorem 1's region of attraction and what it rests on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// γ = ς² / (ς² + σ_Rm²).
+    pub gamma: f64,
+    /// P_o, the stabilizing solution of Riccati (9).
+    pub p_o: Matrix2<f64>,
+    /// β̃ = β / sqrt(P_o[2,2]).
+    pub beta_tilde: f64,
+    /// ρ = σ_m² β̃ / ν.
+    pub rho: f64,
+}
+
 /// The Lyapunov balls of Theorem 2 and what they rest on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Balls {
@@ -402,7 +423,7 @@ pub struct Balls {
     pub r2: f64,
 }
 
-/// Which step of Theorem 2 fails for a set of extremes.
+/// Which step of Theorem 1 or 2 fails for a set of extremes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unbounded {
     /// ‖t‖∞ ≥ 1/γ.
@@ -411,7 +432,7 @@ pub enum Unbounded {
     Riccati,
     /// An eigenvalue of P_o is not above 1 (Lemma 5).
     Lemma5,
-    /// Condition (11) fails.
+    /// Condition (11) fails (Theorem 2 only).
     Cond11,
 }
 
@@ -427,10 +448,10 @@ impl Unbounded {
     }
 }
 
-/// R1 and R2 from the inputs, ‖t‖∞ and the extremes, or the step that fails.
-/// The numbers of [`certify_with`], without its messages and without
-/// allocating: the monitor calls it again when it widens the extremes.
-pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounded> {
+/// ρ of Theorem 1 from the inputs, ‖t‖∞ and the extremes, or the step that
+/// fails. Allocation-free: the monitor calls it again when it widens the
+/// extremes.
+pub fn region(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Region, Unbounded> {
     let vs2 = inputs.varsigma * inputs.varsigma;
     let gamma = vs2 / (vs2 + e.sigma_rm * e.sigma_rm);
     if hinf * gamma >= 1.0 {
@@ -441,6 +462,24 @@ pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounde
         return Err(Unbounded::Lemma5);
     }
     let bt = inputs.beta / p[(1, 1)].sqrt();
+    Ok(Region {
+        gamma,
+        p_o: p,
+        beta_tilde: bt,
+        rho: e.sigma_m * e.sigma_m * bt / e.nu,
+    })
+}
+
+/// R1 and R2 from the inputs, ‖t‖∞ and the extremes, or the step that fails.
+/// The numbers of [`certify_with`], without its messages and without
+/// allocating: the monitor calls it again when it widens the extremes.
+pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounded> {
+    let Region {
+        gamma,
+        p_o,
+        beta_tilde: bt,
+        ..
+    } = region(inputs, hinf, e)?;
     let sm = e.sigma_m;
     let threshold = 2.0 / sm * (e.nu * e.sigma_tm * e.chi_m).sqrt();
     if bt <= threshold {
@@ -450,7 +489,7 @@ pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounde
     let r2 = (sm * sm * bt + sm * disc.max(0.0).sqrt()) / (2.0 * e.nu);
     Ok(Balls {
         gamma,
-        p_o: p,
+        p_o,
         r2,
         // Same root as the minus sign, without the cancellation.
         r1: sm * sm * e.sigma_tm * e.chi_m / (e.nu * r2),
@@ -527,6 +566,8 @@ pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate
             None => failed.push("Riccati (9) has no stabilizing solution (its Hamiltonian has imaginary-axis eigenvalues)".into()),
         }
     }
+    // Theorem 1 needs everything checked so far; condition (11) is Theorem 2's alone.
+    let theorem1 = failed.is_empty() && rho.is_some();
     let disc_term = 4.0 * e.nu * e.sigma_tm * e.chi_m;
     let cond11_threshold = 2.0 / e.sigma_m * (e.nu * e.sigma_tm * e.chi_m).sqrt();
     let (mut r1, mut r2) = (None, None);
@@ -562,6 +603,7 @@ pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate
         cond11_threshold,
         r1,
         r2,
+        theorem1,
         failed,
     }
 }

@@ -1,19 +1,21 @@
 //! The online Lyapunov-ball monitor (SPEC §4, §6): ‖ψ‖ every step against
-//! the certificate's R1 and R2, the bounds of Assumptions 3–5 checked on the
-//! real state, and the ok / warn / fault state machine that commands the
-//! safe hold. Without a certificate it watches the raw feature error and says
-//! so. No allocation per step.
+//! what the law's guarantee gives — R1 and R2 of Theorem 2 for law (5), ρ of
+//! Theorem 1 for law (4) — the bounds of Assumptions 3–5 checked on the real
+//! state, and the ok / warn / fault state machine that commands the safe
+//! hold. Without a certificate, or for a law no theorem covers, it watches
+//! the raw feature error and says so. No allocation per step.
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use serde_json::{Value, json};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
-use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
+use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus};
 
 use crate::certificate::{
-    Balls, Certificate, Extremes, Inputs, Unbounded, at_pose, balls, psi_norm,
+    Balls, Certificate, Extremes, Inputs, Region, Unbounded, at_pose, balls, psi_norm, region,
 };
+use crate::guarantee::Guarantee;
 
 /// Monitor states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,6 +68,8 @@ pub enum Reason {
     /// The run went so far beyond the certified extremes that, widened,
     /// they no longer give a bound.
     EnvelopeLost = 8,
+    /// ‖ψ‖ ≥ ρ: outside Theorem 1's region of attraction.
+    PsiAboveRho = 9,
 }
 
 impl Reason {
@@ -81,8 +85,9 @@ impl Reason {
             Reason::FeatureErrorFault => "feature error above the fault threshold",
             Reason::StageDead => "a stage died",
             Reason::EnvelopeLost => {
-                "the run left the certified envelope: with its extremes widened, Theorem 2 gives no bound"
+                "the run left the certified envelope: with its extremes widened, the theorem gives no bound"
             }
+            Reason::PsiAboveRho => "‖ψ‖ ≥ ρ: outside the region of attraction of Theorem 1",
         }
     }
 }
@@ -104,7 +109,9 @@ const MAX_WIDENINGS: usize = 64;
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
     p_o: Matrix2<f64>,
+    /// R1 (Theorem 2; NaN under Theorem 1).
     r1: f64,
+    /// R2 (Theorem 2), or ρ (Theorem 1): leaving it is a fault.
     r2: f64,
     gamma: f64,
     nu: f64,
@@ -114,6 +121,19 @@ struct Bounds {
 }
 
 impl Bounds {
+    fn from_region(r: &Region, e: &Extremes) -> Self {
+        Bounds {
+            p_o: r.p_o,
+            r1: f64::NAN,
+            r2: r.rho,
+            gamma: r.gamma,
+            nu: e.nu,
+            sigma_m: e.sigma_m,
+            sigma_tm: e.sigma_tm,
+            chi_m: e.chi_m,
+        }
+    }
+
     fn from_balls(b: &Balls, e: &Extremes) -> Self {
         Bounds {
             p_o: b.p_o,
@@ -176,6 +196,8 @@ pub struct Verdict {
 
 /// The monitor.
 pub struct Monitor {
+    law: Law,
+    guarantee: Guarantee,
     bounds: Option<Bounds>,
     envelope: Option<Envelope>,
     widenings: Vec<Widening>,
@@ -214,18 +236,31 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    /// A monitor for the scenario with its certificate.
-    pub fn new(sc: &Scenario, cert: &Certificate) -> Self {
-        let bounds = match (cert.certified(), cert.p_o, cert.r1, cert.r2) {
-            (true, Some(p_o), Some(r1), Some(r2)) => Some(Bounds {
+    /// A monitor for a run of `law` on the scenario with its certificate:
+    /// the law's [`Guarantee`] decides what ‖ψ‖ is held against.
+    pub fn new(sc: &Scenario, cert: &Certificate, law: Law) -> Self {
+        let guarantee = Guarantee::of(law);
+        let e = &cert.extremes;
+        let bounds = match (guarantee, cert.p_o) {
+            (Guarantee::Theorem2, Some(p_o)) if cert.certified() => Some(Bounds {
                 p_o,
-                r1,
-                r2,
+                r1: cert.r1.unwrap_or(f64::NAN),
+                r2: cert.r2.unwrap_or(f64::NAN),
                 gamma: cert.gamma,
-                nu: cert.extremes.nu,
-                sigma_m: cert.extremes.sigma_m,
-                sigma_tm: cert.extremes.sigma_tm,
-                chi_m: cert.extremes.chi_m,
+                nu: e.nu,
+                sigma_m: e.sigma_m,
+                sigma_tm: e.sigma_tm,
+                chi_m: e.chi_m,
+            }),
+            (Guarantee::Theorem1, Some(p_o)) => cert.theorem1_rho().map(|rho| Bounds {
+                p_o,
+                r1: f64::NAN,
+                r2: rho,
+                gamma: cert.gamma,
+                nu: e.nu,
+                sigma_m: e.sigma_m,
+                sigma_tm: e.sigma_tm,
+                chi_m: e.chi_m,
             }),
             _ => None,
         };
@@ -241,6 +276,8 @@ impl Monitor {
         let dt = sc.dt();
         let tau = sc.controller.rate_filter_tau;
         Self {
+            law,
+            guarantee,
             bounds,
             envelope,
             widenings: Vec::with_capacity(MAX_WIDENINGS),
@@ -370,7 +407,14 @@ impl Monitor {
                 self.psi_first.get_or_insert(psi);
                 self.psi_max = self.psi_max.max(psi);
                 self.psi_last = psi;
-                if psi >= b.r2 {
+                if self.guarantee == Guarantee::Theorem1 {
+                    if psi >= b.r2 {
+                        self.left_r2 = true;
+                        self.set_state(t, State::Fault, Reason::PsiAboveRho);
+                    } else {
+                        self.set_state(t, State::Ok, Reason::Nominal);
+                    }
+                } else if psi >= b.r2 {
                     self.left_r2 = true;
                     self.set_state(t, State::Fault, Reason::PsiAboveR2);
                 } else if psi >= b.r1 {
@@ -463,16 +507,17 @@ impl Monitor {
             return;
         }
         self.widened += 1;
-        match balls(&env.inputs, env.hinf, &env.extremes) {
-            Ok(b) => {
-                self.bounds = Some(Bounds::from_balls(&b, &env.extremes));
+        let bounds = match self.guarantee {
+            Guarantee::Theorem1 => region(&env.inputs, env.hinf, &env.extremes)
+                .map(|r| (Bounds::from_region(&r, &env.extremes), f64::NAN, r.rho)),
+            _ => balls(&env.inputs, env.hinf, &env.extremes)
+                .map(|b| (Bounds::from_balls(&b, &env.extremes), b.r1, b.r2)),
+        };
+        match bounds {
+            Ok((b, r1, r2)) => {
+                self.bounds = Some(b);
                 if self.widenings.len() < MAX_WIDENINGS {
-                    self.widenings.push(Widening {
-                        t,
-                        which,
-                        r1: b.r1,
-                        r2: b.r2,
-                    });
+                    self.widenings.push(Widening { t, which, r1, r2 });
                 }
             }
             Err(u) => {
@@ -530,10 +575,13 @@ impl Monitor {
 
     /// Report sections `psi` and `monitor`.
     pub fn to_json(&self) -> (Value, Value) {
-        let (r1, r2) = self
-            .bounds
-            .map_or((None, None), |b| (Some(b.r1), Some(b.r2)));
+        let theorem1 = self.guarantee == Guarantee::Theorem1;
+        let (r1, r2) = match self.bounds {
+            Some(b) if !theorem1 => (Some(b.r1), Some(b.r2)),
+            _ => (None, None),
+        };
         let psi = if let Some(env) = &self.envelope {
+            let nominal = |r: f64| (!theorem1).then_some(r);
             json!({
                 "max": self.psi_max,
                 "initial": self.psi_first,
@@ -541,13 +589,23 @@ impl Monitor {
                 "entered_r1_s": self.inside_r1_since,
                 "r1": r1,
                 "r2": r2,
-                "r1_nominal": env.nominal_r.0,
-                "r2_nominal": env.nominal_r.1,
+                "rho": self.bounds.filter(|_| theorem1).map(|b| b.r2),
+                "r1_nominal": nominal(env.nominal_r.0),
+                "r2_nominal": nominal(env.nominal_r.1),
+                "rho_nominal": theorem1.then_some(env.nominal_r.1),
                 "left_r2": self.left_r2,
             })
         } else {
+            let note = match self.guarantee {
+                Guarantee::None => format!(
+                    "{}: ‖ψ‖ has no bound to be held against",
+                    self.guarantee.describe(self.law)
+                ),
+                _ => "no certificate for this scenario: ‖ψ‖ has no bound to be held against"
+                    .to_string(),
+            };
             json!({"max": null, "final": null, "entered_r1_s": null, "r1": null, "r2": null,
-                   "note": "no certificate for this scenario: ‖ψ‖ has no bound to be held against"})
+                   "note": note})
         };
         let v = &self.violations;
         let envelope = self.envelope.as_ref().map(|env| {
@@ -573,11 +631,22 @@ impl Monitor {
         });
         let monitor = json!({
             "envelope": envelope,
-            "watches": if self.bounds.is_some() { "lyapunov-ball" } else { "feature-error" },
-            "note": if self.bounds.is_some() {
-                "‖ψ‖ against R1 and R2 of Theorem 2".to_string()
-            } else {
-                format!("not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)")
+            "watches": match (self.bounds.is_some(), theorem1) {
+                (true, false) => "lyapunov-ball",
+                (true, true) => "region-of-attraction",
+                (false, _) => "feature-error",
+            },
+            "law": self.law.name(),
+            "guarantee": self.guarantee.name(),
+            "guarantee_note": self.guarantee.describe(self.law),
+            "note": match (self.bounds.is_some(), theorem1) {
+                (true, false) => "‖ψ‖ against R1 and R2 of Theorem 2".to_string(),
+                (true, true) => "‖ψ‖ against ρ of Theorem 1".to_string(),
+                (false, _) if self.guarantee == Guarantee::None => format!(
+                    "{}: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)",
+                    self.guarantee.describe(self.law)
+                ),
+                (false, _) => format!("not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)"),
             },
             "violations": {
                 "assumption3_delta": v.a3,
@@ -643,7 +712,7 @@ mod tests {
         let cert = certify(&sc);
         let (r1, r2) = (cert.r1.unwrap(), cert.r2.unwrap());
         let q0 = sc.master_trajectory().at(0.0).q;
-        let mut m = Monitor::new(&sc, &cert);
+        let mut m = Monitor::new(&sc, &cert, Law::Simplified);
         let (st, truth, f) = at(&sc, q0);
         m.step(0.0, &st, &truth, &f);
         assert_eq!(m.widened, 0, "the nominal pose is inside its own extremes");
@@ -670,7 +739,7 @@ mod tests {
     fn a_pose_that_leaves_no_bound_is_a_fault_and_a_hold() {
         let sc = Scenario::load("certified").unwrap();
         let cert = certify(&sc);
-        let mut m = Monitor::new(&sc, &cert);
+        let mut m = Monitor::new(&sc, &cert, Law::Simplified);
         // Nearly outstretched: σ_min(J_R) → 0, γ → 1 and ‖t‖∞ γ ≥ 1.
         let q = Vector2::new(0.0, 2f64.to_radians());
         let (st, truth, f) = at(&sc, q);

@@ -1,0 +1,14 @@
+//! The vservo safety core, plain code with no I/O: the stability certificate
+//! of Theorems 1 and 2 ([`certificate`]), which guarantee each law has
+//! ([`guarantee`]), the online monitor that holds a run against it
+//! ([`monitor`]), and the supervisor's per-step liveness verdicts
+//! ([`liveness`]). The supervisor process and `vservo sim` call the same code.
+
+pub mod certificate;
+pub mod guarantee;
+pub mod liveness;
+pub mod monitor;
+
+pub use certificate::{Certificate, certify};
+pub use guarantee::Guarantee;
+pub use monitor::{Monitor, Reason, State, Verdict};
