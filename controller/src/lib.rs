@@ -6,10 +6,10 @@
 //! [`Controller`] is a plain struct with no IPC: it pairs Features k with
 //! PlantState k, keeps the target-motion estimate ([`target`]) and the
 //! feature rate, bridges feature gaps, calls the law and saturates its torque.
-//! The `controller` process wraps it ([`node`]).
+//! The `controller` process of `vservo-runtime` wraps it.
 
 pub mod law;
-pub mod node;
+
 pub mod target;
 
 pub mod laws;

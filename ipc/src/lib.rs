@@ -650,26 +650,6 @@ pub fn sleep_until(deadline_ns: u64) {
     }
 }
 
-/// Fault injection at a stage's output: added latency and one NaN sample.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Injection {
-    /// Sleep this long before publishing (0: none).
-    pub delay: Duration,
-    /// Write NaN into the sample of this step.
-    pub nan_at: Option<u64>,
-}
-
-impl Injection {
-    /// Applies the delay (before publishing step `step`); true when this
-    /// step's sample must carry a NaN.
-    pub fn apply(&self, step: u64) -> bool {
-        if !self.delay.is_zero() {
-            std::thread::sleep(self.delay);
-        }
-        self.nan_at == Some(step)
-    }
-}
-
 /// Pins this process to one CPU; false when the kernel refused.
 pub fn pin_to_cpu(cpu: usize) -> bool {
     if cpu >= libc::CPU_SETSIZE as usize {
@@ -790,25 +770,6 @@ pub fn cpu_time_ns() -> u64 {
     unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) };
     let tv = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1000;
     tv(ru.ru_utime) + tv(ru.ru_stime)
-}
-
-/// How the loop is paced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// The plant waits for Torque k before step k + 1: deterministic.
-    Lockstep,
-    /// The plant ticks every period on an absolute schedule.
-    Realtime,
-}
-
-impl Mode {
-    /// Command-line and report name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        }
-    }
 }
 
 /// A stage's link to the supervisor: its hello/heartbeat outbox and the

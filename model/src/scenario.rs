@@ -453,6 +453,9 @@ pub struct FaultConfig {
     /// Write NaN into one sample: `HOP@STEP` with HOP state, features or
     /// torque (empty: none).
     pub inject_nan: String,
+    /// Freeze the camera: `N@STEP` repeats the capture of step STEP − 1 for
+    /// N steps from STEP on, as a stuck driver does (empty: none).
+    pub freeze_camera: String,
 }
 
 impl Default for FaultConfig {
@@ -465,6 +468,7 @@ impl Default for FaultConfig {
             delay_us: 0,
             delay_hop: Hop::Features,
             inject_nan: String::new(),
+            freeze_camera: String::new(),
         }
     }
 }
@@ -501,6 +505,12 @@ impl FaultConfig {
     pub fn nan_injection(&self) -> Option<(Hop, u64)> {
         let (h, k) = self.inject_nan.split_once('@')?;
         Some((Hop::parse(h)?, k.parse().ok()?))
+    }
+
+    /// The camera freeze, parsed: (steps, first frozen step).
+    pub fn camera_freeze(&self) -> Option<(u64, u64)> {
+        let (n, k) = self.freeze_camera.split_once('@')?;
+        Some((n.parse().ok()?, k.parse().ok()?))
     }
 }
 
@@ -811,6 +821,20 @@ impl Scenario {
                     f.inject_nan
                 ),
             );
+        }
+        if !f.freeze_camera.is_empty() {
+            match f.camera_freeze() {
+                Some((n, k)) if n > 0 && k > 0 => {}
+                _ => {
+                    return err(
+                        "faults.freeze_camera",
+                        format!(
+                            "expected N@STEP with N ≥ 1 frozen steps from step STEP ≥ 1 (the capture of STEP − 1 is repeated), got `{}`",
+                            f.freeze_camera
+                        ),
+                    );
+                }
+            }
         }
         if f.delay_us > 1_000_000 {
             return err(

@@ -2,11 +2,9 @@
 //! moves the MASTER along its trajectory and renders the camera image.
 //!
 //! [`Plant`] is a plain struct with no IPC: `vservo sim` calls it directly,
-//! the `plant` process wraps it in an iceoryx2 shell ([`node`]).
+//! and the `plant` process of `vservo-runtime` wraps it.
 
 mod render;
-
-pub mod node;
 
 use std::mem::MaybeUninit;
 
@@ -39,26 +37,6 @@ pub struct Plant {
     rejected_torques: u64,
     master: JointMotion,
     motion: TargetMotion,
-    drops: DropPattern,
-}
-
-/// Which frames are dropped at the camera → vision boundary: a seeded random
-/// fraction and periodic bursts.
-#[derive(Debug, Clone)]
-struct DropPattern {
-    p: f64,
-    burst: u64,
-    every: u64,
-    rng: SplitMix64,
-}
-
-impl DropPattern {
-    fn dropped(&mut self, k: u64) -> bool {
-        // The draw happens every frame so the pattern does not depend on p.
-        let r = self.rng.uniform();
-        let burst = self.burst > 0 && k >= self.every && k % self.every < self.burst;
-        burst || r < self.p
-    }
 }
 
 impl Plant {
@@ -100,12 +78,6 @@ impl Plant {
             rejected_torques: 0,
             motion: target.motion(&master),
             master,
-            drops: DropPattern {
-                p: sc.faults.drop_frames,
-                burst: sc.faults.drop_burst,
-                every: sc.faults.drop_every.max(1),
-                rng: SplitMix64(sc.faults.seed ^ 0x005E_ED0F_D50F),
-            },
         }
     }
 
@@ -194,16 +166,8 @@ impl Plant {
         self.renderer.prepare(frame)
     }
 
-    /// Draws the target as seen from the current state into a prepared frame,
-    /// or marks it dropped (fault injection): then vision gets no pixels.
+    /// Draws the target as seen from the current state into a prepared frame.
     pub fn draw_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
-        if self.drops.dropped(self.step) {
-            frame.step = self.step;
-            frame.t_pub_ns = t_pub_ns;
-            frame.dropped = 1;
-            self.frame_dropped = true;
-            return;
-        }
         self.frame_dropped = false;
         let tip = self.arm.tip(&self.state.q);
         let phi = self.state.q[0] + self.state.q[1];
@@ -213,6 +177,30 @@ impl Plant {
         let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
         let dots = [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])];
         self.renderer.draw(frame, self.step, t_pub_ns, &dots);
+    }
+
+    /// Marks the frame of the current step dropped at the camera → vision
+    /// boundary (fault injection): vision gets no pixels, and the ground
+    /// truth says so.
+    pub fn drop_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
+        frame.step = self.step;
+        frame.capture_step = self.step;
+        frame.t_pub_ns = t_pub_ns;
+        frame.dropped = 1;
+        self.frame_dropped = true;
+    }
+
+    /// Publishes an earlier capture again as the frame of the current step,
+    /// pixels and capture step unchanged: what a stuck camera driver does.
+    pub fn repeat_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame, held: &CameraFrame) {
+        self.frame_dropped = false;
+        frame.pixels.copy_from_slice(&held.pixels);
+        frame.width = held.width;
+        frame.height = held.height;
+        frame.dropped = 0;
+        frame.capture_step = held.capture_step;
+        frame.step = self.step;
+        frame.t_pub_ns = t_pub_ns;
     }
 
     /// Integrates from step k to k + 1 with `torque` held over the step

@@ -113,6 +113,7 @@ impl Renderer {
         unsafe {
             (&raw mut (*ptr).step).write(0);
             (&raw mut (*ptr).t_pub_ns).write(0);
+            (&raw mut (*ptr).capture_step).write(0);
             (&raw mut (*ptr).width).write(self.p.width as u32);
             (&raw mut (*ptr).height).write(self.p.height as u32);
             (&raw mut (*ptr).dropped).write(0);
@@ -143,6 +144,7 @@ impl Renderer {
         dots: &[(f64, f64); 2],
     ) {
         frame.step = step;
+        frame.capture_step = step;
         frame.t_pub_ns = t_pub_ns;
         for &(u, v) in dots {
             self.draw_dot(&mut frame.pixels, u, v);

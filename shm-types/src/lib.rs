@@ -10,7 +10,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Largest image the wire carries: 640 × 480, 8-bit grey.
 pub const FRAME_WIDTH: usize = 640;
@@ -84,12 +84,16 @@ pub struct GroundTruth {
 /// loaned sample.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("vservo::CameraFrame::v1")]
+#[type_name("vservo::CameraFrame::v2")]
 pub struct CameraFrame {
-    /// Step number k.
+    /// Step number k at which the frame was published.
     pub step: u64,
     /// Monotonic time the plant published step k (ns).
     pub t_pub_ns: u64,
+    /// Step whose image the pixels show: `step` for a fresh frame, older
+    /// when the camera repeats a capture (a stuck driver). Vision treats a
+    /// capture it has already seen as no measurement.
+    pub capture_step: u64,
     /// Image width in use (px, ≤ [`FRAME_WIDTH`]).
     pub width: u32,
     /// Image height in use (px, ≤ [`FRAME_HEIGHT`]).
@@ -296,7 +300,7 @@ mod tests {
     fn sizes_and_alignments_are_the_contract() {
         assert_eq!(size_of::<PlantState>(), 104);
         assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2) + 8);
-        assert_eq!(size_of::<CameraFrame>(), 32 + FRAME_BYTES);
+        assert_eq!(size_of::<CameraFrame>(), 40 + FRAME_BYTES);
         assert_eq!(size_of::<Features>(), 80);
         assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
@@ -327,8 +331,13 @@ mod tests {
             ]
         };
         for n in names {
-            assert!(n.starts_with("vservo::") && n.ends_with("::v1"), "{n}");
+            let version = n.rsplit_once("::v").map(|(_, v)| v);
+            assert!(
+                n.starts_with("vservo::") && version.is_some_and(|v| v.parse::<u32>().is_ok()),
+                "{n}"
+            );
         }
+        assert!(names[1].ends_with("::v2"), "CameraFrame carries its capture step");
     }
 
     #[test]

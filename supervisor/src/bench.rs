@@ -12,8 +12,9 @@ use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::ZeroCopySend;
 use serde_json::{Value, json};
-use vservo_ipc::{Depth, Inbox, Mode, Outbox};
+use vservo_ipc::{Depth, Inbox, Outbox};
 use vservo_model::Scenario;
+use vservo_runtime::Mode;
 use vservo_shm_types::{CameraFrame, FRAME_BYTES, monotonic_ns};
 
 use crate::launch::{self, RunOptions, percentiles_us};
@@ -368,7 +369,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     // 1. The compute floor.
     let mut sc = Scenario::load("paper")?;
     sc.master.maneuver_time = t_loop;
-    let inproc = crate::sim::run(&sc, Some(vservo_model::Law::Full), false, false);
+    let inproc = vservo_runtime::inprocess::run(&sc, Some(vservo_model::Law::Full), false, false);
     // 2. The four-process iceoryx2 loop, lockstep.
     let pid = std::process::id();
     let lock = launch::run(

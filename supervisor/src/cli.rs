@@ -9,7 +9,8 @@ use serde_json::{Value, json};
 use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario, ScenarioError};
 
-use crate::{launch, plot, record, sim, sweep};
+use crate::{launch, plot, record, sweep};
+use vservo_runtime::inprocess as sim;
 
 /// Exit code: the run completed.
 pub const EXIT_OK: i32 = 0;
@@ -90,6 +91,10 @@ struct ScenarioArgs {
     /// Write NaN into one sample: HOP@STEP, HOP = state, features or torque.
     #[arg(long, value_name = "HOP@STEP")]
     inject_nan: Option<String>,
+    /// Freeze the camera for N steps from STEP on: it repeats the capture
+    /// of step STEP − 1 (same pixels, same capture step), as a stuck driver does.
+    #[arg(long, value_name = "N@STEP")]
+    freeze_camera: Option<String>,
 }
 
 impl ScenarioArgs {
@@ -110,6 +115,7 @@ impl ScenarioArgs {
         push("--delay-us", self.delay_us.map(|v| v.to_string()));
         push("--delay-hop", self.delay_hop.clone());
         push("--inject-nan", self.inject_nan.clone());
+        push("--freeze-camera", self.freeze_camera.clone());
         a
     }
 
@@ -152,6 +158,9 @@ impl ScenarioArgs {
         }
         if let Some(n) = &self.inject_nan {
             sc.faults.inject_nan = n.clone();
+        }
+        if let Some(f) = &self.freeze_camera {
+            sc.faults.freeze_camera = f.clone();
         }
         sc.validate().map_err(|(key, message)| {
             BadInput(format!("{key} (from the command line): {message}"))
@@ -511,16 +520,14 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         }
         Command::Plant(a) => {
             let sc = stage_start(&a)?;
-            let opts = vservo_plant::node::PlantOptions {
+            let opts = vservo_runtime::stage::plant::PlantOptions {
                 names: vservo_shm_types::ServiceNames::new(&a.instance),
                 mode: parse_mode(&a.mode)?,
                 parent: a.parent,
                 timer_slack_ns: a.timer_slack_ns,
                 spin: std::time::Duration::from_micros(a.spin_us),
-                camera_fault: injection(&sc, Hop::Camera),
-                state_nan_at: injection(&sc, Hop::State).nan_at,
             };
-            let exit = vservo_plant::node::run(&sc, &opts)?;
+            let exit = vservo_runtime::stage::plant::run(&sc, &opts)?;
             tracing::info!(
                 last_step = exit.last_step,
                 misses = exit.deadline_misses,
@@ -530,27 +537,25 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         }
         Command::Vision(a) => {
             let sc = stage_start(&a)?;
-            vservo_vision::node::run(
+            vservo_runtime::stage::vision::run(
                 &sc,
                 &vservo_shm_types::ServiceNames::new(&a.instance),
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
                 parse_mode(&a.mode)?,
-                injection(&sc, Hop::Features),
             )?;
             Ok(EXIT_OK)
         }
         Command::Controller(a) => {
             let sc = stage_start(&a)?;
             let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-            vservo_controller::node::run(
+            vservo_runtime::stage::controller::run(
                 &sc,
                 law,
                 &vservo_shm_types::ServiceNames::new(&a.instance),
                 a.parent,
                 std::time::Duration::from_micros(a.spin_us),
                 parse_mode(&a.mode)?,
-                injection(&sc, Hop::Torque),
             )?;
             Ok(EXIT_OK)
         }
@@ -676,19 +681,6 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
     }
 }
 
-/// The scenario's fault injection at the output of the stage that publishes `hop`.
-fn injection(sc: &Scenario, hop: Hop) -> vservo_ipc::Injection {
-    let f = &sc.faults;
-    vservo_ipc::Injection {
-        delay: if f.delay_hop == hop {
-            std::time::Duration::from_micros(f.delay_us)
-        } else {
-            std::time::Duration::ZERO
-        },
-        nan_at: f.nan_injection().filter(|(h, _)| *h == hop).map(|(_, k)| k),
-    }
-}
-
 /// What the certificate means for the law of the run.
 fn certify_verdict(
     c: &vservo_safety::Certificate,
@@ -722,12 +714,9 @@ fn certify_verdict(
     }
 }
 
-fn parse_mode(s: &str) -> Result<vservo_ipc::Mode> {
-    match s {
-        "lockstep" => Ok(vservo_ipc::Mode::Lockstep),
-        "realtime" => Ok(vservo_ipc::Mode::Realtime),
-        _ => Err(BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into()),
-    }
+fn parse_mode(s: &str) -> Result<vservo_runtime::Mode> {
+    vservo_runtime::Mode::parse(s)
+        .ok_or_else(|| BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into())
 }
 
 fn stage_start(a: &StageArgs) -> Result<Scenario> {
@@ -844,7 +833,7 @@ fn cmd_run(
     Ok(out.code)
 }
 
-fn plot_trace(p: &Path, sc: &Scenario, law: &str, tr: &crate::trace::Trace) -> Result<()> {
+fn plot_trace(p: &Path, sc: &Scenario, law: &str, tr: &vservo_runtime::trace::Trace) -> Result<()> {
     let series = |v: &[f64], scale: f64| -> Vec<(f64, f64)> {
         tr.t.iter().zip(v).map(|(&t, &e)| (t, e * scale)).collect()
     };

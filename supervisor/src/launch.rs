@@ -14,18 +14,19 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use serde_json::{Value, json};
-use vservo_ipc::{Depth, Inbox, Mode, Outbox};
+use vservo_ipc::{Depth, Inbox, Outbox};
 use vservo_model::Scenario;
+use vservo_runtime::Mode;
 use vservo_shm_types::{
     CMD_HOLD, CMD_RELEASE, CMD_RESYNC, CMD_START, CMD_STOP, CameraFrame, Command as Cmd, Features,
     GroundTruth, HELLO_READY, Hello, PROTOCOL_VERSION, PlantState, ROLE_CONTROLLER, ROLE_PLANT,
     ROLE_VISION, ServiceNames, Torque, monotonic_ns,
 };
 
-use crate::metrics::Metrics;
 use crate::record::{ImageOptions, Record, Recorder};
-use crate::trace::{Digest, Trace};
-use vservo_safety::Monitor;
+use vservo_runtime::Observer;
+use vservo_runtime::metrics::Metrics;
+use vservo_runtime::trace::Trace;
 use vservo_shm_types::SupervisorStatus;
 
 /// Everything `vservo run` was asked for.
@@ -350,12 +351,11 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     };
     let command_out = Outbox::<Cmd>::open(&node, &names.command)?;
     let status_out = Outbox::<SupervisorStatus>::open(&node, &names.status)?;
-    let certificate = vservo_safety::certify(sc);
     let law = match opts.law.as_deref() {
         Some(l) => vservo_model::Law::parse(l).ok_or_else(|| anyhow!("unknown law `{l}`"))?,
         None => sc.controller.law,
     };
-    let mut monitor = Monitor::new(sc, &certificate, law);
+    let mut observer = Observer::new(sc, law, opts.keep_trace, true);
 
     let dir = RunDir::create(&opts.instance)?;
     let run_dir = dir.0.as_path();
@@ -458,11 +458,6 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let info = controller.info();
     let steps = sc.steps();
     let dt = sc.dt();
-    let mut metrics = Metrics::new(controller.desired(), info.feature_set.len(), 1.0, sc.dt());
-    let mut trace = opts
-        .keep_trace
-        .then(|| Trace::with_capacity(steps as usize + 1));
-    let mut digest = Digest::default();
     let mut lat = Latency {
         loop_: hist(),
         torque_out: hist(),
@@ -613,10 +608,10 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                 }
             };
             let t = next as f64 * dt;
-            metrics.rejected_torques = state.rejected_torques;
-            metrics.record(t, &truth, &features, &torque);
-            digest.add(&state, &torque);
-            let verdict = monitor.step(t, &state, &truth, &features);
+            let verdict = observer
+                .observe(&state, &truth, &features, &torque)
+                .expect("the supervisor always monitors");
+            let monitor = observer.monitor().expect("monitored");
             status_out.send_quiet(&verdict.status)?;
             if let Some(r) = recorder.as_mut() {
                 r.push(Record::Status(verdict.status));
@@ -633,11 +628,6 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                     });
                 }
                 send_cmd(CMD_HOLD, verdict.status.reason, &mut recorder)?;
-            }
-            if let Some(tr) = trace.as_mut() {
-                tr.push(t, &state, &truth, &features, &torque, &metrics);
-                let st = &verdict.status;
-                tr.set_psi(st.psi, st.r1, st.r2);
             }
             if let Some(p) = prev_state
                 && state.torque_rx_ns != 0
@@ -783,7 +773,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                         tail(&s.stderr_path, 2000)
                     ));
                     if s.role != ROLE_PLANT
-                        && monitor
+                        && observer
+                            .monitor()
+                            .expect("monitored")
                             .external_fault(next as f64 * dt, vservo_safety::Reason::StageDead)
                     {
                         send_cmd(CMD_HOLD, 1, &mut recorder)?;
@@ -842,7 +834,11 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
                     detail: detail.clone(),
                 });
             }
-            if monitor.external_fault(next as f64 * dt, vservo_safety::Reason::StageDead) {
+            if observer
+                .monitor()
+                .expect("monitored")
+                .external_fault(next as f64 * dt, vservo_safety::Reason::StageDead)
+            {
                 send_cmd(CMD_HOLD, 1, &mut recorder)?;
             }
             outcome_error = Some(detail);
@@ -923,7 +919,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "steps_per_s": next as f64 / wall,
         "completed": completed,
         "interrupted": interrupted,
-        "trajectory_digest": digest.hex(),
+        "trajectory_digest": observer.digest.hex(),
         "processes": processes,
         "messages": counts,
         "latency_us": percentiles_us(&lat.loop_),
@@ -945,7 +941,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "restarts": restarts,
         "recording": recording,
     });
-    crate::cli::merge(&mut report, metrics.to_json());
+    crate::cli::merge(&mut report, observer.metrics.to_json());
+    let (certificate, monitor) = observer.monitor.as_ref().expect("monitored");
     let (psi, mon) = monitor.to_json();
     report["certificate"] = certificate.to_json();
     report["psi"] = psi;
@@ -967,8 +964,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     Ok(RunOutcome {
         report,
         code,
-        metrics,
-        trace,
+        metrics: observer.metrics,
+        trace: observer.trace,
     })
 }
 

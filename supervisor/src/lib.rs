@@ -8,9 +8,6 @@
 pub mod bench;
 pub mod cli;
 pub mod launch;
-pub mod metrics;
 pub mod plot;
 pub mod record;
-pub mod sim;
 pub mod sweep;
-pub mod trace;

@@ -10,7 +10,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
 use vservo_model::{Law, Scenario};
 
-use crate::{plot, sim};
+use crate::plot;
+use vservo_runtime::inprocess as sim;
 
 /// One grid point.
 #[derive(Debug, Clone)]

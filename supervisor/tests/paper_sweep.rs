@@ -38,7 +38,7 @@ fn task_ct_steady_error_is_a_eleventh_of_the_reach() {
     let mut sc = Scenario::load("paper").unwrap();
     sc.master.maneuver_time = 10.0;
     sc.run.settle_time = 3.0;
-    let r = vservo_supervisor::sim::run(&sc, Some(Law::TaskCt), false, false);
+    let r = vservo_runtime::inprocess::run(&sc, Some(Law::TaskCt), false, false);
     // At rest p̂(q) = 1.1 p(q) = p_d, so the error is |p_d| (1 − 1/1.1) = |p_d|/11.
     let arm = sc.arm();
     let q_end = sc.master_trajectory().at(1e9).q;

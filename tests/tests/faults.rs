@@ -376,3 +376,45 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     assert!(out.status.success());
     assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
 }
+
+#[test]
+fn a_frozen_camera_is_no_measurement_and_a_long_freeze_holds_the_arm() {
+    let dir = scratch("freeze");
+    // 20 repeated frames: vision publishes them as invalid, the controller
+    // holds over the gap, and one process and four agree to the bit.
+    let (code, v, err) = run(
+        &dir,
+        "freeze20",
+        &["--maneuver-time", "3", "--freeze-camera", "20@1000"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["invalid_features"], 20, "{}", v["invalid_features"]);
+    assert_eq!(v["frames_dropped"], 0);
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args([
+            "sim",
+            "--maneuver-time",
+            "3",
+            "--freeze-camera",
+            "20@1000",
+            "--report",
+        ])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = report(&sim);
+    assert_eq!(s["invalid_features"], 20);
+    assert_eq!(s["trajectory_digest"], v["trajectory_digest"]);
+    // Longer than the 50 ms feature-age limit: fault and safe hold.
+    let (code, v, err) = run(
+        &dir,
+        "freeze100",
+        &["--maneuver-time", "3", "--freeze-camera", "100@1000"],
+    );
+    assert_eq!(code, 3, "{err}");
+    let reason = v["monitor"]["fault"]["reason"].as_str().unwrap();
+    assert!(reason.contains("features lost"), "{reason}");
+    assert!(!v["monitor"]["hold"].is_null());
+}

@@ -3,11 +3,9 @@
 //! validity flag.
 //!
 //! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
-//! ([`node`]).
+//! (`vservo-runtime`'s `stage::vision`).
 
 mod extract;
-
-pub mod node;
 
 pub use extract::{Dot, ExtractParams, Extraction, Extractor};
 
@@ -17,6 +15,9 @@ use vservo_shm_types::{CameraFrame, Features};
 /// The vision core.
 pub struct Vision {
     extractor: Extractor,
+    /// Step and capture of the newest frame extracted: a later step that
+    /// shows no later capture is a repeat.
+    last: Option<(u64, u64)>,
     principal: (f64, f64),
     alpha_lambda: f64,
     segment_length: f64,
@@ -32,6 +33,7 @@ impl Vision {
                 window: sc.vision.track_window,
                 radius: sc.camera.dot_radius,
             }),
+            last: None,
             principal: cam.principal_point(),
             alpha_lambda: cam.alpha_lambda(),
             segment_length: sc.target.segment_length,
@@ -59,7 +61,10 @@ impl Vision {
         };
     }
 
-    /// Extracts the features of one frame into `out`.
+    /// Extracts the features of one frame into `out`. A dropped frame, or a
+    /// new step that repeats a capture already seen (a stuck camera), gives
+    /// invalid features: a stale image is not a new measurement. The same
+    /// step published again (a resync after a restart) is extracted again.
     pub fn step(&mut self, frame: &CameraFrame, t_vision_ns: u64, out: &mut Features) {
         *out = Features {
             step: frame.step,
@@ -70,6 +75,13 @@ impl Vision {
         if frame.dropped != 0 {
             return;
         }
+        if self
+            .last
+            .is_some_and(|(k, c)| frame.step > k && frame.capture_step <= c)
+        {
+            return;
+        }
+        self.last = Some((frame.step, frame.capture_step));
         let (w, h) = (frame.width as usize, frame.height as usize);
         let ex = self.extractor.extract(&frame.pixels[..w * h], w, h);
         out.blobs = ex.blobs;

@@ -1,17 +1,20 @@
-//! The vision process: the iceoryx2 shell around [`crate::Vision`]. It wakes
+//! The vision process: the iceoryx2 shell around [`Vision`]. It wakes
 //! on each frame notification, extracts features from the frame where it lies
 //! in shared memory, and publishes them.
 
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
 use vservo_model::Scenario;
+use vservo_model::scenario::Hop;
 use vservo_shm_types::{
     CameraFrame, Features, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
 };
+use vservo_vision::Vision;
 
-use crate::Vision;
+use crate::Mode;
+use crate::fault::FaultPlan;
 
 /// Runs vision until told to stop or orphaned; returns frames handled.
 /// `spin`: lockstep, how long to poll for the next frame before blocking;
@@ -22,8 +25,8 @@ pub fn run(
     parent: Option<u32>,
     spin: Duration,
     mode: Mode,
-    fault: vservo_ipc::Injection,
 ) -> Result<u64> {
+    let fault = FaultPlan::from_config(&sc.faults).output(Hop::Features);
     let node = vservo_ipc::node("vservo-vision")?;
     let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
     let frames = Inbox::<CameraFrame>::open(&node, &names.camera_frame, Depth::Stage)?;
@@ -50,9 +53,8 @@ pub fn run(
             drop(sample);
             f.t_frame_rx_ns = rx;
             f.t_vision_ns = monotonic_ns();
-            if fault.apply(f.step) {
-                f.points[0] = f64::NAN;
-            }
+            fault.delay();
+            fault.inject(f.step, &mut f);
             out.send(&f)?;
             handled += 1;
             link.beat(f.step, 0)?;

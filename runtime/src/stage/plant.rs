@@ -1,4 +1,4 @@
-//! The plant process: the iceoryx2 shell around [`crate::Plant`].
+//! The plant process: the iceoryx2 shell around [`Plant`].
 //!
 //! Each step it publishes PlantState k and GroundTruth k, renders frame k in
 //! place into a loaned shared-memory sample, then gets Torque k: in lockstep
@@ -9,14 +9,17 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
 use vservo_model::Scenario;
+use vservo_model::scenario::Hop;
+use vservo_plant::Plant;
 use vservo_shm_types::{
     CameraFrame, GroundTruth, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames, Torque,
     monotonic_ns,
 };
 
-use crate::Plant;
+use crate::Mode;
+use crate::fault::FaultPlan;
 
 /// How the plant process runs.
 #[derive(Debug, Clone)]
@@ -29,10 +32,6 @@ pub struct PlantOptions {
     pub parent: Option<u32>,
     /// Timer slack to request in realtime mode (ns).
     pub timer_slack_ns: u64,
-    /// Fault injection on the frames (delay) and on the state (NaN).
-    pub camera_fault: vservo_ipc::Injection,
-    /// NaN injection into PlantState.
-    pub state_nan_at: Option<u64>,
     /// Lockstep: how long to spin for Torque k before blocking. Realtime:
     /// how long before each tick to stop sleeping and poll the clock
     /// (0: plain absolute sleep).
@@ -60,6 +59,9 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let frame_out = Outbox::<CameraFrame>::open(&node, &n.camera_frame)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
     let mut plant = Plant::new(sc);
+    let plan = FaultPlan::from_config(&sc.faults);
+    let mut camera = plan.camera();
+    let state_fault = plan.output(Hop::State);
     let mut exit = PlantExit {
         last_step: 0,
         deadline_misses: 0,
@@ -86,7 +88,11 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // camera's exposure and read-out — and published with the state at
         // the tick (in realtime) or at once (lockstep).
         // SAFETY: `next` was prepared (every byte written) when it was loaned.
-        plant.draw_frame(0, unsafe { next.payload_mut().assume_init_mut() });
+        camera.produce(
+            &mut plant,
+            unsafe { next.payload_mut().assume_init_mut() },
+            0,
+        );
         let mut frame = next;
         if opts.mode == Mode::Realtime {
             vservo_ipc::sleep_until_precise(tick, opts.spin);
@@ -112,12 +118,10 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         }
         // SAFETY: render initialised the whole frame; only its time stamp changes.
         unsafe { frame.payload_mut().assume_init_mut().t_pub_ns = t_pub };
-        if opts.state_nan_at == Some(k) {
-            state.q[0] = f64::NAN;
-        }
+        state_fault.inject(k, &mut state);
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
-        opts.camera_fault.apply(k);
+        camera.delay();
         // SAFETY: the frame was fully rendered above.
         unsafe { frame_out.send_loaned(frame)? };
         // The next frame's background is written while vision and the

@@ -1,4 +1,4 @@
-//! The controller process: the iceoryx2 shell around [`crate::Controller`].
+//! The controller process: the iceoryx2 shell around [`Controller`].
 //! It wakes on Features k, pairs them with PlantState k (published before
 //! frame k, so already queued) and publishes Torque k. Ground truth is
 //! subscribed to only when the law or the scenario asks for `oracle`.
@@ -6,14 +6,17 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Mode, Outbox, StageLink};
+use vservo_controller::Controller;
+use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario};
 use vservo_shm_types::{
     Features, GroundTruth, HELLO_EXIT, PlantState, ROLE_CONTROLLER, ServiceNames, Torque,
     monotonic_ns,
 };
 
-use crate::Controller;
+use crate::Mode;
+use crate::fault::FaultPlan;
 
 const RING: usize = 64;
 
@@ -47,8 +50,8 @@ pub fn run(
     parent: Option<u32>,
     spin: Duration,
     mode: Mode,
-    fault: vservo_ipc::Injection,
 ) -> Result<u64> {
+    let fault = FaultPlan::from_config(&sc.faults).output(Hop::Torque);
     let node = vservo_ipc::node("vservo-controller")?;
     let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
     let mut controller = Controller::new(sc, law);
@@ -106,9 +109,8 @@ pub fn run(
             controller.step(&state, &f, truth, 0, &mut torque);
             torque.t_features_rx_ns = rx;
             torque.t_ctrl_ns = monotonic_ns();
-            if fault.apply(torque.step) {
-                torque.tau[0] = f64::NAN;
-            }
+            fault.delay();
+            fault.inject(torque.step, &mut torque);
             out.send(&torque)?;
             sent += 1;
             link.beat(f.step, 0)?;

@@ -5,7 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use vservo_model::{Law, Scenario};
-use vservo_supervisor::sim::InProcess;
+use vservo_runtime::InProcess;
 
 struct Counting;
 static ALLOCS: AtomicU64 = AtomicU64::new(0);

@@ -1,19 +1,23 @@
-//! `vservo sim`: the four stage cores called in order, each step, in one
-//! process — the reference the four-process loop must reproduce exactly.
+//! `vservo sim`: the three stage cores called in order, each step, in one
+//! process, with the same fault injection and the same per-step supervision
+//! as the four-process loop — the reference that loop must reproduce
+//! exactly.
 
 use std::mem::MaybeUninit;
 use std::time::Instant;
 
 use vservo_controller::{Controller, ControllerInfo};
-use vservo_model::{Law, Scenario};
+use vservo_model::scenario::{Hop, VisionMode};
+use vservo_model::{ImageModel, Law, Scenario};
 use vservo_plant::Plant;
+use vservo_safety::{Certificate, Monitor};
 use vservo_shm_types::{CameraFrame, Features, GroundTruth, PlantState, Torque, monotonic_ns};
 use vservo_vision::Vision;
 
+use crate::fault::{CameraHop, FaultPlan, OutputFaults};
 use crate::metrics::Metrics;
+use crate::observer::Observer;
 use crate::trace::{Digest, Trace};
-use vservo_safety::Certificate;
-use vservo_safety::Monitor;
 
 /// Result of an in-process run.
 pub struct SimResult {
@@ -33,6 +37,14 @@ pub struct SimResult {
     pub monitor: Option<(Certificate, Monitor)>,
 }
 
+/// The faults at each hop of one process.
+struct Hops {
+    camera: CameraHop,
+    state: OutputFaults,
+    features: OutputFaults,
+    torque: OutputFaults,
+}
+
 /// The whole loop in one process; [`InProcess::step`] runs one step.
 pub struct InProcess {
     /// Plant core.
@@ -43,64 +55,51 @@ pub struct InProcess {
     pub controller: Controller,
     /// What the controller uses.
     pub info: ControllerInfo,
-    /// Errors and counts so far.
-    pub metrics: Metrics,
-    /// Digest so far.
-    pub digest: Digest,
-    /// Series, when kept.
-    pub trace: Option<Trace>,
-    /// The certificate and its online monitor, when monitored.
-    pub monitor: Option<(Certificate, Monitor)>,
+    /// What the run learns from each step.
+    pub observer: Observer,
+    hops: Hops,
     frame: Box<MaybeUninit<CameraFrame>>,
     state: PlantState,
     truth: GroundTruth,
     features: Features,
     torque: Torque,
-    dt: f64,
     done: bool,
-    ideal: Option<vservo_model::ImageModel>,
-    nan: Option<(vservo_model::scenario::Hop, u64)>,
+    ideal: Option<ImageModel>,
 }
 
 impl InProcess {
     /// Stages at step 0; all buffers allocated here.
     pub fn new(sc: &Scenario, law: Option<Law>, keep_trace: bool, monitor: bool) -> Self {
-        let plant = Plant::new(sc);
         let controller = Controller::new(sc, law);
         let info = controller.info();
-        let steps = plant.steps();
+        let plan = FaultPlan::from_config(&sc.faults);
         Self {
-            metrics: Metrics::new(controller.desired(), info.feature_set.len(), 1.0, sc.dt()),
-            trace: keep_trace.then(|| Trace::with_capacity(steps as usize + 1)),
+            observer: Observer::new(sc, info.law, keep_trace, monitor),
             vision: Vision::new(sc),
-            plant,
+            plant: Plant::new(sc),
             controller,
             info,
-            digest: Digest::default(),
-            monitor: monitor.then(|| {
-                let cert = vservo_safety::certify(sc);
-                let m = Monitor::new(sc, &cert, info.law);
-                (cert, m)
-            }),
+            hops: Hops {
+                camera: plan.camera(),
+                state: plan.output(Hop::State),
+                features: plan.output(Hop::Features),
+                torque: plan.output(Hop::Torque),
+            },
             frame: Box::new_uninit(),
             state: PlantState::default(),
             truth: GroundTruth::default(),
             features: Features::default(),
             torque: Torque::default(),
-            dt: sc.dt(),
             done: false,
-            nan: sc.faults.nan_injection(),
-            ideal: (sc.vision.mode == vservo_model::scenario::VisionMode::Ideal).then(|| {
-                vservo_model::ImageModel {
-                    arm: sc.arm(),
-                    camera: sc.camera(),
-                }
+            ideal: (sc.vision.mode == VisionMode::Ideal).then(|| ImageModel {
+                arm: sc.arm(),
+                camera: sc.camera(),
             }),
         }
     }
 
-    /// Senses, renders, extracts, controls, records and integrates one step;
-    /// false once the last sample (step `steps`) has been handled.
+    /// Senses, renders, extracts, controls, observes and integrates one
+    /// step; false once the last sample (step `steps`) has been handled.
     pub fn step(&mut self) -> bool {
         if self.done {
             return false;
@@ -115,18 +114,14 @@ impl InProcess {
                 Vision::ideal(model, &self.state, &self.truth, &mut self.features);
             }
             None => {
-                let f = self.plant.render(t_pub, &mut self.frame);
+                let f = self.plant.prepare_frame(&mut self.frame);
+                self.hops.camera.produce(&mut self.plant, f, t_pub);
                 self.vision.step(f, monotonic_ns(), &mut self.features);
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
             }
         }
-        // The same NaN injection as the stage processes do at their outputs.
-        use vservo_model::scenario::Hop;
-        match self.nan {
-            Some((Hop::State, s)) if s == k => self.state.q[0] = f64::NAN,
-            Some((Hop::Features, s)) if s == k => self.features.points[0] = f64::NAN,
-            _ => {}
-        }
+        self.hops.state.inject(k, &mut self.state);
+        self.hops.features.inject(k, &mut self.features);
         let gt = self.info.needs_truth.then_some(&self.truth);
         self.controller.step(
             &self.state,
@@ -135,32 +130,13 @@ impl InProcess {
             monotonic_ns(),
             &mut self.torque,
         );
-        if matches!(self.nan, Some((Hop::Torque, s)) if s == k) {
-            self.torque.tau[0] = f64::NAN;
-        }
-        let t = k as f64 * self.dt;
-        self.metrics.rejected_torques = self.state.rejected_torques;
-        self.metrics
-            .record(t, &self.truth, &self.features, &self.torque);
-        self.digest.add(&self.state, &self.torque);
-        let mut psi = (f64::NAN, f64::NAN, f64::NAN);
-        if let Some((_, m)) = self.monitor.as_mut() {
-            let v = m.step(t, &self.state, &self.truth, &self.features);
-            psi = (v.status.psi, v.status.r1, v.status.r2);
-            if v.hold_now {
-                self.plant.engage_hold();
-            }
-        }
-        if let Some(tr) = self.trace.as_mut() {
-            tr.push(
-                t,
-                &self.state,
-                &self.truth,
-                &self.features,
-                &self.torque,
-                &self.metrics,
-            );
-            tr.set_psi(psi.0, psi.1, psi.2);
+        self.hops.torque.inject(k, &mut self.torque);
+        let verdict = self
+            .observer
+            .observe(&self.state, &self.truth, &self.features, &self.torque);
+        // The hold takes effect on the integration of this very step.
+        if verdict.is_some_and(|v| v.hold_now) {
+            self.plant.engage_hold();
         }
         if k < self.plant.steps() {
             self.plant.advance(&self.torque.tau, monotonic_ns());
@@ -179,12 +155,12 @@ pub fn run(sc: &Scenario, law: Option<Law>, keep_trace: bool, monitor: bool) -> 
     let secs = start.elapsed().as_secs_f64();
     let steps = lp.plant.steps();
     SimResult {
-        metrics: lp.metrics,
+        metrics: lp.observer.metrics,
         steps,
         steps_per_s: (steps + 1) as f64 / secs,
-        digest: lp.digest,
-        trace: lp.trace,
+        digest: lp.observer.digest,
+        trace: lp.observer.trace,
         controller: lp.info,
-        monitor: lp.monitor,
+        monitor: lp.observer.monitor,
     }
 }
