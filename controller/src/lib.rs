@@ -57,6 +57,40 @@ pub struct ControllerInfo {
     pub needs_truth: bool,
 }
 
+impl ControllerInfo {
+    /// What a controller running `law` on the scenario uses, without
+    /// building one.
+    pub fn of(sc: &Scenario, law: Law) -> Self {
+        let model = sc.arm().scaled(
+            sc.controller.model_mass_scale,
+            sc.controller.model_length_scale,
+        );
+        Self::new(
+            &AnyLaw::new(law, sc, &model),
+            sc.feature_set(),
+            sc.controller.feature_rate,
+            sc.controller.target_motion,
+        )
+    }
+
+    fn new(law: &AnyLaw, set: FeatureSet, rate: FeatureRate, source: TargetMotionSource) -> Self {
+        let uses_motion = law.uses_target_motion() || rate == FeatureRate::Model;
+        let target_motion = if law.reads_truth() {
+            "oracle"
+        } else if uses_motion {
+            source.name()
+        } else {
+            "none"
+        };
+        ControllerInfo {
+            law: law.law(),
+            feature_set: set,
+            target_motion,
+            needs_truth: target_motion == "oracle",
+        }
+    }
+}
+
 /// The desired features ξ_d of a scenario (zero-padded to four).
 pub fn desired_features(sc: &Scenario) -> SVector<f64, 4> {
     let cam = sc.camera();
@@ -108,20 +142,7 @@ impl Controller {
 
     /// What this controller uses, for reports.
     pub fn info(&self) -> ControllerInfo {
-        let uses_motion = self.law.uses_target_motion() || self.rate == FeatureRate::Model;
-        let target_motion = if self.law.reads_truth() {
-            "oracle"
-        } else if uses_motion {
-            self.source.name()
-        } else {
-            "none"
-        };
-        ControllerInfo {
-            law: self.law.law(),
-            feature_set: self.set,
-            target_motion,
-            needs_truth: target_motion == "oracle",
-        }
+        ControllerInfo::new(&self.law, self.set, self.rate, self.source)
     }
 
     /// Computes Torque k from Features k and PlantState k. `truth` is read

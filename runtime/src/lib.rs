@@ -5,10 +5,12 @@
 //! trajectory digest, monitor, series), so one process and four compute and
 //! judge the same trajectory.
 
+pub mod exit;
 pub mod fault;
 pub mod inprocess;
 pub mod metrics;
 pub mod observer;
+pub mod report;
 pub mod stage;
 pub mod trace;
 

@@ -337,7 +337,10 @@ mod tests {
                 "{n}"
             );
         }
-        assert!(names[1].ends_with("::v2"), "CameraFrame carries its capture step");
+        assert!(
+            names[1].ends_with("::v2"),
+            "CameraFrame carries its capture step"
+        );
     }
 
     #[test]

@@ -69,6 +69,17 @@ pub struct RunOptions {
     /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get
     /// one (vision, controller) or two (plant) above it. 0: time sharing.
     pub rt_priority: i32,
+    /// Extra arguments for the plant, vision and controller processes (a
+    /// test build passes its stage misbehaviours here).
+    pub stage_args: [Vec<String>; 3],
+}
+
+/// Index of a role in [`ROLES`] and [`RunOptions::stage_args`].
+fn role_index(role: u32) -> usize {
+    ROLES
+        .iter()
+        .position(|(r, _)| *r == role)
+        .expect("a stage role")
 }
 
 /// The default `--spin-us`: 200 µs of polling in lockstep, 100 µs before
@@ -85,7 +96,7 @@ pub fn default_spin_us(mode: Mode) -> u64 {
 
 /// Puts the calling thread under `SCHED_FIFO` at `priority`, or says on
 /// stderr that the system refused and the run goes on time-shared.
-pub(crate) fn take_fifo(priority: i32) {
+pub fn take_fifo(priority: i32) {
     if let Err(e) = vservo_ipc::set_fifo(priority) {
         eprintln!(
             "vservo: warning: SCHED_FIFO priority {priority} refused ({e}); running time-shared"
@@ -100,7 +111,7 @@ const MAX_RESTARTS: u32 = 3;
 /// for torques in lockstep), the chain vision → controller and the
 /// supervisor on the one before, where their hand-offs are same-CPU
 /// wake-ups.
-pub(crate) fn cpu_of(role: u32) -> usize {
+pub fn cpu_of(role: u32) -> usize {
     // The machine's CPUs, not this process's affinity (the supervisor pins itself).
     let n = std::fs::read_to_string("/sys/devices/system/cpu/online")
         .ok()
@@ -219,9 +230,7 @@ fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Re
     if let Some(t) = opts.maneuver_time {
         cmd.args(["--maneuver-time", &t.to_string()]);
     }
-    if let Ok(extra) = std::env::var(format!("VSERVO_{}_ARGS", name.to_uppercase())) {
-        cmd.args(extra.split_whitespace());
-    }
+    cmd.args(&opts.stage_args[role_index(role)]);
     let child = cmd
         .spawn()
         .with_context(|| format!("spawning the {name} stage"))?;
@@ -451,11 +460,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     }
 
     // The run.
-    let controller = vservo_controller::Controller::new(
-        sc,
-        opts.law.as_deref().and_then(vservo_model::Law::parse),
-    );
-    let info = controller.info();
+    let info = vservo_controller::ControllerInfo::of(sc, law);
     let steps = sc.steps();
     let dt = sc.dt();
     let mut lat = Latency {
@@ -941,7 +946,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         "restarts": restarts,
         "recording": recording,
     });
-    crate::cli::merge(&mut report, observer.metrics.to_json());
+    vservo_runtime::report::merge(&mut report, observer.metrics.to_json());
     let (certificate, monitor) = observer.monitor.as_ref().expect("monitored");
     let (psi, mon) = monitor.to_json();
     report["certificate"] = certificate.to_json();
@@ -955,11 +960,11 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     }
     // A run that engaged the safe hold ended in a fault (3), whatever caused it.
     let code = if monitor.hold_at.is_some() {
-        crate::cli::EXIT_SAFE_HOLD
+        vservo_runtime::exit::EXIT_SAFE_HOLD
     } else if outcome_error.is_some() || interrupted || !all_clean || !completed {
-        crate::cli::EXIT_FAILURE
+        vservo_runtime::exit::EXIT_FAILURE
     } else {
-        crate::cli::EXIT_OK
+        vservo_runtime::exit::EXIT_OK
     };
     Ok(RunOutcome {
         report,

@@ -1,7 +1,7 @@
 //! The paper's sweep behaves as the physics says (issue: foundation).
 
+use vservo::sweep;
 use vservo_model::{Law, Scenario};
-use vservo_supervisor::sweep;
 
 #[test]
 fn fig2_sweep_follows_the_physics() {

@@ -1,7 +1,8 @@
 //! `vservo bench --quick` runs and writes valid JSON with the contract keys
 //! (speed itself is never asserted).
 
-use vservo_tests::{report, scratch, vservo};
+use crate::support::Bounded;
+use crate::support::{report, scratch, vservo};
 
 #[test]
 fn bench_quick_writes_the_contract_keys() {
@@ -10,7 +11,7 @@ fn bench_quick_writes_the_contract_keys() {
     let out = vservo()
         .args(["bench", "--quick", "--duration", "3", "--json"])
         .arg(&json)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         out.status.success(),

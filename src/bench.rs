@@ -17,8 +17,8 @@ use vservo_model::Scenario;
 use vservo_runtime::Mode;
 use vservo_shm_types::{CameraFrame, FRAME_BYTES, monotonic_ns};
 
-use crate::launch::{self, RunOptions, percentiles_us};
-use crate::record::ImageOptions;
+use vservo_supervisor::launch::{self, RunOptions, percentiles_us};
+use vservo_supervisor::record::ImageOptions;
 
 /// A 64-byte ping-pong payload.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -72,6 +72,7 @@ fn run_opts_over(
     transport: vservo_ipc::Transport,
 ) -> RunOptions {
     RunOptions {
+        stage_args: Default::default(),
         scenario: "paper".into(),
         law: Some("full".into()),
         maneuver_time: Some(t),

@@ -1,26 +1,70 @@
-//! Helpers for the end-to-end tests that start the real `vservo` processes.
+//! Helpers of the end-to-end tests: the executable, scratch folders,
+//! unique instances, and waits that are all bounded.
 
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::time::Duration;
 
-/// The `vservo` executable of this build (next to the test binary's
-/// `deps/` folder), or `$VSERVO_BIN`.
+/// The `vservo` executable of this build.
 pub fn vservo_bin() -> PathBuf {
-    if let Some(p) = std::env::var_os("VSERVO_BIN") {
-        return PathBuf::from(p);
+    PathBuf::from(env!("CARGO_BIN_EXE_vservo"))
+}
+
+/// How long any one child process of a test may take before the test
+/// kills it and fails: far above what a run here needs, so only a wedged
+/// run reaches it.
+pub const CHILD_LIMIT: Duration = Duration::from_secs(240);
+
+/// Bounded waits on a child process, so one hung run fails its test
+/// instead of hanging the suite.
+pub trait Bounded {
+    /// `Command::output` that kills the child (and fails) past [`CHILD_LIMIT`].
+    fn bounded_output(&mut self) -> std::io::Result<Output>;
+}
+
+impl Bounded for Command {
+    fn bounded_output(&mut self) -> std::io::Result<Output> {
+        use std::io::Read;
+        let mut child = self
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?;
+        let mut out = child.stdout.take().expect("piped");
+        let mut err = child.stderr.take().expect("piped");
+        let o = std::thread::spawn(move || {
+            let mut v = Vec::new();
+            let _ = out.read_to_end(&mut v);
+            v
+        });
+        let e = std::thread::spawn(move || {
+            let mut v = Vec::new();
+            let _ = err.read_to_end(&mut v);
+            v
+        });
+        let status = wait_bounded(&mut child);
+        Ok(Output {
+            status,
+            stdout: o.join().expect("stdout reader"),
+            stderr: e.join().expect("stderr reader"),
+        })
     }
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>/deps");
-    let bin = dir.join("vservo");
-    assert!(
-        bin.exists(),
-        "{} not built: run the tests with `cargo test --workspace` (it builds the binary) or set VSERVO_BIN",
-        bin.display()
-    );
-    bin
+}
+
+/// Waits for `child` at most [`CHILD_LIMIT`]; past it, kills it and panics.
+pub fn wait_bounded(child: &mut Child) -> ExitStatus {
+    use wait_timeout::ChildExt;
+    match child
+        .wait_timeout(CHILD_LIMIT)
+        .expect("waiting for a child")
+    {
+        Some(st) => st,
+        None => {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("pid {} did not finish within {CHILD_LIMIT:?}", child.id());
+        }
+    }
 }
 
 /// A `vservo` command.
@@ -77,8 +121,8 @@ impl LiveRun {
         while seen < n {
             let l = self
                 .lines
-                .recv()
-                .expect("the run ended before its progress");
+                .recv_timeout(CHILD_LIMIT)
+                .expect("the run ended (or stalled) before its progress");
             if l.contains("step ") && l.contains(" of ") {
                 seen += 1;
             }
@@ -185,7 +229,7 @@ pub fn run_vservo(
         .args(args)
         .args(["--instance", &instance(name), "--report"])
         .arg(&r)
-        .output()
+        .bounded_output()
         .expect("running vservo");
     let v = if r.exists() {
         report(&r)

@@ -1,12 +1,13 @@
 //! `scripts/vservo-launch`: timestamped recordings, restart policy, exit code.
 
+use crate::support::Bounded;
 use std::path::PathBuf;
 use std::process::Command;
 
-use vservo_tests::{instance, scratch, vservo_bin};
+use crate::support::{instance, scratch, vservo_bin};
 
 fn script() -> Command {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/vservo-launch");
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/vservo-launch");
     let mut c = Command::new(p);
     c.env("VSERVO_BIN", vservo_bin());
     c
@@ -40,7 +41,7 @@ fn one_timestamped_recording_per_run_and_exit_code_passed_through() {
         ])
         .arg(&dir)
         .args(["--", "--maneuver-time", "1"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(
         out.status.code(),
@@ -68,9 +69,14 @@ fn on_failure_restarts_up_to_the_limit() {
         ])
         .arg("--record-dir")
         .arg(&dir)
-        .args(["--", "--maneuver-time", "1"])
-        .env("VSERVO_VISION_ARGS", "--fail-at-start")
-        .output()
+        .args([
+            "--",
+            "--maneuver-time",
+            "1",
+            "--stage-args",
+            "vision=--fail-at-start",
+        ])
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -91,7 +97,7 @@ fn bad_input_is_not_restarted() {
             "--record-dir",
         ])
         .arg(&dir)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(!String::from_utf8_lossy(&out.stderr).contains("run 1"));

@@ -1,10 +1,11 @@
 //! The four-process loop over real iceoryx2 shared memory: the supervisor
 //! launches plant, vision and controller as processes of the real executable.
 
+use crate::support::Bounded;
 use std::io::{BufRead, BufReader};
 use std::process::Stdio;
 
-use vservo_tests::{alive, instance, report, scratch, vservo};
+use crate::support::{alive, instance, report, scratch, vservo};
 
 fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
     let r = dir.join("sim.json");
@@ -13,7 +14,7 @@ fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
         .args(args)
         .arg("--report")
         .arg(&r)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         out.status.success(),
@@ -23,7 +24,7 @@ fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
     report(&r)
 }
 
-use vservo_tests::run_vservo as run;
+use crate::support::run_vservo as run;
 
 fn assert_all_exited(v: &serde_json::Value) {
     for p in v["processes"].as_array().expect("processes") {
@@ -222,7 +223,7 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
     assert!(started, "the run never got going");
     // SAFETY: sending SIGINT to our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let status = child.wait().unwrap();
+    let status = crate::support::wait_bounded(&mut child);
     assert_eq!(
         status.code(),
         Some(1),
@@ -231,7 +232,7 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
     let v = report(&rep);
     assert_eq!(v["interrupted"], true);
     assert_all_exited(&v);
-    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -260,9 +261,10 @@ fn a_stage_that_fails_at_start_is_reported_by_name() {
             "1",
             "--instance",
             &instance("failstart"),
+            "--stage-args",
+            "controller=--fail-at-start",
         ])
-        .env("VSERVO_CONTROLLER_ARGS", "--fail-at-start")
-        .output()
+        .bounded_output()
         .unwrap();
     let _ = dir;
     assert_eq!(out.status.code(), Some(1));

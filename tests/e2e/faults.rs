@@ -1,14 +1,15 @@
 //! Fault injection with the real processes: dropped frames, a dead
 //! supervisor, bad files.
 
+use crate::support::Bounded;
 use std::time::Duration;
 
-use vservo_tests::{
+use crate::support::{
     assert_stages_gone, event, instance, report, scratch, start_realtime, start_run, vservo,
     wait_gone,
 };
 
-use vservo_tests::run_vservo as run;
+use crate::support::run_vservo as run;
 
 #[test]
 fn five_percent_random_drops_on_certified_complete_inside_r2() {
@@ -46,7 +47,7 @@ fn five_percent_random_drops_on_certified_complete_inside_r2() {
             "--report",
         ])
         .arg(&sim)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(out.status.success());
     assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
@@ -86,7 +87,7 @@ fn a_200_ms_burst_ends_in_a_safe_hold_with_exit_code_3() {
         (3.0..3.2).contains(&t),
         "hold at {t} s, the burst starts at 3 s"
     );
-    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(out.status.success());
     assert!(v["recording"]["messages"]["event"].as_u64().unwrap() >= 1);
 }
@@ -103,7 +104,7 @@ fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
     assert_eq!(pids.len(), 3);
     let child = &mut live.child;
     child.kill().unwrap(); // SIGKILL: no cleanup of its own
-    child.wait().unwrap();
+    crate::support::wait_bounded(child);
     for pid in &pids {
         assert!(
             wait_gone(*pid, Duration::from_secs(5)),
@@ -111,7 +112,7 @@ fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
         );
     }
     // What was recorded before the kill is still readable.
-    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -126,7 +127,7 @@ fn killing_the_supervisor_stops_every_stage_and_the_next_run_starts_clean() {
     // another test's run, side by side), which runs normally.
     let (code, v, err) = run(&dir, "killsup", &["--maneuver-time", "1"]);
     assert_eq!(code, 0, "{err}");
-    let out = vservo().arg("nodes").output().unwrap();
+    let out = vservo().arg("nodes").bounded_output().unwrap();
     let nodes: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(
         v["cleaned_dead_nodes"].as_u64().unwrap() >= 1 || nodes["dead"] == 0,
@@ -143,7 +144,7 @@ fn a_scenario_with_an_unknown_key_exits_2_naming_it() {
         .arg("run")
         .arg("--scenario")
         .arg(&f)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -153,7 +154,7 @@ fn a_scenario_with_an_unknown_key_exits_2_naming_it() {
     );
     let out = vservo()
         .args(["run", "--drop-frames", "1.5"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("faults.drop_frames"));
@@ -177,7 +178,7 @@ fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
     let child = &mut live.child;
     // SAFETY: SIGKILL to a process of this test's run.
     unsafe { libc::kill(vision as i32, libc::SIGKILL) };
-    let status = child.wait().unwrap();
+    let status = crate::support::wait_bounded(child);
     // The plant lived, so the supervisor held it: a fault, exit code 3.
     assert_eq!(status.code(), Some(3));
     let v = report(&rep);
@@ -187,7 +188,7 @@ fn a_killed_stage_is_detected_and_named_and_nothing_is_left_behind() {
     assert!(ev["detection_ms"].as_f64().is_some());
     assert!(v["error"].as_str().unwrap().contains("stage vision exited"));
     assert_stages_gone(&v);
-    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(
         out.status.success(),
         "{}",
@@ -212,7 +213,7 @@ fn a_hung_stage_is_noticed_by_the_stalled_loop() {
     let child = &mut live.child;
     // SAFETY: SIGSTOP to a process of this test's run (the supervisor kills it at shutdown).
     unsafe { libc::kill(controller as i32, libc::SIGSTOP) };
-    let status = child.wait().unwrap();
+    let status = crate::support::wait_bounded(child);
     assert_eq!(status.code(), Some(3));
     let v = report(&rep);
     let ev = event(&v, "stage_hung");
@@ -239,7 +240,7 @@ fn a_stalled_plant_moves_its_schedule_on_instead_of_replaying_the_ticks() {
     live.progress(2);
     // SAFETY: SIGINT to our own child, the supervisor.
     unsafe { libc::kill(live.child.id() as i32, libc::SIGINT) };
-    live.child.wait().unwrap();
+    crate::support::wait_bounded(&mut live.child);
     let v = report(&rep);
     let (overruns, skipped, misses) = (
         v["overruns"].as_u64().unwrap(),
@@ -277,7 +278,7 @@ fn nan_samples_are_rejected_and_counted_never_turned_into_torque() {
                 "--report",
             ])
             .arg(&sim)
-            .output()
+            .bounded_output()
             .unwrap();
         assert!(out.status.success());
         let s = report(&sim);
@@ -357,7 +358,7 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     );
     // SAFETY: SIGKILL to a process of this test's run.
     unsafe { libc::kill(live.pids["vision"] as i32, libc::SIGKILL) };
-    let status = live.child.wait().unwrap();
+    let status = crate::support::wait_bounded(&mut live.child);
     assert_eq!(status.code(), Some(0));
     let v = report(&rep);
     assert_eq!(v["completed"], true);
@@ -371,7 +372,7 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     let out = vservo()
         .args(["sim", "--maneuver-time", "30", "--report"])
         .arg(&sim)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(out.status.success());
     assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
@@ -401,7 +402,7 @@ fn a_frozen_camera_is_no_measurement_and_a_long_freeze_holds_the_arm() {
             "--report",
         ])
         .arg(&sim)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(out.status.success());
     let s = report(&sim);

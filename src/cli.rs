@@ -9,17 +9,10 @@ use serde_json::{Value, json};
 use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario, ScenarioError};
 
-use crate::{launch, plot, record, sweep};
+use crate::{plot, sweep};
+pub use vservo_runtime::exit::{EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
 use vservo_runtime::inprocess as sim;
-
-/// Exit code: the run completed.
-pub const EXIT_OK: i32 = 0;
-/// Exit code: anything else went wrong.
-pub const EXIT_FAILURE: i32 = 1;
-/// Exit code: bad input (scenario file, arguments).
-pub const EXIT_BAD_INPUT: i32 = 2;
-/// Exit code: the run ended in a safe hold (fault).
-pub const EXIT_SAFE_HOLD: i32 = 3;
+use vservo_supervisor::{launch, record};
 
 /// An error with the exit code it maps to.
 #[derive(Debug)]
@@ -194,7 +187,8 @@ struct StageArgs {
     /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
     #[arg(long, default_value_t = 0)]
     rt_priority: i32,
-    /// Fault injection for tests: exit with an error before reporting ready.
+    /// Test build only: exit with an error before reporting ready.
+    #[cfg(feature = "test-stages")]
     #[arg(long, hide = true)]
     fail_at_start: bool,
 }
@@ -265,6 +259,10 @@ enum Command {
         #[arg(long, value_name = "P", default_value_t = 50,
               value_parser = clap::value_parser!(i32).range(0..=97))]
         rt_priority: i32,
+        /// Test build only: extra arguments for one stage, ROLE=ARGS.
+        #[cfg(feature = "test-stages")]
+        #[arg(long, hide = true, value_name = "ROLE=ARGS")]
+        stage_args: Vec<String>,
     },
     /// The plant stage (started by `vservo run`).
     Plant(StageArgs),
@@ -409,10 +407,23 @@ pub fn write_json(path: &Path, v: &Value) -> Result<()> {
     std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
 }
 
-/// Runs the command line and returns the exit code.
-pub fn main() -> i32 {
+/// Runs the command line `args` (the program name first) and returns the
+/// exit code.
+pub fn run<I, T>(args: I) -> std::process::ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    std::process::ExitCode::from(code(args).clamp(0, 255) as u8)
+}
+
+fn code<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
     init_tracing();
-    let cli = match Cli::try_parse() {
+    let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() {
@@ -462,6 +473,8 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             transport,
             restart,
             rt_priority,
+            #[cfg(feature = "test-stages")]
+            stage_args,
         } => {
             let sc = scenario.load()?;
             if let Some(l) = &scenario.law {
@@ -470,7 +483,19 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
             if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
                 return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
             }
+            #[allow(unused_mut)]
+            let mut extra: [Vec<String>; 3] = Default::default();
+            #[cfg(feature = "test-stages")]
+            for a in &stage_args {
+                let (role, args) = a.split_once('=').unwrap_or((a, ""));
+                let i = ["plant", "vision", "controller"]
+                    .iter()
+                    .position(|r| *r == role)
+                    .ok_or_else(|| BadInput(format!("--stage-args: unknown role `{role}`")))?;
+                extra[i].extend(args.split_whitespace().map(String::from));
+            }
             let opts = launch::RunOptions {
+                stage_args: extra,
                 scenario: scenario.scenario.clone(),
                 law: scenario.law.clone(),
                 maneuver_time: scenario.maneuver_time,
@@ -733,6 +758,7 @@ fn stage_start(a: &StageArgs) -> Result<Scenario> {
     if a.rt_priority > 0 && a.mode == "realtime" {
         launch::take_fifo(a.rt_priority);
     }
+    #[cfg(feature = "test-stages")]
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");
     }
@@ -928,7 +954,7 @@ fn cmd_sim(
         "steps_per_s": res.steps_per_s,
         "trajectory_digest": res.digest.hex(),
     });
-    merge(&mut v, res.metrics.to_json());
+    vservo_runtime::report::merge(&mut v, res.metrics.to_json());
     let mut code = EXIT_OK;
     if let Some((cert, m)) = &res.monitor {
         let (psi, mon) = m.to_json();
@@ -947,11 +973,4 @@ fn cmd_sim(
         plot_trace(p, &sc, info.law.name(), tr)?;
     }
     Ok(code)
-}
-
-/// Adds the keys of `extra` (an object) to `v` (an object).
-pub fn merge(v: &mut Value, extra: Value) {
-    if let (Some(a), Value::Object(b)) = (v.as_object_mut(), extra) {
-        a.extend(b);
-    }
 }

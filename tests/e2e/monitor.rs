@@ -1,7 +1,8 @@
 //! Theorem 2 tested empirically, and the safe hold when the guarantee is gone,
 //! in one process and in four.
 
-use vservo_tests::{instance, report, scratch, vservo};
+use crate::support::Bounded;
+use crate::support::{instance, report, scratch, vservo};
 
 fn check_certified(v: &serde_json::Value) {
     assert_eq!(v["certificate"]["certified"], true);
@@ -40,7 +41,7 @@ fn certified_scenario_enters_r1_and_stays_in_sim_and_four_processes() {
     let out = vservo()
         .args(["sim", "--scenario", "certified", "--report"])
         .arg(&sim)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         out.status.success(),
@@ -59,7 +60,7 @@ fn certified_scenario_enters_r1_and_stays_in_sim_and_four_processes() {
             "--report",
         ])
         .arg(&run)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(
         out.status.code(),
@@ -91,7 +92,7 @@ fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
         .arg(&sc)
         .arg("--report")
         .arg(&sim)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(
         out.status.code(),
@@ -116,7 +117,7 @@ fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
         .arg(&run)
         .arg("--record")
         .arg(&rec)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(
         out.status.code(),
@@ -141,6 +142,6 @@ fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
     let counts = &v["recording"]["messages"];
     assert!(counts["event"].as_u64().unwrap() >= 1, "{counts}");
     assert!(counts["status"].as_u64().unwrap() > 0);
-    let out = vservo().arg("inspect").arg(&rec).output().unwrap();
+    let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("/vservo/supervisor/events"));
 }

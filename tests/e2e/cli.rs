@@ -1,5 +1,6 @@
 //! The `vservo` executable's command line: help, reports, bad input.
 
+use crate::support::Bounded;
 use std::process::Command;
 
 fn vservo() -> Command {
@@ -14,7 +15,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn help_lists_the_commands() {
-    let out = vservo().arg("--help").output().unwrap();
+    let out = vservo().arg("--help").bounded_output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     for cmd in ["sim", "sweep"] {
@@ -38,7 +39,7 @@ fn sim_report_has_the_contract_keys() {
             "--report",
         ])
         .arg(&report)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         out.status.success(),
@@ -82,7 +83,7 @@ fn scenario_with_unknown_key_exits_2_naming_it() {
     let out = vservo()
         .args(["sim", "--scenario"])
         .arg(&f)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -100,18 +101,21 @@ fn out_of_range_value_and_unknown_name_exit_2() {
     let out = vservo()
         .args(["sim", "--scenario"])
         .arg(&f)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("arm.masses"));
     let out = vservo()
         .args(["sim", "--scenario", "nonesuch"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("paper") && err.contains("certified"), "{err}");
-    let out = vservo().args(["sim", "--law", "bogus"]).output().unwrap();
+    let out = vservo()
+        .args(["sim", "--law", "bogus"])
+        .bounded_output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
 
@@ -131,7 +135,7 @@ fn sweep_writes_rows_and_a_plot() {
         .arg(&json)
         .arg("--plot")
         .arg(&svg)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         out.status.success(),
@@ -165,7 +169,7 @@ fn certify_prints_and_writes_the_certificate() {
     let out = vservo()
         .args(["certify", "--scenario", "certified", "--json"])
         .arg(&json)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
@@ -210,7 +214,7 @@ fn certify_prints_and_writes_the_certificate() {
     let out = vservo()
         .args(["certify", "--scenario", "paper", "--json"])
         .arg(&json)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(out.status.success());
     let v: serde_json::Value =

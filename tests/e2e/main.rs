@@ -1,0 +1,13 @@
+//! The end-to-end tests: one binary that starts the real `vservo`
+//! executable (through `CARGO_BIN_EXE_vservo`) and its real processes over
+//! real iceoryx2 shared memory. Every wait on a child is bounded, every run
+//! has its own instance, and nothing asserts a wall-clock count.
+
+mod bench_smoke;
+mod cli;
+mod faults;
+mod four_process;
+mod launch_script;
+mod monitor;
+mod paper_sweep;
+mod support;
