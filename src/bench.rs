@@ -415,45 +415,47 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     } else {
         None
     };
-    let plant_priority = rt.report["processes"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .find(|p| p["role"] == "plant")
-        .and_then(|p| p["rt_priority"].as_i64())
-        .unwrap_or(0) as i32;
+    let plant_priority = rt
+        .report
+        .processes
+        .iter()
+        .find(|p| p.role == "plant")
+        .and_then(|p| p.rt_priority)
+        .unwrap_or(0);
     let floor = timer_floor(rt_secs, plant_priority);
     drop(load);
-    let sched: serde_json::Map<String, Value> = rt.report["processes"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .filter_map(|p| Some((p["role"].as_str()?.to_string(), p["sched"].clone())))
+    let sched: serde_json::Map<String, Value> = rt
+        .report
+        .processes
+        .iter()
+        .map(|p| (p.role.clone(), json!(p.sched)))
         .chain(std::iter::once((
             "supervisor".to_string(),
-            rt.report["sched"]["supervisor"].clone(),
+            json!(rt.report.sched.supervisor),
         )))
         .collect();
 
     let r = &rt.report;
     let mut cpu = serde_json::Map::new();
-    for p in r["processes"].as_array().into_iter().flatten() {
-        if let (Some(role), Some(c)) = (p["role"].as_str(), p["cpu_s"].as_f64()) {
-            cpu.insert(role.to_string(), json!(100.0 * c / wall));
+    for p in &r.processes {
+        if let Some(c) = p.cpu_s {
+            cpu.insert(p.role.clone(), json!(100.0 * c / wall));
         }
     }
     cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
-    let lock_cpu: serde_json::Map<String, Value> = lock.report["processes"]
-        .as_array()
+    let lock_cpu: serde_json::Map<String, Value> = lock
+        .report
+        .processes
+        .iter()
+        .filter_map(|p| Some((p.role.clone(), json!(p.cpu_s?))))
+        .collect();
+    let ice_sps = lock.report.header.steps_per_s;
+    let h = &lock.report.hops_us;
+    let hop_sum: f64 = [h.camera.p50, h.features.p50, h.torque.p50]
         .into_iter()
         .flatten()
-        .filter_map(|p| Some((p["role"].as_str()?.to_string(), json!(p["cpu_s"].as_f64()?))))
-        .collect();
-    let ice_sps = lock.report["steps_per_s"].as_f64().unwrap_or(f64::NAN);
-    let hop_sum: f64 = ["camera", "features", "torque"]
-        .iter()
-        .filter_map(|h| lock.report["hops_us"][h]["p50"].as_f64())
         .sum();
+    let digest = inproc.digest.hex();
     let v = json!({
         "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
         "machine": machine(),
@@ -462,40 +464,46 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         "iceoryx2": {
             "steps_per_s": ice_sps,
             "ratio_to_inprocess": ice_sps / inproc.steps_per_s,
-            "latency_us": lock.report["latency_us"],
-            "hops_us": lock.report["hops_us"],
+            "latency_us": lock.report.latency_us,
+            "hops_us": lock.report.hops_us,
             "cpu_s": lock_cpu,
-            "spin_us": lock.report["spin_us"],
-            "trajectory_digest_matches_inprocess": lock.report["trajectory_digest"] == json!(inproc.digest.hex()),
+            "spin_us": lock.report.spin_us,
+            "trajectory_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
             "hop_p50_sum_us": hop_sum,
         },
         "uds": {
-            "steps_per_s": uds.report["steps_per_s"],
-            "latency_us": uds.report["latency_us"],
-            "hops_us": uds.report["hops_us"],
-            "trajectory_digest_matches_inprocess": uds.report["trajectory_digest"] == json!(inproc.digest.hex()),
-            "iceoryx2_speedup": ice_sps / uds.report["steps_per_s"].as_f64().unwrap_or(f64::NAN),
+            "steps_per_s": uds.report.header.steps_per_s,
+            "latency_us": uds.report.latency_us,
+            "hops_us": uds.report.hops_us,
+            "trajectory_digest_matches_inprocess": uds.report.header.trajectory_digest == digest,
+            "iceoryx2_speedup": ice_sps / uds.report.header.steps_per_s,
         },
         "pingpong": {"small": small, "frame": frame},
         "uds_pingpong": {"small": uds_small, "frame": uds_frame},
         "realtime": {
-            "ticks": r["steps"],
-            "deadline_misses": r["deadline_misses"],
-            "lateness_us": r["tick_lateness_us"],
-            "latency_us": r["latency_us"],
+            "ticks": r.header.steps,
+            "deadline_misses": r.deadline_misses,
+            "lateness_us": r.tick_lateness_us,
+            "latency_us": r.latency_us,
             "seconds": wall,
             "sched": sched,
             "load_processes": opts.load,
         },
         "realtime_time_shared": shared.as_ref().map(|s| json!({
-            "ticks": s.report["steps"],
-            "deadline_misses": s.report["deadline_misses"],
-            "lateness_us": s.report["tick_lateness_us"],
-            "latency_us": s.report["latency_us"],
+            "ticks": s.report.header.steps,
+            "deadline_misses": s.report.deadline_misses,
+            "lateness_us": s.report.tick_lateness_us,
+            "latency_us": s.report.latency_us,
         })),
         "timer_floor": floor,
         "cpu_percent": cpu,
     });
+    let t = table(&v, shared.is_some(), opts.load);
+    Ok((v, t))
+}
+
+/// The printed table of a bench result.
+fn table(v: &Value, shared: bool, load: u32) -> String {
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
     let mut t = String::new();
     t += &format!(
@@ -515,7 +523,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     t += &format!(
         "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
         "iceoryx2 four-process lockstep (loop)",
-        ice_sps,
+        f("/iceoryx2/steps_per_s"),
         f("/iceoryx2/latency_us/p50"),
         f("/iceoryx2/latency_us/p99"),
         f("/iceoryx2/latency_us/p999"),
@@ -570,8 +578,8 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
         format!(
             "realtime 1 kHz loop latency ({:.0} s, {})",
-            wall,
-            sched.get("plant").and_then(Value::as_str).unwrap_or("?")
+            f("/realtime/seconds"),
+            v["realtime"]["sched"]["plant"].as_str().unwrap_or("?")
         ),
         "",
         f("/realtime/latency_us/p50"),
@@ -579,7 +587,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         f("/realtime/latency_us/p999"),
         f("/realtime/latency_us/max")
     );
-    if shared.is_some() {
+    if shared {
         t += &format!(
             "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
             "  the same, time-shared (SCHED_OTHER)",
@@ -617,16 +625,16 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         v["timer_floor"]["late_over_1ms"],
         v["timer_floor"]["ticks"]
     );
-    if shared.is_some() {
+    if shared {
         t += &format!(
             "time-shared realtime deadline misses: {} of {} ticks\n",
             v["realtime_time_shared"]["deadline_misses"], v["realtime_time_shared"]["ticks"]
         );
     }
-    if opts.load > 0 {
+    if load > 0 {
         t += &format!(
             "{} busy time-shared processes ran during the realtime runs and the timer loop\n",
-            opts.load
+            load
         );
     }
     t += &format!(
@@ -636,5 +644,5 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         f("/cpu_percent/controller"),
         f("/cpu_percent/supervisor")
     );
-    Ok((v, t))
+    t
 }

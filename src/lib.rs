@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod cli;
 pub mod plot;
+mod summary;
 pub mod sweep;
 
 pub use cli::run;

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use plotters::prelude::*;
+use vservo_model::Scenario;
 
 /// One line of a log-scale plot.
 pub struct Series<'a> {
@@ -109,4 +110,78 @@ pub fn log_panels(
     root.present()
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+/// Draws a run's tip and feature errors, and ‖ψ‖ against R1 and R2 as they
+/// were in force at each step, against time.
+pub fn trace(p: &Path, sc: &Scenario, law: &str, tr: &vservo_runtime::trace::Trace) -> Result<()> {
+    let series = |v: &[f64], scale: f64| -> Vec<(f64, f64)> {
+        tr.t.iter().zip(v).map(|(&t, &e)| (t, e * scale)).collect()
+    };
+    let (tip, fe, psi) = (
+        series(&tr.tip_error, 1e3),
+        series(&tr.feature_error, 1.0),
+        series(&tr.psi, 1.0),
+    );
+    // R1 and R2 as they were in force at each step: widening moves them.
+    let line = |i: usize| {
+        let pts: Vec<(f64, f64)> =
+            tr.t.iter()
+                .zip(&tr.balls)
+                .filter(|(_, b)| b[i].is_finite())
+                .map(|(&t, b)| (t, b[i]))
+                .collect();
+        (!pts.is_empty()).then_some(pts)
+    };
+    let (r1, r2) = (line(0), line(1));
+    let mut psi_series = vec![Series {
+        label: "‖ψ‖".into(),
+        points: &psi,
+        color: 2,
+        reference: false,
+    }];
+    if let Some(r) = &r1 {
+        psi_series.push(Series {
+            label: "R1".into(),
+            points: r,
+            color: 0,
+            reference: true,
+        });
+    }
+    if let Some(r) = &r2 {
+        psi_series.push(Series {
+            label: "R2".into(),
+            points: r,
+            color: 1,
+            reference: true,
+        });
+    }
+    let mut panels = Vec::new();
+    if psi.iter().any(|p| p.1.is_finite()) {
+        panels.push(("‖ψ‖", psi_series));
+    }
+    panels.push((
+        "tip error (mm)",
+        vec![Series {
+            label: "tip error".into(),
+            points: &tip,
+            color: 0,
+            reference: false,
+        }],
+    ));
+    panels.push((
+        "feature error (px)",
+        vec![Series {
+            label: "‖ξd − ξ‖".into(),
+            points: &fe,
+            color: 1,
+            reference: false,
+        }],
+    ));
+    log_panels(
+        p,
+        &format!("{} / {} (T = {} s)", sc.name, law, sc.master.maneuver_time),
+        "t (s)",
+        &panels,
+    )
 }

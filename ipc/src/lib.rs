@@ -25,6 +25,11 @@ use iceoryx2::sample::Sample;
 /// The iceoryx2 service flavour every vservo port uses.
 pub type Svc = ipc::Service;
 
+/// An iceoryx2 node of that flavour: what every port is opened on.
+pub type IpcNode = Node<Svc>;
+
+pub use iceoryx2::prelude::ZeroCopySend;
+
 /// Which transport the ports of this process use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transport {

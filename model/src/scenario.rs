@@ -514,6 +514,15 @@ impl FaultConfig {
     }
 }
 
+/// A failed range check: the key and what was expected.
+fn err(key: &str, message: String) -> Result<(), (String, String)> {
+    Err((key.to_string(), message))
+}
+
+fn finite_pos(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
 /// A whole scenario.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -610,8 +619,14 @@ impl Scenario {
 
     /// Range checks; returns the offending key and what was expected.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let err = |k: &str, m: String| Err((k.to_string(), m));
-        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        self.validate_arm()?;
+        self.validate_camera()?;
+        self.validate_controller()?;
+        self.validate_faults()
+    }
+
+    /// `[arm]`, `[master]`, `[slave]` and `[run]`.
+    fn validate_arm(&self) -> Result<(), (String, String)> {
         for i in 0..2 {
             if !finite_pos(self.arm.lengths[i]) {
                 return err(
@@ -653,6 +668,11 @@ impl Scenario {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// `[camera]` and `[target]`.
+    fn validate_camera(&self) -> Result<(), (String, String)> {
         let c = &self.camera;
         for (k, v) in [
             ("camera.focal_length", c.focal_length),
@@ -712,6 +732,11 @@ impl Scenario {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// `[controller]` and `[supervisor]`.
+    fn validate_controller(&self) -> Result<(), (String, String)> {
         let k = &self.controller;
         if !finite_pos(k.beta) {
             return err("controller.beta", format!("expected β > 0, got {}", k.beta));
@@ -797,6 +822,11 @@ impl Scenario {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// `[faults]` and `[vision]`.
+    fn validate_faults(&self) -> Result<(), (String, String)> {
         let f = &self.faults;
         if !(f.drop_frames.is_finite() && (0.0..=1.0).contains(&f.drop_frames)) {
             return err(

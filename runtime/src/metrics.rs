@@ -2,7 +2,6 @@
 //! feature errors at every step, saturations, held torques.
 
 use nalgebra::{SVector, Vector2};
-use serde_json::{Value, json};
 use vservo_shm_types::{Features, GroundTruth, Torque};
 
 /// Running statistics of one error signal.
@@ -139,30 +138,8 @@ impl Metrics {
         self.samples += 1;
     }
 
-    /// The report fields of SPEC §7 that both loops share.
-    pub fn to_json(&self) -> Value {
-        let mm = 1e3;
-        json!({
-            "tip_error_mm": {
-                "max": self.tip.max * mm,
-                "rms": self.tip.rms() * mm,
-                "final": self.tip.last * mm,
-                "steady_max": self.tip_steady.max * mm,
-                "transient_max": self.tip_transient.max * mm,
-                "steady_from_s": self.steady_from,
-            },
-            "feature_error_px": {
-                "max": self.feature.max,
-                "rms": self.feature.rms(),
-                "final": self.feature.last,
-            },
-            "saturations": self.saturations,
-            "held_torques": self.held_torques,
-            "invalid_features": self.invalid_features,
-            "samples": self.samples,
-            "frames_dropped": self.frames_dropped,
-            "rejected_torques": self.rejected_torques,
-            "longest_gap_ms": self.longest_gap_steps as f64 * self.dt * 1e3,
-        })
+    /// The step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
     }
 }

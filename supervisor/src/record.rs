@@ -407,7 +407,14 @@ fn write_loop(
                 t,
                 json!({
                 "seq": c.seq,
-                "kind": match c.kind { vservo_shm_types::CMD_START => "start", vservo_shm_types::CMD_HOLD => "hold", vservo_shm_types::CMD_STOP => "stop", _ => "unknown" },
+                "kind": match c.kind {
+                    vservo_shm_types::CMD_START => "start",
+                    vservo_shm_types::CMD_HOLD => "hold",
+                    vservo_shm_types::CMD_STOP => "stop",
+                    vservo_shm_types::CMD_RELEASE => "release",
+                    vservo_shm_types::CMD_RESYNC => "resync",
+                    _ => "unknown",
+                },
                 "reason": c.reason}),
             ),
             Record::Hello(h) => (

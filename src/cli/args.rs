@@ -1,0 +1,201 @@
+//! The arguments every command shares: the scenario with its overrides
+//! (`--law`, `--maneuver-time`, the fault flags), and what a stage process
+//! is started with; and the parsing of names into types, with exit-code-2
+//! messages that name the flag.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde_json::Value;
+use vservo_model::scenario::Hop;
+use vservo_model::{Law, Scenario};
+
+use super::BadInput;
+
+/// The scenario and its overrides, shared by `sim`, `run`, `certify` and the stages.
+#[derive(clap::Args, Clone)]
+pub struct ScenarioArgs {
+    /// Built-in scenario name (paper, certified) or path to a TOML file.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Control law: full, accel, simplified, task-ct, kelly-pd (default: the scenario's).
+    #[arg(long)]
+    pub law: Option<String>,
+    /// Maneuver time T in seconds (default: the scenario's).
+    #[arg(long)]
+    pub maneuver_time: Option<f64>,
+    /// Probability that a frame is dropped at the camera → vision boundary.
+    #[arg(long, value_name = "P")]
+    pub drop_frames: Option<f64>,
+    /// Drop bursts of N consecutive frames (with --drop-every).
+    #[arg(long, value_name = "N")]
+    pub drop_burst: Option<u64>,
+    /// A burst every M frames.
+    #[arg(long, value_name = "M")]
+    pub drop_every: Option<u64>,
+    /// Seed of the random drops.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Controller policy over a gap in the features: hold or predict.
+    #[arg(long)]
+    pub gap_policy: Option<String>,
+    /// Add this many µs of latency at one hop (`vservo run`).
+    #[arg(long, value_name = "D")]
+    pub delay_us: Option<u64>,
+    /// The hop for --delay-us: camera, features or torque.
+    #[arg(long, value_name = "HOP")]
+    pub delay_hop: Option<String>,
+    /// Write NaN into one sample: HOP@STEP, HOP = state, features or torque.
+    #[arg(long, value_name = "HOP@STEP")]
+    pub inject_nan: Option<String>,
+    /// Freeze the camera for N steps from STEP on: it repeats the capture
+    /// of step STEP − 1 (same pixels, same capture step), as a stuck driver does.
+    #[arg(long, value_name = "N@STEP")]
+    pub freeze_camera: Option<String>,
+}
+
+impl ScenarioArgs {
+    /// The overrides as command-line arguments, for the stage processes.
+    pub fn forwarded(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        let mut push = |k: &str, v: Option<String>| {
+            if let Some(v) = v {
+                a.push(k.to_string());
+                a.push(v);
+            }
+        };
+        push("--drop-frames", self.drop_frames.map(|v| v.to_string()));
+        push("--drop-burst", self.drop_burst.map(|v| v.to_string()));
+        push("--drop-every", self.drop_every.map(|v| v.to_string()));
+        push("--seed", self.seed.map(|v| v.to_string()));
+        push("--gap-policy", self.gap_policy.clone());
+        push("--delay-us", self.delay_us.map(|v| v.to_string()));
+        push("--delay-hop", self.delay_hop.clone());
+        push("--inject-nan", self.inject_nan.clone());
+        push("--freeze-camera", self.freeze_camera.clone());
+        a
+    }
+
+    /// Loads the scenario with every override applied.
+    pub fn load(&self) -> Result<Scenario> {
+        let mut sc = load_scenario(&self.scenario, self.maneuver_time)?;
+        if let Some(p) = self.drop_frames {
+            sc.faults.drop_frames = p;
+        }
+        if let Some(n) = self.drop_burst {
+            sc.faults.drop_burst = n;
+        }
+        if let Some(m) = self.drop_every {
+            sc.faults.drop_every = m;
+        }
+        if let Some(s) = self.seed {
+            sc.faults.seed = s;
+        }
+        if let Some(g) = &self.gap_policy {
+            sc.controller.gap_policy = match g.as_str() {
+                "hold" => vservo_model::scenario::GapPolicy::Hold,
+                "predict" => vservo_model::scenario::GapPolicy::Predict,
+                _ => {
+                    return Err(BadInput(format!(
+                        "--gap-policy: expected hold or predict, got `{g}`"
+                    ))
+                    .into());
+                }
+            };
+        }
+        if let Some(d) = self.delay_us {
+            sc.faults.delay_us = d;
+        }
+        if let Some(h) = &self.delay_hop {
+            sc.faults.delay_hop = Hop::parse(h).filter(|h| *h != Hop::State).ok_or_else(|| {
+                BadInput(format!(
+                    "--delay-hop: expected camera, features or torque, got `{h}`"
+                ))
+            })?;
+        }
+        if let Some(n) = &self.inject_nan {
+            sc.faults.inject_nan = n.clone();
+        }
+        if let Some(f) = &self.freeze_camera {
+            sc.faults.freeze_camera = f.clone();
+        }
+        sc.validate().map_err(|(key, message)| {
+            BadInput(format!("{key} (from the command line): {message}"))
+        })?;
+        Ok(sc)
+    }
+}
+
+/// What the launcher passes a stage process.
+#[derive(clap::Args, Clone)]
+pub struct StageArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Run instance: services live under vservo/<instance>/.
+    #[arg(long)]
+    pub instance: String,
+    /// lockstep or realtime.
+    #[arg(long, default_value = "lockstep")]
+    pub mode: String,
+    /// Supervisor pid: the stage stops when it is gone.
+    #[arg(long)]
+    pub parent: Option<u32>,
+    /// Timer slack requested in realtime mode (ns).
+    #[arg(long, default_value_t = 1)]
+    pub timer_slack_ns: u64,
+    /// Pin the process to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Lockstep: µs to poll for the next input before blocking.
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// Transport of the run: iceoryx2 or uds.
+    #[arg(long, default_value = "iceoryx2")]
+    pub transport: String,
+    /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
+    #[arg(long, default_value_t = 0)]
+    pub rt_priority: i32,
+    /// Test build only: exit with an error before reporting ready.
+    #[cfg(feature = "test-stages")]
+    #[arg(long, hide = true)]
+    pub fail_at_start: bool,
+}
+
+/// Loads the scenario and applies the command-line overrides.
+pub fn load_scenario(name: &str, maneuver_time: Option<f64>) -> Result<Scenario> {
+    let mut sc = Scenario::load(name)?;
+    if let Some(t) = maneuver_time {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(BadInput(format!(
+                "--maneuver-time: expected a positive time in s, got {t}"
+            ))
+            .into());
+        }
+        sc.master.maneuver_time = t;
+    }
+    Ok(sc)
+}
+
+/// Parses a law name, or explains the choices.
+pub fn parse_law(s: &str) -> Result<Law> {
+    Law::parse(s).ok_or_else(|| {
+        let names: Vec<&str> = Law::ALL.iter().map(|l| l.name()).collect();
+        BadInput(format!(
+            "--law: unknown law `{s}`; expected one of {}",
+            names.join(", ")
+        ))
+        .into()
+    })
+}
+
+/// Writes pretty JSON to a file.
+pub fn write_json(path: &Path, v: &Value) -> Result<()> {
+    let text = serde_json::to_string_pretty(v)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+}
+
+/// Parses `--mode`.
+pub fn parse_mode(s: &str) -> Result<vservo_runtime::Mode> {
+    vservo_runtime::Mode::parse(s)
+        .ok_or_else(|| BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into())
+}

@@ -1,0 +1,150 @@
+//! The `vservo` command line: one module per command, each parsing its own
+//! arguments into the libraries' types before anything is computed. [`run`]
+//! maps every outcome to one of the documented exit codes.
+
+mod args;
+mod certify;
+mod run_cmd;
+mod sim;
+mod stage;
+mod tools;
+
+pub use args::{ScenarioArgs, load_scenario, parse_law, write_json};
+pub use vservo_runtime::exit::{EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
+
+use clap::{Parser, Subcommand};
+use vservo_model::ScenarioError;
+
+use args::StageArgs;
+use certify::CertifyArgs;
+use run_cmd::RunArgs;
+use sim::SimArgs;
+use tools::{BenchArgs, BenchEchoArgs, BenchLoadArgs, InspectArgs, NodesArgs, SweepArgs};
+
+/// An error with the exit code it maps to.
+#[derive(Debug)]
+pub struct Failure {
+    /// Process exit code.
+    pub code: i32,
+    /// What went wrong.
+    pub error: anyhow::Error,
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        let error = e.into();
+        let code = if error.downcast_ref::<ScenarioError>().is_some()
+            || error.downcast_ref::<BadInput>().is_some()
+        {
+            EXIT_BAD_INPUT
+        } else {
+            EXIT_FAILURE
+        };
+        Failure { code, error }
+    }
+}
+
+/// A bad argument value (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+#[derive(Parser)]
+#[command(name = "vservo", version, about = "Image-based visual servoing of a two-link arm (Bascetta & Rocco 2005), as four processes over iceoryx2", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the loop in four processes over iceoryx2 (the supervisor launches plant, vision and controller).
+    Run(RunArgs),
+    /// The plant stage (started by `vservo run`).
+    Plant(StageArgs),
+    /// The vision stage (started by `vservo run`).
+    Vision(StageArgs),
+    /// The controller stage (started by `vservo run`).
+    Controller(StageArgs),
+    /// Compute the stability certificate of Theorems 1–2 along the scenario's nominal trajectory.
+    Certify(CertifyArgs),
+    /// Measure loop throughput and latency against the in-process floor, raw IPC and a timer loop.
+    Bench(BenchArgs),
+    /// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
+    #[command(hide = true)]
+    BenchLoad(BenchLoadArgs),
+    /// The echo side of the benchmark's ping-pong (started by `vservo bench`).
+    #[command(hide = true)]
+    BenchEcho(BenchEchoArgs),
+    /// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
+    Nodes(NodesArgs),
+    /// List the channels, schemas and message counts of an MCAP recording.
+    Inspect(InspectArgs),
+    /// Run the whole loop in one process, the stage cores called in order each step.
+    Sim(SimArgs),
+    /// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
+    Sweep(SweepArgs),
+}
+
+/// Runs the command line `args` (the program name first) and returns the
+/// exit code.
+pub fn run<I, T>(args: I) -> std::process::ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    std::process::ExitCode::from(code(args).clamp(0, 255) as u8)
+}
+
+fn code<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    init_tracing();
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() {
+                EXIT_BAD_INPUT
+            } else {
+                EXIT_OK
+            };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(f) => {
+            eprintln!("vservo: error: {:#}", f.error);
+            f.code
+        }
+    }
+}
+
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("VSERVO_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+fn dispatch(cli: Cli) -> Result<i32, Failure> {
+    match cli.command {
+        Command::Run(a) => run_cmd::run(a),
+        Command::Plant(a) => stage::plant(&a),
+        Command::Vision(a) => stage::vision(&a),
+        Command::Controller(a) => stage::controller(&a),
+        Command::Certify(a) => certify::run(a),
+        Command::Bench(a) => tools::bench(a),
+        Command::BenchLoad(a) => tools::bench_load(a),
+        Command::BenchEcho(a) => tools::bench_echo(a),
+        Command::Nodes(a) => tools::nodes(a),
+        Command::Inspect(a) => tools::inspect(a),
+        Command::Sim(a) => sim::run(a),
+        Command::Sweep(a) => tools::sweep(a),
+    }
+}

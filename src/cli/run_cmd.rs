@@ -1,0 +1,188 @@
+//! `vservo run`: the loop in four processes, the supervisor launching the
+//! stages.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use vservo_model::Scenario;
+use vservo_runtime::report::to_json;
+use vservo_supervisor::{launch, record};
+
+use super::args::{ScenarioArgs, parse_law, parse_mode, write_json};
+use super::{BadInput, Failure};
+use crate::summary;
+
+/// Run the loop in four processes over iceoryx2 (the supervisor launches plant, vision and controller).
+#[derive(clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// lockstep (deterministic, as fast as the loop allows) or realtime (1 kHz absolute ticks).
+    #[arg(long, default_value = "lockstep")]
+    pub mode: String,
+    /// Record every service to this MCAP file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Draw tip and feature errors against time (SVG).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Run instance name (default: unique per process).
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// Record every Nth camera frame (0: none).
+    #[arg(long, default_value_t = 20)]
+    pub record_image_every: u64,
+    /// Downsample recorded frames by this factor per side.
+    #[arg(long, default_value_t = 2)]
+    pub record_image_scale: u32,
+    /// How long each stage may take to report ready (s).
+    #[arg(long, default_value_t = 30.0)]
+    pub ready_timeout: f64,
+    /// Timer slack the stages request in realtime mode (ns; Linux default 50000).
+    #[arg(long, default_value_t = 1)]
+    pub timer_slack_ns: u64,
+    /// Do not pin the stages to CPUs (by default, with two or more CPUs,
+    /// the plant gets one and vision, controller and supervisor share another).
+    #[arg(long)]
+    pub no_pin: bool,
+    /// Lockstep: µs each stage polls for its next input (yielding the CPU)
+    /// before blocking (0: always block). Realtime: default 100 (0 on one
+    /// CPU); µs before an input is due (or a tick) at which a stage stops
+    /// sleeping and polls.
+    #[arg(long)]
+    pub spin_us: Option<u64>,
+    /// Print a progress line to stderr every S simulated seconds.
+    #[arg(long, value_name = "S")]
+    pub progress_every: Option<f64>,
+    /// What to do when vision or the controller dies: no (stop in a safe
+    /// hold) or on-failure (hold, restart it, resume the run).
+    #[arg(long, default_value = "no")]
+    pub restart: String,
+    /// Transport between the processes: iceoryx2 (zero-copy shared memory)
+    /// or uds (Unix stream sockets, every sample copied whole; the baseline).
+    #[arg(long, default_value = "iceoryx2")]
+    pub transport: String,
+    /// A loop that does not advance for this many ms is a hung stage: fault
+    /// and safe hold (default: 20 in realtime, 500 in lockstep, whose pace
+    /// depends on the CPU share it gets).
+    #[arg(long)]
+    pub stall_ms: Option<f64>,
+    /// Realtime: run the loop under SCHED_FIFO — the supervisor's loop at
+    /// P, vision and the controller at P + 1, the plant at P + 2 — so no
+    /// time-sharing task delays a wake-up (0: time sharing; needs root or
+    /// CAP_SYS_NICE, else the run warns and goes on time-shared).
+    #[arg(long, value_name = "P", default_value_t = 50,
+          value_parser = clap::value_parser!(i32).range(0..=97))]
+    pub rt_priority: i32,
+    /// Test build only: extra arguments for one stage, ROLE=ARGS.
+    #[cfg(feature = "test-stages")]
+    #[arg(long, hide = true, value_name = "ROLE=ARGS")]
+    pub stage_args: Vec<String>,
+}
+
+/// Runs `vservo run`.
+pub fn run(a: RunArgs) -> Result<i32, Failure> {
+    let sc = a.scenario.load()?;
+    if let Some(l) = &a.scenario.law {
+        parse_law(l)?;
+    }
+    if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
+        return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
+    }
+    let opts = options(&a)?;
+    let out = launch::run(&sc, &opts)?;
+    let json = to_json(&out.report);
+    summary::print(&json);
+    if let Some(e) = &out.report.error {
+        eprintln!("vservo: {e}");
+    }
+    if let Some(p) = &a.report {
+        write_json(p, &json)?;
+    }
+    if let (Some(p), Some(tr)) = (a.plot.as_deref(), out.trace.as_ref()) {
+        plot_run(p, &sc, &out.report.header.law, tr)?;
+    }
+    Ok(out.code)
+}
+
+fn plot_run(
+    p: &Path,
+    sc: &Scenario,
+    law: &str,
+    tr: &vservo_runtime::trace::Trace,
+) -> anyhow::Result<()> {
+    crate::plot::trace(p, sc, law, tr)
+}
+
+/// The launcher's options from the flags, each checked.
+fn options(a: &RunArgs) -> Result<launch::RunOptions, Failure> {
+    let mode = parse_mode(&a.mode)?;
+    let realtime = mode == vservo_runtime::Mode::Realtime;
+    Ok(launch::RunOptions {
+        stage_args: stage_args(a)?,
+        scenario: a.scenario.scenario.clone(),
+        law: a.scenario.law.clone(),
+        maneuver_time: a.scenario.maneuver_time,
+        forwarded: a.scenario.forwarded(),
+        mode,
+        instance: a
+            .instance
+            .clone()
+            .unwrap_or_else(|| format!("run{}", std::process::id())),
+        record: a.record.clone(),
+        images: record::ImageOptions {
+            every: a.record_image_every,
+            scale: a.record_image_scale.max(1),
+        },
+        ready_timeout: Duration::from_secs_f64(a.ready_timeout.max(0.1)),
+        timer_slack_ns: a.timer_slack_ns,
+        keep_trace: a.plot.is_some(),
+        pin: !a.no_pin && vservo_ipc::cpus() >= 2,
+        spin_us: a.spin_us.unwrap_or(launch::default_spin_us(mode)),
+        progress_every: a.progress_every,
+        rt_priority: if realtime { a.rt_priority } else { 0 },
+        restart: match a.restart.as_str() {
+            "no" => false,
+            "on-failure" => true,
+            r => {
+                return Err(
+                    BadInput(format!("--restart: expected no or on-failure, got `{r}`")).into(),
+                );
+            }
+        },
+        transport: match a.transport.as_str() {
+            "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
+            "uds" => vservo_ipc::Transport::Uds,
+            t => {
+                return Err(
+                    BadInput(format!("--transport: expected iceoryx2 or uds, got `{t}`")).into(),
+                );
+            }
+        },
+        stall_timeout: Duration::from_secs_f64(
+            a.stall_ms
+                .unwrap_or(if realtime { 20.0 } else { 500.0 })
+                .max(1.0)
+                * 1e-3,
+        ),
+    })
+}
+
+/// The test build's `--stage-args ROLE=ARGS`, per role.
+fn stage_args(_a: &RunArgs) -> Result<[Vec<String>; 3], Failure> {
+    #[allow(unused_mut)]
+    let mut extra: [Vec<String>; 3] = Default::default();
+    #[cfg(feature = "test-stages")]
+    for a in &_a.stage_args {
+        let (role, args) = a.split_once('=').unwrap_or((a, ""));
+        let i = ["plant", "vision", "controller"]
+            .iter()
+            .position(|r| *r == role)
+            .ok_or_else(|| BadInput(format!("--stage-args: unknown role `{role}`")))?;
+        extra[i].extend(args.split_whitespace().map(String::from));
+    }
+    Ok(extra)
+}

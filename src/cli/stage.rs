@@ -1,0 +1,90 @@
+//! The stage roles `vservo plant|vision|controller`, as the launcher starts
+//! them: pinning, timer slack and scheduling first, then the stage's shell.
+
+use std::time::Duration;
+
+use anyhow::Result;
+use vservo_model::Scenario;
+use vservo_runtime::stage;
+use vservo_shm_types::ServiceNames;
+use vservo_supervisor::launch;
+
+use super::args::{StageArgs, parse_law, parse_mode};
+use super::{BadInput, EXIT_OK, Failure};
+
+fn start(a: &StageArgs) -> Result<Scenario> {
+    if let Some(c) = a.cpu
+        && !vservo_ipc::pin_to_cpu(c)
+    {
+        tracing::warn!(cpu = c, "could not pin to the CPU");
+    }
+    if a.mode == "realtime" {
+        // Vision and the controller sleep to shortly before their input is
+        // due; with the default 50 µs slack they would wake after it.
+        vservo_ipc::set_timer_slack(a.timer_slack_ns);
+    }
+    if a.rt_priority > 0 && a.mode == "realtime" {
+        launch::take_fifo(a.rt_priority);
+    }
+    vservo_ipc::set_transport(match a.transport.as_str() {
+        "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
+        "uds" => vservo_ipc::Transport::Uds,
+        t => {
+            return Err(
+                BadInput(format!("--transport: expected iceoryx2 or uds, got `{t}`")).into(),
+            );
+        }
+    });
+    #[cfg(feature = "test-stages")]
+    if a.fail_at_start {
+        anyhow::bail!("failing at start as asked (--fail-at-start)");
+    }
+    a.scenario.load()
+}
+
+/// `vservo plant`.
+pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
+    let sc = start(a)?;
+    let opts = stage::plant::PlantOptions {
+        names: ServiceNames::new(&a.instance),
+        mode: parse_mode(&a.mode)?,
+        parent: a.parent,
+        timer_slack_ns: a.timer_slack_ns,
+        spin: Duration::from_micros(a.spin_us),
+    };
+    let exit = stage::plant::run(&sc, &opts)?;
+    tracing::info!(
+        last_step = exit.last_step,
+        misses = exit.deadline_misses,
+        "plant done"
+    );
+    Ok(EXIT_OK)
+}
+
+/// `vservo vision`.
+pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
+    let sc = start(a)?;
+    stage::vision::run(
+        &sc,
+        &ServiceNames::new(&a.instance),
+        a.parent,
+        Duration::from_micros(a.spin_us),
+        parse_mode(&a.mode)?,
+    )?;
+    Ok(EXIT_OK)
+}
+
+/// `vservo controller`.
+pub fn controller(a: &StageArgs) -> Result<i32, Failure> {
+    let sc = start(a)?;
+    let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
+    stage::controller::run(
+        &sc,
+        law,
+        &ServiceNames::new(&a.instance),
+        a.parent,
+        Duration::from_micros(a.spin_us),
+        parse_mode(&a.mode)?,
+    )?;
+    Ok(EXIT_OK)
+}

@@ -1,0 +1,180 @@
+//! The tool commands: `bench` (and its helper roles), `nodes`, `inspect`
+//! and `sweep`.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use serde_json::json;
+
+use super::args::{load_scenario, parse_law, write_json};
+use super::{BadInput, EXIT_OK, Failure};
+use crate::{bench, sweep as grid};
+
+/// Measure loop throughput and latency against the in-process floor, raw IPC and a timer loop.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// Short runs: a smoke test of the benchmark itself.
+    #[arg(long)]
+    pub quick: bool,
+    /// Length of the realtime run (s; default 20, with --quick 5).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Write the results as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// SCHED_FIFO base priority of the realtime run, as `run
+    /// --rt-priority`; the same run is then repeated time-shared for
+    /// comparison (0: time-shared only).
+    #[arg(long, value_name = "P", default_value_t = 50,
+          value_parser = clap::value_parser!(i32).range(0..=97))]
+    pub rt_priority: i32,
+    /// Start N busy time-shared processes for the realtime runs and the
+    /// timer loop: the loop's latency under load.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub load: u32,
+}
+
+/// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
+#[derive(clap::Args)]
+pub struct BenchLoadArgs {
+    /// Parent pid: stop when it is gone.
+    #[arg(long)]
+    pub parent: Option<u32>,
+}
+
+/// The echo side of the benchmark's ping-pong (started by `vservo bench`).
+#[derive(clap::Args)]
+pub struct BenchEchoArgs {
+    /// iceoryx2 instance.
+    #[arg(long)]
+    pub instance: Option<String>,
+    /// Echo 307 KB frames.
+    #[arg(long)]
+    pub frame: bool,
+    /// Echo 64 B samples.
+    #[arg(long)]
+    pub small: bool,
+    /// Unix socket path (instead of iceoryx2).
+    #[arg(long)]
+    pub uds: Option<String>,
+    /// Message size for the Unix socket.
+    #[arg(long, default_value_t = 64)]
+    pub size: usize,
+    /// Parent pid.
+    #[arg(long)]
+    pub parent: Option<u32>,
+}
+
+/// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
+#[derive(clap::Args)]
+pub struct NodesArgs {
+    /// Remove the resources of dead nodes.
+    #[arg(long)]
+    pub clean: bool,
+}
+
+/// List the channels, schemas and message counts of an MCAP recording.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// The recording.
+    pub file: PathBuf,
+}
+
+/// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// Built-in scenario name or TOML path.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Comma-separated laws.
+    #[arg(long, default_value = "full,simplified,task-ct", value_delimiter = ',')]
+    pub laws: Vec<String>,
+    /// Comma-separated maneuver times (s).
+    #[arg(long, default_value = "40,30,20,15,10,7.5,5", value_delimiter = ',')]
+    pub times: Vec<f64>,
+    /// Write the rows as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw max tip error against T, one line per law (SVG).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+/// `vservo bench`.
+pub fn bench(a: BenchArgs) -> Result<i32, Failure> {
+    let opts = bench::BenchOptions {
+        quick: a.quick,
+        duration: a.duration.unwrap_or(if a.quick { 5.0 } else { 20.0 }),
+        rt_priority: a.rt_priority,
+        load: a.load,
+    };
+    let (v, table) = bench::run(&opts)?;
+    print!("{table}");
+    if let Some(p) = &a.json {
+        write_json(p, &v)?;
+    }
+    Ok(EXIT_OK)
+}
+
+/// The load of `vservo bench --load`.
+pub fn bench_load(a: BenchLoadArgs) -> Result<i32, Failure> {
+    bench::burn(a.parent);
+    Ok(EXIT_OK)
+}
+
+/// The echo side of the benchmark's ping-pong.
+pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
+    match &a.uds {
+        Some(path) => bench::echo_uds(path, a.size)?,
+        None => bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?,
+    }
+    Ok(EXIT_OK)
+}
+
+/// `vservo nodes`.
+pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
+    let cleaned = if a.clean {
+        vservo_ipc::cleanup_dead_nodes(&vservo_ipc::node("vservo-nodes")?)
+    } else {
+        0
+    };
+    let (alive, dead) = vservo_ipc::count_nodes()?;
+    println!(
+        "{}",
+        json!({"alive": alive, "dead": dead, "cleaned": cleaned})
+    );
+    Ok(EXIT_OK)
+}
+
+/// `vservo inspect`.
+pub fn inspect(a: InspectArgs) -> Result<i32, Failure> {
+    print!("{}", vservo_supervisor::record::inspect(&a.file)?);
+    Ok(EXIT_OK)
+}
+
+/// `vservo sweep`.
+pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
+    let sc = load_scenario(&a.scenario, None)?;
+    let laws = a
+        .laws
+        .iter()
+        .map(|l| parse_law(l))
+        .collect::<Result<Vec<_>>>()?;
+    for &t in &a.times {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());
+        }
+    }
+    let rows = grid::run(&sc, &laws, &a.times, a.jobs)?;
+    print!("{}", grid::table(&rows));
+    if let Some(p) = &a.json {
+        write_json(p, &grid::to_json(&sc, &rows))?;
+    }
+    if let Some(p) = &a.plot {
+        grid::plot(p, &sc, &rows)?;
+    }
+    Ok(EXIT_OK)
+}

@@ -1,0 +1,423 @@
+//! The supervisor's loop during a run: it gathers every step from the
+//! stages, hands each completed step to the observer (metrics, digest,
+//! monitor), commands the safe hold on a fault, and watches the stages for
+//! death, hangs and signals.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use vservo_model::Scenario;
+use vservo_runtime::Observer;
+use vservo_runtime::report::{Event, StageGone};
+use vservo_safety::Reason;
+use vservo_safety::liveness::Liveness;
+use vservo_shm_types::{
+    CMD_HOLD, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, ROLE_PLANT, Torque, monotonic_ns,
+};
+
+use super::gather::Gatherer;
+use super::latency::Latency;
+use super::stages::{Stage, spawn, wait_restarted};
+use super::{Commander, Ports, RunOptions};
+use crate::record::{Record, Recorder};
+
+/// Restarts of dead stages allowed in one run.
+const MAX_RESTARTS: u32 = 3;
+
+/// How the loop ended.
+#[derive(Debug, Default)]
+pub struct Ending {
+    /// What ended it early, for the report and the exit code.
+    pub error: Option<String>,
+    /// SIGINT or SIGTERM.
+    pub interrupted: bool,
+}
+
+/// The state of the supervisor's loop.
+pub struct Follower<'a> {
+    opts: &'a RunOptions,
+    run_dir: &'a std::path::Path,
+    /// Per-step supervision.
+    pub observer: Observer,
+    /// The open steps.
+    pub gather: Gatherer,
+    /// Latency histograms.
+    pub latency: Latency,
+    /// Supervisor events.
+    pub events: Vec<Event>,
+    /// Steps closed without a torque.
+    pub incomplete_steps: u64,
+    /// Stages restarted.
+    pub restarts: u32,
+    steps: u64,
+    dt: f64,
+    progress_steps: Option<u64>,
+    plant_done: bool,
+    /// (event index, detection time, step) of a restart, filled in when the
+    /// loop moves again.
+    resume_pending: Option<(usize, Instant, u64)>,
+    liveness: Liveness,
+    /// Newest step seen of PlantState, Features and Torque.
+    seen: [Option<u64>; 3],
+    last_liveness: Instant,
+}
+
+impl<'a> Follower<'a> {
+    /// A follower for the run; `observer` judges each step.
+    pub fn new(
+        sc: &Scenario,
+        opts: &'a RunOptions,
+        run_dir: &'a std::path::Path,
+        observer: Observer,
+    ) -> Self {
+        let dt = sc.dt();
+        Self {
+            opts,
+            run_dir,
+            observer,
+            gather: Gatherer::new(),
+            latency: Latency::new((dt * 1e9).round() as u64),
+            events: Vec::new(),
+            incomplete_steps: 0,
+            restarts: 0,
+            steps: sc.steps(),
+            dt,
+            progress_steps: opts
+                .progress_every
+                .map(|s| ((s / dt).round() as u64).max(1)),
+            plant_done: false,
+            resume_pending: None,
+            liveness: Liveness::new(opts.stall_timeout, Instant::now()),
+            seen: [None; 3],
+            last_liveness: Instant::now(),
+        }
+    }
+
+    /// Whether every step was handled.
+    pub fn completed(&self) -> bool {
+        self.gather.next > self.steps
+    }
+
+    fn t(&self) -> f64 {
+        self.gather.next as f64 * self.dt
+    }
+
+    /// Follows the run until its last step, a fault that ends it, or a
+    /// signal.
+    pub fn follow(
+        &mut self,
+        ports: &Ports,
+        stages: &mut [Stage],
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Ending> {
+        loop {
+            // The supervisor follows the loop in batches: it wakes at most
+            // once a millisecond (or on a stage's hello) instead of on every
+            // step, so it does not take CPU time from the stages on a
+            // two-core machine. Its queues hold a thousand samples per service.
+            ports.hello_in.wait(Duration::from_millis(1))?;
+            ports.drain_events()?;
+            self.gather_all(ports, stages, rec)?;
+            if self.close_steps(ports, cmd, rec)? {
+                return Ok(Ending::default());
+            }
+            if let Some(e) = self.check_exits(ports, stages, cmd, rec)? {
+                return Ok(e);
+            }
+            if let Some(e) = self.check_hung(cmd, rec)? {
+                return Ok(e);
+            }
+            if vservo_ipc::stop_requested() {
+                let sig = vservo_ipc::stop_signal().unwrap_or(0);
+                let t_s = self.t();
+                self.events.push(Event::Interrupted { signal: sig, t_s });
+                event(
+                    rec,
+                    "interrupted",
+                    format!("signal {sig} at step {}", self.gather.next),
+                );
+                cmd.send(CMD_HOLD, 2, rec)?;
+                return Ok(Ending {
+                    error: None,
+                    interrupted: true,
+                });
+            }
+        }
+    }
+
+    fn gather_all(
+        &mut self,
+        ports: &Ports,
+        stages: &mut [Stage],
+        rec: &mut Option<Recorder>,
+    ) -> Result<()> {
+        let g = &mut self.gather;
+        let state = g.take(&ports.state_in, "plant/state", rec)?;
+        g.take(&ports.truth_in, "plant/truth", rec)?;
+        let features = g.take(&ports.features_in, "vision/features", rec)?;
+        let torque = g.take(&ports.torque_in, "controller/torque", rec)?;
+        for (seen, new) in self.seen.iter_mut().zip([state, features, torque]) {
+            if let Some(n) = new {
+                *seen = Some(seen.map_or(n, |s| s.max(n)));
+            }
+        }
+        if let Some(frames) = &ports.frame_in {
+            let mut n = 0;
+            while let Some(f) = frames.receive()? {
+                n += 1;
+                if let Some(r) = rec.as_mut() {
+                    r.push_frame(f.payload());
+                }
+            }
+            if n > 0 {
+                g.count("camera/frame", n);
+            }
+        }
+        let mut n = 0;
+        while let Some(h) = ports.hello_in.take()? {
+            n += 1;
+            if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                s.last_hello = Some(h);
+            }
+            if let Some(r) = rec.as_mut() {
+                r.push(Record::Hello(h));
+            }
+        }
+        if n > 0 {
+            g.count("hello", n);
+        }
+        Ok(())
+    }
+
+    /// Handles the complete steps in order; true once the last one is done.
+    /// In realtime a step may stay incomplete (its torque missed the
+    /// deadline and the controller moved on); it is closed once the plant is
+    /// far past it.
+    fn close_steps(
+        &mut self,
+        ports: &Ports,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<bool> {
+        while let Some(slot) = self.gather.closable(self.plant_done) {
+            let next = self.gather.next;
+            let state = slot.state.expect("closable");
+            let truth = slot.truth.expect("closable");
+            let features = slot.features.unwrap_or_default();
+            let torque = slot.torque.unwrap_or_else(|| {
+                self.incomplete_steps += 1;
+                Torque {
+                    step: next,
+                    held: 1,
+                    ..Torque::default()
+                }
+            });
+            let t = next as f64 * self.dt;
+            let verdict = self
+                .observer
+                .observe(&state, &truth, &features, &torque)
+                .expect("the supervisor always monitors");
+            ports.status_out.send_quiet(&verdict.status)?;
+            if let Some(r) = rec.as_mut() {
+                r.push(Record::Status(verdict.status));
+            }
+            if verdict.hold_now {
+                let why = self.monitor().fault.map_or("fault", |(_, r)| r.text());
+                self.events.push(Event::SafeHold {
+                    stage: "plant".into(),
+                    t_s: t,
+                    reason: why.into(),
+                });
+                event(
+                    rec,
+                    "safe_hold",
+                    format!("{why} at t = {t:.3} s (step {next})"),
+                );
+                cmd.send(CMD_HOLD, verdict.status.reason, rec)?;
+            }
+            self.latency
+                .record(&state, &features, &torque, slot.torque, self.steps);
+            if let Some((i, t0, k)) = self.resume_pending
+                && next > k
+                && slot.torque.is_some()
+            {
+                if let Some(Event::StageDied(g) | Event::StageExit(g)) = self.events.get_mut(i) {
+                    g.resumed_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
+                    g.restarted = Some(true);
+                }
+                self.resume_pending = None;
+            }
+            if let Some(every) = self.progress_steps
+                && next > 0
+                && next.is_multiple_of(every)
+            {
+                eprintln!("vservo: t = {t:.3} s, step {next} of {}", self.steps);
+            }
+            self.gather.next += 1;
+            if state.last != 0 || self.gather.next > self.steps {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    fn monitor(&mut self) -> &mut vservo_safety::Monitor {
+        self.observer
+            .monitor()
+            .expect("the supervisor always monitors")
+    }
+
+    /// Child exits, checked every millisecond: a plant that finished leaves
+    /// on its own; any other exit is a dead stage, restarted or the end.
+    fn check_exits(
+        &mut self,
+        ports: &Ports,
+        stages: &mut [Stage],
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Option<Ending>> {
+        if self.last_liveness.elapsed() < Duration::from_millis(1) {
+            return Ok(None);
+        }
+        // The stage was seen alive at the previous check: the detection time
+        // is at most the time since then.
+        let since_check_ms = self.last_liveness.elapsed().as_secs_f64() * 1e3;
+        self.last_liveness = Instant::now();
+        for s in stages.iter_mut() {
+            if s.role == ROLE_PLANT
+                && s.poll_exit() == Some(0)
+                && s.last_hello
+                    .is_some_and(|h| h.state == HELLO_EXIT && h.step >= self.steps)
+            {
+                // The supervisor drains what is still queued.
+                self.plant_done = true;
+                continue;
+            }
+            let Some(code) = s.poll_exit() else {
+                continue;
+            };
+            let next = self.gather.next;
+            let detail = format!("stage {} exited with code {code} at step {next}", s.name);
+            let gone = StageGone {
+                stage: s.name.into(),
+                t_s: self.t(),
+                exit_code: code,
+                detection_ms: since_check_ms,
+                resumed_ms: None,
+                restarted: None,
+            };
+            self.events.push(if code == 0 {
+                Event::StageExit(gone)
+            } else {
+                Event::StageDied(gone)
+            });
+            event(rec, "stage_exit", detail.clone());
+            if self.opts.restart && s.role != ROLE_PLANT && self.restarts < MAX_RESTARTS {
+                self.restart(ports, s, cmd, rec)?;
+                continue;
+            }
+            let t = self.t();
+            if s.role != ROLE_PLANT && self.monitor().external_fault(t, Reason::StageDead) {
+                cmd.send(CMD_HOLD, 1, rec)?;
+            }
+            return Ok(Some(Ending {
+                error: Some(format!("{detail}; its stderr ends:\n{}", s.stderr_tail())),
+                interrupted: false,
+            }));
+        }
+        Ok(None)
+    }
+
+    /// Holds the arm, starts the dead stage again, has the plant publish the
+    /// step it missed, and releases.
+    fn restart(
+        &mut self,
+        ports: &Ports,
+        s: &mut Stage,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<()> {
+        let t_detect = Instant::now();
+        self.restarts += 1;
+        cmd.send(CMD_HOLD, 1, rec)?;
+        *s = spawn(self.opts, self.run_dir, s.role, s.name)?;
+        wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
+        cmd.send(CMD_START, 0, rec)?;
+        cmd.send(CMD_RESYNC, 0, rec)?;
+        cmd.send(CMD_RELEASE, 0, rec)?;
+        self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
+        // The stall clock restarts with the stage.
+        self.liveness.reset(Instant::now());
+        Ok(())
+    }
+
+    /// A hung stage (stopped, deadlocked): fault, hold, the end.
+    fn check_hung(
+        &mut self,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Option<Ending>> {
+        let Some(h) = self
+            .liveness
+            .observe(self.seen, Instant::now(), self.plant_done)
+        else {
+            return Ok(None);
+        };
+        let ms = h.silent_for.as_secs_f64() * 1e3;
+        let stage = h.stage.name();
+        let detail = format!(
+            "no progress for {ms:.1} ms at step {}: stage {stage} is not answering (its own output stopped advancing)",
+            self.gather.next
+        );
+        let t = self.t();
+        self.events.push(Event::StageHung {
+            stage: stage.into(),
+            t_s: t,
+            detection_ms: ms,
+            resumed_ms: None,
+        });
+        event(rec, "stage_hung", detail.clone());
+        if self.monitor().external_fault(t, Reason::StageDead) {
+            cmd.send(CMD_HOLD, 1, rec)?;
+        }
+        Ok(Some(Ending {
+            error: Some(detail),
+            interrupted: false,
+        }))
+    }
+}
+
+/// Records a supervisor event.
+fn event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
+    if let Some(r) = rec.as_mut() {
+        r.push(Record::Event {
+            t_ns: monotonic_ns(),
+            kind: kind.into(),
+            detail,
+        });
+    }
+}
+
+/// Hellos still queued when the run ended carry the stages' final counts
+/// (deadline misses, CPU time).
+pub fn take_late_hellos(
+    ports: &Ports,
+    stages: &mut [Stage],
+    rec: &mut Option<Recorder>,
+) -> Result<()> {
+    while let Some(h) = ports.hello_in.take()? {
+        if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+            s.last_hello = Some(h);
+        }
+        if let Some(r) = rec.as_mut() {
+            r.push(Record::Hello(h));
+        }
+    }
+    Ok(())
+}
+
+/// Every stage process exited with 0.
+pub fn all_clean(stages: &[Stage]) -> bool {
+    stages.iter().all(|s| s.exit == Some(0))
+}

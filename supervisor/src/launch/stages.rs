@@ -1,0 +1,280 @@
+//! The stage processes of a run: spawning them (the same executable in
+//! another role), waiting until each reports ready, and reaping them.
+
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+use vservo_ipc::Inbox;
+use vservo_shm_types::{CMD_STOP, HELLO_READY, Hello, PROTOCOL_VERSION, ROLE_PLANT};
+
+use super::{Commander, RunOptions, cpu_of};
+use crate::record::{Record, Recorder};
+
+/// The three stages: role code and name.
+pub const ROLES: [(u32, &str); 3] = [
+    (vservo_shm_types::ROLE_PLANT, "plant"),
+    (vservo_shm_types::ROLE_VISION, "vision"),
+    (vservo_shm_types::ROLE_CONTROLLER, "controller"),
+];
+
+/// Index of a role in [`ROLES`] and [`RunOptions::stage_args`].
+pub fn role_index(role: u32) -> usize {
+    ROLES
+        .iter()
+        .position(|(r, _)| *r == role)
+        .expect("a stage role")
+}
+
+/// One stage process.
+pub struct Stage {
+    /// Its `ROLE_*`.
+    pub role: u32,
+    /// Its name.
+    pub name: &'static str,
+    /// The process.
+    pub child: Child,
+    stderr_path: PathBuf,
+    /// Exit code, once it exited (128 + signal when killed).
+    pub exit: Option<i32>,
+    /// Whether it reported ready.
+    pub ready: bool,
+    /// Its newest hello.
+    pub last_hello: Option<Hello>,
+    /// The scheduling policy it runs under, read once it is ready.
+    pub sched: Option<vservo_ipc::Sched>,
+}
+
+impl Stage {
+    /// Its exit code, once it exited.
+    pub fn poll_exit(&mut self) -> Option<i32> {
+        if self.exit.is_none()
+            && let Ok(Some(st)) = self.child.try_wait()
+        {
+            use std::os::unix::process::ExitStatusExt;
+            self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
+        }
+        self.exit
+    }
+
+    /// The end of its stderr, for an error message.
+    pub fn stderr_tail(&self) -> String {
+        tail(&self.stderr_path, 2000)
+    }
+
+    /// Marks it ready from a ready hello.
+    fn set_ready(&mut self) {
+        self.ready = true;
+        self.sched = vservo_ipc::sched_of(self.child.id());
+    }
+}
+
+/// A stage's stderr log: its last `n` bytes, preceded by its first lines
+/// when it is longer (a panic message comes before its backtrace).
+fn tail(path: &Path, n: u64) -> String {
+    let Ok(mut f) = File::open(path) else {
+        return String::new();
+    };
+    let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut head = String::new();
+    if len > n {
+        let mut buf = vec![0u8; 600];
+        let k = f.read(&mut buf).unwrap_or(0);
+        head = String::from_utf8_lossy(&buf[..k])
+            .lines()
+            .take(4)
+            .collect::<Vec<_>>()
+            .join("\n");
+        head.push_str("\n[…]\n");
+    }
+    let _ = f.seek(SeekFrom::Start(len.saturating_sub(n)));
+    let mut s = String::new();
+    let _ = f.read_to_string(&mut s);
+    format!("{head}{}", s.trim())
+}
+
+/// Starts the stage `role` of the run.
+pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Result<Stage> {
+    let exe = std::env::current_exe().context("locating the vservo executable")?;
+    let stderr_path = run_dir.join(format!("{name}.stderr"));
+    let err = File::create(&stderr_path)?;
+    let mut cmd = Command::new(exe);
+    cmd.arg(name)
+        .args([
+            "--instance",
+            &opts.instance,
+            "--scenario",
+            &opts.scenario,
+            "--mode",
+            opts.mode.name(),
+        ])
+        .args(["--parent", &std::process::id().to_string()])
+        .args(["--timer-slack-ns", &opts.timer_slack_ns.to_string()])
+        .args(["--transport", opts.transport.name()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err)
+        // Own process group: a terminal's Ctrl-C reaches the supervisor
+        // alone, which then stops the stages.
+        .process_group(0);
+    if let Some(l) = &opts.law {
+        cmd.args(["--law", l]);
+    }
+    if opts.pin {
+        cmd.args(["--cpu", &cpu_of(role).to_string()]);
+    }
+    if opts.rt_priority > 0 {
+        let above = if role == ROLE_PLANT { 2 } else { 1 };
+        cmd.args(["--rt-priority", &(opts.rt_priority + above).to_string()]);
+    }
+    cmd.args(&opts.forwarded);
+    cmd.args(["--spin-us", &opts.spin_us.to_string()]);
+    if let Some(t) = opts.maneuver_time {
+        cmd.args(["--maneuver-time", &t.to_string()]);
+    }
+    cmd.args(&opts.stage_args[role_index(role)]);
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("spawning the {name} stage"))?;
+    Ok(Stage {
+        role,
+        name,
+        child,
+        stderr_path,
+        exit: None,
+        ready: false,
+        last_hello: None,
+        sched: None,
+    })
+}
+
+/// The folder of the stages' stderr files, removed however the run ends
+/// (their tails are copied into any error first).
+pub struct RunDir(pub PathBuf);
+
+impl RunDir {
+    /// Creates it for the instance.
+    pub fn create(instance: &str) -> Result<RunDir> {
+        let d = std::env::temp_dir().join(format!("vservo-{instance}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        Ok(RunDir(d))
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Waits until every stage reports ready, or says which did not and why
+/// (an early exit with its stderr, the ready timeout, a signal, a protocol
+/// mismatch).
+pub fn wait_ready(
+    stages: &mut [Stage],
+    hello_in: &Inbox<Hello>,
+    recorder: &mut Option<Recorder>,
+    timeout: Duration,
+) -> Result<()> {
+    let started = Instant::now();
+    while !stages.iter().all(|s| s.ready) {
+        hello_in.wait(Duration::from_millis(10))?;
+        while let Some(h) = hello_in.take()? {
+            if let Some(r) = recorder.as_mut() {
+                r.push(Record::Hello(h));
+            }
+            if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                if h.protocol != PROTOCOL_VERSION {
+                    return Err(anyhow!(
+                        "stage {} speaks protocol {}, expected {PROTOCOL_VERSION}",
+                        s.name,
+                        h.protocol
+                    ));
+                }
+                if h.state == HELLO_READY {
+                    s.set_ready();
+                }
+            }
+        }
+        for s in stages.iter_mut() {
+            if !s.ready
+                && let Some(code) = s.poll_exit()
+            {
+                return Err(anyhow!(
+                    "stage {} exited with code {code} before it was ready; its stderr ends:\n{}",
+                    s.name,
+                    s.stderr_tail()
+                ));
+            }
+        }
+        if vservo_ipc::stop_requested() {
+            return Err(anyhow!("interrupted while starting the stages"));
+        }
+        if started.elapsed() > timeout {
+            let s = stages.iter().find(|s| !s.ready).expect("one is not ready");
+            return Err(anyhow!(
+                "stage {} did not report ready within {timeout:?}; its stderr ends:\n{}",
+                s.name,
+                s.stderr_tail()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Waits until one restarted stage reports ready.
+pub fn wait_restarted(stage: &mut Stage, hello_in: &Inbox<Hello>, timeout: Duration) -> Result<()> {
+    let t0 = Instant::now();
+    while !stage.ready {
+        hello_in.wait(Duration::from_millis(5))?;
+        while let Some(h) = hello_in.take()? {
+            if h.role == stage.role && h.state == HELLO_READY {
+                stage.set_ready();
+            }
+        }
+        if let Some(c) = stage.poll_exit() {
+            return Err(anyhow!(
+                "the restarted {} exited with code {c}:\n{}",
+                stage.name,
+                stage.stderr_tail()
+            ));
+        }
+        if t0.elapsed() > timeout {
+            return Err(anyhow!("the restarted {} did not report ready", stage.name));
+        }
+    }
+    Ok(())
+}
+
+/// Stops the stages with one `CMD_STOP` broadcast to all of them — the
+/// plant brakes as it leaves — and reaps them; a stage that has not left
+/// within 2 s is killed.
+pub fn shutdown(stages: &mut [Stage], cmd: &mut Commander<'_>, rec: &mut Option<Recorder>) {
+    let _ = cmd.send(CMD_STOP, 0, rec);
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        let mut running = false;
+        for s in stages.iter_mut() {
+            running |= s.poll_exit().is_none();
+        }
+        if !running {
+            break;
+        }
+        if Instant::now() > deadline {
+            for s in stages.iter_mut() {
+                if s.poll_exit().is_none() {
+                    let _ = s.child.kill();
+                    let _ = s.child.wait();
+                    s.exit = Some(137);
+                }
+            }
+            break;
+        }
+        // Reaping has no event to wait on; poll at a coarse period.
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
