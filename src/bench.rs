@@ -21,7 +21,7 @@ use vservo_supervisor::launch::{self, RunOptions, percentiles_us};
 use vservo_supervisor::record::ImageOptions;
 
 /// A 64-byte ping-pong payload.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("vservo::bench::Ping64::v1")]
 pub struct Ping64 {
@@ -153,12 +153,15 @@ pub fn echo_uds(path: &str, size: usize) -> Result<()> {
 }
 
 /// Writes a whole frame (header and every pixel) for the ping-pong.
-fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) {
+/// Writes a whole test frame in one pass over its bytes.
+fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) -> &mut CameraFrame {
     let p = f.as_mut_ptr();
-    // SAFETY: the whole frame is written: header fields, then every pixel.
+    // SAFETY: every field of the repr(C), padding-free frame is written
+    // (the header fields, then every pixel) before the reference is formed.
     unsafe {
         (&raw mut (*p).step).write(seq);
         (&raw mut (*p).t_pub_ns).write(0);
+        (&raw mut (*p).capture_step).write(seq);
         (&raw mut (*p).width).write(640);
         (&raw mut (*p).height).write(480);
         (&raw mut (*p).dropped).write(0);
@@ -166,6 +169,7 @@ fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) {
         (&raw mut (*p).pixels)
             .cast::<u8>()
             .write_bytes(seq as u8, FRAME_BYTES);
+        f.assume_init_mut()
     }
 }
 

@@ -208,7 +208,7 @@ enum OutImpl<T: Debug + ZeroCopySend + 'static> {
     },
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     /// Opens (or creates) the service `name` and its event.
     pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
         let inner = match transport() {
@@ -259,17 +259,18 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         }
     }
 
-    /// Builds the sample in place (in shared memory, no copy), then sends it.
-    /// `fill` must initialise the whole payload.
-    pub fn send_in_place(&self, fill: impl FnOnce(&mut MaybeUninit<T>)) -> Result<()> {
-        let mut l = self.loan()?;
-        fill(l.payload_mut());
-        // SAFETY: `fill` initialised the payload (its contract).
-        unsafe { self.send_loaned(l) }
+    /// Builds the sample in place (in shared memory, no copy), then sends
+    /// it. `init` initialises the payload and returns it (see
+    /// [`Loaned::init`]).
+    pub fn send_in_place(
+        &self,
+        init: impl for<'a> FnOnce(&'a mut MaybeUninit<T>) -> &'a mut T,
+    ) -> Result<()> {
+        self.send_ready(self.loan()?.init(init))
     }
 
     /// Loans a sample to fill in place now and send later with
-    /// [`Outbox::send_loaned`] (the plant renders a frame before its tick).
+    /// [`Outbox::send_ready`] (the plant renders a frame before its tick).
     pub fn loan(&self) -> Result<Loaned<T>> {
         match &self.inner {
             OutImpl::Shm { publisher, .. } => {
@@ -284,15 +285,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         }
     }
 
-    /// Sends a loaned sample that the caller has fully initialised, and
-    /// wakes the subscribers.
-    ///
-    /// # Safety
-    /// Every byte of the payload must have been written.
-    pub unsafe fn send_loaned(&self, l: Loaned<T>) -> Result<()> {
-        match (l, &self.inner) {
+    /// Sends an initialised loan and wakes the subscribers.
+    pub fn send_ready(&self, r: Ready<T>) -> Result<()> {
+        match (r.0, &self.inner) {
             (Loaned::Shm(sample), _) => {
-                // SAFETY: the caller initialised the payload.
+                // SAFETY: a `Ready` was initialised (see `Loaned::init`).
                 let sample = unsafe { sample.assume_init() };
                 sample
                     .send()
@@ -300,7 +297,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
                 self.notify()
             }
             (Loaned::Heap(b), OutImpl::Uds { out, spare }) => {
-                // SAFETY: the caller initialised the payload.
+                // SAFETY: as above.
                 let r = out.borrow_mut().send(unsafe { b.assume_init_ref() });
                 *spare.borrow_mut() = Some(b);
                 r
@@ -324,7 +321,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     }
 }
 
-/// A sample loaned from an [`Outbox`], not yet sent.
+/// A sample loaned from an [`Outbox`], not yet initialised; [`Loaned::init`]
+/// makes it [`Ready`].
 pub enum Loaned<T: Debug + ZeroCopySend + 'static> {
     /// In iceoryx2 shared memory.
     Shm(iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>),
@@ -333,12 +331,45 @@ pub enum Loaned<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Loaned<T> {
-    /// The payload.
-    pub fn payload_mut(&mut self) -> &mut MaybeUninit<T> {
+    fn slot(&mut self) -> &mut MaybeUninit<T> {
         match self {
             Loaned::Shm(s) => s.payload_mut(),
             Loaned::Heap(b) => b,
         }
+    }
+
+    /// Initialises the payload in place: `init` gets the uninitialised
+    /// payload and must return that same payload as a `&mut T`. Safe code
+    /// can only obtain that reference by writing the whole value
+    /// (`MaybeUninit::write`) or through an `unsafe` initialiser that
+    /// vouches for every byte, so the returned [`Ready`] is initialised.
+    /// Returning any other reference panics.
+    pub fn init(
+        mut self,
+        init: impl for<'a> FnOnce(&'a mut MaybeUninit<T>) -> &'a mut T,
+    ) -> Ready<T> {
+        let slot = self.slot();
+        let at = slot.as_ptr();
+        let done: *const T = init(slot);
+        assert!(
+            std::ptr::eq(done, at),
+            "Loaned::init: the initialiser returned another value than the payload"
+        );
+        Ready(self)
+    }
+}
+
+/// A loaned sample whose payload is initialised, ready to send with
+/// [`Outbox::send_ready`].
+pub struct Ready<T: Debug + ZeroCopySend + 'static>(Loaned<T>);
+
+impl<T: Debug + ZeroCopySend + 'static> Ready<T> {
+    /// The payload.
+    pub fn payload_mut(&mut self) -> &mut T {
+        let slot = self.0.slot();
+        // SAFETY: a `Ready` is only built by `Loaned::init`, which checked
+        // that the payload was initialised.
+        unsafe { slot.assume_init_mut() }
     }
 }
 
@@ -351,13 +382,13 @@ pub enum Received<'a, T: Debug + ZeroCopySend + 'static> {
     Uds(Ref<'a, uds::UdsIn>),
 }
 
-impl<T: Debug + ZeroCopySend + 'static> Received<'_, T> {
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
     /// The sample.
     pub fn payload(&self) -> &T {
         match self {
             Received::Shm(s) => s.payload(),
             // SAFETY: the inbox was opened for `T`.
-            Received::Uds(r) => unsafe { r.current::<T>() },
+            Received::Uds(r) => r.current::<T>(),
         }
     }
 }
@@ -374,7 +405,7 @@ pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
     name: String,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
     /// Opens (or creates) the service `name` and a listener on its event.
     pub fn open(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
         Self::open_with(node, name, d, true)

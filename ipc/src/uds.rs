@@ -37,12 +37,6 @@ pub fn remove_folders(prefix: &str) {
     }
 }
 
-/// Bytes of a fixed-size sample.
-fn as_bytes<T>(v: &T) -> &[u8] {
-    // SAFETY: samples are repr(C) plain data; reading their bytes is fine.
-    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
-}
-
 /// The publishing side.
 pub struct UdsOut {
     dir: PathBuf,
@@ -89,9 +83,9 @@ impl UdsOut {
 
     /// Writes the sample whole to every subscriber; a subscriber that went
     /// away is dropped.
-    pub fn send<T>(&mut self, v: &T) -> Result<()> {
+    pub fn send<T: bytemuck::Pod>(&mut self, v: &T) -> Result<()> {
         self.scan(self.conns.is_empty());
-        let bytes = as_bytes(v);
+        let bytes = bytemuck::bytes_of(v);
         self.conns.retain_mut(|(_, s)| s.write_all(bytes).is_ok());
         Ok(())
     }
@@ -180,27 +174,18 @@ impl UdsIn {
         let Some(c) = self.conns.iter_mut().find(|c| c.fill >= size) else {
             return false;
         };
-        // SAFETY: `current` holds at least `size` bytes.
-        unsafe {
-            std::ptr::copy_nonoverlapping(
-                c.buf.as_ptr(),
-                self.current.as_mut_ptr().cast::<u8>(),
-                size,
-            )
-        };
+        bytemuck::cast_slice_mut::<u64, u8>(&mut self.current)[..size]
+            .copy_from_slice(&c.buf[..size]);
         c.buf.copy_within(size..c.fill, 0);
         c.fill -= size;
         true
     }
 
-    /// The sample last moved by [`UdsIn::take_into_current`].
-    ///
-    /// # Safety
-    /// `T` must be the plain-data sample type this inbox was opened for.
-    pub unsafe fn current<T>(&self) -> &T {
-        debug_assert_eq!(std::mem::size_of::<T>(), self.size);
-        // SAFETY: aligned to 8, `size` bytes long, written from a `T`.
-        unsafe { &*self.current.as_ptr().cast::<T>() }
+    /// The sample last moved by [`UdsIn::take_into_current`], as the
+    /// plain-data type this inbox was opened for (a size or alignment that
+    /// does not fit panics).
+    pub fn current<T: bytemuck::Pod>(&self) -> &T {
+        bytemuck::from_bytes(&bytemuck::cast_slice::<u64, u8>(&self.current)[..self.size])
     }
 
     /// Blocks until a connection or the listener is readable, or `timeout`.

@@ -112,7 +112,7 @@ impl FaultPlan {
                     hop.freeze = Some((from, steps));
                     // The copy of the capture to repeat: allocated here, at
                     // start, never in the loop.
-                    hop.held = Some(zeroed_frame());
+                    hop.held = Some(bytemuck::zeroed_box());
                 }
                 Fault::Delay {
                     hop: Hop::Camera,
@@ -209,17 +209,6 @@ impl CameraHop {
         if !self.delay.is_zero() {
             std::thread::sleep(self.delay);
         }
-    }
-}
-
-/// A zeroed frame on the heap (every field of a CameraFrame accepts zero).
-fn zeroed_frame() -> Box<CameraFrame> {
-    let mut b = Box::<CameraFrame>::new_uninit();
-    // SAFETY: CameraFrame is repr(C) plain data whose fields all accept an
-    // all-zero bit pattern; every byte is written before assume_init.
-    unsafe {
-        b.as_mut_ptr().write_bytes(0, 1);
-        b.assume_init()
     }
 }
 

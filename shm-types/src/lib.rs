@@ -5,7 +5,9 @@
 //! time (CLOCK_MONOTONIC, ns) at which the plant published that step, so the
 //! latency of every hop can be measured. The type names carry a version
 //! suffix: a peer built against another layout fails to open the service
-//! instead of reading garbage.
+//! instead of reading garbage. Every sample is also `bytemuck::Pod`: plain
+//! data without padding, checked at compile time, so the transports can
+//! treat it as bytes without `unsafe`.
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -20,7 +22,9 @@ pub const FRAME_HEIGHT: usize = 480;
 pub const FRAME_BYTES: usize = FRAME_WIDTH * FRAME_HEIGHT;
 
 /// Encoder readings of the SLAVE at step k (plant → controller, supervisor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::PlantState::v1")]
 pub struct PlantState {
@@ -50,7 +54,9 @@ pub struct PlantState {
 }
 
 /// MASTER and target ground truth at step k: for logging and `oracle` only.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::GroundTruth::v1")]
 pub struct GroundTruth {
@@ -82,7 +88,7 @@ pub struct GroundTruth {
 
 /// The camera image of step k (plant → vision), rendered in place into the
 /// loaned sample.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 #[type_name("vservo::CameraFrame::v2")]
 pub struct CameraFrame {
@@ -108,7 +114,9 @@ pub struct CameraFrame {
 }
 
 /// Image features of step k (vision → controller, supervisor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::Features::v1")]
 pub struct Features {
@@ -132,7 +140,9 @@ pub struct Features {
 }
 
 /// Joint torque command for step k (controller → plant, supervisor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::Torque::v1")]
 pub struct Torque {
@@ -154,7 +164,9 @@ pub struct Torque {
 }
 
 /// Supervisor commands (supervisor → stages).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::Command::v1")]
 pub struct Command {
@@ -179,7 +191,9 @@ pub const CMD_RELEASE: u32 = 4;
 pub const CMD_RESYNC: u32 = 5;
 
 /// Monitor state and bounds at step k (supervisor → recorder, stages).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::SupervisorStatus::v1")]
 pub struct SupervisorStatus {
@@ -213,7 +227,9 @@ pub const ROLE_CONTROLLER: u32 = 3;
 pub const ROLE_SUPERVISOR: u32 = 4;
 
 /// Readiness and liveness of a stage (stage → supervisor).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
 #[type_name("vservo::Hello::v1")]
 pub struct Hello {

@@ -77,8 +77,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let period_ns = (sc.dt() * 1e9).round() as u64;
     let mut t0 = monotonic_ns() + 2 * period_ns;
     let mut tau = [0.0f64; 2];
-    let mut next = frame_out.loan()?;
-    plant.prepare_frame(next.payload_mut());
+    let mut next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
     loop {
         let k = plant.step();
         let tick = t0 + k * period_ns;
@@ -87,12 +86,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // The frame of step k is rendered into shared memory first — the
         // camera's exposure and read-out — and published with the state at
         // the tick (in realtime) or at once (lockstep).
-        // SAFETY: `next` was prepared (every byte written) when it was loaned.
-        camera.produce(
-            &mut plant,
-            unsafe { next.payload_mut().assume_init_mut() },
-            0,
-        );
+        camera.produce(&mut plant, next.payload_mut(), 0);
         let mut frame = next;
         if opts.mode == Mode::Realtime {
             vservo_ipc::sleep_until_precise(tick, opts.spin);
@@ -116,18 +110,15 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         if opts.mode == Mode::Realtime {
             state.tick_ns = tick;
         }
-        // SAFETY: render initialised the whole frame; only its time stamp changes.
-        unsafe { frame.payload_mut().assume_init_mut().t_pub_ns = t_pub };
+        frame.payload_mut().t_pub_ns = t_pub;
         state_fault.inject(k, &mut state);
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
         camera.delay();
-        // SAFETY: the frame was fully rendered above.
-        unsafe { frame_out.send_loaned(frame)? };
+        frame_out.send_ready(frame)?;
         // The next frame's background is written while vision and the
         // controller work on this one.
-        next = frame_out.loan()?;
-        plant.prepare_frame(next.payload_mut());
+        next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
         exit.last_step = k;
         link.beat(k, exit.deadline_misses)?;
         let got = match opts.mode {

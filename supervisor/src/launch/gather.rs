@@ -82,7 +82,7 @@ impl Gatherer {
 
     /// Takes every queued sample of `inbox` into its step's slot and the
     /// recording; returns the newest step seen, if any.
-    pub fn take<T: Stepped + std::fmt::Debug + vservo_ipc::ZeroCopySend>(
+    pub fn take<T: Stepped + std::fmt::Debug + vservo_ipc::ZeroCopySend + bytemuck::Pod>(
         &mut self,
         inbox: &Inbox<T>,
         key: &str,
