@@ -6,8 +6,10 @@
 //! same [`crate::Outbox`] / [`crate::Inbox`] interface as iceoryx2, so the
 //! stage code is the same for both.
 
+use nix::errno::Errno;
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
 use std::io::{ErrorKind, Read, Write};
-use std::os::fd::AsRawFd;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -193,36 +195,19 @@ impl UdsIn {
         if self.has_sample() {
             return Ok(true);
         }
-        let mut fds: [libc::pollfd; 16] = [libc::pollfd {
-            fd: -1,
-            events: 0,
-            revents: 0,
-        }; 16];
-        fds[0] = libc::pollfd {
-            fd: self.listener.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        };
+        use std::os::fd::AsFd;
+        // A fixed array, no allocation per wait: slot 0 the listener, then
+        // up to 15 connections.
         let n = 1 + self.conns.len().min(15);
-        for (i, c) in self.conns.iter().take(15).enumerate() {
-            fds[i + 1] = libc::pollfd {
-                fd: c.s.as_raw_fd(),
-                events: libc::POLLIN,
-                revents: 0,
-            };
-        }
-        let ts = libc::timespec {
-            tv_sec: timeout.as_secs() as libc::time_t,
-            tv_nsec: timeout.subsec_nanos() as libc::c_long,
-        };
-        // SAFETY: `n` valid pollfds and a timespec we own.
-        let r = unsafe { libc::ppoll(fds.as_mut_ptr(), n as libc::nfds_t, &ts, std::ptr::null()) };
-        if r < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == ErrorKind::Interrupted {
-                return Ok(false);
-            }
-            return Err(anyhow!("polling {}: {e}", self.path.display()));
+        let mut fds: [PollFd<'_>; 16] = std::array::from_fn(|i| match i {
+            0 => PollFd::new(self.listener.as_fd(), PollFlags::POLLIN),
+            i if i < n => PollFd::new(self.conns[i - 1].s.as_fd(), PollFlags::POLLIN),
+            _ => PollFd::new(self.listener.as_fd(), PollFlags::empty()),
+        });
+        match ppoll(&mut fds[..n], Some(TimeSpec::from_duration(timeout)), None) {
+            Ok(_) => {}
+            Err(Errno::EINTR) => return Ok(false),
+            Err(e) => return Err(anyhow!("polling {}: {e}", self.path.display())),
         }
         Ok(self.has_sample())
     }

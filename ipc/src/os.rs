@@ -1,0 +1,213 @@
+//! What a real-time-style process asks of the OS: termination signals,
+//! parent-death detection, absolute-time sleeps, CPU pinning, scheduling
+//! policy and CPU time. Through `nix` and `signal-hook`'s safe wrappers;
+//! `sched_setscheduler` and `sched_getscheduler` stay raw `libc` calls
+//! because no wrapper offers `SCHED_RESET_ON_FORK`.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use nix::errno::Errno;
+use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
+use nix::sys::resource::{UsageWho, getrusage};
+use nix::sys::signal::{Signal, kill};
+use nix::sys::time::TimeSpec;
+use nix::time::{ClockId, ClockNanosleepFlags, clock_nanosleep};
+use nix::unistd::Pid;
+
+/// Set by the SIGINT and SIGTERM handlers.
+static INTERRUPT: std::sync::OnceLock<[Arc<AtomicBool>; 2]> = std::sync::OnceLock::new();
+
+fn flags() -> &'static [Arc<AtomicBool>; 2] {
+    INTERRUPT.get_or_init(|| [Arc::default(), Arc::default()])
+}
+
+/// Installs SIGINT and SIGTERM handlers that only set a flag
+/// ([`stop_requested`]); every wait of the loop is bounded, so it sees the
+/// flag within one wait.
+pub fn install_signal_handlers() {
+    for (sig, flag) in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM]
+        .into_iter()
+        .zip(flags())
+    {
+        if let Err(e) = signal_hook::flag::register(sig, flag.clone()) {
+            eprintln!("vservo: warning: cannot handle signal {sig}: {e}");
+        }
+    }
+}
+
+/// True once SIGINT or SIGTERM arrived.
+pub fn stop_requested() -> bool {
+    flags().iter().any(|f| f.load(Ordering::SeqCst))
+}
+
+/// The signal that requested the stop, if any.
+pub fn stop_signal() -> Option<i32> {
+    let [int, term] = flags();
+    if term.load(Ordering::SeqCst) {
+        Some(signal_hook::consts::SIGTERM)
+    } else if int.load(Ordering::SeqCst) {
+        Some(signal_hook::consts::SIGINT)
+    } else {
+        None
+    }
+}
+
+/// Asks the kernel to send SIGTERM to this process when its parent dies, and
+/// checks that the parent is still `expected_parent` (it may have died before
+/// the request took effect). Returns false when the parent is already gone.
+pub fn die_with_parent(expected_parent: Option<u32>) -> bool {
+    let _ = nix::sys::prctl::set_pdeathsig(Signal::SIGTERM);
+    match expected_parent {
+        Some(p) => std::os::unix::process::parent_id() == p,
+        None => true,
+    }
+}
+
+/// Whether the process `pid` still exists.
+pub fn process_alive(pid: u32) -> bool {
+    // Signal 0 only checks for existence (EPERM: it exists, not ours).
+    matches!(
+        kill(Pid::from_raw(pid as i32), None),
+        Ok(()) | Err(Errno::EPERM)
+    )
+}
+
+/// Lowers the timer slack of this thread to `ns` (Linux defaults to 50 µs,
+/// which makes every sleep wake that late); returns whether it took.
+pub fn set_timer_slack(ns: u64) -> bool {
+    nix::sys::prctl::set_timerslack(ns).is_ok()
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `deadline_ns`
+/// (`clock_nanosleep` with `TIMER_ABSTIME`, so no drift accumulates).
+/// Returns early only on a signal that asks the process to stop.
+pub fn sleep_until(deadline_ns: u64) {
+    let ts = TimeSpec::new(
+        (deadline_ns / 1_000_000_000) as _,
+        (deadline_ns % 1_000_000_000) as _,
+    );
+    loop {
+        match clock_nanosleep(
+            ClockId::CLOCK_MONOTONIC,
+            ClockNanosleepFlags::TIMER_ABSTIME,
+            &ts,
+        ) {
+            Err(Errno::EINTR) if !stop_requested() => continue,
+            _ => return,
+        }
+    }
+}
+
+/// Sleeps until `guard` before the absolute time `deadline_ns`, then polls
+/// the clock up to it: a wake-up exactly on the tick, not one timer latency
+/// (tens of µs on a virtual machine) after it.
+pub fn sleep_until_precise(deadline_ns: u64, guard: Duration) {
+    let g = guard.as_nanos() as u64;
+    if deadline_ns > g {
+        sleep_until(deadline_ns - g);
+    }
+    while vservo_shm_types::monotonic_ns() < deadline_ns && !stop_requested() {
+        std::hint::spin_loop();
+    }
+}
+
+/// Pins this process to one CPU; false when the kernel refused.
+pub fn pin_to_cpu(cpu: usize) -> bool {
+    let mut set = CpuSet::new();
+    set.set(cpu).is_ok() && sched_setaffinity(Pid::from_raw(0), &set).is_ok()
+}
+
+/// The CPU affinity of this process, to restore after pinning.
+pub struct Affinity(Option<CpuSet>);
+
+impl Affinity {
+    /// The current affinity.
+    pub fn current() -> Self {
+        Affinity(sched_getaffinity(Pid::from_raw(0)).ok())
+    }
+
+    /// Restores it.
+    pub fn restore(&self) {
+        if let Some(set) = &self.0 {
+            let _ = sched_setaffinity(Pid::from_raw(0), set);
+        }
+    }
+}
+
+/// Number of CPUs this process may run on.
+pub fn cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// A thread's CPU scheduling policy, as the kernel reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sched {
+    /// `SCHED_FIFO` (true) or one of the time-sharing policies (false).
+    pub fifo: bool,
+    /// The real-time priority (1–99; 0 for time sharing).
+    pub priority: i32,
+}
+
+impl Sched {
+    /// The policy's name as the report writes it: `fifo` or `other`.
+    pub fn name(&self) -> &'static str {
+        if self.fifo { "fifo" } else { "other" }
+    }
+}
+
+/// Puts the calling thread under `SCHED_FIFO` at `priority` (1–99), so a
+/// wake-up preempts every time-sharing task on its CPU at once instead of
+/// waiting out their slice. Needs root, `CAP_SYS_NICE` or an `RLIMIT_RTPRIO`
+/// of at least `priority`; the error says which was missing.
+pub fn set_fifo(priority: i32) -> std::io::Result<()> {
+    let p = libc::sched_param {
+        sched_priority: priority,
+    };
+    // Nothing this thread spawns afterwards (a restarted stage, a thread)
+    // inherits the real-time policy.
+    let policy = libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK;
+    // SAFETY: pid 0 is the calling thread; the param is a plain struct we own.
+    if unsafe { libc::sched_setscheduler(0, policy, &p) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Puts the calling thread back under the default time-sharing policy.
+pub fn set_time_sharing() {
+    let p = libc::sched_param { sched_priority: 0 };
+    // SAFETY: as in `set_fifo`; dropping to SCHED_OTHER is always allowed.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &p) };
+}
+
+/// The scheduling policy of process `pid` (its main thread; 0: the calling
+/// thread), or None when it is gone.
+pub fn sched_of(pid: u32) -> Option<Sched> {
+    let pid = pid as libc::pid_t;
+    // SAFETY: sched_getscheduler and sched_getparam only read kernel state
+    // into the param we own.
+    unsafe {
+        let policy = libc::sched_getscheduler(pid);
+        let mut p = libc::sched_param { sched_priority: 0 };
+        if policy < 0 || libc::sched_getparam(pid, &mut p) != 0 {
+            return None;
+        }
+        Some(Sched {
+            fifo: policy & !libc::SCHED_RESET_ON_FORK == libc::SCHED_FIFO,
+            priority: p.sched_priority,
+        })
+    }
+}
+
+/// CPU time (user + system) of this process so far, in nanoseconds.
+pub fn cpu_time_ns() -> u64 {
+    let Ok(u) = getrusage(UsageWho::RUSAGE_SELF) else {
+        return 0;
+    };
+    let ns =
+        |t: nix::sys::time::TimeVal| t.tv_sec() as u64 * 1_000_000_000 + t.tv_usec() as u64 * 1000;
+    ns(u.user_time()) + ns(u.system_time())
+}

@@ -1,0 +1,458 @@
+//! The ports every process opens its services through: [`Outbox`] (a
+//! publisher and the notifier that wakes its subscribers) and [`Inbox`] (a
+//! subscriber and the listener it waits on), over iceoryx2 shared memory or
+//! the Unix-socket baseline, with the same service settings everywhere
+//! (iceoryx2 checks them on open).
+
+use std::cell::{Ref, RefCell};
+use std::fmt::Debug;
+use std::mem::MaybeUninit;
+use std::time::Duration;
+
+use anyhow::{Result, anyhow};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use nix::errno::Errno;
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
+
+use crate::os::sleep_until;
+use crate::transport::{Transport, transport};
+use crate::{Depth, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer, uds};
+
+fn service_name(name: &str) -> Result<ServiceName> {
+    name.try_into()
+        .map_err(|e| anyhow!("service name {name}: {e:?}"))
+}
+
+fn event_service(
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(MAX_PUBLISHERS + 2)
+        .max_listeners(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("opening event service {name}: {e:?}"))
+}
+
+fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_NODES)
+        .subscriber_max_buffer_size(max_buffer::<T>())
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| anyhow!("opening service {name}: {e:?}"))
+}
+
+/// A publisher plus the notifier that wakes its subscribers (or, with the
+/// Unix-socket transport, the connections to them).
+pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
+    inner: OutImpl<T>,
+    name: String,
+}
+
+// The iceoryx2 ports are large; an outbox exists a handful of times per process.
+#[allow(clippy::large_enum_variant)]
+enum OutImpl<T: Debug + ZeroCopySend + 'static> {
+    Shm {
+        publisher: Publisher<Svc, T, ()>,
+        notifier: Notifier<Svc>,
+    },
+    Uds {
+        out: RefCell<uds::UdsOut>,
+        spare: RefCell<Option<Box<MaybeUninit<T>>>>,
+    },
+}
+
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
+    /// Opens (or creates) the service `name` and its event.
+    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
+        let inner = match transport() {
+            Transport::Uds => OutImpl::Uds {
+                out: RefCell::new(uds::UdsOut::open(name)?),
+                spare: RefCell::new(Some(Box::new_uninit())),
+            },
+            Transport::Iceoryx2 => OutImpl::Shm {
+                publisher: pubsub_service::<T>(node, name)?
+                    .publisher_builder()
+                    .max_loaned_samples(2)
+                    .create()
+                    .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?,
+                notifier: event_service(node, name)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| anyhow!("notifier on {name}: {e:?}"))?,
+            },
+        };
+        Ok(Self {
+            inner,
+            name: name.to_string(),
+        })
+    }
+
+    /// Sends a copy of `value` and wakes the subscribers.
+    pub fn send(&self, value: &T) -> Result<()> {
+        self.send_quiet(value)?;
+        self.notify()
+    }
+
+    /// Sends a copy of `value` without a wake-up: for samples that readers
+    /// pick up when another sample of the same step wakes them (PlantState k
+    /// is read when Features k arrive), which saves a system call per reader.
+    pub fn send_quiet(&self, value: &T) -> Result<()> {
+        match &self.inner {
+            OutImpl::Shm { publisher, .. } => {
+                let sample = publisher
+                    .loan_uninit()
+                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+                sample
+                    .write_payload(*value)
+                    .send()
+                    .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+                Ok(())
+            }
+            OutImpl::Uds { out, .. } => out.borrow_mut().send(value),
+        }
+    }
+
+    /// Builds the sample in place (in shared memory, no copy), then sends
+    /// it. `init` initialises the payload and returns it (see
+    /// [`Loaned::init`]).
+    pub fn send_in_place(
+        &self,
+        init: impl for<'a> FnOnce(&'a mut MaybeUninit<T>) -> &'a mut T,
+    ) -> Result<()> {
+        self.send_ready(self.loan()?.init(init))
+    }
+
+    /// Loans a sample to fill in place now and send later with
+    /// [`Outbox::send_ready`] (the plant renders a frame before its tick).
+    pub fn loan(&self) -> Result<Loaned<T>> {
+        match &self.inner {
+            OutImpl::Shm { publisher, .. } => {
+                let sample = publisher
+                    .loan_uninit()
+                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
+                Ok(Loaned::Shm(sample))
+            }
+            OutImpl::Uds { spare, .. } => Ok(Loaned::Heap(
+                spare.borrow_mut().take().unwrap_or_else(Box::new_uninit),
+            )),
+        }
+    }
+
+    /// Sends an initialised loan and wakes the subscribers.
+    pub fn send_ready(&self, r: Ready<T>) -> Result<()> {
+        match (r.0, &self.inner) {
+            (Loaned::Shm(sample), _) => {
+                // SAFETY: a `Ready` was initialised (see `Loaned::init`).
+                let sample = unsafe { sample.assume_init() };
+                sample
+                    .send()
+                    .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+                self.notify()
+            }
+            (Loaned::Heap(b), OutImpl::Uds { out, spare }) => {
+                // SAFETY: as above.
+                let r = out.borrow_mut().send(unsafe { b.assume_init_ref() });
+                *spare.borrow_mut() = Some(b);
+                r
+            }
+            (Loaned::Heap(_), OutImpl::Shm { .. }) => {
+                Err(anyhow!("a heap loan on an iceoryx2 outbox"))
+            }
+        }
+    }
+
+    /// Wakes the subscribers without sending (the Unix-socket transport's
+    /// data wakes its readers by itself).
+    pub fn notify(&self) -> Result<()> {
+        match &self.inner {
+            OutImpl::Shm { notifier, .. } => notifier
+                .notify()
+                .map(|_| ())
+                .map_err(|e| anyhow!("notify on {}: {e:?}", self.name)),
+            OutImpl::Uds { .. } => Ok(()),
+        }
+    }
+}
+
+/// A sample loaned from an [`Outbox`], not yet initialised; [`Loaned::init`]
+/// makes it [`Ready`].
+pub enum Loaned<T: Debug + ZeroCopySend + 'static> {
+    /// In iceoryx2 shared memory.
+    Shm(iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>),
+    /// A reused buffer of the Unix-socket transport.
+    Heap(Box<MaybeUninit<T>>),
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Loaned<T> {
+    fn slot(&mut self) -> &mut MaybeUninit<T> {
+        match self {
+            Loaned::Shm(s) => s.payload_mut(),
+            Loaned::Heap(b) => b,
+        }
+    }
+
+    /// Initialises the payload in place: `init` gets the uninitialised
+    /// payload and must return that same payload as a `&mut T`. Safe code
+    /// can only obtain that reference by writing the whole value
+    /// (`MaybeUninit::write`) or through an `unsafe` initialiser that
+    /// vouches for every byte, so the returned [`Ready`] is initialised.
+    /// Returning any other reference panics.
+    pub fn init(
+        mut self,
+        init: impl for<'a> FnOnce(&'a mut MaybeUninit<T>) -> &'a mut T,
+    ) -> Ready<T> {
+        let slot = self.slot();
+        let at = slot.as_ptr();
+        let done: *const T = init(slot);
+        assert!(
+            std::ptr::eq(done, at),
+            "Loaned::init: the initialiser returned another value than the payload"
+        );
+        Ready(self)
+    }
+}
+
+/// A loaned sample whose payload is initialised, ready to send with
+/// [`Outbox::send_ready`].
+pub struct Ready<T: Debug + ZeroCopySend + 'static>(Loaned<T>);
+
+impl<T: Debug + ZeroCopySend + 'static> Ready<T> {
+    /// The payload.
+    pub fn payload_mut(&mut self) -> &mut T {
+        let slot = self.0.slot();
+        // SAFETY: a `Ready` is only built by `Loaned::init`, which checked
+        // that the payload was initialised.
+        unsafe { slot.assume_init_mut() }
+    }
+}
+
+/// A received sample: borrowed from shared memory, or the Unix-socket
+/// inbox's buffer.
+pub enum Received<'a, T: Debug + ZeroCopySend + 'static> {
+    /// iceoryx2.
+    Shm(Sample<Svc, T, ()>),
+    /// Unix socket.
+    Uds(Ref<'a, uds::UdsIn>),
+}
+
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
+    /// The sample.
+    pub fn payload(&self) -> &T {
+        match self {
+            Received::Shm(s) => s.payload(),
+            // SAFETY: the inbox was opened for `T`.
+            Received::Uds(r) => r.current::<T>(),
+        }
+    }
+}
+
+/// An iceoryx2 subscriber and, unless polled, the listener its publisher notifies.
+type ShmIn<T> = (Subscriber<Svc, T, ()>, Option<Listener<Svc>>);
+
+/// A subscriber plus the listener its publisher notifies (or, with the
+/// Unix-socket transport, a listening socket).
+pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+    shm: Option<ShmIn<T>>,
+    uds: Option<RefCell<uds::UdsIn>>,
+    spins: std::cell::Cell<u64>,
+    name: String,
+}
+
+impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
+    /// Opens (or creates) the service `name` and a listener on its event.
+    pub fn open(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+        Self::open_with(node, name, d, true)
+    }
+
+    /// Opens the service for polling only: no listener, so publishers spend
+    /// no wake-up on this reader.
+    pub fn open_polled(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+        Self::open_with(node, name, d, false)
+    }
+
+    fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
+        if transport() == Transport::Uds {
+            return Ok(Self {
+                shm: None,
+                uds: Some(RefCell::new(uds::UdsIn::open(
+                    name,
+                    std::mem::size_of::<T>(),
+                )?)),
+                spins: std::cell::Cell::new(0),
+                name: name.to_string(),
+            });
+        }
+        let subscriber = pubsub_service::<T>(node, name)?
+            .subscriber_builder()
+            .buffer_size(depth::<T>(d))
+            .create()
+            .map_err(|e| anyhow!("subscriber on {name}: {e:?}"))?;
+        let listener = if listen {
+            Some(
+                event_service(node, name)?
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| anyhow!("listener on {name}: {e:?}"))?,
+            )
+        } else {
+            // The event service must still exist for the publisher's notifier.
+            event_service(node, name)?;
+            None
+        };
+        Ok(Self {
+            shm: Some((subscriber, listener)),
+            uds: None,
+            spins: std::cell::Cell::new(0),
+            name: name.to_string(),
+        })
+    }
+
+    fn has_samples(&self) -> bool {
+        match (&self.shm, &self.uds) {
+            (Some((sub, _)), _) => sub.has_samples().unwrap_or(false),
+            (_, Some(u)) => u.borrow_mut().has_sample(),
+            _ => false,
+        }
+    }
+
+    /// Waits up to `timeout` for a notification and consumes every pending
+    /// one; true when woken by a notification (samples may be waiting).
+    pub fn wait(&self, timeout: Duration) -> Result<bool> {
+        if let Some(u) = &self.uds {
+            return u.borrow_mut().wait(timeout);
+        }
+        let Some((_, Some(listener))) = &self.shm else {
+            return Err(anyhow!("{} is polled, not waited on", self.name));
+        };
+        // ppoll on the listener's socket, then a non-blocking drain: one
+        // system call to sleep instead of the several that the listener's
+        // own timed wait spends re-configuring its socket each time.
+        // SAFETY: the descriptor stays owned by the listener, which
+        // outlives this borrow of it.
+        let fd = unsafe {
+            std::os::fd::BorrowedFd::borrow_raw(listener.file_descriptor().native_handle())
+        };
+        let mut pfd = [PollFd::new(fd, PollFlags::POLLIN)];
+        match ppoll(&mut pfd, Some(TimeSpec::from_duration(timeout)), None) {
+            Ok(0) | Err(Errno::EINTR) => return Ok(false),
+            Ok(_) => {}
+            Err(e) => return Err(anyhow!("waiting on {}: {e}", self.name)),
+        }
+        let n = listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow!("draining {}: {e:?}", self.name))?;
+        Ok(n > 0)
+    }
+
+    /// Polls for a sample for up to `budget` — yielding the CPU between
+    /// polls, so a process woken on the same CPU runs at once — then falls
+    /// back to blocking in [`Inbox::wait`] for `timeout`. True when a sample
+    /// is (likely) there.
+    ///
+    /// In lockstep the next sample is due within microseconds, and this
+    /// replaces a blocking wake-up (10–20 µs on a virtual machine) with a
+    /// shared-memory read. Its CPU cost is reported per stage.
+    pub fn spin_then_wait(&self, budget: Duration, timeout: Duration) -> Result<bool> {
+        if !budget.is_zero() {
+            let t0 = std::time::Instant::now();
+            loop {
+                if self.has_samples() {
+                    // The notifications that arrived meanwhile are drained
+                    // now and then, not on every sample: each drain costs
+                    // system calls.
+                    let n = self.spins.get().wrapping_add(1);
+                    self.spins.set(n);
+                    if n.is_multiple_of(32) {
+                        self.drain_events()?;
+                    }
+                    return Ok(true);
+                }
+                if t0.elapsed() >= budget {
+                    break;
+                }
+                std::thread::yield_now();
+            }
+        }
+        if timeout.is_zero() {
+            return Ok(false);
+        }
+        self.wait(timeout)
+    }
+
+    /// Realtime: the next sample is due near `expected_ns` (the previous
+    /// one's time plus a period). Sleeps on the clock until `guard` before
+    /// it, then polls as [`Inbox::spin_then_wait`] does for up to
+    /// `2 × guard`, then blocks for `timeout`. A sample already queued is
+    /// taken at once. This keeps the per-hop wake-up off the critical path
+    /// for a few percent of a CPU.
+    pub fn await_near(
+        &self,
+        expected_ns: Option<u64>,
+        guard: Duration,
+        timeout: Duration,
+    ) -> Result<bool> {
+        if self.has_samples() {
+            return Ok(true);
+        }
+        if let Some(e) = expected_ns {
+            let g = guard.as_nanos() as u64;
+            let now = vservo_shm_types::monotonic_ns();
+            // Only when the expected time is near: a stale estimate must not
+            // put the stage to sleep for long.
+            if e > now + g && e < now + 20 * g.max(50_000) {
+                sleep_until(e - g);
+            }
+            return self.spin_then_wait(2 * guard, timeout);
+        }
+        self.wait(timeout)
+    }
+
+    /// Consumes pending notifications without blocking.
+    pub fn drain_events(&self) -> Result<()> {
+        let Some((_, Some(listener))) = &self.shm else {
+            return Ok(());
+        };
+        listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| anyhow!("draining {}: {e:?}", self.name))
+    }
+
+    /// The oldest unread sample, borrowed from shared memory (or from the
+    /// socket inbox's buffer).
+    pub fn receive(&self) -> Result<Option<Received<'_, T>>> {
+        if let Some(u) = &self.uds {
+            if !u.borrow_mut().take_into_current() {
+                return Ok(None);
+            }
+            return Ok(Some(Received::Uds(u.borrow())));
+        }
+        let (sub, _) = self.shm.as_ref().expect("one transport is open");
+        sub.receive()
+            .map(|o| o.map(Received::Shm))
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.name))
+    }
+
+    /// A copy of the oldest unread sample.
+    pub fn take(&self) -> Result<Option<T>> {
+        Ok(self.receive()?.map(|s| *s.payload()))
+    }
+}
