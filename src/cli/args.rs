@@ -10,7 +10,7 @@ use serde_json::Value;
 use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario};
 
-use super::BadInput;
+use super::error::BadInput;
 
 /// The scenario and its overrides, shared by `sim`, `run`, `certify` and the stages.
 #[derive(clap::Args, Clone)]

@@ -7,8 +7,8 @@ use serde_json::json;
 use vservo_model::Law;
 use vservo_safety::Guarantee;
 
-use super::Failure;
 use super::args::{ScenarioArgs, parse_law, write_json};
+use super::error::Failure;
 
 /// Compute the stability certificate of Theorems 1–2 along the scenario's nominal trajectory.
 #[derive(clap::Args)]
@@ -43,7 +43,7 @@ pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
         });
         write_json(p, &v)?;
     }
-    Ok(super::EXIT_OK)
+    Ok(vservo_runtime::exit::EXIT_OK)
 }
 
 /// What the certificate means for the law of the run.

@@ -4,6 +4,7 @@
 
 mod args;
 mod certify;
+mod error;
 mod run_cmd;
 mod sim;
 mod stage;
@@ -13,41 +14,14 @@ pub use args::{ScenarioArgs, load_scenario, parse_law, write_json};
 pub use vservo_runtime::exit::{EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
 
 use clap::{Parser, Subcommand};
-use vservo_model::ScenarioError;
+
+pub use error::{BadInput, Failure};
 
 use args::StageArgs;
 use certify::CertifyArgs;
 use run_cmd::RunArgs;
 use sim::SimArgs;
 use tools::{BenchArgs, BenchEchoArgs, BenchLoadArgs, InspectArgs, NodesArgs, SweepArgs};
-
-/// An error with the exit code it maps to.
-#[derive(Debug)]
-pub struct Failure {
-    /// Process exit code.
-    pub code: i32,
-    /// What went wrong.
-    pub error: anyhow::Error,
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Self {
-        let error = e.into();
-        let code = if error.downcast_ref::<ScenarioError>().is_some()
-            || error.downcast_ref::<BadInput>().is_some()
-        {
-            EXIT_BAD_INPUT
-        } else {
-            EXIT_FAILURE
-        };
-        Failure { code, error }
-    }
-}
-
-/// A bad argument value (exit code 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
 
 #[derive(Parser)]
 #[command(name = "vservo", version, about = "Image-based visual servoing of a two-link arm (Bascetta & Rocco 2005), as four processes over iceoryx2", long_about = None)]

@@ -9,7 +9,7 @@ use vservo_runtime::report::to_json;
 use vservo_supervisor::{launch, record};
 
 use super::args::{ScenarioArgs, parse_law, parse_mode, write_json};
-use super::{BadInput, Failure};
+use super::error::{BadInput, Failure};
 use crate::summary;
 
 /// Run the loop in four processes over iceoryx2 (the supervisor launches plant, vision and controller).

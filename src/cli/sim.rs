@@ -8,8 +8,9 @@ use vservo_runtime::inprocess;
 use vservo_runtime::report::{Header, MetricsReport, SafetyReport, SimReport, to_json};
 
 use super::args::{ScenarioArgs, parse_law, write_json};
-use super::{EXIT_OK, EXIT_SAFE_HOLD, Failure};
+use super::error::Failure;
 use crate::summary;
+use vservo_runtime::exit::{EXIT_OK, EXIT_SAFE_HOLD};
 
 /// Run the whole loop in one process, the stage cores called in order each step.
 #[derive(clap::Args)]

@@ -10,7 +10,8 @@ use vservo_shm_types::ServiceNames;
 use vservo_supervisor::launch;
 
 use super::args::{StageArgs, parse_law, parse_mode};
-use super::{BadInput, EXIT_OK, Failure};
+use super::error::{BadInput, Failure};
+use vservo_runtime::exit::EXIT_OK;
 
 fn start(a: &StageArgs) -> Result<Scenario> {
     if let Some(c) = a.cpu

@@ -7,8 +7,9 @@ use anyhow::Result;
 use serde_json::json;
 
 use super::args::{load_scenario, parse_law, write_json};
-use super::{BadInput, EXIT_OK, Failure};
+use super::error::{BadInput, Failure};
 use crate::{bench, sweep as grid};
+use vservo_runtime::exit::EXIT_OK;
 
 /// Measure loop throughput and latency against the in-process floor, raw IPC and a timer loop.
 #[derive(clap::Args)]

@@ -145,3 +145,92 @@ fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
     let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("/vservo/supervisor/events"));
 }
+
+#[test]
+fn each_law_is_watched_under_its_own_guarantee() {
+    let dir = scratch("guarantee");
+    // kelly-pd has no Lyapunov-ball guarantee: no Theorem-2 fault, exit 0.
+    let r = dir.join("kelly.json");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "certified",
+            "--law",
+            "kelly-pd",
+            "--report",
+        ])
+        .arg(&r)
+        .bounded_output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = report(&r);
+    assert_eq!(v["monitor"]["guarantee"], "none");
+    assert_eq!(v["monitor"]["watches"], "feature-error");
+    assert!(v["monitor"]["fault"].is_null(), "{}", v["monitor"]["fault"]);
+    assert!(v["psi"]["r2"].is_null());
+    // accel is law (4): held against Theorem 1's ρ, not R1/R2.
+    let r = dir.join("accel.json");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "certified",
+            "--law",
+            "accel",
+            "--maneuver-time",
+            "3",
+            "--report",
+        ])
+        .arg(&r)
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let v = report(&r);
+    assert_eq!(v["monitor"]["guarantee"], "theorem-1");
+    assert_eq!(v["monitor"]["watches"], "region-of-attraction");
+    let rho = v["psi"]["rho"].as_f64().unwrap();
+    assert!(v["psi"]["max"].as_f64().unwrap() < rho);
+    // simplified keeps Theorem 2.
+    let r = dir.join("simplified.json");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "certified",
+            "--maneuver-time",
+            "3",
+            "--report",
+        ])
+        .arg(&r)
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(report(&r)["monitor"]["watches"], "lyapunov-ball");
+    // certify --law says which guarantee applies.
+    for (law, g, applies) in [
+        ("kelly-pd", "none", false),
+        ("accel", "theorem-1", true),
+        ("simplified", "theorem-2", true),
+    ] {
+        let j = dir.join(format!("cert-{law}.json"));
+        let out = vservo()
+            .args(["certify", "--scenario", "certified", "--law", law, "--json"])
+            .arg(&j)
+            .bounded_output()
+            .unwrap();
+        assert!(out.status.success());
+        let c = report(&j);
+        assert_eq!(c["guarantee"], g, "{law}");
+        assert_eq!(c["applies"], applies, "{law}");
+        assert_eq!(
+            c["certified"], true,
+            "the certificate itself does not depend on the law"
+        );
+    }
+}

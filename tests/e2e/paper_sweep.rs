@@ -50,3 +50,26 @@ fn task_ct_steady_error_is_a_eleventh_of_the_reach() {
     );
     assert!((expected - 0.063).abs() < 0.001);
 }
+
+#[test]
+fn ibvs_is_in_the_sweep_between_full_and_simplified() {
+    let sc = Scenario::load("paper").unwrap();
+    let times = [20.0, 10.0];
+    let laws = [Law::Full, Law::Simplified, Law::Ibvs];
+    let rows = sweep::run(&sc, &laws, &times, None).unwrap();
+    for &t in &times {
+        let get = |law: Law| {
+            rows.iter()
+                .find(|r| r.law == law && r.maneuver_time == t)
+                .unwrap()
+                .tip_max
+        };
+        let (f, s, i) = (get(Law::Full), get(Law::Simplified), get(Law::Ibvs));
+        // Its velocity feed-forward puts it below law (5), and without the
+        // acceleration and J̇ terms it stays above law (2).
+        assert!(
+            f < i && i < s,
+            "T = {t}: full {f}, ibvs {i}, simplified {s} m"
+        );
+    }
+}

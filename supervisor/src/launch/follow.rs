@@ -17,8 +17,9 @@ use vservo_shm_types::{
 
 use super::gather::Gatherer;
 use super::latency::Latency;
+use super::options::RunOptions;
+use super::ports::{Commander, Ports};
 use super::stages::{Stage, spawn, wait_restarted};
-use super::{Commander, Ports, RunOptions};
 use crate::record::{Record, Recorder};
 
 /// Restarts of dead stages allowed in one run.

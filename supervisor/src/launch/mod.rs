@@ -7,18 +7,19 @@
 mod follow;
 mod gather;
 mod latency;
+mod options;
+mod ports;
 mod stages;
 
 pub use latency::percentiles_us;
+pub use options::{RunOptions, cpu_of, default_spin_us, take_fifo};
+pub use ports::{Commander, Ports};
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::{Result, anyhow};
-use vservo_ipc::{Depth, Inbox, Outbox};
 use vservo_model::Scenario;
-use vservo_runtime::Mode;
 use vservo_runtime::exit::{EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
 use vservo_runtime::metrics::Metrics;
 use vservo_runtime::report::{
@@ -26,100 +27,11 @@ use vservo_runtime::report::{
 };
 use vservo_runtime::trace::Trace;
 use vservo_runtime::{Observer, report};
-use vservo_shm_types::{
-    CMD_START, CameraFrame, Command as Cmd, Features, GroundTruth, Hello, PlantState, ROLE_PLANT,
-    ServiceNames, SupervisorStatus, Torque, monotonic_ns,
-};
+use vservo_shm_types::{CMD_START, ROLE_PLANT, ServiceNames};
 
-use crate::record::{ImageOptions, Record, Recorder};
+use crate::record::Recorder;
 use follow::Follower;
 use stages::{RunDir, Stage};
-
-/// Everything `vservo run` was asked for.
-#[derive(Debug, Clone)]
-pub struct RunOptions {
-    /// `--scenario` as given (passed on to the stages).
-    pub scenario: String,
-    /// `--law` as given.
-    pub law: Option<String>,
-    /// `--maneuver-time` as given.
-    pub maneuver_time: Option<f64>,
-    /// Further scenario overrides, passed on to every stage as given.
-    pub forwarded: Vec<String>,
-    /// Pacing.
-    pub mode: Mode,
-    /// Instance name: services live under `vservo/<instance>/`.
-    pub instance: String,
-    /// MCAP output.
-    pub record: Option<PathBuf>,
-    /// Image recording.
-    pub images: ImageOptions,
-    /// How long a stage may take to report ready.
-    pub ready_timeout: Duration,
-    /// Timer slack the stages request in realtime mode (ns).
-    pub timer_slack_ns: u64,
-    /// Keep the per-step series (for plots).
-    pub keep_trace: bool,
-    /// Pin the plant to one CPU and the other processes to another.
-    pub pin: bool,
-    /// Lockstep: µs the plant spins for a torque before blocking.
-    pub spin_us: u64,
-    /// Print a progress line to stderr every this many simulated seconds.
-    pub progress_every: Option<f64>,
-    /// A loop that does not advance for this long is a hung stage (fault).
-    pub stall_timeout: Duration,
-    /// The transport between the processes.
-    pub transport: vservo_ipc::Transport,
-    /// Restart a vision or controller stage that dies, and resume the run.
-    pub restart: bool,
-    /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get
-    /// one (vision, controller) or two (plant) above it. 0: time sharing.
-    pub rt_priority: i32,
-    /// Extra arguments for the plant, vision and controller processes (a
-    /// test build passes its stage misbehaviours here).
-    pub stage_args: [Vec<String>; 3],
-}
-
-/// The default `--spin-us`: 200 µs of polling in lockstep, 100 µs before
-/// the input is due in realtime (a timer wake-up on a VM is late by more than
-/// 60 µs often enough to set the p99), and none in realtime on one CPU, where
-/// a real-time stage that polls only keeps the stage it waits for off the CPU.
-pub fn default_spin_us(mode: Mode) -> u64 {
-    match mode {
-        Mode::Lockstep => 200,
-        Mode::Realtime if vservo_ipc::cpus() < 2 => 0,
-        Mode::Realtime => 100,
-    }
-}
-
-/// Puts the calling thread under `SCHED_FIFO` at `priority`, or says on
-/// stderr that the system refused and the run goes on time-shared.
-pub fn take_fifo(priority: i32) {
-    if let Err(e) = vservo_ipc::set_fifo(priority) {
-        eprintln!(
-            "vservo: warning: SCHED_FIFO priority {priority} refused ({e}); running time-shared"
-        );
-    }
-}
-
-/// CPU of each role when pinning: the plant alone on the last CPU (it spins
-/// for torques in lockstep), the chain vision → controller and the
-/// supervisor on the one before, where their hand-offs are same-CPU
-/// wake-ups.
-pub fn cpu_of(role: u32) -> usize {
-    // The machine's CPUs, not this process's affinity (the supervisor pins itself).
-    let n = std::fs::read_to_string("/sys/devices/system/cpu/online")
-        .ok()
-        .and_then(|s| {
-            s.trim()
-                .rsplit(['-', ','])
-                .next()
-                .and_then(|v| v.parse::<usize>().ok())
-        })
-        .map_or(2, |last| last + 1)
-        .max(2);
-    if role == ROLE_PLANT { n - 1 } else { n - 2 }
-}
 
 /// The outcome of a run.
 pub struct RunOutcome {
@@ -131,69 +43,6 @@ pub struct RunOutcome {
     pub metrics: Metrics,
     /// Series, when kept.
     pub trace: Option<Trace>,
-}
-
-/// The supervisor's ports on the run's services.
-pub struct Ports {
-    state_in: Inbox<PlantState>,
-    truth_in: Inbox<GroundTruth>,
-    features_in: Inbox<Features>,
-    torque_in: Inbox<Torque>,
-    hello_in: Inbox<Hello>,
-    /// Frames are read only to record them.
-    frame_in: Option<Inbox<CameraFrame>>,
-    command_out: Outbox<Cmd>,
-    status_out: Outbox<SupervisorStatus>,
-}
-
-impl Ports {
-    fn open(node: &vservo_ipc::IpcNode, names: &ServiceNames, frames: bool) -> Result<Self> {
-        let d = Depth::Supervisor;
-        Ok(Self {
-            state_in: Inbox::open_polled(node, &names.plant_state, d)?,
-            truth_in: Inbox::open_polled(node, &names.ground_truth, d)?,
-            features_in: Inbox::open_polled(node, &names.features, d)?,
-            torque_in: Inbox::open_polled(node, &names.torque, d)?,
-            hello_in: Inbox::open(node, &names.hello, d)?,
-            frame_in: match frames {
-                true => Some(Inbox::open_polled(node, &names.camera_frame, d)?),
-                false => None,
-            },
-            command_out: Outbox::open(node, &names.command)?,
-            status_out: Outbox::open(node, &names.status)?,
-        })
-    }
-
-    fn drain_events(&self) -> Result<()> {
-        self.torque_in.drain_events()?;
-        self.state_in.drain_events()?;
-        self.truth_in.drain_events()?;
-        self.features_in.drain_events()?;
-        self.hello_in.drain_events()
-    }
-}
-
-/// Sends the supervisor's commands, numbered, and records each.
-pub struct Commander<'a> {
-    out: &'a Outbox<Cmd>,
-    seq: u64,
-}
-
-impl Commander<'_> {
-    /// Sends command `kind` (a `CMD_*`) with its reason code.
-    pub fn send(&mut self, kind: u32, reason: u32, rec: &mut Option<Recorder>) -> Result<()> {
-        self.seq += 1;
-        let c = Cmd {
-            seq: self.seq,
-            kind,
-            reason,
-        };
-        self.out.send(&c)?;
-        if let Some(r) = rec.as_mut() {
-            r.push(Record::Command(c, monotonic_ns()));
-        }
-        Ok(())
-    }
 }
 
 /// Runs the scenario in four processes.
@@ -235,10 +84,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     )?;
     let dir = RunDir::create(&opts.instance)?;
     let mut recorder = start_recorder(sc, opts)?;
-    let mut cmd = Commander {
-        out: &ports.command_out,
-        seq: 0,
-    };
+    let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
     let started = start_stages(opts, &dir, &ports, &mut stages, &mut recorder);
     if let Err(e) = started {

@@ -12,7 +12,8 @@ use anyhow::{Context, Result, anyhow};
 use vservo_ipc::Inbox;
 use vservo_shm_types::{CMD_STOP, HELLO_READY, Hello, PROTOCOL_VERSION, ROLE_PLANT};
 
-use super::{Commander, RunOptions, cpu_of};
+use super::options::{RunOptions, cpu_of};
+use super::ports::Commander;
 use crate::record::{Record, Recorder};
 
 /// The three stages: role code and name.

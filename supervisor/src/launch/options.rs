@@ -1,0 +1,96 @@
+//! What `vservo run` was asked for, and the defaults and placement the
+//! launcher derives from it.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use vservo_runtime::Mode;
+use vservo_shm_types::ROLE_PLANT;
+
+use crate::record::ImageOptions;
+
+/// Everything `vservo run` was asked for.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// `--scenario` as given (passed on to the stages).
+    pub scenario: String,
+    /// `--law` as given.
+    pub law: Option<String>,
+    /// `--maneuver-time` as given.
+    pub maneuver_time: Option<f64>,
+    /// Further scenario overrides, passed on to every stage as given.
+    pub forwarded: Vec<String>,
+    /// Pacing.
+    pub mode: Mode,
+    /// Instance name: services live under `vservo/<instance>/`.
+    pub instance: String,
+    /// MCAP output.
+    pub record: Option<PathBuf>,
+    /// Image recording.
+    pub images: ImageOptions,
+    /// How long a stage may take to report ready.
+    pub ready_timeout: Duration,
+    /// Timer slack the stages request in realtime mode (ns).
+    pub timer_slack_ns: u64,
+    /// Keep the per-step series (for plots).
+    pub keep_trace: bool,
+    /// Pin the plant to one CPU and the other processes to another.
+    pub pin: bool,
+    /// Lockstep: µs the plant spins for a torque before blocking.
+    pub spin_us: u64,
+    /// Print a progress line to stderr every this many simulated seconds.
+    pub progress_every: Option<f64>,
+    /// A loop that does not advance for this long is a hung stage (fault).
+    pub stall_timeout: Duration,
+    /// The transport between the processes.
+    pub transport: vservo_ipc::Transport,
+    /// Restart a vision or controller stage that dies, and resume the run.
+    pub restart: bool,
+    /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get
+    /// one (vision, controller) or two (plant) above it. 0: time sharing.
+    pub rt_priority: i32,
+    /// Extra arguments for the plant, vision and controller processes (a
+    /// test build passes its stage misbehaviours here).
+    pub stage_args: [Vec<String>; 3],
+}
+
+/// The default `--spin-us`: 200 µs of polling in lockstep, 100 µs before
+/// the input is due in realtime (a timer wake-up on a VM is late by more than
+/// 60 µs often enough to set the p99), and none in realtime on one CPU, where
+/// a real-time stage that polls only keeps the stage it waits for off the CPU.
+pub fn default_spin_us(mode: Mode) -> u64 {
+    match mode {
+        Mode::Lockstep => 200,
+        Mode::Realtime if vservo_ipc::cpus() < 2 => 0,
+        Mode::Realtime => 100,
+    }
+}
+
+/// Puts the calling thread under `SCHED_FIFO` at `priority`, or says on
+/// stderr that the system refused and the run goes on time-shared.
+pub fn take_fifo(priority: i32) {
+    if let Err(e) = vservo_ipc::set_fifo(priority) {
+        eprintln!(
+            "vservo: warning: SCHED_FIFO priority {priority} refused ({e}); running time-shared"
+        );
+    }
+}
+
+/// CPU of each role when pinning: the plant alone on the last CPU (it spins
+/// for torques in lockstep), the chain vision → controller and the
+/// supervisor on the one before, where their hand-offs are same-CPU
+/// wake-ups.
+pub fn cpu_of(role: u32) -> usize {
+    // The machine's CPUs, not this process's affinity (the supervisor pins itself).
+    let n = std::fs::read_to_string("/sys/devices/system/cpu/online")
+        .ok()
+        .and_then(|s| {
+            s.trim()
+                .rsplit(['-', ','])
+                .next()
+                .and_then(|v| v.parse::<usize>().ok())
+        })
+        .map_or(2, |last| last + 1)
+        .max(2);
+    if role == ROLE_PLANT { n - 1 } else { n - 2 }
+}

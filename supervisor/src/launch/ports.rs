@@ -1,0 +1,83 @@
+//! The supervisor's ports on a run's services, and its numbered, recorded
+//! commands.
+
+use anyhow::Result;
+use vservo_ipc::{Depth, Inbox, Outbox};
+use vservo_shm_types::{
+    CameraFrame, Command as Cmd, Features, GroundTruth, Hello, PlantState, ServiceNames,
+    SupervisorStatus, Torque, monotonic_ns,
+};
+
+use crate::record::{Record, Recorder};
+
+/// The supervisor's ports on the run's services.
+pub struct Ports {
+    pub(super) state_in: Inbox<PlantState>,
+    pub(super) truth_in: Inbox<GroundTruth>,
+    pub(super) features_in: Inbox<Features>,
+    pub(super) torque_in: Inbox<Torque>,
+    pub(super) hello_in: Inbox<Hello>,
+    /// Frames are read only to record them.
+    pub(super) frame_in: Option<Inbox<CameraFrame>>,
+    pub(super) command_out: Outbox<Cmd>,
+    pub(super) status_out: Outbox<SupervisorStatus>,
+}
+
+impl Ports {
+    /// Opens every port on the run's services; frames only when recorded.
+    pub fn open(node: &vservo_ipc::IpcNode, names: &ServiceNames, frames: bool) -> Result<Self> {
+        let d = Depth::Supervisor;
+        Ok(Self {
+            state_in: Inbox::open_polled(node, &names.plant_state, d)?,
+            truth_in: Inbox::open_polled(node, &names.ground_truth, d)?,
+            features_in: Inbox::open_polled(node, &names.features, d)?,
+            torque_in: Inbox::open_polled(node, &names.torque, d)?,
+            hello_in: Inbox::open(node, &names.hello, d)?,
+            frame_in: match frames {
+                true => Some(Inbox::open_polled(node, &names.camera_frame, d)?),
+                false => None,
+            },
+            command_out: Outbox::open(node, &names.command)?,
+            status_out: Outbox::open(node, &names.status)?,
+        })
+    }
+
+    /// Consumes the pending wake-ups of the polled services.
+    pub fn drain_events(&self) -> Result<()> {
+        self.torque_in.drain_events()?;
+        self.state_in.drain_events()?;
+        self.truth_in.drain_events()?;
+        self.features_in.drain_events()?;
+        self.hello_in.drain_events()
+    }
+}
+
+/// Sends the supervisor's commands, numbered, and records each.
+pub struct Commander<'a> {
+    out: &'a Outbox<Cmd>,
+    seq: u64,
+}
+
+impl<'a> Commander<'a> {
+    /// Commands go out on `out`, numbered from 1.
+    pub fn new(out: &'a Outbox<Cmd>) -> Self {
+        Self { out, seq: 0 }
+    }
+}
+
+impl Commander<'_> {
+    /// Sends command `kind` (a `CMD_*`) with its reason code.
+    pub fn send(&mut self, kind: u32, reason: u32, rec: &mut Option<Recorder>) -> Result<()> {
+        self.seq += 1;
+        let c = Cmd {
+            seq: self.seq,
+            kind,
+            reason,
+        };
+        self.out.send(&c)?;
+        if let Some(r) = rec.as_mut() {
+            r.push(Record::Command(c, monotonic_ns()));
+        }
+        Ok(())
+    }
+}
