@@ -88,6 +88,7 @@ fn run_opts_over(
         spin_us: launch::default_spin_us(mode),
         progress_every: None,
         stall_timeout: Duration::from_millis(500),
+        plant_stall_timeout: Duration::from_millis(500),
         transport,
         restart: false,
         rt_priority: 0,

@@ -79,7 +79,12 @@ pub fn node(name: &str) -> Result<Node<Svc>> {
 
 /// Removes the resources of dead nodes (crashed runs); returns how many.
 pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
-    node.try_cleanup_dead_nodes().cleanups
+    // Counted as the dead nodes that are gone afterwards: creating `node`
+    // may already have cleaned some, and the cleanup's own count misses them.
+    let before = count_nodes().map_or(0, |(_, dead)| dead);
+    let reported = node.try_cleanup_dead_nodes().cleanups;
+    let after = count_nodes().map_or(before, |(_, dead)| dead);
+    reported.max(before.saturating_sub(after))
 }
 
 /// Removes the (now empty) socket folders of an instance's services.

@@ -143,10 +143,13 @@ pub enum SafetyPolicy {
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Link lengths (m).
+    #[serde(deserialize_with = "pair")]
     pub lengths: [f64; 2],
     /// Link masses (kg).
+    #[serde(deserialize_with = "pair")]
     pub masses: [f64; 2],
     /// Viscous friction (N·m·s/rad).
+    #[serde(deserialize_with = "pair")]
     pub friction: [f64; 2],
     /// Gravity along −y of the plane (m/s²).
     pub gravity: f64,
@@ -233,10 +236,13 @@ impl Default for TargetConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct MasterConfig {
     /// q_start (deg).
+    #[serde(deserialize_with = "pair")]
     pub q_start_deg: [f64; 2],
     /// q_o (deg).
+    #[serde(deserialize_with = "pair")]
     pub q_o_deg: [f64; 2],
     /// q_f (deg).
+    #[serde(deserialize_with = "pair")]
     pub q_f_deg: [f64; 2],
     /// Maneuver time T (s).
     pub maneuver_time: f64,
@@ -258,8 +264,10 @@ impl Default for MasterConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SlaveConfig {
     /// Offset of q(0) from q_M(0) (deg).
+    #[serde(deserialize_with = "pair")]
     pub initial_offset_deg: [f64; 2],
     /// q̇(0) (rad/s).
+    #[serde(deserialize_with = "pair")]
     pub initial_velocity: [f64; 2],
 }
 
@@ -514,6 +522,40 @@ impl FaultConfig {
     }
 }
 
+/// An array of exactly two numbers: a third element is an error at once,
+/// without reading (or allocating) the rest.
+fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    use serde::de::{Error, IgnoredAny, SeqAccess, Visitor};
+    struct Pair;
+    impl<'de> Visitor<'de> for Pair {
+        type Value = [f64; 2];
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an array of exactly 2 numbers")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; 2], A::Error> {
+            let a = seq
+                .next_element::<f64>()?
+                .ok_or_else(|| A::Error::invalid_length(0, &self))?;
+            let b = seq
+                .next_element::<f64>()?
+                .ok_or_else(|| A::Error::invalid_length(1, &self))?;
+            if seq.next_element::<IgnoredAny>()?.is_some() {
+                return Err(A::Error::invalid_length(3, &self));
+            }
+            Ok([a, b])
+        }
+    }
+    d.deserialize_seq(Pair)
+}
+
+/// The largest scenario file read: far above any real one, so a huge file
+/// is refused before it is parsed.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// The longest maneuver or settle time (s): an hour at the loop rate keeps
+/// the certificate's sampling of the trajectory to seconds.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
 /// A failed range check: the key and what was expected.
 fn err(key: &str, message: String) -> Result<(), (String, String)> {
     Err((key.to_string(), message))
@@ -565,6 +607,17 @@ impl Scenario {
         }
         let path = Path::new(name_or_path);
         if path.exists() {
+            let len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            if len > MAX_SCENARIO_BYTES {
+                return Err(ScenarioError {
+                    file: name_or_path.to_string(),
+                    line: None,
+                    key: "(file)".into(),
+                    message: format!(
+                        "{len} bytes: a scenario file is at most {MAX_SCENARIO_BYTES} bytes"
+                    ),
+                });
+            }
             let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
                 file: name_or_path.to_string(),
                 line: None,
@@ -618,11 +671,126 @@ impl Scenario {
     }
 
     /// Range checks; returns the offending key and what was expected.
+    /// Every value is checked before anything is computed from it: finite,
+    /// in a range the loop can run, and consistent with the image.
     pub fn validate(&self) -> Result<(), (String, String)> {
         self.validate_arm()?;
         self.validate_camera()?;
         self.validate_controller()?;
-        self.validate_faults()
+        self.validate_faults()?;
+        self.validate_bounds()
+    }
+
+    /// The bounds that keep the loop and the certificate finite: angles,
+    /// velocities, durations, the image and the target inside it.
+    fn validate_bounds(&self) -> Result<(), (String, String)> {
+        let m = &self.master;
+        for (k, v) in [
+            ("master.q_start_deg", m.q_start_deg),
+            ("master.q_o_deg", m.q_o_deg),
+            ("master.q_f_deg", m.q_f_deg),
+            ("slave.initial_offset_deg", self.slave.initial_offset_deg),
+        ] {
+            if !v.iter().all(|x| x.is_finite() && x.abs() <= 720.0) {
+                return err(k, format!("expected finite angles within ±720°, got {v:?}"));
+            }
+        }
+        let w = self.slave.initial_velocity;
+        if !w.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {
+            return err(
+                "slave.initial_velocity",
+                format!("expected finite rates within ±100 rad/s, got {w:?}"),
+            );
+        }
+        if m.maneuver_time > MAX_DURATION_S {
+            return err(
+                "master.maneuver_time",
+                format!(
+                    "expected at most {MAX_DURATION_S} s, got {}",
+                    m.maneuver_time
+                ),
+            );
+        }
+        if self.run.settle_time > MAX_DURATION_S {
+            return err(
+                "run.settle_time",
+                format!(
+                    "expected at most {MAX_DURATION_S} s, got {}",
+                    self.run.settle_time
+                ),
+            );
+        }
+        let a = &self.arm;
+        for (k, v) in [("arm.lengths", a.lengths), ("arm.masses", a.masses)] {
+            if !v.iter().all(|x| (1e-3..=1e3).contains(x)) {
+                return err(
+                    k,
+                    format!("expected values between 0.001 and 1000 (m or kg), got {v:?}"),
+                );
+            }
+        }
+        let c = &self.camera;
+        if c.width > crate::MAX_FRAME_WIDTH {
+            return err(
+                "camera.width",
+                format!(
+                    "expected at most {} px (the wire frame), got {}",
+                    crate::MAX_FRAME_WIDTH,
+                    c.width
+                ),
+            );
+        }
+        if c.height > crate::MAX_FRAME_HEIGHT {
+            return err(
+                "camera.height",
+                format!(
+                    "expected at most {} px (the wire frame), got {}",
+                    crate::MAX_FRAME_HEIGHT,
+                    c.height
+                ),
+            );
+        }
+        let side = c.width.min(c.height) as f64;
+        if c.dot_radius > side / 8.0 {
+            return err(
+                "camera.dot_radius",
+                format!(
+                    "expected at most {} px (an eighth of the image side), got {}",
+                    side / 8.0,
+                    c.dot_radius
+                ),
+            );
+        }
+        let cam = self.camera();
+        let imaged = cam.k() * self.target.segment_length + 2.0 * c.dot_radius;
+        if imaged >= side {
+            return err(
+                "target.segment_length",
+                format!(
+                    "the target must fit in the view: {} m images to {imaged:.0} px with its dots, the image side is {side} px",
+                    self.target.segment_length
+                ),
+            );
+        }
+        let steps = self.steps();
+        let f = &self.faults;
+        if let Some((_, k)) = f.nan_injection()
+            && k > steps
+        {
+            return err(
+                "faults.inject_nan",
+                format!("step {k} is past the run's last step {steps}"),
+            );
+        }
+        if let Some((_, k)) = f.camera_freeze()
+            && k > steps
+        {
+            return err(
+                "faults.freeze_camera",
+                format!("step {k} is past the run's last step {steps}"),
+            );
+        }
+        Ok(())
     }
 
     /// `[arm]`, `[master]`, `[slave]` and `[run]`.
@@ -684,14 +852,10 @@ impl Scenario {
                 return err(k, format!("expected a positive value, got {v}"));
             }
         }
-        if c.width < 16 || c.height < 16 || c.width > 4096 || c.height > 4096 {
-            return err(
-                "camera.width",
-                format!(
-                    "expected an image between 16 and 4096 px a side, got {}×{}",
-                    c.width, c.height
-                ),
-            );
+        for (k, v) in [("camera.width", c.width), ("camera.height", c.height)] {
+            if !(16..=4096).contains(&v) {
+                return err(k, format!("expected 16 to 4096 px, got {v}"));
+            }
         }
         if c.dot_level <= c.background {
             return err(

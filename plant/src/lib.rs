@@ -234,3 +234,9 @@ impl Plant {
         self.motion = self.target.motion(&self.master);
     }
 }
+
+// The scenario's image-size check and the wire frame agree.
+const _: () = assert!(
+    vservo_model::MAX_FRAME_WIDTH == vservo_shm_types::FRAME_WIDTH
+        && vservo_model::MAX_FRAME_HEIGHT == vservo_shm_types::FRAME_HEIGHT
+);

@@ -42,15 +42,18 @@ pub struct Hung {
 #[derive(Debug, Clone)]
 pub struct Liveness {
     newest: [(Option<u64>, Instant); 3],
-    limit: Duration,
+    limits: [Duration; 3],
 }
 
 impl Liveness {
-    /// A tracker with the stall limit `limit`, starting at `now`.
-    pub fn new(limit: Duration, now: Instant) -> Self {
+    /// A tracker with a stall limit per stage (plant, vision, controller),
+    /// starting at `now`. The plant's is its own: a host that stalls the
+    /// plant for tens of ms is survivable (it moves its schedule on), a
+    /// vision or controller that stops answering for a few periods is not.
+    pub fn new(limits: [Duration; 3], now: Instant) -> Self {
         Self {
             newest: [(None, now); 3],
-            limit,
+            limits,
         }
     }
 
@@ -78,16 +81,20 @@ impl Liveness {
         if n[0].0.is_none() || plant_done {
             return None;
         }
-        let stale = |i: usize| now.duration_since(n[i].1) >= self.limit;
+        let silent = |i: usize| now.duration_since(n[i].1);
+        let stale = |i: usize| silent(i) >= self.limits[i];
         let lags = |i: usize| n[i].0.unwrap_or(0) < n[i - 1].0.unwrap_or(0);
-        let stage = if stale(0) && stale(1) && stale(2) {
-            if lags(1) {
-                Stage::Vision
-            } else if lags(2) {
-                Stage::Controller
-            } else {
-                Stage::Plant
-            }
+        // The whole loop stopped: the first stage whose output lags its
+        // input is the culprit; none lags: the plant, after its own limit.
+        let all_silent = (0..3).all(|i| silent(i) >= self.limits[1].min(self.limits[2]));
+        let stage = if all_silent && lags(1) && stale(1) {
+            Stage::Vision
+        } else if all_silent && !lags(1) && lags(2) && stale(2) {
+            Stage::Controller
+        } else if all_silent && !lags(1) && !lags(2) && stale(0) {
+            Stage::Plant
+        } else if all_silent {
+            return None;
         } else if stale(1) && lags(1) {
             Stage::Vision
         } else if stale(2) && lags(2) {
@@ -111,7 +118,7 @@ mod tests {
     #[test]
     fn a_silent_vision_is_named_with_its_own_silence_while_the_plant_goes_on() {
         let t0 = Instant::now();
-        let mut l = Liveness::new(20 * MS, t0);
+        let mut l = Liveness::new([20 * MS; 3], t0);
         assert_eq!(l.observe([Some(0), Some(0), Some(0)], t0, false), None);
         // Vision stops at step 0; the plant keeps publishing every ms.
         for k in 1..20 {
@@ -134,13 +141,13 @@ mod tests {
     #[test]
     fn a_whole_loop_that_stops_blames_the_first_lagging_stage() {
         let t0 = Instant::now();
-        let mut l = Liveness::new(20 * MS, t0);
+        let mut l = Liveness::new([20 * MS; 3], t0);
         l.observe([Some(5), Some(5), Some(4)], t0, false);
         let h = l
             .observe([Some(5), Some(5), Some(4)], t0 + 30 * MS, false)
             .unwrap();
         assert_eq!(h.stage, Stage::Controller);
-        let mut l = Liveness::new(20 * MS, t0);
+        let mut l = Liveness::new([20 * MS; 3], t0);
         l.observe([Some(5), Some(5), Some(5)], t0, false);
         let h = l
             .observe([Some(5), Some(5), Some(5)], t0 + 30 * MS, false)

@@ -70,6 +70,8 @@ pub enum Reason {
     EnvelopeLost = 8,
     /// ‖ψ‖ ≥ ρ: outside Theorem 1's region of attraction.
     PsiAboveRho = 9,
+    /// A stage process lives but stopped answering.
+    StageHung = 10,
 }
 
 impl Reason {
@@ -88,6 +90,7 @@ impl Reason {
                 "the run left the certified envelope: with its extremes widened, the theorem gives no bound"
             }
             Reason::PsiAboveRho => "‖ψ‖ ≥ ρ: outside the region of attraction of Theorem 1",
+            Reason::StageHung => "a stage stopped answering (hung)",
         }
     }
 }

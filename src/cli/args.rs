@@ -22,10 +22,10 @@ pub struct ScenarioArgs {
     #[arg(long)]
     pub law: Option<String>,
     /// Maneuver time T in seconds (default: the scenario's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub maneuver_time: Option<f64>,
     /// Probability that a frame is dropped at the camera → vision boundary.
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub drop_frames: Option<f64>,
     /// Drop bursts of N consecutive frames (with --drop-every).
     #[arg(long, value_name = "N")]
@@ -198,4 +198,20 @@ pub fn write_json(path: &Path, v: &Value) -> Result<()> {
 pub fn parse_mode(s: &str) -> Result<vservo_runtime::Mode> {
     vservo_runtime::Mode::parse(s)
         .ok_or_else(|| BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into())
+}
+
+/// Checks an instance name: 1 to 40 of `A–Z a–z 0–9 _ -`, so it is a valid
+/// iceoryx2 service and node name and a plain file name, never a path.
+pub fn check_instance(name: &str) -> Result<(), BadInput> {
+    let ok = (1..=40).contains(&name.len())
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if ok {
+        Ok(())
+    } else {
+        Err(BadInput(format!(
+            "--instance: expected 1 to 40 characters of A–Z, a–z, 0–9, _ and -, got `{name}`"
+        )))
+    }
 }

@@ -19,6 +19,12 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
         let error = e.into();
         let code = if error.downcast_ref::<ScenarioError>().is_some()
             || error.downcast_ref::<BadInput>().is_some()
+            || error
+                .downcast_ref::<vservo_supervisor::launch::InstanceInUse>()
+                .is_some()
+            || error
+                .downcast_ref::<vservo_supervisor::record::NotMcap>()
+                .is_some()
         {
             EXIT_BAD_INPUT
         } else {

@@ -8,7 +8,7 @@ use vservo_model::Scenario;
 use vservo_runtime::report::to_json;
 use vservo_supervisor::{launch, record};
 
-use super::args::{ScenarioArgs, parse_law, parse_mode, write_json};
+use super::args::{ScenarioArgs, check_instance, parse_law, parse_mode, write_json};
 use super::error::{BadInput, Failure};
 use crate::summary;
 
@@ -39,7 +39,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 2)]
     pub record_image_scale: u32,
     /// How long each stage may take to report ready (s).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub ready_timeout: f64,
     /// Timer slack the stages request in realtime mode (ns; Linux default 50000).
     #[arg(long, default_value_t = 1)]
@@ -65,11 +65,16 @@ pub struct RunArgs {
     /// or uds (Unix stream sockets, every sample copied whole; the baseline).
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,
-    /// A loop that does not advance for this many ms is a hung stage: fault
-    /// and safe hold (default: 20 in realtime, 500 in lockstep, whose pace
-    /// depends on the CPU share it gets).
-    #[arg(long)]
+    /// A vision or controller whose output does not advance for this many
+    /// ms is a hung stage: fault and safe hold (default: 20 in realtime, 500
+    /// in lockstep, whose pace depends on the CPU share it gets).
+    #[arg(long, allow_negative_numbers = true)]
     pub stall_ms: Option<f64>,
+    /// The same limit for the plant (default: the larger of --stall-ms and
+    /// 250): a host that stalls the plant for tens of ms is survivable, the
+    /// plant moves its schedule on and counts an overrun.
+    #[arg(long, allow_negative_numbers = true)]
+    pub plant_stall_ms: Option<f64>,
     /// Realtime: run the loop under SCHED_FIFO — the supervisor's loop at
     /// P, vision and the controller at P + 1, the plant at P + 2 — so no
     /// time-sharing task delays a wake-up (0: time sharing; needs root or
@@ -92,7 +97,7 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }
-    let opts = options(&a)?;
+    let opts = options(&a, &sc)?;
     let out = launch::run(&sc, &opts)?;
     let json = to_json(&out.report);
     summary::print(&json);
@@ -118,9 +123,53 @@ fn plot_run(
 }
 
 /// The launcher's options from the flags, each checked.
-fn options(a: &RunArgs) -> Result<launch::RunOptions, Failure> {
+fn options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
     let mode = parse_mode(&a.mode)?;
     let realtime = mode == vservo_runtime::Mode::Realtime;
+    if let Some(i) = &a.instance {
+        check_instance(i)?;
+    }
+    if !(a.ready_timeout.is_finite() && a.ready_timeout > 0.0 && a.ready_timeout <= 3600.0) {
+        return Err(BadInput(format!(
+            "--ready-timeout: expected 0 < S ≤ 3600 s, got {}",
+            a.ready_timeout
+        ))
+        .into());
+    }
+    // A stage polls for its input from this long before it is due: at half
+    // the period or more it would never sleep, and under SCHED_FIFO it
+    // would starve the supervisor on its CPU.
+    let period_us = sc.dt() * 1e6;
+    if let Some(s) = a.spin_us
+        && s as f64 > 0.5 * period_us
+    {
+        return Err(BadInput(format!(
+            "--spin-us: expected at most half the loop period ({} µs), got {s}",
+            0.5 * period_us
+        ))
+        .into());
+    }
+    let stall_ms = a.stall_ms.unwrap_or(if realtime { 20.0 } else { 500.0 });
+    if !(stall_ms.is_finite() && (1.0..=600_000.0).contains(&stall_ms)) {
+        return Err(BadInput(format!(
+            "--stall-ms: expected 1 to 600 000 ms, got {stall_ms}"
+        ))
+        .into());
+    }
+    let plant_stall_ms = a.plant_stall_ms.unwrap_or(stall_ms.max(250.0));
+    if !(plant_stall_ms.is_finite() && (1.0..=600_000.0).contains(&plant_stall_ms)) {
+        return Err(BadInput(format!(
+            "--plant-stall-ms: expected 1 to 600 000 ms, got {plant_stall_ms}"
+        ))
+        .into());
+    }
+    if sc.faults.delay_us as f64 * 1e-3 >= stall_ms {
+        return Err(BadInput(format!(
+            "--delay-us: {} µs of added latency is no shorter than the stall limit ({stall_ms} ms, --stall-ms): every step would be judged a hung stage",
+            sc.faults.delay_us
+        ))
+        .into());
+    }
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
         scenario: a.scenario.scenario.clone(),
@@ -137,7 +186,7 @@ fn options(a: &RunArgs) -> Result<launch::RunOptions, Failure> {
             every: a.record_image_every,
             scale: a.record_image_scale.max(1),
         },
-        ready_timeout: Duration::from_secs_f64(a.ready_timeout.max(0.1)),
+        ready_timeout: Duration::from_secs_f64(a.ready_timeout),
         timer_slack_ns: a.timer_slack_ns,
         keep_trace: a.plot.is_some(),
         pin: !a.no_pin && vservo_ipc::cpus() >= 2,
@@ -162,12 +211,8 @@ fn options(a: &RunArgs) -> Result<launch::RunOptions, Failure> {
                 );
             }
         },
-        stall_timeout: Duration::from_secs_f64(
-            a.stall_ms
-                .unwrap_or(if realtime { 20.0 } else { 500.0 })
-                .max(1.0)
-                * 1e-3,
-        ),
+        stall_timeout: Duration::from_secs_f64(stall_ms * 1e-3),
+        plant_stall_timeout: Duration::from_secs_f64(plant_stall_ms * 1e-3),
     })
 }
 

@@ -14,6 +14,7 @@ use super::error::{BadInput, Failure};
 use vservo_runtime::exit::EXIT_OK;
 
 fn start(a: &StageArgs) -> Result<Scenario> {
+    super::args::check_instance(&a.instance)?;
     if let Some(c) = a.cpu
         && !vservo_ipc::pin_to_cpu(c)
     {

@@ -223,3 +223,138 @@ fn certify_prints_and_writes_the_certificate() {
     assert!(v["r1"].is_null() && v["r2"].is_null());
     assert!(!v["failed"].as_array().unwrap().is_empty());
 }
+
+/// Every input below once hung, panicked or ran (issue 11): each must exit 2
+/// before any computation, naming what was wrong.
+#[test]
+fn hostile_inputs_exit_2_naming_the_field() {
+    let dir = tmp("hostile");
+    let files: &[(&str, &str)] = &[
+        ("[master]\nq_f_deg = [inf, 30.0]\n", "master.q_f_deg"),
+        ("[master]\nq_o_deg = [nan, 0]\n", "master.q_o_deg"),
+        ("[run]\nsettle_time = 1e12\n", "run.settle_time"),
+        ("[camera]\nwidth = 1024\n", "camera.width"),
+        ("[camera]\nheight = 0\n", "camera.height"),
+        ("[camera]\ndot_radius = 1000\n", "camera.dot_radius"),
+        ("[arm]\nmasses = [2.0, 2.0, \"x\", nan]\n", "masses"),
+        ("[arm]\nlengths = [0.4, 0.4, 0.4]\n", "lengths"),
+        ("[arm]\nlengths = [1e-12, 1]\n", "arm.lengths"),
+        ("[target]\nsegment_length = 10\n", "target.segment_length"),
+        (
+            "[slave]\ninitial_offset_deg = [nan, 0]\n",
+            "slave.initial_offset_deg",
+        ),
+        (
+            "[slave]\ninitial_velocity = [1e308, 0]\n",
+            "slave.initial_velocity",
+        ),
+    ];
+    for (i, (toml, key)) in files.iter().enumerate() {
+        let f = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&f, toml).unwrap();
+        let out = vservo()
+            .args(["sim", "--scenario"])
+            .arg(&f)
+            .bounded_output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{toml:?}: {err}");
+        assert!(err.contains(key), "{toml:?}: expected {key} in {err}");
+    }
+    let flags: &[(&[&str], &str)] = &[
+        (&["sim", "--maneuver-time", "1e12"], "master.maneuver_time"),
+        (&["sim", "--drop-frames", "-0.1"], "faults.drop_frames"),
+        (
+            &["sim", "--inject-nan", "state@999999999"],
+            "faults.inject_nan",
+        ),
+        (&["run", "--ready-timeout", "1e300"], "--ready-timeout"),
+        (&["run", "--ready-timeout", "nan"], "--ready-timeout"),
+        (&["run", "--ready-timeout", "0"], "--ready-timeout"),
+        (
+            &["run", "--mode", "realtime", "--spin-us", "1500"],
+            "--spin-us",
+        ),
+        (&["run", "--delay-us", "1000000"], "--delay-us"),
+        (&["run", "--instance", "a/b"], "--instance"),
+        (&["run", "--instance", "../../x"], "--instance"),
+        (&["run", "--instance", ""], "--instance"),
+        (&["run", "--instance", "ü"], "--instance"),
+    ];
+    for (args, key) in flags {
+        let out = vservo().args(*args).bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(key), "{args:?}: expected {key} in {err}");
+    }
+    // A huge file is refused by its size, before it is parsed.
+    let f = dir.join("huge.toml");
+    let mut big = String::from("[arm]\nmasses = [");
+    big.push_str(&"2.0, ".repeat(300_000));
+    big.push_str("2.0]\n");
+    std::fs::write(&f, big).unwrap();
+    let out = vservo()
+        .args(["sim", "--scenario"])
+        .arg(&f)
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("at most"));
+}
+
+#[test]
+fn inspect_refuses_what_is_not_mcap_and_survives_corruption() {
+    let dir = tmp("inspect");
+    for (name, bytes) in [
+        ("text.mcap", b"root:x:0:0:root:/root:/bin/bash\n".to_vec()),
+        ("empty.mcap", Vec::new()),
+        (
+            "random.mcap",
+            (0..4096u32)
+                .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+                .collect(),
+        ),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, bytes).unwrap();
+        let out = vservo().arg("inspect").arg(&f).bounded_output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{name}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("not an MCAP file"));
+    }
+    // A real recording with bytes flipped in its chunks and summary: read up
+    // to the damage, never an abort.
+    let rec = dir.join("r.mcap");
+    let out = vservo()
+        .args(["run", "--maneuver-time", "0.5", "--instance"])
+        .arg(format!("insp{}", std::process::id()))
+        .arg("--record")
+        .arg(&rec)
+        .bounded_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let good = std::fs::read(&rec).unwrap();
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    for trial in 0..20 {
+        let mut bad = good.clone();
+        for _ in 0..2 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let i = 8 + (x as usize) % (bad.len() - 8);
+            bad[i] ^= 0xff;
+        }
+        let f = dir.join(format!("bad{trial}.mcap"));
+        std::fs::write(&f, bad).unwrap();
+        let out = vservo().arg("inspect").arg(&f).bounded_output().unwrap();
+        assert!(
+            matches!(out.status.code(), Some(0) | Some(2)),
+            "trial {trial}: {:?} {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

@@ -297,3 +297,43 @@ fn two_instances_run_side_by_side() {
     assert_eq!(v1["trajectory_digest"], sim["trajectory_digest"]);
     assert_eq!(v2["trajectory_digest"], sim["trajectory_digest"]);
 }
+
+#[test]
+fn a_second_run_on_a_live_instance_is_refused_and_the_first_is_untouched() {
+    let name = instance("owned");
+    let mut live = crate::support::start_realtime(&name, &[]);
+    let out = vservo()
+        .args(["run", "--maneuver-time", "1", "--instance", &name])
+        .bounded_output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!(
+            "instance {name} is in use by pid {}",
+            live.child.id()
+        )),
+        "{err}"
+    );
+    // The first run goes on: it still makes progress, then stops on SIGINT
+    // as an interrupted run (exit 1), not a dead one.
+    live.progress(2);
+    let st = std::process::Command::new("kill")
+        .args(["-INT", &live.child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let status = crate::support::wait_bounded(&mut live.child);
+    assert_eq!(status.code(), Some(1));
+    // Its instance is free again.
+    let out = vservo()
+        .args(["run", "--maneuver-time", "0.5", "--instance", &name])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -88,7 +88,14 @@ impl<'a> Follower<'a> {
                 .map(|s| ((s / dt).round() as u64).max(1)),
             plant_done: false,
             resume_pending: None,
-            liveness: Liveness::new(opts.stall_timeout, Instant::now()),
+            liveness: Liveness::new(
+                [
+                    opts.plant_stall_timeout,
+                    opts.stall_timeout,
+                    opts.stall_timeout,
+                ],
+                Instant::now(),
+            ),
             seen: [None; 3],
             last_liveness: Instant::now(),
         }
@@ -379,7 +386,7 @@ impl<'a> Follower<'a> {
             resumed_ms: None,
         });
         event(rec, "stage_hung", detail.clone());
-        if self.monitor().external_fault(t, Reason::StageDead) {
+        if self.monitor().external_fault(t, Reason::StageHung) {
             cmd.send(CMD_HOLD, 1, rec)?;
         }
         Ok(Some(Ending {

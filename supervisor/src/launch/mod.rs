@@ -6,11 +6,13 @@
 
 mod follow;
 mod gather;
+mod instance;
 mod latency;
 mod options;
 mod ports;
 mod stages;
 
+pub use instance::InstanceInUse;
 pub use latency::percentiles_us;
 pub use options::{RunOptions, cpu_of, default_spin_us, take_fifo};
 pub use ports::{Commander, Ports};
@@ -74,6 +76,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         Some(l) => vservo_model::Law::parse(l).ok_or_else(|| anyhow!("unknown law `{l}`"))?,
         None => sc.controller.law,
     };
+    // Before any service is opened: a second run must not disturb the first.
+    let _instance = instance::claim(&opts.instance)?;
     let observer = Observer::new(sc, law, opts.keep_trace, true);
     let node = vservo_ipc::node("vservo-supervisor")?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);

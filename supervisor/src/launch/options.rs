@@ -40,8 +40,12 @@ pub struct RunOptions {
     pub spin_us: u64,
     /// Print a progress line to stderr every this many simulated seconds.
     pub progress_every: Option<f64>,
-    /// A loop that does not advance for this long is a hung stage (fault).
+    /// A vision or controller output that does not advance for this long
+    /// is a hung stage (fault).
     pub stall_timeout: Duration,
+    /// The same for the plant: longer, since a host that stalls the plant
+    /// for tens of ms is survivable (it moves its schedule on).
+    pub plant_stall_timeout: Duration,
     /// The transport between the processes.
     pub transport: vservo_ipc::Transport,
     /// Restart a vision or controller stage that dies, and resume the run.
