@@ -79,12 +79,21 @@ pub fn node(name: &str) -> Result<Node<Svc>> {
 
 /// Removes the resources of dead nodes (crashed runs); returns how many.
 pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
-    // Counted as the dead nodes that are gone afterwards: creating `node`
-    // may already have cleaned some, and the cleanup's own count misses them.
+    cleanup_dead_nodes_counted(node).0
+}
+
+/// Removes the resources of dead nodes: (removed, that could not be
+/// removed). Removed is counted as the dead nodes that are gone afterwards:
+/// creating `node` may already have cleaned some, which the cleanup's own
+/// count misses.
+pub fn cleanup_dead_nodes_counted(node: &Node<Svc>) -> (u64, u64) {
     let before = count_nodes().map_or(0, |(_, dead)| dead);
-    let reported = node.try_cleanup_dead_nodes().cleanups;
+    let state = node.try_cleanup_dead_nodes();
     let after = count_nodes().map_or(before, |(_, dead)| dead);
-    reported.max(before.saturating_sub(after))
+    (
+        state.cleanups.max(before.saturating_sub(after)),
+        state.failed_cleanups,
+    )
 }
 
 /// Removes the (now empty) socket folders of an instance's services.

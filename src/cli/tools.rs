@@ -137,15 +137,15 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
 
 /// `vservo nodes`.
 pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
-    let cleaned = if a.clean {
-        vservo_ipc::cleanup_dead_nodes(&vservo_ipc::node("vservo-nodes")?)
+    let (cleaned, failed) = if a.clean {
+        vservo_ipc::cleanup_dead_nodes_counted(&vservo_ipc::node("vservo-nodes")?)
     } else {
-        0
+        (0, 0)
     };
     let (alive, dead) = vservo_ipc::count_nodes()?;
     println!(
         "{}",
-        json!({"alive": alive, "dead": dead, "cleaned": cleaned})
+        json!({"alive": alive, "dead": dead, "cleaned": cleaned, "failed_cleanups": failed})
     );
     Ok(EXIT_OK)
 }

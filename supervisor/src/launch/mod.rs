@@ -68,7 +68,6 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 }
 
 fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
-    vservo_ipc::install_signal_handlers();
     if opts.pin {
         vservo_ipc::pin_to_cpu(cpu_of(vservo_shm_types::ROLE_VISION));
     }
@@ -78,7 +77,10 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     };
     // Before any service is opened: a second run must not disturb the first.
     let _instance = instance::claim(&opts.instance)?;
+    // The certificate is computed before the handlers go in: until then a
+    // signal ends the process at once, with nothing yet to clean up.
     let observer = Observer::new(sc, law, opts.keep_trace, true);
+    vservo_ipc::install_signal_handlers();
     let node = vservo_ipc::node("vservo-supervisor")?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
     let ports = Ports::open(

@@ -256,6 +256,15 @@ pub fn wait_restarted(stage: &mut Stage, hello_in: &Inbox<Hello>, timeout: Durat
 /// within 2 s is killed.
 pub fn shutdown(stages: &mut [Stage], cmd: &mut Commander<'_>, rec: &mut Option<Recorder>) {
     let _ = cmd.send(CMD_STOP, 0, rec);
+    // A stage that never reported ready is not reading commands yet: it
+    // gets SIGTERM, which its handler turns into a clean exit (its iceoryx2
+    // node removed), instead of a command it cannot see.
+    for s in stages.iter_mut().filter(|s| !s.ready) {
+        if s.poll_exit().is_none() {
+            let pid = nix::unistd::Pid::from_raw(s.child.id() as i32);
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        }
+    }
     let deadline = Instant::now() + Duration::from_secs(2);
     loop {
         let mut running = false;
