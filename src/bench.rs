@@ -61,22 +61,14 @@ fn machine() -> Value {
     json!({"cpus": vservo_ipc::cpus(), "kernel": kernel.trim(), "cpu_model": model})
 }
 
-fn run_opts(mode: Mode, instance: String, t: f64) -> RunOptions {
-    run_opts_over(mode, instance, t, vservo_ipc::Transport::Iceoryx2)
+fn run_opts(mode: Mode, instance: String) -> RunOptions {
+    run_opts_over(mode, instance, vservo_ipc::Transport::Iceoryx2)
 }
 
-fn run_opts_over(
-    mode: Mode,
-    instance: String,
-    t: f64,
-    transport: vservo_ipc::Transport,
-) -> RunOptions {
+fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport) -> RunOptions {
     RunOptions {
         stage_args: Default::default(),
-        scenario: "paper".into(),
         law: Some("full".into()),
-        maneuver_time: Some(t),
-        forwarded: Vec::new(),
         mode,
         instance,
         record: None,
@@ -378,17 +370,13 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let inproc = vservo_runtime::inprocess::run(&sc, Some(vservo_model::Law::Full), false, false);
     // 2. The four-process iceoryx2 loop, lockstep.
     let pid = std::process::id();
-    let lock = launch::run(
-        &sc,
-        &run_opts(Mode::Lockstep, format!("bench{pid}l"), t_loop),
-    )?;
+    let lock = launch::run(&sc, &run_opts(Mode::Lockstep, format!("bench{pid}l")))?;
     // The same four processes over Unix sockets, frames written whole.
     let uds = launch::run(
         &sc,
         &run_opts_over(
             Mode::Lockstep,
             format!("bench{pid}u"),
-            t_loop,
             vservo_ipc::Transport::Uds,
         ),
     )?;
@@ -403,11 +391,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let load = Load::start(opts.load)?;
     let cpu0 = vservo_ipc::cpu_time_ns();
     let t0 = Instant::now();
-    let mut rt_opts = run_opts(
-        Mode::Realtime,
-        format!("bench{pid}r"),
-        rt_sc.master.maneuver_time,
-    );
+    let mut rt_opts = run_opts(Mode::Realtime, format!("bench{pid}r"));
     rt_opts.rt_priority = opts.rt_priority;
     let rt = launch::run(&rt_sc, &rt_opts)?;
     let wall = t0.elapsed().as_secs_f64();

@@ -32,7 +32,7 @@ pub struct ScenarioError {
 }
 
 /// Control laws.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Law {
     /// Law (2): feature-space computed torque.
@@ -79,7 +79,7 @@ impl Law {
 }
 
 /// Where Π̇ and Π̈ come from for the laws that need them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TargetMotionSource {
     /// Estimated from features and encoders (what a real controller has).
@@ -99,7 +99,7 @@ impl TargetMotionSource {
 }
 
 /// How ξ̃̇ is obtained.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeatureRate {
     /// First-order filtered derivative of the measured features.
@@ -109,7 +109,7 @@ pub enum FeatureRate {
 }
 
 /// How the vision stage obtains features.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum VisionMode {
     /// From the rendered pixels (the default loop).
@@ -118,7 +118,7 @@ pub enum VisionMode {
     Ideal,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 /// Feature set name in the TOML.
 pub enum FeatureSetName {
@@ -129,7 +129,7 @@ pub enum FeatureSetName {
 }
 
 /// What the supervisor does on a fault.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SafetyPolicy {
     /// Command the plant's safe hold (joint damping brake).
@@ -139,7 +139,7 @@ pub enum SafetyPolicy {
 }
 
 /// `[arm]`: both arms (SLAVE and MASTER are identical).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Link lengths (m).
@@ -170,7 +170,7 @@ impl Default for ArmConfig {
 }
 
 /// `[camera]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
     /// λ (m).
@@ -216,7 +216,7 @@ impl Default for CameraConfig {
 }
 
 /// `[target]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TargetConfig {
     /// Segment length L between the two points (m).
@@ -232,7 +232,7 @@ impl Default for TargetConfig {
 }
 
 /// `[master]`: the MASTER's quintic trajectory.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MasterConfig {
     /// q_start (deg).
@@ -260,7 +260,7 @@ impl Default for MasterConfig {
 }
 
 /// `[slave]`: the SLAVE's initial state relative to the MASTER's.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SlaveConfig {
     /// Offset of q(0) from q_M(0) (deg).
@@ -281,7 +281,7 @@ impl Default for SlaveConfig {
 }
 
 /// `[controller]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
     /// Control law.
@@ -360,7 +360,7 @@ impl Default for ControllerConfig {
 }
 
 /// `[vision]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionConfig {
     /// Pixels or ideal.
@@ -382,7 +382,7 @@ impl Default for VisionConfig {
 }
 
 /// `[run]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
     /// Loop rate (Hz).
@@ -401,7 +401,7 @@ impl Default for RunConfig {
 }
 
 /// `[supervisor]`.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SupervisorConfig {
     /// Reaction to a fault.
@@ -423,7 +423,7 @@ impl Default for SupervisorConfig {
 }
 
 /// What the controller does over a gap in the features.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GapPolicy {
     /// Keep the last valid features.
@@ -443,7 +443,7 @@ impl GapPolicy {
 }
 
 /// `[faults]`: injected faults.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FaultConfig {
     /// Probability that a frame is dropped at the camera → vision boundary.
@@ -482,7 +482,7 @@ impl Default for FaultConfig {
 }
 
 /// A hop of the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Hop {
     /// Plant → vision (frames).
@@ -566,7 +566,7 @@ fn finite_pos(v: f64) -> bool {
 }
 
 /// A whole scenario.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
     /// Short name.
@@ -636,6 +636,13 @@ impl Scenario {
                 names.join(", ")
             ),
         })
+    }
+
+    /// The scenario as TOML text that [`Scenario::parse`] reads back to the
+    /// same values, bit for bit: how the supervisor hands the run's validated
+    /// scenario to its stages.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a validated scenario serialises")
     }
 
     /// Parses and validates TOML text; `file` names it in errors.
@@ -1192,6 +1199,28 @@ fn locate_key(src: &str, dotted: &str) -> Option<usize> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod round_trip {
+    use super::*;
+
+    #[test]
+    fn a_scenario_written_as_toml_reads_back_to_the_same_bits() {
+        for name in ["paper", "certified"] {
+            let mut sc = Scenario::load(name).unwrap();
+            // Values that print long: every bit must survive the text.
+            sc.master.maneuver_time = 7.123_456_789_012_345;
+            sc.controller.damping = 1.0 / 3.0;
+            sc.faults.freeze_camera = "3@40".into();
+            let back = Scenario::parse(&sc.to_toml(), "round-trip").unwrap();
+            assert_eq!(format!("{sc:?}"), format!("{back:?}"));
+            assert_eq!(
+                sc.master.maneuver_time.to_bits(),
+                back.master.maneuver_time.to_bits()
+            );
+        }
+    }
 }
 
 #[cfg(test)]

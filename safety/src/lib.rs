@@ -8,6 +8,7 @@ pub mod certificate;
 pub mod guarantee;
 pub mod liveness;
 pub mod monitor;
+pub mod noise;
 
 pub use certificate::{Certificate, certify};
 pub use guarantee::Guarantee;

@@ -55,27 +55,6 @@ pub struct ScenarioArgs {
 }
 
 impl ScenarioArgs {
-    /// The overrides as command-line arguments, for the stage processes.
-    pub fn forwarded(&self) -> Vec<String> {
-        let mut a = Vec::new();
-        let mut push = |k: &str, v: Option<String>| {
-            if let Some(v) = v {
-                a.push(k.to_string());
-                a.push(v);
-            }
-        };
-        push("--drop-frames", self.drop_frames.map(|v| v.to_string()));
-        push("--drop-burst", self.drop_burst.map(|v| v.to_string()));
-        push("--drop-every", self.drop_every.map(|v| v.to_string()));
-        push("--seed", self.seed.map(|v| v.to_string()));
-        push("--gap-policy", self.gap_policy.clone());
-        push("--delay-us", self.delay_us.map(|v| v.to_string()));
-        push("--delay-hop", self.delay_hop.clone());
-        push("--inject-nan", self.inject_nan.clone());
-        push("--freeze-camera", self.freeze_camera.clone());
-        a
-    }
-
     /// Loads the scenario with every override applied.
     pub fn load(&self) -> Result<Scenario> {
         let mut sc = load_scenario(&self.scenario, self.maneuver_time)?;

@@ -172,10 +172,7 @@ fn options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
     }
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
-        scenario: a.scenario.scenario.clone(),
         law: a.scenario.law.clone(),
-        maneuver_time: a.scenario.maneuver_time,
-        forwarded: a.scenario.forwarded(),
         mode,
         instance: a
             .instance

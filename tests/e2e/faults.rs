@@ -426,3 +426,45 @@ fn a_frozen_camera_is_no_measurement_and_a_long_freeze_holds_the_arm() {
     assert!(reason.contains("features lost"), "{reason}");
     assert!(!v["monitor"]["hold"].is_null());
 }
+
+#[test]
+fn a_restarted_stage_runs_the_validated_scenario_not_the_file() {
+    let dir = scratch("restart-file");
+    let rep = dir.join("r.json");
+    let file = dir.join("mine.toml");
+    let text = "name = \"mine\"\n[master]\nmaneuver_time = 30.0\n[controller]\nlaw = \"full\"\n";
+    std::fs::write(&file, text).unwrap();
+    let mut live = start_run(
+        "lockstep",
+        &instance("rfile"),
+        &[
+            "--scenario".as_ref(),
+            file.as_os_str(),
+            "--restart".as_ref(),
+            "on-failure".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    // The user's file goes away mid-run; the restarted vision must not need it.
+    std::fs::remove_file(&file).unwrap();
+    // SAFETY: SIGKILL to a process of this test's run.
+    unsafe { libc::kill(live.pids["vision"] as i32, libc::SIGKILL) };
+    let status = crate::support::wait_bounded(&mut live.child);
+    let v = report(&rep);
+    assert_eq!(status.code(), Some(0), "{}", v["error"]);
+    assert_eq!(v["restarts"], 1);
+    assert_eq!(v["law"], "full");
+    assert_eq!(event(&v, "stage_died")["restarted"], true);
+    std::fs::write(&file, text).unwrap();
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args(["sim", "--scenario"])
+        .arg(&file)
+        .arg("--report")
+        .arg(&sim)
+        .bounded_output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+}

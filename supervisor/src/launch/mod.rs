@@ -88,7 +88,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         &ServiceNames::new(&opts.instance),
         opts.record.is_some(),
     )?;
-    let dir = RunDir::create(&opts.instance)?;
+    let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();

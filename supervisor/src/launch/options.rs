@@ -12,14 +12,8 @@ use crate::record::ImageOptions;
 /// Everything `vservo run` was asked for.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// `--scenario` as given (passed on to the stages).
-    pub scenario: String,
     /// `--law` as given.
     pub law: Option<String>,
-    /// `--maneuver-time` as given.
-    pub maneuver_time: Option<f64>,
-    /// Further scenario overrides, passed on to every stage as given.
-    pub forwarded: Vec<String>,
     /// Pacing.
     pub mode: Mode,
     /// Instance name: services live under `vservo/<instance>/`.

@@ -105,14 +105,12 @@ pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -
     let err = File::create(&stderr_path)?;
     let mut cmd = Command::new(exe);
     cmd.arg(name)
-        .args([
-            "--instance",
-            &opts.instance,
-            "--scenario",
-            &opts.scenario,
-            "--mode",
-            opts.mode.name(),
-        ])
+        .args(["--instance", &opts.instance, "--mode", opts.mode.name()])
+        // The run's scenario as the supervisor validated it, overrides
+        // applied: a stage (a restarted one too) never re-reads the user's
+        // file, which may have changed or gone since.
+        .arg("--scenario")
+        .arg(run_dir.join(SCENARIO_FILE))
         .args(["--parent", &std::process::id().to_string()])
         .args(["--timer-slack-ns", &opts.timer_slack_ns.to_string()])
         .args(["--transport", opts.transport.name()])
@@ -132,11 +130,7 @@ pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -
         let above = if role == ROLE_PLANT { 2 } else { 1 };
         cmd.args(["--rt-priority", &(opts.rt_priority + above).to_string()]);
     }
-    cmd.args(&opts.forwarded);
     cmd.args(["--spin-us", &opts.spin_us.to_string()]);
-    if let Some(t) = opts.maneuver_time {
-        cmd.args(["--maneuver-time", &t.to_string()]);
-    }
     cmd.args(&opts.stage_args[role_index(role)]);
     let child = cmd
         .spawn()
@@ -153,16 +147,28 @@ pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -
     })
 }
 
-/// The folder of the stages' stderr files, removed however the run ends
-/// (their tails are copied into any error first).
+/// The run's scenario in the run folder.
+const SCENARIO_FILE: &str = "scenario.toml";
+
+/// The run's private folder (owner only): the validated scenario the stages
+/// load and their stderr files; removed however the run ends (the stderr
+/// tails are copied into any error first).
 pub struct RunDir(pub PathBuf);
 
 impl RunDir {
-    /// Creates it for the instance.
-    pub fn create(instance: &str) -> Result<RunDir> {
+    /// Creates it for the instance and writes the scenario into it.
+    pub fn create(instance: &str, sc: &vservo_model::Scenario) -> Result<RunDir> {
+        use std::os::unix::fs::DirBuilderExt;
         let d = std::env::temp_dir().join(format!("vservo-{instance}-{}", std::process::id()));
-        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
-        Ok(RunDir(d))
+        std::fs::DirBuilder::new()
+            .recursive(true)
+            .mode(0o700)
+            .create(&d)
+            .with_context(|| format!("creating {}", d.display()))?;
+        let dir = RunDir(d);
+        let f = dir.0.join(SCENARIO_FILE);
+        std::fs::write(&f, sc.to_toml()).with_context(|| format!("writing {}", f.display()))?;
+        Ok(dir)
     }
 }
 
