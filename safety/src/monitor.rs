@@ -16,6 +16,21 @@ use crate::certificate::{
     Balls, Certificate, Extremes, Inputs, Region, Unbounded, at_pose, balls, psi_norm, region,
 };
 use crate::guarantee::Guarantee;
+use crate::noise::{NOISE_SIGMAS, NoiseFloor};
+
+/// Steps a condition must hold before the monitor moves between ok and warn
+/// (20 ms at 1 kHz): measurement noise around a bound does not make it
+/// chatter. A fault is never delayed.
+pub const DWELL_STEPS: u32 = 20;
+
+/// A state change waiting out its dwell.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    state: State,
+    reason: Reason,
+    steps: u32,
+    since: f64,
+}
 
 /// Monitor states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -216,6 +231,8 @@ pub struct Monitor {
     policy: SafetyPolicy,
     age_limit_steps: u64,
     rate: RateFilter,
+    noise: NoiseFloor,
+    pending: Option<Pending>,
     last_valid_step: Option<u64>,
     state: State,
     transitions: Vec<(f64, State, Reason)>,
@@ -226,8 +243,11 @@ pub struct Monitor {
     pub psi_last: f64,
     /// ‖ψ‖ at step 0.
     pub psi_first: Option<f64>,
-    /// Time from which ‖ψ‖ stayed below R1 (None while outside).
+    /// Time from which ‖ψ‖ stayed below R1, widened by the noise floor
+    /// (None while outside).
     pub inside_r1_since: Option<f64>,
+    /// The noise floor ψ_n of the last step.
+    pub psi_noise_floor: f64,
     /// Whether ‖ψ‖ ever reached R2.
     pub left_r2: bool,
     /// Assumption checks.
@@ -300,6 +320,8 @@ impl Monitor {
                 .round()
                 .max(1.0) as u64,
             rate: RateFilter::new(tau, dt),
+            noise: NoiseFloor::new(set.len(), tau / (tau + dt), dt),
+            pending: None,
             last_valid_step: None,
             state: State::Ok,
             transitions: Vec::with_capacity(MAX_TRANSITIONS),
@@ -308,6 +330,7 @@ impl Monitor {
             psi_last: f64::NAN,
             psi_first: None,
             inside_r1_since: None,
+            psi_noise_floor: 0.0,
             left_r2: false,
             violations: Violations::default(),
             fault: None,
@@ -341,6 +364,45 @@ impl Monitor {
         }
         if s == State::Fault && self.fault.is_none() {
             self.fault = Some((t, r));
+        }
+    }
+
+    /// Proposes a state: a fault is taken at once, a change between ok and
+    /// warn only once it has held for [`DWELL_STEPS`] steps, and it is then
+    /// recorded at the time its condition began.
+    fn propose(&mut self, t: f64, s: State, r: Reason) {
+        if s == State::Fault {
+            self.pending = None;
+            self.set_state(t, s, r);
+            return;
+        }
+        if s == self.state {
+            self.pending = None;
+            return;
+        }
+        let p = match self.pending {
+            Some(p) if p.state == s => Pending {
+                steps: p.steps + 1,
+                ..p
+            },
+            _ => Pending {
+                state: s,
+                reason: r,
+                steps: 1,
+                since: t,
+            },
+        };
+        if p.steps >= DWELL_STEPS {
+            self.pending = None;
+            self.set_state(p.since, p.state, p.reason);
+            match p.state {
+                State::Ok => {
+                    self.inside_r1_since.get_or_insert(p.since);
+                }
+                _ => self.inside_r1_since = None,
+            }
+        } else {
+            self.pending = Some(p);
         }
     }
 
@@ -380,6 +442,7 @@ impl Monitor {
             self.last_valid_step = Some(st.step);
             let xi = self.set.from_points(&SVector::from(feat.points));
             let err_dot = -self.rate.update(&xi);
+            self.noise.update(st.step, &xi);
             let f = self.set.len();
             let err = self.xi_d - xi;
             ferr = err.rows(0, f).norm();
@@ -405,36 +468,43 @@ impl Monitor {
         }
         // The state machine.
         let stale_for = self.last_valid_step.map_or(st.step + 1, |s| st.step - s);
+        let mut r1_in_force = f64::NAN;
         if let Some(b) = self.bounds {
             if psi.is_finite() {
                 self.psi_first.get_or_insert(psi);
                 self.psi_max = self.psi_max.max(psi);
                 self.psi_last = psi;
+                self.psi_noise_floor = self.noise.psi_floor(&b.p_o, self.beta);
                 if self.guarantee == Guarantee::Theorem1 {
                     if psi >= b.r2 {
                         self.left_r2 = true;
-                        self.set_state(t, State::Fault, Reason::PsiAboveRho);
+                        self.propose(t, State::Fault, Reason::PsiAboveRho);
                     } else {
-                        self.set_state(t, State::Ok, Reason::Nominal);
+                        self.propose(t, State::Ok, Reason::Nominal);
                     }
-                } else if psi >= b.r2 {
-                    self.left_r2 = true;
-                    self.set_state(t, State::Fault, Reason::PsiAboveR2);
-                } else if psi >= b.r1 {
-                    self.inside_r1_since = None;
-                    self.set_state(t, State::Warn, Reason::PsiAboveR1);
                 } else {
-                    self.inside_r1_since.get_or_insert(t);
-                    self.set_state(t, State::Ok, Reason::Nominal);
+                    let r1 = b.r1 + NOISE_SIGMAS * self.psi_noise_floor;
+                    r1_in_force = r1;
+                    if psi >= b.r2 {
+                        self.left_r2 = true;
+                        self.propose(t, State::Fault, Reason::PsiAboveR2);
+                    } else if psi >= r1 {
+                        self.propose(t, State::Warn, Reason::PsiAboveR1);
+                    } else {
+                        if self.state == State::Ok {
+                            self.inside_r1_since.get_or_insert(t);
+                        }
+                        self.propose(t, State::Ok, Reason::Nominal);
+                    }
                 }
             }
         } else if ferr.is_finite() {
             if ferr >= RAW_FAULT_PX {
-                self.set_state(t, State::Fault, Reason::FeatureErrorFault);
+                self.propose(t, State::Fault, Reason::FeatureErrorFault);
             } else if ferr >= RAW_WARN_PX {
-                self.set_state(t, State::Warn, Reason::FeatureErrorHigh);
+                self.propose(t, State::Warn, Reason::FeatureErrorHigh);
             } else {
-                self.set_state(t, State::Ok, Reason::Nominal);
+                self.propose(t, State::Ok, Reason::Nominal);
             }
         }
         if !valid {
@@ -446,7 +516,16 @@ impl Monitor {
         }
         let hold_now = self.hold_decision(t);
         let reason = self.transitions.last().map_or(0, |(_, _, r)| *r as u32);
-        let (r1, r2) = self.bounds.map_or((f64::NAN, f64::NAN), |b| (b.r1, b.r2));
+        let (r1, r2) = self.bounds.map_or((f64::NAN, f64::NAN), |b| {
+            (
+                if r1_in_force.is_finite() {
+                    r1_in_force
+                } else {
+                    b.r1
+                },
+                b.r2,
+            )
+        });
         let tip = ((truth.slave_tip[0] - truth.master_tip[0]).powi(2)
             + (truth.slave_tip[1] - truth.master_tip[1]).powi(2))
         .sqrt();
@@ -596,6 +675,10 @@ impl Monitor {
                 "r1_nominal": nominal(env.nominal_r.0),
                 "r2_nominal": nominal(env.nominal_r.1),
                 "rho_nominal": theorem1.then_some(env.nominal_r.1),
+                "noise_sigma_px": self.noise.sigma(),
+                "noise_floor": self.psi_noise_floor,
+                "r1_widened": r1.map(|r| r + NOISE_SIGMAS * self.psi_noise_floor),
+                "noise_note": "R1 widened by 3 ψ_n, the RMS that the estimated feature noise puts into ‖ψ‖ (docs/noise-floor.md); entered_r1_s is against it",
                 "left_r2": self.left_r2,
             })
         } else {

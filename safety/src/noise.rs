@@ -119,7 +119,12 @@ mod tests {
             nf.update(k, &xi);
             let y = rate.update(&xi) - SVector::<f64, 4>::new(3.0, -1.0, 0.0, 0.0);
             if k > 100 {
-                let m = Matrix2::new(beta * beta * p_o[(0, 0)], beta * p_o[(0, 1)], beta * p_o[(1, 0)], p_o[(1, 1)]);
+                let m = Matrix2::new(
+                    beta * beta * p_o[(0, 0)],
+                    beta * p_o[(0, 1)],
+                    beta * p_o[(1, 0)],
+                    p_o[(1, 1)],
+                );
                 for i in 0..2 {
                     let e = nalgebra::Vector2::new(n[i], y[i]);
                     psi2 += e.dot(&(m * e));

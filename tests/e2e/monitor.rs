@@ -234,3 +234,58 @@ fn each_law_is_watched_under_its_own_guarantee() {
         );
     }
 }
+
+#[test]
+fn a_noisy_camera_converges_to_ok_without_chatter_and_a_departure_still_warns() {
+    let dir = scratch("noisy");
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/certified.toml"
+    ))
+    .unwrap()
+    .replace("noise_sigma = 0.0", "noise_sigma = 2.0");
+    assert!(
+        src.contains("noise_sigma = 2.0"),
+        "the built-in names noise_sigma"
+    );
+    let f = dir.join("noisy.toml");
+    std::fs::write(&f, src).unwrap();
+    let r = dir.join("noisy.json");
+    let out = vservo()
+        .args(["sim", "--scenario"])
+        .arg(&f)
+        .arg("--report")
+        .arg(&r)
+        .bounded_output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = report(&r);
+    let (psi, mon) = (&v["psi"], &v["monitor"]);
+    let changes = mon["state_changes"].as_array().unwrap();
+    assert!(
+        changes.len() <= 4,
+        "{} state changes: {changes:?}",
+        changes.len()
+    );
+    // ‖ψ(0)‖ = 484 is a real departure: warned at once.
+    assert_eq!(changes[0]["state"], "warn");
+    assert_eq!(mon["final_state"], "ok");
+    let (r1, widened, floor) = (
+        psi["r1"].as_f64().unwrap(),
+        psi["r1_widened"].as_f64().unwrap(),
+        psi["noise_floor"].as_f64().unwrap(),
+    );
+    assert!(
+        floor > 1.0 && widened > r1,
+        "floor {floor}, R1 {r1} → {widened}"
+    );
+    // Noise keeps ‖ψ‖ above the theorem's R1 but inside the widened one.
+    let last = psi["final"].as_f64().unwrap();
+    assert!(last > r1 && last < widened, "final ‖ψ‖ {last}");
+    assert!(psi["entered_r1_s"].as_f64().is_some());
+}
