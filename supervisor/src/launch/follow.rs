@@ -350,6 +350,16 @@ impl<'a> Follower<'a> {
         self.restarts += 1;
         cmd.send(CMD_HOLD, 1, rec)?;
         *s = spawn(self.opts, self.run_dir, s.role, s.name)?;
+        event(
+            rec,
+            "stage_restarted",
+            format!(
+                "stage {} restarted as pid {} (restart {} of the run)",
+                s.name,
+                s.child.id(),
+                self.restarts
+            ),
+        );
         wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
         cmd.send(CMD_START, 0, rec)?;
         cmd.send(CMD_RESYNC, 0, rec)?;
@@ -397,7 +407,11 @@ impl<'a> Follower<'a> {
 }
 
 /// Records a supervisor event.
+/// Records a supervisor event and sends it to the operator's log as a
+/// structured `tracing` event (journald or a collector gets it under the
+/// systemd unit, not only the recording).
 fn event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
+    tracing::warn!(target: "vservo::supervisor", event = kind, detail = %detail, "supervisor event");
     if let Some(r) = rec.as_mut() {
         r.push(Record::Event {
             t_ns: monotonic_ns(),
