@@ -166,6 +166,22 @@ fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) -> &mut Came
     }
 }
 
+/// Waits for an echo process to leave after its stop message, at most
+/// `limit`: the stop can be lost when the sender's port closes first, and
+/// then the echo is killed instead of waited for forever.
+fn reap(child: &mut std::process::Child, limit: Duration) {
+    let t0 = Instant::now();
+    while t0.elapsed() < limit {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
+        }
+        // Reaping has no event to wait on; poll at a coarse period.
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
     Command::new(std::env::current_exe()?)
         .arg("bench-echo")
@@ -244,7 +260,7 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
             )
         }
     })();
-    let _ = child.wait();
+    reap(&mut child, Duration::from_secs(2));
     result?;
     Ok(
         json!({"bytes": if frame { std::mem::size_of::<CameraFrame>() } else { 64 }, "rtt_us": percentiles_us(&h)}),
@@ -272,7 +288,7 @@ fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
         }
     }
     drop(s);
-    let _ = child.wait();
+    reap(&mut child, Duration::from_secs(2));
     let _ = std::fs::remove_file(&path);
     Ok(json!({"bytes": size, "transport": "unix stream socket", "rtt_us": percentiles_us(&h)}))
 }

@@ -81,6 +81,27 @@ impl Plant {
         }
     }
 
+    /// A plant that goes on from a state it published before: the step, the
+    /// encoders, the torque it last applied, its rejection count and hold —
+    /// what a real arm's driver re-reads after a restart. Integrating on from
+    /// here gives the same bits as the plant that published `st` would have.
+    pub fn resume(sc: &Scenario, st: &PlantState) -> Self {
+        let mut p = Self::new(sc);
+        p.step = st.step;
+        p.state = ArmState {
+            q: Vector2::from(st.q),
+            qd: Vector2::from(st.qd),
+        };
+        p.applied = Vector2::from(st.applied_torque);
+        p.rejected_torques = st.rejected_torques;
+        p.hold = st.hold != 0;
+        p.torque_rx_ns = st.torque_rx_ns;
+        p.master = p.trajectory.at(p.step as f64 * p.dt);
+        p.motion = p.target.motion(&p.master);
+        p.renderer.skip_frames(p.step);
+        p
+    }
+
     /// Current step number k.
     pub fn step(&self) -> u64 {
         self.step

@@ -102,6 +102,16 @@ impl Renderer {
         f
     }
 
+    /// Moves the noise sequence on by `frames` frames, as if that many had
+    /// been prepared: a plant resumed at step k draws frame k's noise.
+    pub fn skip_frames(&mut self, frames: u64) {
+        if !self.noise.is_empty() {
+            for _ in 0..frames {
+                self.rng.next_u64();
+            }
+        }
+    }
+
     /// Writes the header and the background (with its noise) into every byte
     /// of `frame`. It depends on nothing of the arm's state, so the plant does
     /// it while it waits for the torque, off the loop's critical path.

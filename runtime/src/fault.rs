@@ -181,6 +181,14 @@ impl CameraHop {
         }
     }
 
+    /// Moves the drop pattern on to frame `k`, as if frames 0..k had been
+    /// asked for (a plant resumed at step k).
+    pub fn skip_to(&mut self, k: u64) {
+        for _ in 0..k {
+            self.rng.uniform();
+        }
+    }
+
     /// Produces the frame of the plant's current step into a prepared
     /// `frame`: rendered, marked dropped, or the held capture repeated.
     pub fn produce(&mut self, plant: &mut Plant, frame: &mut CameraFrame, t_pub_ns: u64) -> Fate {

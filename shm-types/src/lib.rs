@@ -296,6 +296,28 @@ impl ServiceNames {
     }
 }
 
+/// A PlantState as the hex of its bytes: how the supervisor hands a
+/// restarted plant the state to go on from (`vservo plant --resume`), exact
+/// to the bit.
+pub fn state_to_hex(st: &PlantState) -> String {
+    bytemuck::bytes_of(st)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Reads [`state_to_hex`]'s form back; `None` when it is not one.
+pub fn state_from_hex(s: &str) -> Option<PlantState> {
+    let n = std::mem::size_of::<PlantState>();
+    if s.len() != 2 * n {
+        return None;
+    }
+    let bytes: Option<Vec<u8>> = (0..n)
+        .map(|i| u8::from_str_radix(s.get(2 * i..2 * i + 2)?, 16).ok())
+        .collect();
+    Some(bytemuck::pod_read_unaligned(&bytes?))
+}
+
 /// CLOCK_MONOTONIC now, in nanoseconds: comparable across processes.
 pub fn monotonic_ns() -> u64 {
     // CLOCK_MONOTONIC cannot fail on Linux; 0 would read as "never".
@@ -354,6 +376,21 @@ mod tests {
             names[1].ends_with("::v2"),
             "CameraFrame carries its capture step"
         );
+    }
+
+    #[test]
+    fn a_state_survives_its_hex_form_to_the_bit() {
+        let st = PlantState {
+            step: 1234,
+            q: [0.1 + 0.2, -1.0 / 3.0],
+            qd: [f64::MIN_POSITIVE, -0.0],
+            hold: 1,
+            ..Default::default()
+        };
+        let back = state_from_hex(&state_to_hex(&st)).unwrap();
+        assert_eq!(bytemuck::bytes_of(&back), bytemuck::bytes_of(&st));
+        assert!(state_from_hex("00").is_none());
+        assert!(state_from_hex(&"zz".repeat(size_of::<PlantState>())).is_none());
     }
 
     #[test]

@@ -128,6 +128,10 @@ pub struct StageArgs {
     /// Lockstep: µs to poll for the next input before blocking.
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
+    /// Plant: go on from this PlantState (hex of its bytes; the supervisor
+    /// passes the last one it saw when it restarts a dead plant).
+    #[arg(long, value_name = "HEX")]
+    pub resume: Option<String>,
     /// Transport of the run: iceoryx2 or uds.
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,
@@ -193,4 +197,15 @@ pub fn check_instance(name: &str) -> Result<(), BadInput> {
             "--instance: expected 1 to 40 characters of A–Z, a–z, 0–9, _ and -, got `{name}`"
         )))
     }
+}
+
+/// Parses `--resume`: a PlantState as the hex of its bytes.
+pub fn state_from_hex(s: &str) -> Result<vservo_shm_types::PlantState, BadInput> {
+    vservo_shm_types::state_from_hex(s).ok_or_else(|| {
+        BadInput(format!(
+            "--resume: expected {} hex digits (a PlantState), got {} characters",
+            2 * std::mem::size_of::<vservo_shm_types::PlantState>(),
+            s.len()
+        ))
+    })
 }

@@ -47,7 +47,13 @@ fn start(a: &StageArgs) -> Result<Scenario> {
 /// `vservo plant`.
 pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
     let sc = start(a)?;
+    let resume = a
+        .resume
+        .as_deref()
+        .map(super::args::state_from_hex)
+        .transpose()?;
     let opts = stage::plant::PlantOptions {
+        resume,
         names: ServiceNames::new(&a.instance),
         mode: parse_mode(&a.mode)?,
         parent: a.parent,

@@ -468,3 +468,39 @@ fn a_restarted_stage_runs_the_validated_scenario_not_the_file() {
     assert!(out.status.success());
     assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
 }
+
+#[test]
+fn a_killed_plant_is_restarted_from_its_last_state_and_the_run_equals_sim() {
+    let dir = scratch("restart-plant");
+    let rep = dir.join("r.json");
+    let mut live = start_run(
+        "lockstep",
+        &instance("rplant"),
+        &[
+            "--restart".as_ref(),
+            "on-failure".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    // SAFETY: SIGKILL to a process of this test's run.
+    unsafe { libc::kill(live.pids["plant"] as i32, libc::SIGKILL) };
+    let status = crate::support::wait_bounded(&mut live.child);
+    let v = report(&rep);
+    assert_eq!(status.code(), Some(0), "{}", v["error"]);
+    assert_eq!(v["completed"], true);
+    assert_eq!(v["restarts"], 1);
+    let ev = event(&v, "stage_died");
+    assert_eq!(ev["stage"], "plant");
+    assert_eq!(ev["restarted"], true);
+    // The new plant went on from the state the old one published: in
+    // lockstep the run is the one a single plant runs.
+    let sim = dir.join("sim.json");
+    let out = vservo()
+        .args(["sim", "--maneuver-time", "30", "--report"])
+        .arg(&sim)
+        .bounded_output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+}

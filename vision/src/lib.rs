@@ -18,6 +18,8 @@ pub struct Vision {
     /// Step and capture of the newest frame extracted: a later step that
     /// shows no later capture is a repeat.
     last: Option<(u64, u64)>,
+    /// What that frame gave, for the same step published again.
+    last_out: Features,
     principal: (f64, f64),
     alpha_lambda: f64,
     segment_length: f64,
@@ -34,6 +36,7 @@ impl Vision {
                 radius: sc.camera.dot_radius,
             }),
             last: None,
+            last_out: Features::default(),
             principal: cam.principal_point(),
             alpha_lambda: cam.alpha_lambda(),
             segment_length: sc.target.segment_length,
@@ -64,7 +67,8 @@ impl Vision {
     /// Extracts the features of one frame into `out`. A dropped frame, or a
     /// new step that repeats a capture already seen (a stuck camera), gives
     /// invalid features: a stale image is not a new measurement. The same
-    /// step published again (a resync after a restart) is extracted again.
+    /// step published again (a resync, a restarted plant) gives the same
+    /// features as the first time, bit for bit.
     pub fn step(&mut self, frame: &CameraFrame, t_vision_ns: u64, out: &mut Features) {
         *out = Features {
             step: frame.step,
@@ -81,6 +85,13 @@ impl Vision {
         {
             return;
         }
+        if self.last == Some((frame.step, frame.capture_step)) {
+            out.points = self.last_out.points;
+            out.depth = self.last_out.depth;
+            out.valid = self.last_out.valid;
+            out.blobs = self.last_out.blobs;
+            return;
+        }
         self.last = Some((frame.step, frame.capture_step));
         let (w, h) = (frame.width as usize, frame.height as usize);
         let ex = self.extractor.extract(&frame.pixels[..w * h], w, h);
@@ -92,5 +103,6 @@ impl Vision {
             out.depth = self.alpha_lambda * self.segment_length / len;
             out.valid = (a.inside && b.inside && out.depth.is_finite()) as u32;
         }
+        self.last_out = *out;
     }
 }

@@ -71,6 +71,10 @@ pub fn run(
     let mut states = StepRing::<PlantState>::new();
     let mut truths = StepRing::<GroundTruth>::new();
     let mut sent = 0u64;
+    // The torque last sent: Features of a step already answered (a
+    // restarted plant publishing its step again) get the same torque, not
+    // a second pass through the filters and the estimator.
+    let mut last: Option<Torque> = None;
     let period_ns = (sc.dt() * 1e9).round() as u64;
     let mut expected: Option<u64> = None;
     if !link.ready_and_wait_start()? {
@@ -94,6 +98,16 @@ pub fn run(
                 }
             }
             state_in.drain_events()?;
+            if let Some(t) = last.filter(|t| f.step <= t.step) {
+                if f.step == t.step {
+                    out.send(&Torque {
+                        t_features_rx_ns: rx,
+                        t_ctrl_ns: monotonic_ns(),
+                        ..t
+                    })?;
+                }
+                continue;
+            }
             let Some(state) = states.get(f.step).copied() else {
                 // State k is published before frame k; without it the
                 // features cannot be paired, so they are skipped.
@@ -112,6 +126,7 @@ pub fn run(
             fault.delay();
             fault.inject(torque.step, &mut torque);
             out.send(&torque)?;
+            last = Some(torque);
             sent += 1;
             link.beat(f.step, 0)?;
         }

@@ -32,6 +32,8 @@ pub struct PlantOptions {
     pub parent: Option<u32>,
     /// Timer slack to request in realtime mode (ns).
     pub timer_slack_ns: u64,
+    /// Go on from this state (a restarted plant) instead of step 0.
+    pub resume: Option<PlantState>,
     /// Lockstep: how long to spin for Torque k before blocking. Realtime:
     /// how long before each tick to stop sleeping and poll the clock
     /// (0: plain absolute sleep).
@@ -58,9 +60,13 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
     let frame_out = Outbox::<CameraFrame>::open(&node, &n.camera_frame)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
-    let mut plant = Plant::new(sc);
+    let mut plant = match &opts.resume {
+        Some(st) => Plant::resume(sc, st),
+        None => Plant::new(sc),
+    };
     let plan = FaultPlan::from_config(&sc.faults);
     let mut camera = plan.camera();
+    camera.skip_to(plant.step());
     let state_fault = plan.output(Hop::State);
     let mut exit = PlantExit {
         last_step: 0,
@@ -75,12 +81,15 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         vservo_ipc::set_timer_slack(opts.timer_slack_ns);
     }
     let period_ns = (sc.dt() * 1e9).round() as u64;
+    // Ticks count from the step the plant starts at (0, or where a restarted
+    // plant resumes).
+    let k0 = plant.step();
     let mut t0 = monotonic_ns() + 2 * period_ns;
-    let mut tau = [0.0f64; 2];
+    let mut tau = opts.resume.map_or([0.0f64; 2], |st| st.applied_torque);
     let mut next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
     loop {
         let k = plant.step();
-        let tick = t0 + k * period_ns;
+        let tick = t0 + (k - k0) * period_ns;
         // The tick step k is due by, after any re-anchoring below.
         let mut due = tick;
         // The frame of step k is rendered into shared memory first — the

@@ -19,7 +19,7 @@ use super::gather::Gatherer;
 use super::latency::Latency;
 use super::options::RunOptions;
 use super::ports::{Commander, Ports};
-use super::stages::{Stage, spawn, wait_restarted};
+use super::stages::{Stage, spawn, spawn_with, wait_restarted};
 use crate::record::{Record, Recorder};
 
 /// Restarts of dead stages allowed in one run.
@@ -321,9 +321,15 @@ impl<'a> Follower<'a> {
                 Event::StageDied(gone)
             });
             event(rec, "stage_exit", detail.clone());
-            if self.opts.restart && s.role != ROLE_PLANT && self.restarts < MAX_RESTARTS {
-                self.restart(ports, s, cmd, rec)?;
-                continue;
+            if self.opts.restart && self.restarts < MAX_RESTARTS {
+                if s.role != ROLE_PLANT {
+                    self.restart(ports, s, cmd, rec)?;
+                    continue;
+                }
+                if let Some(st) = self.gather.newest_state {
+                    self.restart_plant(ports, s, st, cmd, rec)?;
+                    continue;
+                }
             }
             let t = self.t();
             if s.role != ROLE_PLANT && self.monitor().external_fault(t, Reason::StageDead) {
@@ -366,6 +372,44 @@ impl<'a> Follower<'a> {
         cmd.send(CMD_RELEASE, 0, rec)?;
         self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         // The stall clock restarts with the stage.
+        self.liveness.reset(Instant::now());
+        Ok(())
+    }
+
+    /// Starts the dead plant again from the newest state it published, as a
+    /// real arm's driver re-reads its encoders: the new plant publishes that
+    /// step again (vision and the controller answer a step they have seen
+    /// with what they gave the first time) and integrates on. In lockstep no
+    /// time passes meanwhile, so the run is the one the first plant would
+    /// have run.
+    fn restart_plant(
+        &mut self,
+        ports: &Ports,
+        s: &mut Stage,
+        from: vservo_shm_types::PlantState,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<()> {
+        let t_detect = Instant::now();
+        self.restarts += 1;
+        let resume = [
+            "--resume".to_string(),
+            vservo_shm_types::state_to_hex(&from),
+        ];
+        *s = spawn_with(self.opts, self.run_dir, s.role, s.name, &resume)?;
+        event(
+            rec,
+            "stage_restarted",
+            format!(
+                "stage plant restarted as pid {} from step {} (restart {} of the run)",
+                s.child.id(),
+                from.step,
+                self.restarts
+            ),
+        );
+        wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
+        cmd.send(CMD_START, 0, rec)?;
+        self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         self.liveness.reset(Instant::now());
         Ok(())
     }

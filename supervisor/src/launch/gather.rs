@@ -24,6 +24,8 @@ pub trait Stepped: Copy {
     fn put(self, slot: &mut Slot);
     /// Its recording.
     fn record(self) -> Record;
+    /// Anything the gatherer keeps of it beyond its step's slot.
+    fn note(&self, _g: &mut Gatherer) {}
 }
 
 macro_rules! stepped {
@@ -42,7 +44,22 @@ macro_rules! stepped {
     };
 }
 
-stepped!(PlantState, state, State);
+impl Stepped for PlantState {
+    fn step(&self) -> u64 {
+        self.step
+    }
+    fn put(self, slot: &mut Slot) {
+        slot.state = Some(self);
+    }
+    fn record(self) -> Record {
+        Record::State(self)
+    }
+    fn note(&self, g: &mut Gatherer) {
+        if g.newest_state.is_none_or(|s| s.step <= self.step) {
+            g.newest_state = Some(*self);
+        }
+    }
+}
 stepped!(GroundTruth, truth, Truth);
 stepped!(Features, features, Features);
 stepped!(Torque, torque, Torque);
@@ -68,6 +85,8 @@ pub struct Gatherer {
     pub next: u64,
     /// Samples read per service.
     pub counts: BTreeMap<String, u64>,
+    /// The newest PlantState seen: where a restarted plant goes on from.
+    pub newest_state: Option<PlantState>,
 }
 
 impl Gatherer {
@@ -77,6 +96,7 @@ impl Gatherer {
             ring: vec![Slot::default(); RING],
             next: 0,
             counts: BTreeMap::new(),
+            newest_state: None,
         }
     }
 
@@ -92,6 +112,7 @@ impl Gatherer {
         let mut n = 0u64;
         while let Some(v) = inbox.take()? {
             n += 1;
+            v.note(self);
             newest = Some(newest.map_or(v.step(), |s: u64| s.max(v.step())));
             if v.step() >= self.next {
                 let slot = &mut self.ring[(v.step() % RING as u64) as usize];

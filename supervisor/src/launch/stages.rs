@@ -100,6 +100,17 @@ fn tail(path: &Path, n: u64) -> String {
 
 /// Starts the stage `role` of the run.
 pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -> Result<Stage> {
+    spawn_with(opts, run_dir, role, name, &[])
+}
+
+/// [`spawn`] with `extra` arguments for the stage (a plant's `--resume`).
+pub fn spawn_with(
+    opts: &RunOptions,
+    run_dir: &Path,
+    role: u32,
+    name: &'static str,
+    extra: &[String],
+) -> Result<Stage> {
     let exe = std::env::current_exe().context("locating the vservo executable")?;
     let stderr_path = run_dir.join(format!("{name}.stderr"));
     let err = File::create(&stderr_path)?;
@@ -132,6 +143,7 @@ pub fn spawn(opts: &RunOptions, run_dir: &Path, role: u32, name: &'static str) -
     }
     cmd.args(["--spin-us", &opts.spin_us.to_string()]);
     cmd.args(&opts.stage_args[role_index(role)]);
+    cmd.args(extra);
     let child = cmd
         .spawn()
         .with_context(|| format!("spawning the {name} stage"))?;
