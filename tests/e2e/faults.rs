@@ -375,14 +375,8 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     assert_eq!(ev["restarted"], true);
     assert!(ev["detection_ms"].as_f64().is_some() && ev["resumed_ms"].as_f64().is_some());
     // In lockstep no time passes while vision is away: the run still equals sim.
-    let sim = dir.join("sim.json");
-    let out = vservo()
-        .args(["sim", "--maneuver-time", "30", "--report"])
-        .arg(&sim)
-        .bounded_output()
-        .unwrap();
-    assert!(out.status.success());
-    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+    let sim = crate::support::sim_digest(&dir, "restart", &["--maneuver-time", "30"]);
+    assert_eq!(sim, v["trajectory_digest"]);
 }
 
 #[test]
@@ -457,16 +451,9 @@ fn a_restarted_stage_runs_the_validated_scenario_not_the_file() {
     assert_eq!(v["law"], "full");
     assert_eq!(event(&v, "stage_died")["restarted"], true);
     std::fs::write(&file, text).unwrap();
-    let sim = dir.join("sim.json");
-    let out = vservo()
-        .args(["sim", "--scenario"])
-        .arg(&file)
-        .arg("--report")
-        .arg(&sim)
-        .bounded_output()
-        .unwrap();
-    assert!(out.status.success());
-    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+    let path = file.to_string_lossy().to_string();
+    let sim = crate::support::sim_digest(&dir, "rfile", &["--scenario", &path]);
+    assert_eq!(sim, v["trajectory_digest"]);
 }
 
 #[test]
@@ -495,12 +482,6 @@ fn a_killed_plant_is_restarted_from_its_last_state_and_the_run_equals_sim() {
     assert_eq!(ev["restarted"], true);
     // The new plant went on from the state the old one published: in
     // lockstep the run is the one a single plant runs.
-    let sim = dir.join("sim.json");
-    let out = vservo()
-        .args(["sim", "--maneuver-time", "30", "--report"])
-        .arg(&sim)
-        .bounded_output()
-        .unwrap();
-    assert!(out.status.success());
-    assert_eq!(report(&sim)["trajectory_digest"], v["trajectory_digest"]);
+    let sim = crate::support::sim_digest(&dir, "rplant", &["--maneuver-time", "30"]);
+    assert_eq!(sim, v["trajectory_digest"]);
 }

@@ -85,6 +85,25 @@ pub fn instance(test: &str) -> String {
     format!("t{}{}", std::process::id(), test)
 }
 
+/// The `trajectory_digest` of `vservo sim ARGS`: what a lockstep run must
+/// equal.
+pub fn sim_digest(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
+    let r = dir.join(format!("{name}-sim.json"));
+    let out = vservo()
+        .arg("sim")
+        .args(args)
+        .arg("--report")
+        .arg(&r)
+        .bounded_output()
+        .expect("running vservo sim");
+    assert!(
+        out.status.success(),
+        "sim {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    report(&r)["trajectory_digest"].clone()
+}
+
 /// Reads a JSON report.
 pub fn report(path: &std::path::Path) -> serde_json::Value {
     let text =
