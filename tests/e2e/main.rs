@@ -7,6 +7,7 @@ mod bench_smoke;
 mod cli;
 mod faults;
 mod four_process;
+mod fuzz_flags;
 mod launch_script;
 mod monitor;
 mod paper_sweep;
