@@ -211,3 +211,16 @@ pub fn cpu_time_ns() -> u64 {
         |t: nix::sys::time::TimeVal| t.tv_sec() as u64 * 1_000_000_000 + t.tv_usec() as u64 * 1000;
     ns(u.user_time()) + ns(u.system_time())
 }
+
+/// Resident memory of process `pid` (kB), the `VmRSS` of
+/// `/proc/<pid>/status`; None when it is gone.
+pub fn rss_kb(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}

@@ -230,6 +230,37 @@ pub struct ProcessReport {
     pub sched: Option<String>,
     /// Its real-time priority.
     pub rt_priority: Option<i32>,
+    /// Its resident memory over the run.
+    pub rss_kb: RssReport,
+}
+
+/// Resident memory of a process over a run (kB), sampled once a second:
+/// growth after the first minute is a leak or an unbounded buffer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct RssReport {
+    /// The first sample.
+    pub first: Option<u64>,
+    /// The sample one minute into the run (None for shorter runs).
+    pub at_1min: Option<u64>,
+    /// The last sample.
+    pub last: Option<u64>,
+    /// The largest.
+    pub max: Option<u64>,
+    /// Samples taken.
+    pub samples: u64,
+}
+
+impl RssReport {
+    /// Takes a sample `secs` seconds into the run.
+    pub fn add(&mut self, kb: u64, secs: f64) {
+        self.first.get_or_insert(kb);
+        if secs >= 60.0 {
+            self.at_1min.get_or_insert(kb);
+        }
+        self.last = Some(kb);
+        self.max = Some(self.max.map_or(kb, |m| m.max(kb)));
+        self.samples += 1;
+    }
 }
 
 /// The scheduling of the run (`sched`).
@@ -306,6 +337,8 @@ pub struct RunReport {
     pub incomplete_steps: u64,
     /// Resources of dead iceoryx2 nodes removed at start.
     pub cleaned_dead_nodes: u64,
+    /// The supervisor's resident memory over the run.
+    pub supervisor_rss_kb: RssReport,
     /// Supervisor events.
     pub events: Vec<Event>,
     /// Stages restarted.

@@ -61,6 +61,11 @@ pub struct Follower<'a> {
     /// Newest step seen of PlantState, Features and Torque.
     seen: [Option<u64>; 3],
     last_liveness: Instant,
+    /// When the run started and memory was last sampled.
+    started: Instant,
+    last_rss: Instant,
+    /// The supervisor's own resident memory.
+    pub supervisor_rss: vservo_runtime::report::RssReport,
 }
 
 impl<'a> Follower<'a> {
@@ -98,6 +103,9 @@ impl<'a> Follower<'a> {
             ),
             seen: [None; 3],
             last_liveness: Instant::now(),
+            started: Instant::now(),
+            last_rss: Instant::now(),
+            supervisor_rss: Default::default(),
         }
     }
 
@@ -136,6 +144,7 @@ impl<'a> Follower<'a> {
             if let Some(e) = self.check_hung(cmd, rec)? {
                 return Ok(e);
             }
+            self.sample_rss(stages);
             if vservo_ipc::stop_requested() {
                 let sig = vservo_ipc::stop_signal().unwrap_or(0);
                 let t_s = self.t();
@@ -412,6 +421,24 @@ impl<'a> Follower<'a> {
         self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         self.liveness.reset(Instant::now());
         Ok(())
+    }
+
+    /// Every process's resident memory, once a second (a small `/proc`
+    /// read, off the stages' path).
+    fn sample_rss(&mut self, stages: &mut [Stage]) {
+        if self.last_rss.elapsed() < Duration::from_secs(1) {
+            return;
+        }
+        self.last_rss = Instant::now();
+        let secs = self.started.elapsed().as_secs_f64();
+        for s in stages.iter_mut() {
+            if let Some(kb) = vservo_ipc::rss_kb(s.child.id()) {
+                s.rss.add(kb, secs);
+            }
+        }
+        if let Some(kb) = vservo_ipc::rss_kb(std::process::id()) {
+            self.supervisor_rss.add(kb, secs);
+        }
     }
 
     /// A hung stage (stopped, deadlocked): fault, hold, the end.

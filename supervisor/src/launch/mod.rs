@@ -273,6 +273,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         skipped_ticks: f.latency.skipped_ticks,
         incomplete_steps: f.incomplete_steps,
         cleaned_dead_nodes: c.cleaned,
+        supervisor_rss_kb: f.supervisor_rss,
         events: f.events.clone(),
         restarts: f.restarts,
         recording: c.recording,
@@ -288,6 +289,7 @@ fn process_report(s: &Stage) -> ProcessReport {
         cpu_s: s.last_hello.map(|h| h.cpu_ns as f64 * 1e-9),
         sched: s.sched.map(|p| p.name().into()),
         rt_priority: s.sched.map(|p| p.priority),
+        rss_kb: s.rss,
     }
 }
 

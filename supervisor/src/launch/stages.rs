@@ -48,6 +48,8 @@ pub struct Stage {
     pub last_hello: Option<Hello>,
     /// The scheduling policy it runs under, read once it is ready.
     pub sched: Option<vservo_ipc::Sched>,
+    /// Its resident memory over the run.
+    pub rss: vservo_runtime::report::RssReport,
 }
 
 impl Stage {
@@ -156,6 +158,7 @@ pub fn spawn_with(
         ready: false,
         last_hello: None,
         sched: None,
+        rss: Default::default(),
     })
 }
 
