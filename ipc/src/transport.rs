@@ -14,6 +14,15 @@ pub enum Transport {
 }
 
 impl Transport {
+    /// Parses a command-line name.
+    pub fn parse(s: &str) -> Option<Transport> {
+        match s {
+            "iceoryx2" => Some(Transport::Iceoryx2),
+            "uds" => Some(Transport::Uds),
+            _ => None,
+        }
+    }
+
     /// Command-line and report name.
     pub fn name(self) -> &'static str {
         match self {

@@ -209,3 +209,9 @@ pub fn state_from_hex(s: &str) -> Result<vservo_shm_types::PlantState, BadInput>
         ))
     })
 }
+
+/// Parses `--transport`.
+pub fn parse_transport(s: &str) -> Result<vservo_ipc::Transport, BadInput> {
+    vservo_ipc::Transport::parse(s)
+        .ok_or_else(|| BadInput(format!("--transport: expected iceoryx2 or uds, got `{s}`")))
+}

@@ -199,15 +199,7 @@ fn options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
                 );
             }
         },
-        transport: match a.transport.as_str() {
-            "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
-            "uds" => vservo_ipc::Transport::Uds,
-            t => {
-                return Err(
-                    BadInput(format!("--transport: expected iceoryx2 or uds, got `{t}`")).into(),
-                );
-            }
-        },
+        transport: super::args::parse_transport(&a.transport)?,
         stall_timeout: Duration::from_secs_f64(stall_ms * 1e-3),
         plant_stall_timeout: Duration::from_secs_f64(plant_stall_ms * 1e-3),
     })

@@ -10,7 +10,7 @@ use vservo_shm_types::ServiceNames;
 use vservo_supervisor::launch;
 
 use super::args::{StageArgs, parse_law, parse_mode};
-use super::error::{BadInput, Failure};
+use super::error::Failure;
 use vservo_runtime::exit::EXIT_OK;
 
 fn start(a: &StageArgs) -> Result<Scenario> {
@@ -28,15 +28,7 @@ fn start(a: &StageArgs) -> Result<Scenario> {
     if a.rt_priority > 0 && a.mode == "realtime" {
         launch::take_fifo(a.rt_priority);
     }
-    vservo_ipc::set_transport(match a.transport.as_str() {
-        "iceoryx2" => vservo_ipc::Transport::Iceoryx2,
-        "uds" => vservo_ipc::Transport::Uds,
-        t => {
-            return Err(
-                BadInput(format!("--transport: expected iceoryx2 or uds, got `{t}`")).into(),
-            );
-        }
-    });
+    vservo_ipc::set_transport(super::args::parse_transport(&a.transport)?);
     #[cfg(feature = "test-stages")]
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");

@@ -564,19 +564,3 @@ pub fn inspect(path: &Path) -> Result<String> {
     }
     Ok(out)
 }
-
-/// Message counts per topic of a finished recording.
-pub fn message_counts(path: &Path) -> Result<BTreeMap<String, u64>> {
-    let buf = std::fs::read(path)?;
-    let summary = mcap::read::Summary::read(&buf)?.ok_or_else(|| anyhow!("no summary"))?;
-    let mut out = BTreeMap::new();
-    if let Some(s) = &summary.stats {
-        for c in summary.channels.values() {
-            out.insert(
-                c.topic.clone(),
-                s.channel_message_counts.get(&c.id).copied().unwrap_or(0),
-            );
-        }
-    }
-    Ok(out)
-}

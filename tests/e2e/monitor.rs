@@ -148,70 +148,39 @@ fn leaving_r2_ends_in_a_safe_hold_with_the_reason_recorded() {
 
 #[test]
 fn each_law_is_watched_under_its_own_guarantee() {
+    use crate::support::sim_report;
     let dir = scratch("guarantee");
     // kelly-pd has no Lyapunov-ball guarantee: no Theorem-2 fault, exit 0.
-    let r = dir.join("kelly.json");
-    let out = vservo()
-        .args([
-            "sim",
-            "--scenario",
-            "certified",
-            "--law",
-            "kelly-pd",
-            "--report",
-        ])
-        .arg(&r)
-        .bounded_output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (code, v, err) = sim_report(
+        &dir,
+        "kelly",
+        &["--scenario", "certified", "--law", "kelly-pd"],
     );
-    let v = report(&r);
+    assert_eq!(code, Some(0), "{err}");
     assert_eq!(v["monitor"]["guarantee"], "none");
     assert_eq!(v["monitor"]["watches"], "feature-error");
     assert!(v["monitor"]["fault"].is_null(), "{}", v["monitor"]["fault"]);
     assert!(v["psi"]["r2"].is_null());
     // accel is law (4): held against Theorem 1's ρ, not R1/R2.
-    let r = dir.join("accel.json");
-    let out = vservo()
-        .args([
-            "sim",
-            "--scenario",
-            "certified",
-            "--law",
-            "accel",
-            "--maneuver-time",
-            "3",
-            "--report",
-        ])
-        .arg(&r)
-        .bounded_output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0));
-    let v = report(&r);
+    let args = [
+        "--scenario",
+        "certified",
+        "--law",
+        "accel",
+        "--maneuver-time",
+        "3",
+    ];
+    let (code, v, err) = sim_report(&dir, "accel", &args);
+    assert_eq!(code, Some(0), "{err}");
     assert_eq!(v["monitor"]["guarantee"], "theorem-1");
     assert_eq!(v["monitor"]["watches"], "region-of-attraction");
     let rho = v["psi"]["rho"].as_f64().unwrap();
     assert!(v["psi"]["max"].as_f64().unwrap() < rho);
     // simplified keeps Theorem 2.
-    let r = dir.join("simplified.json");
-    let out = vservo()
-        .args([
-            "sim",
-            "--scenario",
-            "certified",
-            "--maneuver-time",
-            "3",
-            "--report",
-        ])
-        .arg(&r)
-        .bounded_output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0));
-    assert_eq!(report(&r)["monitor"]["watches"], "lyapunov-ball");
+    let args = ["--scenario", "certified", "--maneuver-time", "3"];
+    let (code, v, err) = sim_report(&dir, "simplified", &args);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["monitor"]["watches"], "lyapunov-ball");
     // certify --law says which guarantee applies.
     for (law, g, applies) in [
         ("kelly-pd", "none", false),
@@ -250,21 +219,9 @@ fn a_noisy_camera_converges_to_ok_without_chatter_and_a_departure_still_warns() 
     );
     let f = dir.join("noisy.toml");
     std::fs::write(&f, src).unwrap();
-    let r = dir.join("noisy.json");
-    let out = vservo()
-        .args(["sim", "--scenario"])
-        .arg(&f)
-        .arg("--report")
-        .arg(&r)
-        .bounded_output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v = report(&r);
+    let path = f.to_string_lossy().to_string();
+    let (code, v, err) = crate::support::sim_report(&dir, "noisy", &["--scenario", &path]);
+    assert_eq!(code, Some(0), "{err}");
     let (psi, mon) = (&v["psi"], &v["monitor"]);
     let changes = mon["state_changes"].as_array().unwrap();
     assert!(

@@ -85,9 +85,12 @@ pub fn instance(test: &str) -> String {
     format!("t{}{}", std::process::id(), test)
 }
 
-/// The `trajectory_digest` of `vservo sim ARGS`: what a lockstep run must
-/// equal.
-pub fn sim_digest(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
+/// Runs `vservo sim ARGS --report` in `dir`: (exit code, report, stderr).
+pub fn sim_report(
+    dir: &std::path::Path,
+    name: &str,
+    args: &[&str],
+) -> (Option<i32>, serde_json::Value, String) {
     let r = dir.join(format!("{name}-sim.json"));
     let out = vservo()
         .arg("sim")
@@ -96,12 +99,24 @@ pub fn sim_digest(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_jso
         .arg(&r)
         .bounded_output()
         .expect("running vservo sim");
-    assert!(
-        out.status.success(),
-        "sim {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    report(&r)["trajectory_digest"].clone()
+    let v = if r.exists() {
+        report(&r)
+    } else {
+        serde_json::Value::Null
+    };
+    (
+        out.status.code(),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+/// The `trajectory_digest` of `vservo sim ARGS`: what a lockstep run must
+/// equal.
+pub fn sim_digest(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
+    let (code, v, err) = sim_report(dir, name, args);
+    assert_eq!(code, Some(0), "sim {args:?}: {err}");
+    v["trajectory_digest"].clone()
 }
 
 /// Reads a JSON report.

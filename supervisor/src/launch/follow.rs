@@ -19,7 +19,7 @@ use super::gather::Gatherer;
 use super::latency::Latency;
 use super::options::RunOptions;
 use super::ports::{Commander, Ports};
-use super::stages::{Stage, spawn, spawn_with, wait_restarted};
+use super::stages::{Stage, spawn_with, wait_restarted};
 use crate::record::{Record, Recorder};
 
 /// Restarts of dead stages allowed in one run.
@@ -332,11 +332,11 @@ impl<'a> Follower<'a> {
             event(rec, "stage_exit", detail.clone());
             if self.opts.restart && self.restarts < MAX_RESTARTS {
                 if s.role != ROLE_PLANT {
-                    self.restart(ports, s, cmd, rec)?;
+                    self.restart(ports, s, None, cmd, rec)?;
                     continue;
                 }
                 if let Some(st) = self.gather.newest_state {
-                    self.restart_plant(ports, s, st, cmd, rec)?;
+                    self.restart(ports, s, Some(st), cmd, rec)?;
                     continue;
                 }
             }
@@ -352,24 +352,41 @@ impl<'a> Follower<'a> {
         Ok(None)
     }
 
-    /// Holds the arm, starts the dead stage again, has the plant publish the
-    /// step it missed, and releases.
+    /// Starts a dead stage again and resumes the run.
+    ///
+    /// Vision or the controller: the arm is held, the stage restarted, the
+    /// plant asked to publish the step the dead stage missed, the hold
+    /// released. The plant (`from`: the newest state it published): it goes
+    /// on from that state, as a real arm's driver re-reads its encoders; it
+    /// publishes that step again, and vision and the controller answer a
+    /// step they have seen with what they gave the first time. Either way, in
+    /// lockstep no time passes meanwhile, so the run is the one without the
+    /// death.
     fn restart(
         &mut self,
         ports: &Ports,
         s: &mut Stage,
+        from: Option<vservo_shm_types::PlantState>,
         cmd: &mut Commander<'_>,
         rec: &mut Option<Recorder>,
     ) -> Result<()> {
         let t_detect = Instant::now();
         self.restarts += 1;
-        cmd.send(CMD_HOLD, 1, rec)?;
-        *s = spawn(self.opts, self.run_dir, s.role, s.name)?;
+        let resume = match &from {
+            Some(st) => vec!["--resume".to_string(), vservo_shm_types::state_to_hex(st)],
+            // A plant is there to hold the arm while the stage is away.
+            None => {
+                cmd.send(CMD_HOLD, 1, rec)?;
+                Vec::new()
+            }
+        };
+        *s = spawn_with(self.opts, self.run_dir, s.role, s.name, &resume)?;
+        let at = from.map_or(String::new(), |st| format!(" from step {}", st.step));
         event(
             rec,
             "stage_restarted",
             format!(
-                "stage {} restarted as pid {} (restart {} of the run)",
+                "stage {} restarted as pid {}{at} (restart {} of the run)",
                 s.name,
                 s.child.id(),
                 self.restarts
@@ -377,48 +394,12 @@ impl<'a> Follower<'a> {
         );
         wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
         cmd.send(CMD_START, 0, rec)?;
-        cmd.send(CMD_RESYNC, 0, rec)?;
-        cmd.send(CMD_RELEASE, 0, rec)?;
+        if from.is_none() {
+            cmd.send(CMD_RESYNC, 0, rec)?;
+            cmd.send(CMD_RELEASE, 0, rec)?;
+        }
         self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         // The stall clock restarts with the stage.
-        self.liveness.reset(Instant::now());
-        Ok(())
-    }
-
-    /// Starts the dead plant again from the newest state it published, as a
-    /// real arm's driver re-reads its encoders: the new plant publishes that
-    /// step again (vision and the controller answer a step they have seen
-    /// with what they gave the first time) and integrates on. In lockstep no
-    /// time passes meanwhile, so the run is the one the first plant would
-    /// have run.
-    fn restart_plant(
-        &mut self,
-        ports: &Ports,
-        s: &mut Stage,
-        from: vservo_shm_types::PlantState,
-        cmd: &mut Commander<'_>,
-        rec: &mut Option<Recorder>,
-    ) -> Result<()> {
-        let t_detect = Instant::now();
-        self.restarts += 1;
-        let resume = [
-            "--resume".to_string(),
-            vservo_shm_types::state_to_hex(&from),
-        ];
-        *s = spawn_with(self.opts, self.run_dir, s.role, s.name, &resume)?;
-        event(
-            rec,
-            "stage_restarted",
-            format!(
-                "stage plant restarted as pid {} from step {} (restart {} of the run)",
-                s.child.id(),
-                from.step,
-                self.restarts
-            ),
-        );
-        wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
-        cmd.send(CMD_START, 0, rec)?;
-        self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         self.liveness.reset(Instant::now());
         Ok(())
     }

@@ -22,13 +22,13 @@ use std::time::Instant;
 
 use anyhow::{Result, anyhow};
 use vservo_model::Scenario;
+use vservo_runtime::Observer;
 use vservo_runtime::exit::{EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
 use vservo_runtime::metrics::Metrics;
 use vservo_runtime::report::{
     Header, MetricsReport, ProcessReport, Recording, RunReport, SafetyReport, SchedReport,
 };
 use vservo_runtime::trace::Trace;
-use vservo_runtime::{Observer, report};
 use vservo_shm_types::{CMD_START, ROLE_PLANT, ServiceNames};
 
 use crate::record::Recorder;
@@ -291,9 +291,4 @@ fn process_report(s: &Stage) -> ProcessReport {
         rt_priority: s.sched.map(|p| p.priority),
         rss_kb: s.rss,
     }
-}
-
-/// The report as JSON.
-pub fn report_json(r: &RunReport) -> serde_json::Value {
-    report::to_json(r)
 }
