@@ -375,6 +375,90 @@ fn timer_loop(secs: f64) -> Value {
     json!({"ticks": ticks, "late_over_1ms": late_1ms, "lateness_us": percentiles_us(&h), "timer_slack_ns": 1})
 }
 
+/// `bench --soak`: the realtime loop alone for `secs`, under SCHED_FIFO at
+/// `rt_priority`, recorded when asked; every process's resident memory is
+/// sampled once a second by the supervisor. Growth after the first minute is
+/// what a leak or an unbounded buffer shows as.
+pub fn soak(
+    secs: f64,
+    rt_priority: i32,
+    record: Option<&std::path::Path>,
+) -> Result<(Value, String)> {
+    let mut sc = Scenario::load("paper")?;
+    sc.master.maneuver_time = (secs - sc.run.settle_time).max(0.5);
+    let mut o = run_opts(Mode::Realtime, format!("soak{}", std::process::id()));
+    o.rt_priority = rt_priority;
+    o.stall_timeout = Duration::from_millis(20);
+    o.plant_stall_timeout = Duration::from_millis(250);
+    if let Some(p) = record {
+        o.record = Some(p.to_path_buf());
+        o.images = ImageOptions {
+            every: 20,
+            scale: 2,
+        };
+    }
+    let t0 = Instant::now();
+    let out = launch::run(&sc, &o)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let r = &out.report;
+    let growth = |m: &vservo_runtime::report::RssReport| match (m.at_1min, m.last) {
+        (Some(a), Some(b)) => Some(b as i64 - a as i64),
+        _ => None,
+    };
+    let mut rows: Vec<(String, vservo_runtime::report::RssReport)> = r
+        .processes
+        .iter()
+        .map(|p| (p.role.clone(), p.rss_kb))
+        .collect();
+    rows.push(("supervisor".into(), r.supervisor_rss_kb));
+    let recording_bytes = record
+        .and_then(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len());
+    let v = json!({
+        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        "machine": machine(),
+        "soak": {
+            "seconds": wall,
+            "ticks": r.header.steps,
+            "completed": r.completed,
+            "deadline_misses": r.deadline_misses,
+            "latency_us": r.latency_us,
+            "recording": record.map(|p| p.display().to_string()),
+            "recording_bytes": recording_bytes,
+            "rss_kb": rows.iter().map(|(n, m)| (n.clone(), json!(m))).collect::<serde_json::Map<_, _>>(),
+            "growth_after_1min_kb": rows.iter().map(|(n, m)| (n.clone(), json!(growth(m)))).collect::<serde_json::Map<_, _>>(),
+        },
+    });
+    let kb = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
+    let mut t = format!(
+        "vservo bench --soak: realtime {:.0} s, {} ticks, {} deadline misses, loop p99 {:.1} µs{}\n",
+        wall,
+        r.header.steps,
+        r.deadline_misses,
+        r.latency_us.p99.unwrap_or(f64::NAN),
+        recording_bytes.map_or(String::new(), |b| format!(
+            ", recorded {:.1} MB",
+            b as f64 / 1e6
+        )),
+    );
+    t += &format!(
+        "{:<12} {:>10} {:>10} {:>10} {:>10} {:>16}\n",
+        "RSS kB", "first", "at 1 min", "last", "max", "after 1 min"
+    );
+    for (n, m) in &rows {
+        t += &format!(
+            "{:<12} {:>10} {:>10} {:>10} {:>10} {:>16}\n",
+            n,
+            kb(m.first),
+            kb(m.at_1min),
+            kb(m.last),
+            kb(m.max),
+            growth(m).map_or("-".to_string(), |g| format!("{g:+}")),
+        );
+    }
+    Ok((v, t))
+}
+
 /// Runs the whole benchmark; returns the JSON and the printed table.
 pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let t_loop = if opts.quick { 2.0 } else { 8.0 };
@@ -387,6 +471,17 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     // 2. The four-process iceoryx2 loop, lockstep.
     let pid = std::process::id();
     let lock = launch::run(&sc, &run_opts(Mode::Lockstep, format!("bench{pid}l")))?;
+    // The same loop recorded (every 20th frame, half size), as `run --record`.
+    let rec_path = std::env::temp_dir().join(format!("vservo-bench-{pid}.mcap"));
+    let mut rec_opts = run_opts(Mode::Lockstep, format!("bench{pid}m"));
+    rec_opts.record = Some(rec_path.clone());
+    rec_opts.images = ImageOptions {
+        every: 20,
+        scale: 2,
+    };
+    let recorded = launch::run(&sc, &rec_opts)?;
+    let rec_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&rec_path);
     // The same four processes over Unix sockets, frames written whole.
     let uds = launch::run(
         &sc,
@@ -476,6 +571,12 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "trajectory_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
             "hop_p50_sum_us": hop_sum,
         },
+        "recording": {
+            "steps_per_s": recorded.report.header.steps_per_s,
+            "ratio_to_unrecorded": recorded.report.header.steps_per_s / ice_sps,
+            "bytes": rec_bytes,
+            "dropped": recorded.report.recording.as_ref().map_or(0, |r| r.dropped),
+        },
         "uds": {
             "steps_per_s": uds.report.header.steps_per_s,
             "latency_us": uds.report.latency_us,
@@ -545,6 +646,12 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
             f(&format!("/iceoryx2/hops_us/{h}/max"))
         );
     }
+    t += &format!(
+        "{:<44} {:>12.0}   ({:.2} of unrecorded)\n",
+        "  the same, recorded (run --record)",
+        f("/recording/steps_per_s"),
+        f("/recording/ratio_to_unrecorded")
+    );
     t += &format!(
         "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
         "Unix-socket four-process lockstep (loop)",

@@ -44,7 +44,14 @@ pub enum Depth {
     /// The supervisor: deep enough to ride out a scheduling hiccup at full
     /// lockstep speed without losing a step.
     Supervisor,
+    /// A service that loses nothing (the frames kept for the recording):
+    /// no overflow, and its publisher waits for room (see
+    /// [`Outbox::open_lossless`]).
+    Lossless,
 }
+
+/// Queue depth of a [`Depth::Lossless`] service.
+pub(crate) const LOSSLESS_DEPTH: usize = 32;
 
 /// Per-service queue limits: small samples queue deep, frames shallow.
 pub(crate) fn max_buffer<T>() -> usize {
@@ -57,6 +64,7 @@ pub(crate) fn max_buffer<T>() -> usize {
 
 pub(crate) fn depth<T>(d: Depth) -> usize {
     match d {
+        Depth::Lossless => LOSSLESS_DEPTH,
         Depth::Stage => max_buffer::<T>().min(16),
         Depth::Supervisor => max_buffer::<T>(),
     }

@@ -20,6 +20,7 @@ pub struct StageLink {
     parent: Option<u32>,
     last_parent_check: std::cell::Cell<u64>,
     last_beat: std::cell::Cell<u64>,
+    published: std::cell::Cell<[u64; 4]>,
 }
 
 /// What a stage should do after looking at its commands.
@@ -56,6 +57,7 @@ impl StageLink {
             parent,
             last_parent_check: std::cell::Cell::new(0),
             last_beat: std::cell::Cell::new(0),
+            published: std::cell::Cell::new([0; 4]),
         })
     }
 
@@ -70,7 +72,13 @@ impl StageLink {
             t_ns: vservo_shm_types::monotonic_ns(),
             deadline_misses,
             cpu_ns: cpu_time_ns(),
+            published: self.published.get(),
         })
+    }
+
+    /// The stage's published counts, sent with every later hello.
+    pub fn set_published(&self, counts: [u64; 4]) {
+        self.published.set(counts);
     }
 
     /// Sends an alive hello for `step` if the last one is older than 50 ms:

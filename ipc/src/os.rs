@@ -224,3 +224,29 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
         .parse()
         .ok()
 }
+
+/// Puts every thread of process `pid` that runs under a real-time policy
+/// back under time sharing; returns how many it moved. The supervisor's
+/// watchdog does this to a stage that starves it: a thread under
+/// `SCHED_FIFO` that never blocks keeps every lower-priority thread of its
+/// CPU off it, whatever signals are pending.
+pub fn demote_to_time_sharing(pid: u32) -> usize {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return 0;
+    };
+    let mut moved = 0;
+    for tid in tasks
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+    {
+        if sched_of(tid).is_some_and(|s| s.fifo) {
+            let p = libc::sched_param { sched_priority: 0 };
+            // SAFETY: a thread id read from /proc; the param is ours. A
+            // thread gone meanwhile makes the call fail with ESRCH, harmlessly.
+            if unsafe { libc::sched_setscheduler(tid as libc::pid_t, libc::SCHED_OTHER, &p) } == 0 {
+                moved += 1;
+            }
+        }
+    }
+    moved
+}

@@ -14,6 +14,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use nix::errno::Errno;
@@ -22,7 +23,9 @@ use nix::sys::time::TimeSpec;
 
 use crate::os::sleep_until;
 use crate::transport::{Transport, transport};
-use crate::{Depth, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer, uds};
+use crate::{
+    Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer, uds,
+};
 
 fn service_name(name: &str) -> Result<ServiceName> {
     name.try_into()
@@ -45,16 +48,21 @@ fn event_service(
 fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Svc>,
     name: &str,
+    lossless: bool,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(max_buffer::<T>())
+        .subscriber_max_buffer_size(if lossless {
+            LOSSLESS_DEPTH
+        } else {
+            max_buffer::<T>()
+        })
         .subscriber_max_borrowed_samples(2)
         .history_size(0)
-        .enable_safe_overflow(true)
+        .enable_safe_overflow(!lossless)
         .open_or_create()
         .map_err(|e| anyhow!("opening service {name}: {e:?}"))
 }
@@ -64,6 +72,7 @@ fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     inner: OutImpl<T>,
     name: String,
+    sent: std::cell::Cell<u64>,
 }
 
 // The iceoryx2 ports are large; an outbox exists a handful of times per process.
@@ -82,17 +91,46 @@ enum OutImpl<T: Debug + ZeroCopySend + 'static> {
 impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     /// Opens (or creates) the service `name` and its event.
     pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
+        Self::open_with(node, name, None)
+    }
+
+    /// Opens a [`Depth::Lossless`] service: when a subscriber's queue is
+    /// full, a send waits for room, sleeping 50 µs at a time, for at most
+    /// `wait` (then that subscriber misses the sample). Over Unix sockets a
+    /// send blocks until the reader has room.
+    pub fn open_lossless(node: &Node<Svc>, name: &str, wait: Duration) -> Result<Self> {
+        Self::open_with(node, name, Some(wait))
+    }
+
+    fn open_with(node: &Node<Svc>, name: &str, lossless: Option<Duration>) -> Result<Self> {
         let inner = match transport() {
             Transport::Uds => OutImpl::Uds {
                 out: RefCell::new(uds::UdsOut::open(name)?),
                 spare: RefCell::new(Some(Box::new_uninit())),
             },
             Transport::Iceoryx2 => OutImpl::Shm {
-                publisher: pubsub_service::<T>(node, name)?
-                    .publisher_builder()
-                    .max_loaned_samples(2)
+                publisher: {
+                    let service = pubsub_service::<T>(node, name, lossless.is_some())?;
+                    let b = service.publisher_builder().max_loaned_samples(2);
+                    match lossless {
+                        Some(wait) => {
+                            let nap = Duration::from_micros(50);
+                            let tries = (wait.as_micros() / nap.as_micros()).max(1) as u64;
+                            b.backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                                .set_backpressure_handler(move |info: &BackpressureInfo| {
+                                    if info.retries < tries {
+                                        std::thread::sleep(nap);
+                                        BackpressureAction::Retry
+                                    } else {
+                                        BackpressureAction::DiscardData
+                                    }
+                                })
+                        }
+                        None => b,
+                    }
                     .create()
-                    .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?,
+                    .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?
+                },
                 notifier: event_service(node, name)?
                     .notifier_builder()
                     .create()
@@ -102,7 +140,13 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
         Ok(Self {
             inner,
             name: name.to_string(),
+            sent: std::cell::Cell::new(0),
         })
+    }
+
+    /// Samples sent so far.
+    pub fn sent(&self) -> u64 {
+        self.sent.get()
     }
 
     /// Sends a copy of `value` and wakes the subscribers.
@@ -124,10 +168,11 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                     .write_payload(*value)
                     .send()
                     .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
-                Ok(())
             }
-            OutImpl::Uds { out, .. } => out.borrow_mut().send(value),
+            OutImpl::Uds { out, .. } => out.borrow_mut().send(value)?,
         }
+        self.sent.set(self.sent.get() + 1);
+        Ok(())
     }
 
     /// Builds the sample in place (in shared memory, no copy), then sends
@@ -165,12 +210,16 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                 sample
                     .send()
                     .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
+                self.sent.set(self.sent.get() + 1);
                 self.notify()
             }
             (Loaned::Heap(b), OutImpl::Uds { out, spare }) => {
                 // SAFETY: as above.
                 let r = out.borrow_mut().send(unsafe { b.assume_init_ref() });
                 *spare.borrow_mut() = Some(b);
+                if r.is_ok() {
+                    self.sent.set(self.sent.get() + 1);
+                }
                 r
             }
             (Loaned::Heap(_), OutImpl::Shm { .. }) => {
@@ -300,7 +349,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
                 name: name.to_string(),
             });
         }
-        let subscriber = pubsub_service::<T>(node, name)?
+        let subscriber = pubsub_service::<T>(node, name, d == Depth::Lossless)?
             .subscriber_builder()
             .buffer_size(depth::<T>(d))
             .create()

@@ -11,7 +11,9 @@ use vservo_model::scenario::{Hop, VisionMode};
 use vservo_model::{ImageModel, Law, Scenario};
 use vservo_plant::Plant;
 use vservo_safety::{Certificate, Monitor};
-use vservo_shm_types::{CameraFrame, Features, GroundTruth, PlantState, Torque, monotonic_ns};
+use vservo_shm_types::{
+    CameraFrame, Features, GroundTruth, PlantState, SupervisorStatus, Torque, monotonic_ns,
+};
 use vservo_vision::Vision;
 
 use crate::fault::{CameraHop, FaultPlan, OutputFaults};
@@ -35,6 +37,23 @@ pub struct SimResult {
     pub controller: ControllerInfo,
     /// The certificate and the monitor, when monitored.
     pub monitor: Option<(Certificate, Monitor)>,
+}
+
+/// One step's samples, as a recorder sees them: the state, truth, features
+/// and torque of step k, the monitor's status, and the frame (pixels mode).
+pub struct Tap<'a> {
+    /// PlantState k.
+    pub state: &'a PlantState,
+    /// GroundTruth k.
+    pub truth: &'a GroundTruth,
+    /// Features k.
+    pub features: &'a Features,
+    /// Torque k.
+    pub torque: &'a Torque,
+    /// The monitor's status of step k (when monitored).
+    pub status: Option<&'a SupervisorStatus>,
+    /// Frame k (pixels mode).
+    pub frame: Option<&'a CameraFrame>,
 }
 
 /// The faults at each hop of one process.
@@ -101,6 +120,12 @@ impl InProcess {
     /// Senses, renders, extracts, controls, observes and integrates one
     /// step; false once the last sample (step `steps`) has been handled.
     pub fn step(&mut self) -> bool {
+        self.step_tapped(None)
+    }
+
+    /// [`InProcess::step`], showing `tap` the step's samples before the
+    /// integration (it only looks: the trajectory is the same).
+    pub fn step_tapped(&mut self, tap: Option<&mut (dyn FnMut(Tap<'_>) + '_)>) -> bool {
         if self.done {
             return false;
         }
@@ -108,18 +133,20 @@ impl InProcess {
         let t_pub = monotonic_ns();
         // Render first, as the plant process does: the frame (and whether it
         // was dropped) belongs to the state sensed at the same instant.
-        match &self.ideal {
+        let frame: Option<&CameraFrame> = match &self.ideal {
             Some(model) => {
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
                 Vision::ideal(model, &self.state, &self.truth, &mut self.features);
+                None
             }
             None => {
                 let f = self.plant.prepare_frame(&mut self.frame);
                 self.hops.camera.produce(&mut self.plant, f, t_pub);
                 self.vision.step(f, monotonic_ns(), &mut self.features);
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
+                Some(f)
             }
-        }
+        };
         self.hops.state.inject(k, &mut self.state);
         self.hops.features.inject(k, &mut self.features);
         let gt = self.info.needs_truth.then_some(&self.truth);
@@ -134,6 +161,16 @@ impl InProcess {
         let verdict = self
             .observer
             .observe(&self.state, &self.truth, &self.features, &self.torque);
+        if let Some(tap) = tap {
+            tap(Tap {
+                state: &self.state,
+                truth: &self.truth,
+                features: &self.features,
+                torque: &self.torque,
+                status: verdict.as_ref().map(|v| &v.status),
+                frame,
+            });
+        }
         // The hold takes effect on the integration of this very step.
         if verdict.is_some_and(|v| v.hold_now) {
             self.plant.engage_hold();
@@ -149,9 +186,28 @@ impl InProcess {
 
 /// Runs the scenario in one process.
 pub fn run(sc: &Scenario, law: Option<Law>, keep_trace: bool, monitor: bool) -> SimResult {
+    run_tapped(sc, law, keep_trace, monitor, None)
+}
+
+/// [`run`], showing `tap` every step's samples (a recorder).
+pub fn run_tapped(
+    sc: &Scenario,
+    law: Option<Law>,
+    keep_trace: bool,
+    monitor: bool,
+    mut tap: Option<&mut (dyn FnMut(Tap<'_>) + '_)>,
+) -> SimResult {
     let mut lp = InProcess::new(sc, law, keep_trace, monitor);
     let start = Instant::now();
-    while lp.step() {}
+    loop {
+        let more = match tap.as_mut() {
+            Some(t) => lp.step_tapped(Some(&mut **t)),
+            None => lp.step(),
+        };
+        if !more {
+            break;
+        }
+    }
     let secs = start.elapsed().as_secs_f64();
     let steps = lp.plant.steps();
     SimResult {

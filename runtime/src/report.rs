@@ -188,6 +188,16 @@ pub enum Event {
         /// Not resumed: a hung stage ends the run.
         resumed_ms: Option<f64>,
     },
+    /// A real-time stage kept the supervisor off its CPU; the watchdog put
+    /// the stages back to time sharing.
+    SupervisorStarved {
+        /// Simulated time (s).
+        t_s: f64,
+        /// How long the supervisor's loop had not run (ms).
+        starved_ms: f64,
+        /// Stage threads moved off SCHED_FIFO.
+        demoted_threads: u32,
+    },
     /// SIGINT or SIGTERM.
     Interrupted {
         /// The signal number.
@@ -317,8 +327,11 @@ pub struct RunReport {
     pub interrupted: bool,
     /// The stage processes.
     pub processes: Vec<ProcessReport>,
-    /// Samples the supervisor read, per service.
+    /// Samples each service published (the stages count their own and
+    /// send the counts with every hello).
     pub messages: BTreeMap<String, u64>,
+    /// Samples the supervisor read, per service.
+    pub messages_read: BTreeMap<String, u64>,
     /// Plant publishes step k → Torque k in (the torques in time).
     pub latency_us: Percentiles,
     /// Plant publishes step k → controller publishes Torque k (every torque).

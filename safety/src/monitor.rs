@@ -87,6 +87,8 @@ pub enum Reason {
     PsiAboveRho = 9,
     /// A stage process lives but stopped answering.
     StageHung = 10,
+    /// A real-time stage kept the supervisor off its CPU.
+    SupervisorStarved = 11,
 }
 
 impl Reason {
@@ -106,6 +108,9 @@ impl Reason {
             }
             Reason::PsiAboveRho => "‖ψ‖ ≥ ρ: outside the region of attraction of Theorem 1",
             Reason::StageHung => "a stage stopped answering (hung)",
+            Reason::SupervisorStarved => {
+                "a real-time stage kept the supervisor off its CPU (it does not yield)"
+            }
         }
     }
 }
@@ -122,7 +127,7 @@ const MAX_TRANSITIONS: usize = 256;
 const WIDEN_MARGIN: f64 = 0.01;
 
 /// Widenings kept for the report (they are counted beyond).
-const MAX_WIDENINGS: usize = 64;
+pub const MAX_WIDENINGS: usize = 64;
 
 #[derive(Debug, Clone, Copy)]
 struct Bounds {
@@ -178,12 +183,28 @@ struct Envelope {
 
 /// One widening of the extremes: when, which, and the balls after it.
 #[derive(Debug, Clone, Copy)]
-struct Widening {
-    t: f64,
+pub struct Widening {
+    /// Simulated time (s).
+    pub t: f64,
     /// Bit i set: quantity i of [`EXTREME_NAMES`] was widened.
-    which: u8,
-    r1: f64,
-    r2: f64,
+    pub which: u8,
+    /// R1 after it (NaN under Theorem 1).
+    pub r1: f64,
+    /// R2 after it, or ρ under Theorem 1.
+    pub r2: f64,
+}
+
+impl Widening {
+    /// The names of the quantities widened, comma-separated.
+    pub fn quantities(&self) -> String {
+        EXTREME_NAMES
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| self.which & (1 << i) != 0)
+            .map(|(_, n)| *n)
+            .collect::<Vec<_>>()
+            .join(",")
+    }
 }
 
 const EXTREME_NAMES: [&str; 5] = ["sigma_rm", "sigma_m", "sigma_tm", "chi_m", "nu"];
@@ -404,6 +425,17 @@ impl Monitor {
         } else {
             self.pending = Some(p);
         }
+    }
+
+    /// How many times the certified extremes were widened so far, and the
+    /// first [`MAX_WIDENINGS`] of them.
+    pub fn widenings(&self) -> (u64, &[Widening]) {
+        (self.widened, &self.widenings)
+    }
+
+    /// When and why the widened extremes stopped giving a bound.
+    pub fn envelope_lost(&self) -> Option<(f64, &'static str)> {
+        self.lost.map(|(t, u)| (t, u.text()))
     }
 
     /// Records an external fault (a stage died); returns whether to hold.

@@ -12,7 +12,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Largest image the wire carries: 640 × 480, 8-bit grey.
 pub const FRAME_WIDTH: usize = 640;
@@ -231,7 +231,7 @@ pub const ROLE_SUPERVISOR: u32 = 4;
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
 #[repr(C)]
-#[type_name("vservo::Hello::v1")]
+#[type_name("vservo::Hello::v2")]
 pub struct Hello {
     /// One of the `ROLE_*` constants.
     pub role: u32,
@@ -249,6 +249,10 @@ pub struct Hello {
     pub deadline_misses: u64,
     /// CPU time of the process so far (ns).
     pub cpu_ns: u64,
+    /// Samples the stage published so far, per service: the plant's
+    /// PlantState, GroundTruth, CameraFrame and recorded frames; vision's
+    /// Features; the controller's Torque (unused slots 0).
+    pub published: [u64; 4],
 }
 
 /// [`Hello::state`]: all ports open, waiting for [`CMD_START`].
@@ -267,6 +271,9 @@ pub struct ServiceNames {
     pub ground_truth: String,
     /// `vservo/<instance>/camera/frame`.
     pub camera_frame: String,
+    /// `vservo/<instance>/camera/recorded`: every Nth frame, for the
+    /// recording, on a service that loses none.
+    pub camera_recorded: String,
     /// `vservo/<instance>/vision/features`.
     pub features: String,
     /// `vservo/<instance>/controller/torque`.
@@ -287,6 +294,7 @@ impl ServiceNames {
             plant_state: n("plant/state"),
             ground_truth: n("plant/truth"),
             camera_frame: n("camera/frame"),
+            camera_recorded: n("camera/recorded"),
             features: n("vision/features"),
             torque: n("controller/torque"),
             command: n("supervisor/command"),
@@ -340,7 +348,7 @@ mod tests {
         assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
         assert_eq!(size_of::<SupervisorStatus>(), 64);
-        assert_eq!(size_of::<Hello>(), 48);
+        assert_eq!(size_of::<Hello>(), 48 + 4 * 8);
         for a in [
             align_of::<PlantState>(),
             align_of::<GroundTruth>(),

@@ -138,10 +138,20 @@ pub struct StageArgs {
     /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
     #[arg(long, default_value_t = 0)]
     pub rt_priority: i32,
+    /// Plant: also publish every Nth frame on `camera/recorded`, a service
+    /// that loses none, for the recording (0: none).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub record_every: u64,
     /// Test build only: exit with an error before reporting ready.
     #[cfg(feature = "test-stages")]
     #[arg(long, hide = true)]
     pub fail_at_start: bool,
+    /// Test build only: a thread of the stage that, this many ms after the
+    /// start, runs under SCHED_FIFO at the stage's priority without ever
+    /// yielding, for at most 5 s (so a failed watchdog cannot wedge the host).
+    #[cfg(feature = "test-stages")]
+    #[arg(long, hide = true, value_name = "MS")]
+    pub hog_after_ms: Option<u64>,
 }
 
 /// Loads the scenario and applies the command-line overrides.

@@ -11,6 +11,7 @@ mod stage;
 mod tools;
 
 pub use args::{ScenarioArgs, load_scenario, parse_law, write_json};
+pub use run_cmd::{RunArgs, run_options};
 pub use vservo_runtime::exit::{EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_OK, EXIT_SAFE_HOLD};
 
 use clap::{Parser, Subcommand};
@@ -19,9 +20,11 @@ pub use error::{BadInput, Failure};
 
 use args::StageArgs;
 use certify::CertifyArgs;
-use run_cmd::RunArgs;
+
 use sim::SimArgs;
-use tools::{BenchArgs, BenchEchoArgs, BenchLoadArgs, InspectArgs, NodesArgs, SweepArgs};
+use tools::{
+    BenchArgs, BenchEchoArgs, BenchLoadArgs, InspectArgs, NodesArgs, ReplayArgs, SweepArgs,
+};
 
 #[derive(Parser)]
 #[command(name = "vservo", version, about = "Image-based visual servoing of a two-link arm (Bascetta & Rocco 2005), as four processes over iceoryx2", long_about = None)]
@@ -56,6 +59,8 @@ enum Command {
     Inspect(InspectArgs),
     /// Run the whole loop in one process, the stage cores called in order each step.
     Sim(SimArgs),
+    /// Feed a recording's states and features to a fresh controller and monitor; `--verify` checks every torque and status bit for bit.
+    Replay(ReplayArgs),
     /// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
     Sweep(SweepArgs),
 }
@@ -115,6 +120,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Controller(a) => stage::controller(&a),
         Command::Certify(a) => certify::run(a),
         Command::Bench(a) => tools::bench(a),
+        Command::Replay(a) => tools::replay(a),
         Command::BenchLoad(a) => tools::bench_load(a),
         Command::BenchEcho(a) => tools::bench_echo(a),
         Command::Nodes(a) => tools::nodes(a),

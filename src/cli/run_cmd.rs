@@ -15,6 +15,7 @@ use crate::summary;
 /// Run the loop in four processes over iceoryx2 (the supervisor launches plant, vision and controller).
 #[derive(clap::Args)]
 pub struct RunArgs {
+    /// The scenario and its overrides, as every command takes them.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// lockstep (deterministic, as fast as the loop allows) or realtime (1 kHz absolute ticks).
@@ -55,7 +56,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub spin_us: Option<u64>,
     /// Print a progress line to stderr every S simulated seconds.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub progress_every: Option<f64>,
     /// What to do when vision or the controller dies: no (stop in a safe
     /// hold) or on-failure (hold, restart it, resume the run).
@@ -97,7 +98,7 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }
-    let opts = options(&a, &sc)?;
+    let opts = run_options(&a, &sc)?;
     let out = launch::run(&sc, &opts)?;
     let json = to_json(&out.report);
     summary::print(&json);
@@ -122,16 +123,18 @@ fn plot_run(
     crate::plot::trace(p, sc, law, tr)
 }
 
-/// The launcher's options from the flags, each checked.
-fn options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
+/// The launcher's options from `run`'s flags and the loaded scenario, each
+/// checked: a value outside what the loop can take is bad input (exit 2).
+pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
     let mode = parse_mode(&a.mode)?;
     let realtime = mode == vservo_runtime::Mode::Realtime;
     if let Some(i) = &a.instance {
         check_instance(i)?;
     }
-    if !(a.ready_timeout.is_finite() && a.ready_timeout > 0.0 && a.ready_timeout <= 3600.0) {
+    // A timeout below a millisecond would round to none at all.
+    if !(a.ready_timeout.is_finite() && (1e-3..=3600.0).contains(&a.ready_timeout)) {
         return Err(BadInput(format!(
-            "--ready-timeout: expected 0 < S ≤ 3600 s, got {}",
+            "--ready-timeout: expected 0.001 ≤ S ≤ 3600 s, got {}",
             a.ready_timeout
         ))
         .into());
@@ -146,6 +149,30 @@ fn options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Failure> {
         return Err(BadInput(format!(
             "--spin-us: expected at most half the loop period ({} µs), got {s}",
             0.5 * period_us
+        ))
+        .into());
+    }
+    if let Some(p) = a.progress_every
+        && !(p.is_finite() && p > 0.0)
+    {
+        return Err(BadInput(format!(
+            "--progress-every: expected a positive time in s, got {p}"
+        ))
+        .into());
+    }
+    // More slack than a period makes every wake-up late by up to a period.
+    if a.timer_slack_ns as f64 > period_us * 1e3 {
+        return Err(BadInput(format!(
+            "--timer-slack-ns: expected at most the loop period ({} ns), got {}",
+            period_us * 1e3,
+            a.timer_slack_ns
+        ))
+        .into());
+    }
+    if a.record_image_scale > 64 {
+        return Err(BadInput(format!(
+            "--record-image-scale: expected at most 64, got {}",
+            a.record_image_scale
         ))
         .into());
     }

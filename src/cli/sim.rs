@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use vservo_model::scenario::VisionMode;
 use vservo_runtime::inprocess;
 use vservo_runtime::report::{Header, MetricsReport, SafetyReport, SimReport, to_json};
+use vservo_supervisor::record;
 
 use super::args::{ScenarioArgs, parse_law, write_json};
 use super::error::Failure;
@@ -23,13 +24,36 @@ pub struct SimArgs {
     /// Draw tip and feature errors against time (SVG).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Record every step to this MCAP file, as `run --record` does (log
+    /// time is simulated time).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Record every Nth camera frame (0: none).
+    #[arg(long, default_value_t = 20)]
+    pub record_image_every: u64,
+    /// Downsample recorded frames by this factor per side.
+    #[arg(long, default_value_t = 2)]
+    pub record_image_scale: u32,
 }
 
 /// Runs `vservo sim`.
 pub fn run(a: SimArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load()?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    let res = inprocess::run(&sc, law, a.plot.is_some(), true);
+    let mut recorder = match &a.record {
+        Some(p) => Some(start_recorder(p, &sc, &a)?),
+        None => None,
+    };
+    let res = match recorder.as_mut() {
+        Some(r) => {
+            let mut tap = |t: inprocess::Tap<'_>| record_step(r, &t);
+            inprocess::run_tapped(&sc, law, a.plot.is_some(), true, Some(&mut tap))
+        }
+        None => inprocess::run(&sc, law, a.plot.is_some(), true),
+    };
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
     let info = res.controller;
     let report = SimReport {
         header: Header {
@@ -72,4 +96,46 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         crate::plot::trace(p, &sc, info.law.name(), tr)?;
     }
     Ok(if held { EXIT_SAFE_HOLD } else { EXIT_OK })
+}
+
+fn start_recorder(
+    p: &std::path::Path,
+    sc: &vservo_model::Scenario,
+    a: &SimArgs,
+) -> anyhow::Result<record::Recorder> {
+    if a.record_image_scale > 64 {
+        return Err(super::error::BadInput(format!(
+            "--record-image-scale: expected at most 64, got {}",
+            a.record_image_scale
+        ))
+        .into());
+    }
+    let images = record::ImageOptions {
+        every: a.record_image_every,
+        scale: a.record_image_scale.max(1),
+    };
+    let mut meta = std::collections::BTreeMap::new();
+    meta.insert("scenario".into(), sc.name.clone());
+    meta.insert("mode".into(), "inprocess".into());
+    meta.insert("scenario_toml".into(), sc.to_toml());
+    if let Some(l) = &a.scenario.law {
+        meta.insert("law".into(), l.clone());
+    }
+    let ctx = record::RecordContext::new(sc, true, images.every);
+    record::Recorder::start_with(p, images, meta, Some(ctx), true)
+}
+
+/// One step of the in-process loop, recorded as the supervisor records a
+/// four-process step.
+fn record_step(r: &mut record::Recorder, t: &inprocess::Tap<'_>) {
+    r.push(record::Record::State(*t.state));
+    r.push(record::Record::Truth(*t.truth));
+    if let Some(f) = t.frame {
+        r.push_frame(f);
+    }
+    r.push(record::Record::Features(*t.features));
+    r.push(record::Record::Torque(*t.torque));
+    if let Some(s) = t.status {
+        r.push(record::Record::Status(*s));
+    }
 }

@@ -33,7 +33,25 @@ fn start(a: &StageArgs) -> Result<Scenario> {
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");
     }
+    #[cfg(feature = "test-stages")]
+    if let Some(ms) = a.hog_after_ms {
+        hog(ms, a.rt_priority);
+    }
     a.scenario.load()
+}
+
+/// A thread that takes the CPU it inherited under SCHED_FIFO and never
+/// blocks, bounded to 5 s: what the supervisor's watchdog must survive.
+#[cfg(feature = "test-stages")]
+fn hog(after_ms: u64, priority: i32) {
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(after_ms));
+        let _ = vservo_ipc::set_fifo(priority.max(1));
+        let t0 = std::time::Instant::now();
+        while t0.elapsed() < Duration::from_secs(5) {
+            std::hint::spin_loop();
+        }
+    });
 }
 
 /// `vservo plant`.
@@ -51,6 +69,7 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
         parent: a.parent,
         timer_slack_ns: a.timer_slack_ns,
         spin: Duration::from_micros(a.spin_us),
+        record_every: a.record_every,
     };
     let exit = stage::plant::run(&sc, &opts)?;
     tracing::info!(

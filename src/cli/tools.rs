@@ -9,7 +9,7 @@ use serde_json::json;
 use super::args::{load_scenario, parse_law, write_json};
 use super::error::{BadInput, Failure};
 use crate::{bench, sweep as grid};
-use vservo_runtime::exit::EXIT_OK;
+use vservo_runtime::exit::{EXIT_FAILURE, EXIT_OK};
 
 /// Measure loop throughput and latency against the in-process floor, raw IPC and a timer loop.
 #[derive(clap::Args)]
@@ -33,6 +33,14 @@ pub struct BenchArgs {
     /// timer loop: the loop's latency under load.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub load: u32,
+    /// Soak instead: only the realtime loop, for S seconds, with every
+    /// process's resident memory sampled once a second; the table gives its
+    /// growth after the first minute.
+    #[arg(long, value_name = "S")]
+    pub soak: Option<f64>,
+    /// With --soak: record the run to this MCAP file as `run --record` does.
+    #[arg(long, value_name = "FILE", requires = "soak")]
+    pub soak_record: Option<PathBuf>,
 }
 
 /// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
@@ -81,6 +89,26 @@ pub struct InspectArgs {
     pub file: PathBuf,
 }
 
+/// Replay a recording through a fresh controller and monitor.
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// The recording (`run --record` or `sim --record`).
+    pub file: PathBuf,
+    /// Check that every torque and supervisor status equals the recorded
+    /// one bit for bit; exit 1 naming the first step that differs.
+    #[arg(long)]
+    pub verify: bool,
+    /// What-if: another law than the recording's (open loop).
+    #[arg(long)]
+    pub law: Option<String>,
+    /// What-if: another scenario than the recording's (open loop).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
 /// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
 #[derive(clap::Args)]
 pub struct SweepArgs {
@@ -106,6 +134,17 @@ pub struct SweepArgs {
 
 /// `vservo bench`.
 pub fn bench(a: BenchArgs) -> Result<i32, Failure> {
+    if let Some(secs) = a.soak {
+        if !(secs.is_finite() && (1.0..=86_400.0).contains(&secs)) {
+            return Err(BadInput(format!("--soak: expected 1 to 86 400 s, got {secs}")).into());
+        }
+        let (v, table) = bench::soak(secs, a.rt_priority, a.soak_record.as_deref())?;
+        print!("{table}");
+        if let Some(p) = &a.json {
+            write_json(p, &v)?;
+        }
+        return Ok(EXIT_OK);
+    }
     let opts = bench::BenchOptions {
         quick: a.quick,
         duration: a.duration.unwrap_or(if a.quick { 5.0 } else { 20.0 }),
@@ -148,6 +187,52 @@ pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
         json!({"alive": alive, "dead": dead, "cleaned": cleaned, "failed_cleanups": failed})
     );
     Ok(EXIT_OK)
+}
+
+/// `vservo replay`.
+pub fn replay(a: ReplayArgs) -> Result<i32, Failure> {
+    let law = a.law.as_deref().map(parse_law).transpose()?;
+    let scenario = a
+        .scenario
+        .as_deref()
+        .map(|s| load_scenario(s, None))
+        .transpose()?;
+    let out = vservo_supervisor::replay::replay(
+        &a.file,
+        &vservo_supervisor::replay::ReplayOptions { law, scenario },
+    )?;
+    let r = &out.report;
+    println!(
+        "vservo replay ({}): scenario {} law {}, {} steps, {} torques and {} statuses compared",
+        r["mode"].as_str().unwrap_or("?"),
+        r["scenario"].as_str().unwrap_or("?"),
+        r["law"].as_str().unwrap_or("?"),
+        r["steps"],
+        r["torques_compared"],
+        r["statuses_compared"]
+    );
+    if !out.same_inputs {
+        println!(
+            "  open loop: the torques this law would have sent on the recorded states; max |Δτ| {:.6} N·m, rms {:.6} N·m",
+            r["torque_max_abs_diff"].as_f64().unwrap_or(f64::NAN),
+            r["torque_rms_diff"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    match &out.first_difference {
+        None => println!("  every torque and status equals the recorded one, bit for bit"),
+        Some(d) => println!(
+            "  first difference at step {}: {} recorded {} replayed {}",
+            d.step, d.what, d.recorded, d.replayed
+        ),
+    }
+    if let Some(p) = &a.report {
+        write_json(p, r)?;
+    }
+    // A difference is a failure unless it is what a what-if asked for.
+    Ok(match &out.first_difference {
+        Some(_) if a.verify || out.same_inputs => EXIT_FAILURE,
+        _ => EXIT_OK,
+    })
 }
 
 /// `vservo inspect`.

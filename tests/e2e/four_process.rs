@@ -137,22 +137,14 @@ fn realtime_run_accounts_for_every_step() {
     assert_all_exited(&v);
 }
 
-/// Whether this machine lets a process take SCHED_FIFO, tried on a thread of
-/// our own that ends right after.
-fn fifo_permitted() -> bool {
-    std::thread::spawn(|| {
-        let p = libc::sched_param { sched_priority: 1 };
-        // SAFETY: pid 0 is this short-lived thread; the param is ours.
-        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) == 0 }
-    })
-    .join()
-    .unwrap()
-}
-
 #[test]
 fn realtime_stages_run_at_the_priorities_asked_for() {
     let dir = scratch("rt-sched");
-    let expect = if fifo_permitted() { "fifo" } else { "other" };
+    let expect = if crate::support::fifo_permitted() {
+        "fifo"
+    } else {
+        "other"
+    };
     for (tag, prio) in [("sched-p40", 40), ("sched-p0", 0)] {
         let (code, v, err) = run(
             &dir,
@@ -247,8 +239,11 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
     ] {
         assert!(text.contains(topic), "{topic} missing in\n{text}");
     }
+    // The recording holds every state the supervisor read; the plant may
+    // have published one or two more before it stopped.
     let n = v["recording"]["messages"]["state"].as_u64().unwrap();
-    assert!(n > 0 && n == v["messages"]["plant/state"].as_u64().unwrap());
+    assert!(n > 0 && n == v["messages_read"]["plant/state"].as_u64().unwrap());
+    assert!(v["messages"]["plant/state"].as_u64().unwrap() >= n);
 }
 
 #[test]
@@ -315,6 +310,8 @@ fn a_second_run_on_a_live_instance_is_refused_and_the_first_is_untouched() {
         )),
         "{err}"
     );
+    // The operator's log has it as a structured event.
+    assert!(err.contains("event=\"instance_refused\""), "{err}");
     // The first run goes on: it still makes progress, then stops on SIGINT
     // as an interrupted run (exit 1), not a dead one.
     live.progress(2);

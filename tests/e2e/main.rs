@@ -11,4 +11,5 @@ mod fuzz_flags;
 mod launch_script;
 mod monitor;
 mod paper_sweep;
+mod recording;
 mod support;

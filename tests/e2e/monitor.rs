@@ -207,19 +207,7 @@ fn each_law_is_watched_under_its_own_guarantee() {
 #[test]
 fn a_noisy_camera_converges_to_ok_without_chatter_and_a_departure_still_warns() {
     let dir = scratch("noisy");
-    let src = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/certified.toml"
-    ))
-    .unwrap()
-    .replace("noise_sigma = 0.0", "noise_sigma = 2.0");
-    assert!(
-        src.contains("noise_sigma = 2.0"),
-        "the built-in names noise_sigma"
-    );
-    let f = dir.join("noisy.toml");
-    std::fs::write(&f, src).unwrap();
-    let path = f.to_string_lossy().to_string();
+    let path = noisy_certified(&dir);
     let (code, v, err) = crate::support::sim_report(&dir, "noisy", &["--scenario", &path]);
     assert_eq!(code, Some(0), "{err}");
     let (psi, mon) = (&v["psi"], &v["monitor"]);
@@ -245,4 +233,48 @@ fn a_noisy_camera_converges_to_ok_without_chatter_and_a_departure_still_warns() 
     let last = psi["final"].as_f64().unwrap();
     assert!(last > r1 && last < widened, "final ‖ψ‖ {last}");
     assert!(psi["entered_r1_s"].as_f64().is_some());
+}
+
+#[test]
+fn widenings_of_the_envelope_reach_the_operators_log_with_their_figures() {
+    let dir = scratch("widen-log");
+    let path = noisy_certified(&dir);
+    let (code, v, err) = crate::support::run_vservo(
+        &dir,
+        "widen-log",
+        &["--scenario", &path, "--maneuver-time", "2"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let widened = v["monitor"]["envelope"]["widenings"].as_u64().unwrap();
+    let told = err.matches("event=\"envelope_widened\"").count() as u64;
+    // Noise on the measured features widens the certified extremes; each
+    // widening the report keeps is one event with its new balls.
+    assert!(widened >= 1, "{}", v["monitor"]["envelope"]);
+    assert_eq!(
+        told,
+        widened.min(vservo_safety::monitor::MAX_WIDENINGS as u64),
+        "{err}"
+    );
+    assert!(
+        err.contains(" r1=") && err.contains(" quantities="),
+        "{err}"
+    );
+}
+
+/// `certified` with a camera whose pixel noise has σ = 2 grey levels, as a
+/// scenario file in `dir`; its path.
+fn noisy_certified(dir: &std::path::Path) -> String {
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/certified.toml"
+    ))
+    .unwrap()
+    .replace("noise_sigma = 0.0", "noise_sigma = 2.0");
+    assert!(
+        src.contains("noise_sigma = 2.0"),
+        "the built-in names noise_sigma"
+    );
+    let f = dir.join("noisy.toml");
+    std::fs::write(&f, src).unwrap();
+    f.to_string_lossy().to_string()
 }

@@ -298,3 +298,15 @@ pub fn assert_stages_gone(report: &serde_json::Value) {
         );
     }
 }
+
+/// Whether this machine lets a process take SCHED_FIFO, tried on a thread of
+/// our own that ends right after.
+pub fn fifo_permitted() -> bool {
+    std::thread::spawn(|| {
+        let p = libc::sched_param { sched_priority: 1 };
+        // SAFETY: pid 0 is this short-lived thread; the param is ours.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) == 0 }
+    })
+    .join()
+    .unwrap()
+}

@@ -128,12 +128,14 @@ pub fn run(
             out.send(&torque)?;
             last = Some(torque);
             sent += 1;
+            link.set_published([out.sent(), 0, 0, 0]);
             link.beat(f.step, 0)?;
         }
         if link.poll()? == Directive::Stop || link.orphaned() {
             break;
         }
     }
+    link.set_published([out.sent(), 0, 0, 0]);
     link.hello(HELLO_EXIT, sent, 0)?;
     Ok(sent)
 }

@@ -38,6 +38,9 @@ pub struct PlantOptions {
     /// how long before each tick to stop sleeping and poll the clock
     /// (0: plain absolute sleep).
     pub spin: Duration,
+    /// Publish every Nth frame also on `camera/recorded`, which loses none,
+    /// for the recording (0: none).
+    pub record_every: u64,
 }
 
 /// How the plant process ended.
@@ -60,6 +63,24 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
     let frame_out = Outbox::<CameraFrame>::open(&node, &n.camera_frame)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
+    // In lockstep a full queue waits for the recorder (2 s at most); in
+    // realtime the tick never waits, and a frame the recorder has no room
+    // for is lost (the report counts it).
+    let rec_wait = match opts.mode {
+        Mode::Lockstep => Duration::from_secs(2),
+        Mode::Realtime => Duration::ZERO,
+    };
+    let rec_out = (opts.record_every > 0)
+        .then(|| Outbox::<CameraFrame>::open_lossless(&node, &n.camera_recorded, rec_wait))
+        .transpose()?;
+    let published = |rec: &Option<Outbox<CameraFrame>>| {
+        [
+            state_out.sent(),
+            truth_out.sent(),
+            frame_out.sent(),
+            rec.as_ref().map_or(0, Outbox::sent),
+        ]
+    };
     let mut plant = match &opts.resume {
         Some(st) => Plant::resume(sc, st),
         None => Plant::new(sc),
@@ -97,6 +118,17 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // the tick (in realtime) or at once (lockstep).
         camera.produce(&mut plant, next.payload_mut(), 0);
         let mut frame = next;
+        // The copy kept for the recording is made now, before the plant's
+        // sleep to the tick: in realtime it costs the loop nothing.
+        let mut kept = match &rec_out {
+            Some(out)
+                if k.is_multiple_of(opts.record_every) && frame.payload_mut().dropped == 0 =>
+            {
+                let src = frame.payload_mut();
+                Some(out.loan()?.init(|f| f.write(*src)))
+            }
+            _ => None,
+        };
         if opts.mode == Mode::Realtime {
             vservo_ipc::sleep_until_precise(tick, opts.spin);
             // Woken a whole period or more late, the machine stalled the
@@ -125,10 +157,15 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         truth_out.send_quiet(&truth)?;
         camera.delay();
         frame_out.send_ready(frame)?;
+        if let (Some(out), Some(mut f)) = (&rec_out, kept.take()) {
+            f.payload_mut().t_pub_ns = t_pub;
+            out.send_ready(f)?;
+        }
         // The next frame's background is written while vision and the
         // controller work on this one.
         next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
         exit.last_step = k;
+        link.set_published(published(&rec_out));
         link.beat(k, exit.deadline_misses)?;
         let got = match opts.mode {
             Mode::Lockstep => match wait_torque(&torque_in, &link, &mut plant, k, opts.spin)? {
@@ -187,6 +224,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         }
         plant.advance(&tau, rx);
     }
+    link.set_published(published(&rec_out));
     link.hello(HELLO_EXIT, exit.last_step, exit.deadline_misses)?;
     Ok(exit)
 }

@@ -57,12 +57,14 @@ pub fn run(
             fault.inject(f.step, &mut f);
             out.send(&f)?;
             handled += 1;
+            link.set_published([out.sent(), 0, 0, 0]);
             link.beat(f.step, 0)?;
         }
         if link.poll()? == Directive::Stop || link.orphaned() {
             break;
         }
     }
+    link.set_published([out.sent(), 0, 0, 0]);
     link.hello(HELLO_EXIT, handled, 0)?;
     Ok(handled)
 }

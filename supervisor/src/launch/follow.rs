@@ -19,7 +19,8 @@ use super::gather::Gatherer;
 use super::latency::Latency;
 use super::options::RunOptions;
 use super::ports::{Commander, Ports};
-use super::stages::{Stage, spawn_with, wait_restarted};
+use super::stages::{Stage, role_index, spawn_with, wait_restarted};
+use super::watchdog::Watchdog;
 use crate::record::{Record, Recorder};
 
 /// Restarts of dead stages allowed in one run.
@@ -66,6 +67,15 @@ pub struct Follower<'a> {
     last_rss: Instant,
     /// The supervisor's own resident memory.
     pub supervisor_rss: vservo_runtime::report::RssReport,
+    /// Realtime under SCHED_FIFO: what frees the supervisor's CPU from a
+    /// stage that never yields.
+    pub watchdog: Option<Watchdog>,
+    /// What stages that died had published, by role index, up to their
+    /// last heartbeat.
+    pub published_gone: [[u64; 4]; 3],
+    /// Widenings of the envelope, and its loss, sent to the log so far.
+    widenings_told: usize,
+    lost_told: bool,
 }
 
 impl<'a> Follower<'a> {
@@ -106,6 +116,10 @@ impl<'a> Follower<'a> {
             started: Instant::now(),
             last_rss: Instant::now(),
             supervisor_rss: Default::default(),
+            watchdog: None,
+            published_gone: [[0; 4]; 3],
+            widenings_told: 0,
+            lost_told: false,
         }
     }
 
@@ -133,6 +147,13 @@ impl<'a> Follower<'a> {
             // step, so it does not take CPU time from the stages on a
             // two-core machine. Its queues hold a thousand samples per service.
             ports.hello_in.wait(Duration::from_millis(1))?;
+            // What the last batch gathered goes to the writer in one hand-over.
+            if let Some(r) = rec.as_mut() {
+                r.flush();
+            }
+            if let Some(e) = self.check_starved(cmd, rec)? {
+                return Ok(e);
+            }
             ports.drain_events()?;
             self.gather_all(ports, stages, rec)?;
             if self.close_steps(ports, cmd, rec)? {
@@ -235,6 +256,7 @@ impl<'a> Follower<'a> {
                 .observer
                 .observe(&state, &truth, &features, &torque)
                 .expect("the supervisor always monitors");
+            self.tell_envelope(rec);
             ports.status_out.send_quiet(&verdict.status)?;
             if let Some(r) = rec.as_mut() {
                 r.push(Record::Status(verdict.status));
@@ -277,6 +299,51 @@ impl<'a> Follower<'a> {
             }
         }
         Ok(false)
+    }
+
+    /// A widening of the certified envelope, or its loss, as an event of the
+    /// operator's log and the recording, with its figures as fields. The
+    /// first widenings the report keeps are told one by one; the report
+    /// counts the rest.
+    fn tell_envelope(&mut self, rec: &mut Option<Recorder>) {
+        let Some((_, m)) = self.observer.monitor.as_ref() else {
+            return;
+        };
+        let (_, kept) = m.widenings();
+        for w in &kept[self.widenings_told..] {
+            let quantities = w.quantities();
+            tracing::warn!(
+                target: "vservo::supervisor",
+                event = "envelope_widened",
+                t_s = w.t,
+                r1 = w.r1,
+                r2 = w.r2,
+                quantities = %quantities,
+                "supervisor event"
+            );
+            record_event(
+                rec,
+                "envelope_widened",
+                format!(
+                    "{quantities} widened at t = {:.3} s: R1 = {:.4}, R2 = {:.4}",
+                    w.t, w.r1, w.r2
+                ),
+            );
+        }
+        self.widenings_told = kept.len();
+        if !self.lost_told
+            && let Some((t, why)) = m.envelope_lost()
+        {
+            self.lost_told = true;
+            tracing::error!(
+                target: "vservo::supervisor",
+                event = "envelope_lost",
+                t_s = t,
+                reason = why,
+                "supervisor event"
+            );
+            record_event(rec, "envelope_lost", format!("at t = {t:.3} s: {why}"));
+        }
     }
 
     fn monitor(&mut self) -> &mut vservo_safety::Monitor {
@@ -354,9 +421,9 @@ impl<'a> Follower<'a> {
 
     /// Starts a dead stage again and resumes the run.
     ///
-    /// Vision or the controller: the arm is held, the stage restarted, the
-    /// plant asked to publish the step the dead stage missed, the hold
-    /// released. The plant (`from`: the newest state it published): it goes
+    /// Vision or the controller: the arm is held (realtime; in lockstep the
+    /// plant waits for the torque anyway), the stage restarted, the plant
+    /// asked to publish the step the dead stage missed, the hold released. The plant (`from`: the newest state it published): it goes
     /// on from that state, as a real arm's driver re-reads its encoders; it
     /// publishes that step again, and vision and the controller answer a
     /// step they have seen with what they gave the first time. Either way, in
@@ -372,15 +439,34 @@ impl<'a> Follower<'a> {
     ) -> Result<()> {
         let t_detect = Instant::now();
         self.restarts += 1;
+        // In realtime a plant is there to hold the arm while the stage is
+        // away. In lockstep the plant cannot integrate a step without its
+        // torque, so the arm already stands still; a hold there could land
+        // on the integration of the step in flight (the one whose torque
+        // came just before the death) and make the run differ from `sim`.
+        let hold = from.is_none() && self.opts.mode == vservo_runtime::Mode::Realtime;
         let resume = match &from {
             Some(st) => vec!["--resume".to_string(), vservo_shm_types::state_to_hex(st)],
-            // A plant is there to hold the arm while the stage is away.
             None => {
-                cmd.send(CMD_HOLD, 1, rec)?;
+                if hold {
+                    cmd.send(CMD_HOLD, 1, rec)?;
+                }
                 Vec::new()
             }
         };
+        if let Some(w) = &self.watchdog {
+            w.pause();
+        }
+        if let Some(h) = s.last_hello {
+            let gone = &mut self.published_gone[role_index(s.role)];
+            for (g, n) in gone.iter_mut().zip(h.published) {
+                *g += n;
+            }
+        }
         *s = spawn_with(self.opts, self.run_dir, s.role, s.name, &resume)?;
+        if let Some(w) = &self.watchdog {
+            w.watch(role_index(s.role), s.child.id());
+        }
         let at = from.map_or(String::new(), |st| format!(" from step {}", st.step));
         event(
             rec,
@@ -396,7 +482,9 @@ impl<'a> Follower<'a> {
         cmd.send(CMD_START, 0, rec)?;
         if from.is_none() {
             cmd.send(CMD_RESYNC, 0, rec)?;
-            cmd.send(CMD_RELEASE, 0, rec)?;
+            if hold {
+                cmd.send(CMD_RELEASE, 0, rec)?;
+            }
         }
         self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
         // The stall clock restarts with the stage.
@@ -420,6 +508,42 @@ impl<'a> Follower<'a> {
         if let Some(kb) = vservo_ipc::rss_kb(std::process::id()) {
             self.supervisor_rss.add(kb, secs);
         }
+    }
+
+    /// The watchdog found the supervisor's loop starved and put the stages
+    /// back to time sharing: a fault (the loop went unsupervised), hold, the
+    /// end. Otherwise the loop beats it.
+    fn check_starved(
+        &mut self,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Option<Ending>> {
+        let Some(w) = self.watchdog.as_mut() else {
+            return Ok(None);
+        };
+        let Some(st) = w.take_starved() else {
+            w.beat();
+            return Ok(None);
+        };
+        w.beat();
+        let t = self.t();
+        let detail = format!(
+            "the supervisor was kept off its CPU for {:.1} ms at step {} by a real-time stage that does not yield; the watchdog put {} stage threads back to time sharing",
+            st.starved_ms, self.gather.next, st.demoted_threads
+        );
+        self.events.push(Event::SupervisorStarved {
+            t_s: t,
+            starved_ms: st.starved_ms,
+            demoted_threads: st.demoted_threads,
+        });
+        event(rec, "supervisor_starved", detail.clone());
+        if self.monitor().external_fault(t, Reason::SupervisorStarved) {
+            cmd.send(CMD_HOLD, 1, rec)?;
+        }
+        Ok(Some(Ending {
+            error: Some(detail),
+            interrupted: false,
+        }))
     }
 
     /// A hung stage (stopped, deadlocked): fault, hold, the end.
@@ -458,12 +582,16 @@ impl<'a> Follower<'a> {
     }
 }
 
-/// Records a supervisor event.
 /// Records a supervisor event and sends it to the operator's log as a
 /// structured `tracing` event (journald or a collector gets it under the
 /// systemd unit, not only the recording).
 fn event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
     tracing::warn!(target: "vservo::supervisor", event = kind, detail = %detail, "supervisor event");
+    record_event(rec, kind, detail);
+}
+
+/// Records a supervisor event only.
+fn record_event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
     if let Some(r) = rec.as_mut() {
         r.push(Record::Event {
             t_ns: monotonic_ns(),

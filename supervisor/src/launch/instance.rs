@@ -58,9 +58,17 @@ pub fn claim(instance: &str) -> Result<InstanceLock> {
         Err((mut file, nix::errno::Errno::EWOULDBLOCK)) => {
             let mut s = String::new();
             let _ = file.read_to_string(&mut s);
+            let pid = s.trim().parse().unwrap_or(0);
+            tracing::error!(
+                target: "vservo::supervisor",
+                event = "instance_refused",
+                instance,
+                owner_pid = pid,
+                "supervisor event"
+            );
             Err(InstanceInUse {
                 instance: instance.to_string(),
-                pid: s.trim().parse().unwrap_or(0),
+                pid,
             }
             .into())
         }

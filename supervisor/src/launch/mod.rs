@@ -11,6 +11,7 @@ mod latency;
 mod options;
 mod ports;
 mod stages;
+mod watchdog;
 
 pub use instance::InstanceInUse;
 pub use latency::percentiles_us;
@@ -86,7 +87,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let ports = Ports::open(
         &node,
         &ServiceNames::new(&opts.instance),
-        opts.record.is_some(),
+        opts.record.is_some() && opts.images.every > 0,
     )?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
@@ -108,12 +109,24 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     } else {
         None
     };
+    // Above every stage (the plant's P + 2 is the ceiling at P = 97): a
+    // stage that never yields cannot keep it off the CPU.
+    let watchdog = supervisor_sched.filter(|s| s.fifo).map(|s| {
+        let w = watchdog::Watchdog::start((s.priority + 3).min(99), watchdog::LIMIT);
+        for st in &stages {
+            w.watch(stages::role_index(st.role), st.child.id());
+        }
+        w
+    });
     cmd.send(CMD_START, 0, &mut recorder)?;
     announce(opts, sc.steps(), &stages);
     let t_start = Instant::now();
     let mut f = Follower::new(sc, opts, &dir.0, observer);
+    f.watchdog = watchdog;
     let ending = f.follow(&ports, &mut stages, &mut cmd, &mut recorder)?;
     let wall = t_start.elapsed().as_secs_f64();
+    // Stopped before the stages are: a slow exit is not a starvation.
+    f.watchdog = None;
     stages::shutdown(&mut stages, &mut cmd, &mut recorder);
     follow::take_late_hellos(&ports, &mut stages, &mut recorder)?;
     let recording = match recorder {
@@ -157,6 +170,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         cleaned,
         recording,
         ending,
+        supervisor_sent: (ports.status_out.sent(), cmd.sent()),
     };
     let report = build_report(&f, context);
     Ok(RunOutcome {
@@ -189,7 +203,23 @@ fn start_recorder(sc: &Scenario, opts: &RunOptions) -> Result<Option<Recorder>> 
     meta.insert("scenario".into(), sc.name.clone());
     meta.insert("mode".into(), opts.mode.name().into());
     meta.insert("instance".into(), opts.instance.clone());
-    Ok(Some(Recorder::start(p, opts.images, meta)?))
+    // What `vservo replay` needs to run the same controller and monitor.
+    meta.insert("scenario_toml".into(), sc.to_toml());
+    if let Some(l) = &opts.law {
+        meta.insert("law".into(), l.clone());
+    }
+    let lockstep = opts.mode == vservo_runtime::Mode::Lockstep;
+    let mut ctx = crate::record::RecordContext::new(sc, lockstep, opts.images.every);
+    if opts.pin {
+        ctx.writer_cpu = Some(cpu_of(ROLE_PLANT));
+    }
+    Ok(Some(Recorder::start_with(
+        p,
+        opts.images,
+        meta,
+        Some(ctx),
+        lockstep,
+    )?))
 }
 
 fn announce(opts: &RunOptions, steps: u64, stages: &[Stage]) {
@@ -217,6 +247,42 @@ struct ReportContext<'a> {
     cleaned: u64,
     recording: Option<Recording>,
     ending: follow::Ending,
+    /// The supervisor's own publishes: (status, commands).
+    supervisor_sent: (u64, u64),
+}
+
+/// What each service published: the stages' own counts from their last
+/// hello (plus what restarted stages' predecessors had published by their
+/// last heartbeat) and the supervisor's.
+fn published(
+    stages: &[Stage],
+    gone: &[[u64; 4]; 3],
+    supervisor_sent: (u64, u64),
+) -> BTreeMap<String, u64> {
+    let mut m = BTreeMap::new();
+    for s in stages {
+        let i = stages::role_index(s.role);
+        let now = s.last_hello.map_or([0; 4], |h| h.published);
+        let n = |j: usize| now[j] + gone[i][j];
+        let names: &[&str] = match s.role {
+            ROLE_PLANT => &[
+                "plant/state",
+                "plant/truth",
+                "camera/frame",
+                "camera/recorded",
+            ],
+            vservo_shm_types::ROLE_VISION => &["vision/features"],
+            _ => &["controller/torque"],
+        };
+        for (j, name) in names.iter().enumerate() {
+            if *name != "camera/recorded" || n(j) > 0 {
+                m.insert(name.to_string(), n(j));
+            }
+        }
+    }
+    m.insert("supervisor/status".into(), supervisor_sent.0);
+    m.insert("supervisor/command".into(), supervisor_sent.1);
+    m
 }
 
 fn build_report(f: &Follower, c: ReportContext) -> RunReport {
@@ -263,7 +329,8 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         completed: f.completed(),
         interrupted: c.ending.interrupted,
         processes: c.stages.iter().map(process_report).collect(),
-        messages: f.gather.counts.clone(),
+        messages: published(c.stages, &f.published_gone, c.supervisor_sent),
+        messages_read: f.gather.counts.clone(),
         latency_us: f.latency.loop_us(),
         torque_out_us: f.latency.torque_out_us(),
         hops_us: f.latency.hops_us(),

@@ -17,7 +17,7 @@ pub struct Ports {
     pub(super) features_in: Inbox<Features>,
     pub(super) torque_in: Inbox<Torque>,
     pub(super) hello_in: Inbox<Hello>,
-    /// Frames are read only to record them.
+    /// Every Nth frame, for the recording, from the service that loses none.
     pub(super) frame_in: Option<Inbox<CameraFrame>>,
     pub(super) command_out: Outbox<Cmd>,
     pub(super) status_out: Outbox<SupervisorStatus>,
@@ -34,7 +34,11 @@ impl Ports {
             torque_in: Inbox::open_polled(node, &names.torque, d)?,
             hello_in: Inbox::open(node, &names.hello, d)?,
             frame_in: match frames {
-                true => Some(Inbox::open_polled(node, &names.camera_frame, d)?),
+                true => Some(Inbox::open_polled(
+                    node,
+                    &names.camera_recorded,
+                    Depth::Lossless,
+                )?),
                 false => None,
             },
             command_out: Outbox::open(node, &names.command)?,
@@ -66,6 +70,11 @@ impl<'a> Commander<'a> {
 }
 
 impl Commander<'_> {
+    /// Commands sent so far.
+    pub fn sent(&self) -> u64 {
+        self.seq
+    }
+
     /// Sends command `kind` (a `CMD_*`) with its reason code.
     pub fn send(&mut self, kind: u32, reason: u32, rec: &mut Option<Recorder>) -> Result<()> {
         self.seq += 1;

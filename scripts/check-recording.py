@@ -1,0 +1,138 @@
+#!/usr/bin/env python3
+"""An independent check of a vservo recording, with the MCAP project's own
+Python reader and Foxglove's published protobuf schemas (PyPI:
+mcap, foxglove-schemas-protobuf): every message of every channel decodes;
+every foxglove.* protobuf message parses with Foxglove's published message
+class and re-encodes to the same bytes (no field outside the schema); the
+JSON RawImage has the fields of foxglove.RawImage with a consistent size;
+the overlay's circles sit on the features of the same step; the camera
+frame of /tf is the forward kinematics of the recorded q; exactly every
+Nth image; in lockstep the log time spans the simulated duration.
+
+Usage: check-recording.py FILE.mcap --every N --scale S [--lockstep]
+Prints one JSON line with the counts; exits 1 naming the first failure."""
+
+import argparse
+import base64
+import json
+import math
+import sys
+
+from mcap.reader import make_reader
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+PROTO = {
+    "foxglove.ImageAnnotations": ImageAnnotations,
+    "foxglove.FrameTransforms": FrameTransforms,
+    "foxglove.SceneUpdate": SceneUpdate,
+}
+
+
+def fail(msg):
+    print(f"check-recording: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("file")
+    ap.add_argument("--every", type=int, default=20)
+    ap.add_argument("--scale", type=int, default=2)
+    ap.add_argument("--lockstep", action="store_true")
+    a = ap.parse_args()
+    counts, times = {}, []
+    features, states, images, annotations, transforms = {}, {}, {}, [], []
+    with open(a.file, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        meta = {}
+        for m in reader.iter_metadata():
+            if m.name == "vservo.run":
+                meta = dict(m.metadata)
+        for schema, channel, msg in reader.iter_messages():
+            t = channel.topic
+            counts[t] = counts.get(t, 0) + 1
+            times.append(msg.log_time)
+            if channel.message_encoding == "json":
+                try:
+                    v = json.loads(msg.data)
+                except ValueError as e:
+                    fail(f"{t}: not JSON ({e})")
+                if t == "/vservo/vision/features":
+                    features[v["step"]] = v
+                elif t == "/vservo/plant/state":
+                    states.setdefault(v["step"], v)
+                elif t == "/vservo/camera/image":
+                    for k in ("timestamp", "frame_id", "width", "height", "encoding", "step", "data"):
+                        if k not in v:
+                            fail(f"{t}: no {k}")
+                    if v["encoding"] != "mono8" or v["step"] != v["width"]:
+                        fail(f"{t}: mono8 rows of width bytes expected, got {v['encoding']} step {v['step']}")
+                    if len(base64.b64decode(v["data"])) != v["width"] * v["height"]:
+                        fail(f"{t}: data is not width × height bytes")
+                    ts = v["timestamp"]
+                    images[(ts["sec"], ts["nsec"])] = msg.log_time
+            elif channel.message_encoding == "protobuf":
+                cls = PROTO.get(schema.name)
+                if cls is None:
+                    fail(f"{t}: unexpected schema {schema.name}")
+                m = cls.FromString(msg.data)
+                if m.SerializeToString() != bytes(msg.data):
+                    fail(f"{t}: fields outside Foxglove's published {schema.name}")
+                if schema.name == "foxglove.ImageAnnotations":
+                    annotations.append((msg.log_time, m))
+                elif schema.name == "foxglove.FrameTransforms":
+                    transforms.append((msg.log_time, m))
+            else:
+                fail(f"{t}: unknown encoding {channel.message_encoding}")
+    t0 = min(times)
+    steps = max(states)
+    dt_ns = 1_000_000
+    n_img = counts.get("/vservo/camera/image", 0)
+    if a.every > 0 and n_img != steps // a.every + 1:
+        fail(f"{n_img} images for {steps} steps, every {a.every}")
+    if a.lockstep and max(times) - t0 != steps * dt_ns:
+        fail(f"log time spans {(max(times) - t0) / 1e9} s, the run {steps * dt_ns / 1e9} s")
+    sc = json.loads(json.dumps(meta))
+    circles = 0
+    for log_time, m in annotations:
+        key = (m.timestamp.seconds, m.timestamp.nanos)
+        if key not in images:
+            fail(f"annotation at {key} has no image with that stamp")
+        step = (log_time - t0) // dt_ns
+        f = features[step]
+        if f["valid"] != 1:
+            continue
+        for i, c in enumerate(m.circles):
+            x, y = f["points"][2 * i], f["points"][2 * i + 1]
+            ex, ey = (319.5 + x + 0.5) / a.scale, (239.5 + y + 0.5) / a.scale
+            if abs(c.position.x - ex) > 1e-9 or abs(c.position.y - ey) > 1e-9:
+                fail(f"step {step}: circle {i} at ({c.position.x}, {c.position.y}), feature at ({ex}, {ey})")
+            circles += 1
+    for log_time, m in transforms:
+        step = (log_time - t0) // dt_ns
+        q1, q2 = states[step]["q"]
+        by = {tf.child_frame_id: tf for tf in m.transforms}
+        x = y = th = 0.0
+        for child in ("slave_link1", "slave_link2", "slave_camera"):
+            tf = by[child]
+            tr, r = tf.translation, tf.rotation
+            x, y = x + math.cos(th) * tr.x - math.sin(th) * tr.y, y + math.sin(th) * tr.x + math.cos(th) * tr.y
+            th += 2 * math.atan2(r.z, r.w)
+        tip = (0.4 * math.cos(q1) + 0.4 * math.cos(q1 + q2), 0.4 * math.sin(q1) + 0.4 * math.sin(q1 + q2))
+        if abs(x - tip[0]) > 1e-12 or abs(y - tip[1]) > 1e-12:
+            fail(f"step {step}: camera at ({x}, {y}), forward kinematics ({tip[0]}, {tip[1]})")
+        if by["slave_link1"].parent_frame_id != "world" or not by["slave_camera"].child_frame_id.endswith("camera"):
+            fail("frame tree: world → … → …camera expected")
+    print(json.dumps({
+        "messages": sum(counts.values()), "channels": len(counts), "images": n_img,
+        "annotations": len(annotations), "circles_checked": circles, "transforms": len(transforms),
+        "steps": steps, "span_s": (max(times) - t0) / 1e9, "scenario": sc.get("scenario"),
+        "chunks": len(summary.chunk_indexes) if summary else None,
+    }))
+
+
+if __name__ == "__main__":
+    main()

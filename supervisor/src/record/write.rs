@@ -1,0 +1,579 @@
+//! The writer thread: every record as a JSON message on its `/vservo/...`
+//! channel, and the Foxglove channels derived from them ([`super::scene`]).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::sync::mpsc::{Receiver, SyncSender};
+
+use anyhow::Result;
+use base64::Engine;
+use foxglove::Encode;
+use serde_json::{Value, json};
+use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
+
+use super::scene::{self, RecordContext};
+use super::{Record, TOPICS};
+
+fn time_offset_ns() -> i128 {
+    let wall = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i128)
+        .unwrap_or(0);
+    wall - vservo_shm_types::monotonic_ns() as i128
+}
+
+fn schema(title: &str, props: Value) -> Vec<u8> {
+    serde_json::to_vec(&json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "type": "object",
+        "properties": props,
+    }))
+    .expect("schemas serialise")
+}
+
+fn num() -> Value {
+    json!({"type": "number"})
+}
+fn int() -> Value {
+    json!({"type": "integer"})
+}
+fn arr(n: usize) -> Value {
+    json!({"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n})
+}
+
+fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
+    let stamp = json!({"type": "object", "properties": {"sec": int(), "nsec": int()}});
+    vec![
+        (
+            "state",
+            "vservo.PlantState",
+            schema(
+                "vservo.PlantState",
+                json!({
+            "step": int(), "t_pub_ns": int(), "sim_time": num(), "tick_ns": int(), "q": arr(2), "qd": arr(2),
+            "applied_torque": arr(2), "torque_rx_ns": int(), "hold": int(), "last": int(),
+            "rejected_torques": int()}),
+            ),
+        ),
+        (
+            "truth",
+            "vservo.GroundTruth",
+            schema(
+                "vservo.GroundTruth",
+                json!({
+            "step": int(), "t_pub_ns": int(), "master_q": arr(2), "master_qd": arr(2), "master_tip": arr(2),
+            "master_tip_dot": arr(2), "master_tip_ddot": arr(2), "pi": arr(4), "pi_dot": arr(4),
+            "pi_ddot": arr(4), "slave_tip": arr(2), "frame_dropped": int(), "tip_error_m": num()}),
+            ),
+        ),
+        (
+            "features",
+            "vservo.Features",
+            schema(
+                "vservo.Features",
+                json!({
+            "step": int(), "t_pub_ns": int(), "t_frame_rx_ns": int(), "t_vision_ns": int(), "points": arr(4),
+            "depth": num(), "valid": int(), "blobs": int()}),
+            ),
+        ),
+        (
+            "torque",
+            "vservo.Torque",
+            schema(
+                "vservo.Torque",
+                json!({
+            "step": int(), "t_pub_ns": int(), "t_features_rx_ns": int(), "t_ctrl_ns": int(), "tau": arr(2),
+            "saturated": int(), "held": int()}),
+            ),
+        ),
+        (
+            "command",
+            "vservo.Command",
+            schema(
+                "vservo.Command",
+                json!({
+            "seq": int(), "kind": {"type": "string"}, "reason": int()}),
+            ),
+        ),
+        (
+            "status",
+            "vservo.SupervisorStatus",
+            schema(
+                "vservo.SupervisorStatus",
+                json!({
+            "step": int(), "t_pub_ns": int(), "state": {"type": "string"}, "reason": int(), "psi": num(),
+            "r1": num(), "r2": num(), "feature_error": num(), "tip_error": num()}),
+            ),
+        ),
+        (
+            "hello",
+            "vservo.Hello",
+            schema(
+                "vservo.Hello",
+                json!({
+            "role": {"type": "string"}, "pid": int(), "protocol": int(), "state": int(), "step": int(),
+            "t_ns": int(), "deadline_misses": int(), "cpu_ns": int(),
+            "published": {"type": "array", "items": {"type": "integer"}}}),
+            ),
+        ),
+        (
+            "image",
+            "foxglove.RawImage",
+            schema(
+                "foxglove.RawImage",
+                json!({
+            "timestamp": stamp, "frame_id": {"type": "string"}, "width": int(), "height": int(),
+            "encoding": {"type": "string"}, "step": int(),
+            "data": {"type": "string", "contentEncoding": "base64"}}),
+            ),
+        ),
+        (
+            "plot",
+            "vservo.Plot",
+            schema(
+                "vservo.Plot",
+                json!({
+            "step": int(), "t": num(), "psi": num(), "r1": num(), "r2": num(), "tip_error_mm": num(),
+            "feature_error_px": num(), "tau": arr(2), "deadline_missed": int(), "deadline_misses": int(),
+            "state": {"type": "string"}}),
+            ),
+        ),
+        (
+            "event",
+            "vservo.Event",
+            schema(
+                "vservo.Event",
+                json!({
+            "t_ns": int(), "kind": {"type": "string"}, "detail": {"type": "string"}}),
+            ),
+        ),
+    ]
+}
+
+pub(super) fn role_name(r: u32) -> &'static str {
+    match r {
+        vservo_shm_types::ROLE_PLANT => "plant",
+        vservo_shm_types::ROLE_VISION => "vision",
+        vservo_shm_types::ROLE_CONTROLLER => "controller",
+        vservo_shm_types::ROLE_SUPERVISOR => "supervisor",
+        _ => "unknown",
+    }
+}
+
+/// A small store of the newest samples of each kind, by step, so the writer
+/// can join a step's samples that arrive on different channels.
+struct Ring<T: Copy> {
+    slots: Vec<Option<(u64, T)>>,
+}
+
+impl<T: Copy> Ring<T> {
+    fn new() -> Self {
+        Self {
+            slots: vec![None; 256],
+        }
+    }
+    fn put(&mut self, step: u64, v: T) {
+        let n = self.slots.len() as u64;
+        self.slots[(step % n) as usize] = Some((step, v));
+    }
+    fn get(&self, step: u64) -> Option<T> {
+        let n = self.slots.len() as u64;
+        match self.slots[(step % n) as usize] {
+            Some((s, v)) if s == step => Some(v),
+            _ => None,
+        }
+    }
+}
+
+/// How many recorded images a feature's trail spans.
+const TRAIL: usize = 50;
+
+/// The writer's per-run state for the derived channels.
+struct Derived {
+    ctx: RecordContext,
+    scale: u32,
+    states: Ring<PlantState>,
+    truths: Ring<GroundTruth>,
+    features: Ring<Features>,
+    torques: Ring<Torque>,
+    /// Recorded images whose features have not arrived: (step, stamp).
+    pending: Vec<(u64, u64)>,
+    trail: std::collections::VecDeque<[f64; 4]>,
+    misses: u64,
+}
+
+/// Where the writer puts a message.
+struct Out<'a> {
+    w: mcap::Writer<BufWriter<File>>,
+    ids: BTreeMap<&'a str, u16>,
+    seq: u32,
+    counts: BTreeMap<String, u64>,
+    buf: Vec<u8>,
+}
+
+impl Out<'_> {
+    fn put(&mut self, key: &str, log_time: u64, publish_time: u64, data: &[u8]) -> Result<()> {
+        self.seq = self.seq.wrapping_add(1);
+        self.w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: self.ids[key],
+                sequence: self.seq,
+                log_time,
+                publish_time,
+            },
+            data,
+        )?;
+        *self.counts.entry(key.to_string()).or_insert(0) += 1;
+        Ok(())
+    }
+
+    fn put_proto<M: Encode>(
+        &mut self,
+        key: &str,
+        log_time: u64,
+        publish_time: u64,
+        m: &M,
+    ) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        m.encode(&mut buf)
+            .map_err(|e| anyhow::anyhow!("encoding {key}: {e}"))?;
+        let r = self.put(key, log_time, publish_time, &buf);
+        self.buf = buf;
+        r
+    }
+}
+
+fn add_proto<M: Encode>(w: &mut mcap::Writer<BufWriter<File>>, topic: &str) -> Result<u16> {
+    let s = M::get_schema().expect("foxglove messages have schemas");
+    let sid = w.add_schema(&s.name, &s.encoding, &s.data)?;
+    Ok(w.add_channel(sid, topic, &M::get_message_encoding(), &BTreeMap::new())?)
+}
+
+/// The foxglove channels: (key, topic).
+pub(super) const FOXGLOVE_TOPICS: &[(&str, &str)] = &[
+    ("annotations", "/vservo/camera/annotations"),
+    ("tf", "/tf"),
+    ("scene", "/vservo/scene"),
+];
+
+pub(super) fn write_loop(
+    file: File,
+    rx: Receiver<Vec<Record>>,
+    batches: SyncSender<Vec<Record>>,
+    pool: SyncSender<Vec<u8>>,
+    metadata: BTreeMap<String, String>,
+    ctx: Option<RecordContext>,
+    scale: u32,
+) -> Result<BTreeMap<String, u64>> {
+    if let Some(cpu) = ctx.as_ref().and_then(|c| c.writer_cpu) {
+        vservo_ipc::pin_to_cpu(cpu);
+    }
+    let opts = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Lz4))
+        .profile("vservo");
+    let mut w = opts.create(BufWriter::new(file))?;
+    let mut ids = BTreeMap::new();
+    for (key, name, data) in schemas() {
+        let sid = w.add_schema(name, "jsonschema", &data)?;
+        let topic = TOPICS
+            .iter()
+            .find(|(k, _)| *k == key)
+            .expect("every schema has a topic")
+            .1;
+        let cid = w.add_channel(sid, topic, "json", &BTreeMap::new())?;
+        ids.insert(key, cid);
+    }
+    if ctx.is_some() {
+        ids.insert(
+            "annotations",
+            add_proto::<foxglove::messages::ImageAnnotations>(&mut w, FOXGLOVE_TOPICS[0].1)?,
+        );
+        ids.insert(
+            "tf",
+            add_proto::<foxglove::messages::FrameTransforms>(&mut w, FOXGLOVE_TOPICS[1].1)?,
+        );
+        ids.insert(
+            "scene",
+            add_proto::<foxglove::messages::SceneUpdate>(&mut w, FOXGLOVE_TOPICS[2].1)?,
+        );
+    }
+    w.write_metadata(&mcap::records::Metadata {
+        name: "vservo.run".into(),
+        metadata,
+    })?;
+    let derived = ctx.map(|ctx| Derived {
+        ctx,
+        scale,
+        states: Ring::new(),
+        truths: Ring::new(),
+        features: Ring::new(),
+        torques: Ring::new(),
+        pending: Vec::new(),
+        trail: std::collections::VecDeque::with_capacity(TRAIL + 1),
+        misses: 0,
+    });
+    let off = time_offset_ns();
+    let mut wr = Writer {
+        sim_clock: derived.as_ref().is_some_and(|d| d.ctx.sim_clock),
+        dt_ns: derived.as_ref().map_or(1e6, |d| d.ctx.dt * 1e9),
+        derived,
+        out: Out {
+            w,
+            ids,
+            seq: 0,
+            counts: BTreeMap::new(),
+            buf: Vec::with_capacity(4096),
+        },
+        small: Vec::with_capacity(640 * 480),
+        pool,
+        off,
+        base: wall_of(vservo_shm_types::monotonic_ns(), off),
+        newest_step: 0,
+        scale,
+        last_flush: std::time::Instant::now(),
+    };
+    for mut batch in rx {
+        for r in batch.drain(..) {
+            wr.write(r)?;
+        }
+        let _ = batches.try_send(batch);
+    }
+    wr.out.w.finish()?;
+    Ok(wr.out.counts)
+}
+
+fn wall_of(mono: u64, off: i128) -> u64 {
+    (mono as i128 + off).max(0) as u64
+}
+
+/// The writer thread's state.
+struct Writer<'a> {
+    derived: Option<Derived>,
+    out: Out<'a>,
+    /// The downsampled image being written.
+    small: Vec<u8>,
+    /// Frame buffers go back to the recorder here.
+    pool: SyncSender<Vec<u8>>,
+    sim_clock: bool,
+    dt_ns: f64,
+    /// Wall clock − monotonic clock (ns).
+    off: i128,
+    /// Wall-clock time of step 0 on the simulated clock.
+    base: u64,
+    newest_step: u64,
+    scale: u32,
+    last_flush: std::time::Instant,
+}
+
+impl Writer<'_> {
+    fn write(&mut self, r: Record) -> Result<()> {
+        // Close the chunk and flush every 200 ms, so that a supervisor killed
+        // outright loses at most that much of the recording.
+        if self.last_flush.elapsed() >= std::time::Duration::from_millis(200) {
+            self.out.w.flush()?;
+            self.last_flush = std::time::Instant::now();
+        }
+        let step = r.step();
+        if let Some(k) = step {
+            self.newest_step = self.newest_step.max(k);
+        }
+        // In lockstep the log time is the experiment's: every record of step
+        // k at start + k·dt (those without a step at the newest step seen),
+        // the wall clock in the publish time. In realtime both are the wall
+        // clock of the sample's own stamp.
+        let now = || wall_of(vservo_shm_types::monotonic_ns(), self.off);
+        let (log_time, publish_time) = match (self.sim_clock, r.mono_ns()) {
+            (true, _) => {
+                let k = step.unwrap_or(self.newest_step);
+                (self.base + (k as f64 * self.dt_ns).round() as u64, now())
+            }
+            (false, Some(t)) => (wall_of(t, self.off), wall_of(t, self.off)),
+            (false, None) => (now(), now()),
+        };
+        if let Some(d) = self.derived.as_mut() {
+            d.observe(&r, log_time, publish_time, &mut self.out)?;
+        }
+        let mut buf = std::mem::take(&mut self.out.buf);
+        buf.clear();
+        let key = match r {
+            Record::Image(img) => {
+                let (ow, oh) = downsample(
+                    &img.data,
+                    img.width,
+                    img.height,
+                    self.scale,
+                    &mut self.small,
+                );
+                let _ = self.pool.try_send(img.data);
+                // Written by hand: the base64 text goes straight into the
+                // message, with no intermediate string or value.
+                use std::io::Write;
+                write!(
+                    buf,
+                    "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"frame_id\":\"camera\",\"width\":{ow},\"height\":{oh},\"encoding\":\"mono8\",\"step\":{ow},\"data\":\"",
+                    log_time / 1_000_000_000,
+                    log_time % 1_000_000_000
+                )?;
+                let at = buf.len();
+                buf.resize(
+                    at + base64::encoded_len(self.small.len(), true).unwrap_or(0),
+                    0,
+                );
+                let n = base64::engine::general_purpose::STANDARD
+                    .encode_slice(&self.small, &mut buf[at..])
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                buf.truncate(at + n);
+                buf.extend_from_slice(b"\"}");
+                "image"
+            }
+            other => other.write_json(&mut buf)?,
+        };
+        let r = self.out.put(key, log_time, publish_time, &buf);
+        self.out.buf = buf;
+        r
+    }
+}
+
+impl Derived {
+    /// Takes one record in and writes what it completes.
+    fn observe(
+        &mut self,
+        r: &Record,
+        log_time: u64,
+        publish_time: u64,
+        out: &mut Out<'_>,
+    ) -> Result<()> {
+        match r {
+            Record::State(s) => self.states.put(s.step, *s),
+            Record::Truth(g) => self.truths.put(g.step, *g),
+            Record::Torque(t) => self.torques.put(t.step, *t),
+            Record::Features(f) => {
+                self.features.put(f.step, *f);
+                if let Some(i) = self.pending.iter().position(|(k, _)| *k == f.step) {
+                    let (k, ts) = self.pending.swap_remove(i);
+                    self.annotate(k, ts, out)?;
+                }
+            }
+            Record::Image(img) => {
+                if self.features.get(img.step).is_some() {
+                    self.annotate(img.step, log_time, out)?;
+                } else {
+                    self.pending.push((img.step, log_time));
+                    // A frame whose features never come (a dead vision) is
+                    // not kept waiting for ever.
+                    if self.pending.len() > 64 {
+                        let (k, ts) = self.pending.remove(0);
+                        self.annotate(k, ts, out)?;
+                    }
+                }
+            }
+            Record::Status(s) => {
+                let k = s.step;
+                let torque = self.torques.get(k);
+                let missed = torque.is_none();
+                self.misses += missed as u64;
+                let tau = torque.map_or([f64::NAN; 2], |t| t.tau);
+                let row = super::json::Plot {
+                    step: k,
+                    t: k as f64 * self.ctx.dt,
+                    psi: s.psi,
+                    r1: s.r1,
+                    r2: s.r2,
+                    tip_error_mm: s.tip_error * 1e3,
+                    feature_error_px: s.feature_error,
+                    tau,
+                    deadline_missed: missed as u32,
+                    deadline_misses: self.misses,
+                    state: super::state_name(s.state),
+                };
+                let mut buf = std::mem::take(&mut out.buf);
+                buf.clear();
+                serde_json::to_writer(&mut buf, &row)?;
+                let r = out.put("plot", log_time, publish_time, &buf);
+                out.buf = buf;
+                r?;
+                if k.is_multiple_of(self.ctx.pose_every)
+                    && let (Some(st), Some(gt)) = (self.states.get(k), self.truths.get(k))
+                {
+                    let ts = scene::stamp(log_time);
+                    out.put_proto(
+                        "tf",
+                        log_time,
+                        publish_time,
+                        &scene::transforms(&self.ctx, ts, &st, &gt),
+                    )?;
+                    out.put_proto(
+                        "scene",
+                        log_time,
+                        publish_time,
+                        &scene::scene(&self.ctx, ts, &st, &gt),
+                    )?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// The overlay of the image of step `k`, stamped `ts` as the image is.
+    fn annotate(&mut self, k: u64, ts: u64, out: &mut Out<'_>) -> Result<()> {
+        let f = self.features.get(k).unwrap_or(Features {
+            step: k,
+            ..Features::default()
+        });
+        let prev = [
+            self.features.get(k.wrapping_sub(1)).unwrap_or_default(),
+            self.features.get(k.wrapping_sub(2)).unwrap_or_default(),
+        ];
+        if f.valid != 0 {
+            self.trail.push_back(f.points);
+            if self.trail.len() > TRAIL {
+                self.trail.pop_front();
+            }
+        }
+        let trail: Vec<[f64; 4]> = self.trail.iter().copied().collect();
+        let a = scene::annotations(&self.ctx, scene::stamp(ts), self.scale, &f, &prev, &trail);
+        out.put_proto("annotations", ts, ts, &a)
+    }
+}
+
+/// Averages `scale` × `scale` blocks of a `w` × `h` grey image into `out`;
+/// returns the new size.
+fn downsample(px: &[u8], w: u32, h: u32, scale: u32, out: &mut Vec<u8>) -> (u32, u32) {
+    let s = scale.max(1) as usize;
+    let (w, h) = (w as usize, h as usize);
+    let (ow, oh) = (w / s, h / s);
+    out.clear();
+    if s == 1 {
+        out.extend_from_slice(&px[..w * h]);
+        return (w as u32, h as u32);
+    }
+    out.resize(ow * oh, 0);
+    let d = (s * s) as u32;
+    for (oy, dst) in out.chunks_exact_mut(ow).enumerate() {
+        let rows = &px[oy * s * w..(oy * s + s) * w];
+        if s == 2 {
+            // The default scale, written so that it vectorises.
+            let (r0, r1) = rows.split_at(w);
+            for ((o, a), b) in dst
+                .iter_mut()
+                .zip(r0.chunks_exact(2))
+                .zip(r1.chunks_exact(2))
+            {
+                *o = ((a[0] as u16 + a[1] as u16 + b[0] as u16 + b[1] as u16) / 4) as u8;
+            }
+            continue;
+        }
+        for (ox, o) in dst.iter_mut().enumerate() {
+            let sum: u32 = rows
+                .chunks_exact(w)
+                .map(|r| r[ox * s..ox * s + s].iter().map(|&p| p as u32).sum::<u32>())
+                .sum();
+            *o = (sum / d) as u8;
+        }
+    }
+    (ow as u32, oh as u32)
+}

@@ -1,0 +1,383 @@
+//! Recordings Foxglove shows as the experiment, and replays checked bit for
+//! bit (issue 12): every Nth frame and its overlay, simulated log time in
+//! lockstep, the 3-D frames equal to the forward kinematics, published
+//! counts, and `replay --verify` passing, then failing on an altered torque.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use prost::Message;
+use serde_json::Value;
+
+use crate::support::{Bounded, report, run_vservo, scratch, vservo};
+
+/// Every message of a recording: (topic, log time, bytes).
+fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+        })
+        .collect()
+}
+
+fn json_of(data: &[u8]) -> Value {
+    serde_json::from_slice(data).unwrap()
+}
+
+#[test]
+fn a_lockstep_recording_keeps_every_nth_frame_its_overlay_and_simulated_time() {
+    let dir = scratch("rec-lockstep");
+    let rec = dir.join("c.mcap");
+    let (code, v, err) = run_vservo(
+        &dir,
+        "rec-lockstep",
+        &[
+            "--scenario",
+            "certified",
+            "--maneuver-time",
+            "2",
+            "--record",
+            rec.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let steps = v["steps"].as_u64().unwrap();
+    let every = 20;
+    let msgs = messages(&rec);
+    let count = |t: &str| msgs.iter().filter(|m| m.0 == t).count() as u64;
+    // Exactly every 20th frame, none lost, each with its overlay.
+    assert_eq!(count("/vservo/camera/image"), steps / every + 1);
+    assert_eq!(count("/vservo/camera/annotations"), steps / every + 1);
+    assert_eq!(count("/vservo/plot"), steps + 1);
+    assert_eq!(v["messages"]["camera/recorded"], steps / every + 1);
+    assert_eq!(v["messages"]["plant/state"], steps + 1);
+    assert!(v["messages_read"]["plant/state"].as_u64().unwrap() > steps);
+    // Log time is simulated time: the span is the experiment's duration.
+    let (lo, hi) = msgs
+        .iter()
+        .fold((u64::MAX, 0), |(lo, hi), m| (lo.min(m.1), hi.max(m.1)));
+    let dt_ns = 1_000_000u64;
+    assert_eq!(hi - lo, steps * dt_ns, "log-time span");
+    // The overlay's circles sit on the measured features of the same step,
+    // in the pixels of the recorded (halved) image.
+    let features: BTreeMap<u64, Value> = msgs
+        .iter()
+        .filter(|m| m.0 == "/vservo/vision/features")
+        .map(|m| {
+            let f = json_of(&m.2);
+            (f["step"].as_u64().unwrap(), f)
+        })
+        .collect();
+    let images: Vec<(u64, Value)> = msgs
+        .iter()
+        .filter(|m| m.0 == "/vservo/camera/image")
+        .map(|m| (m.1, json_of(&m.2)))
+        .collect();
+    let mut checked = 0;
+    for (t, a) in msgs
+        .iter()
+        .filter(|m| m.0 == "/vservo/camera/annotations")
+        .map(|m| (m.1, &m.2))
+    {
+        let a = foxglove::messages::ImageAnnotations::decode(a.as_slice()).unwrap();
+        let step = (t - lo) / dt_ns;
+        let f = &features[&step];
+        // Stamped as its image is.
+        let img = images
+            .iter()
+            .find(|(ti, _)| *ti == t)
+            .map(|x| &x.1)
+            .unwrap();
+        let ts = a.timestamp.unwrap();
+        assert_eq!(img["timestamp"]["sec"], ts.sec());
+        assert_eq!(img["timestamp"]["nsec"], ts.nsec());
+        if f["valid"] == 1 {
+            assert_eq!(a.circles.len(), 2);
+            for (i, c) in a.circles.iter().enumerate() {
+                let p = c.position.as_ref().unwrap();
+                let x = f["points"][2 * i].as_f64().unwrap();
+                let y = f["points"][2 * i + 1].as_f64().unwrap();
+                assert!((p.x - (319.5 + x + 0.5) / 2.0).abs() < 1e-9, "step {step}");
+                assert!((p.y - (239.5 + y + 0.5) / 2.0).abs() < 1e-9, "step {step}");
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 300, "{checked} circles checked");
+    // The camera's frame is the forward kinematics of the recorded q.
+    let states: BTreeMap<u64, Value> = msgs
+        .iter()
+        .filter(|m| m.0 == "/vservo/plant/state")
+        .map(|m| {
+            let s = json_of(&m.2);
+            (s["step"].as_u64().unwrap(), s)
+        })
+        .collect();
+    let mut frames = 0;
+    for (t, d) in msgs.iter().filter(|m| m.0 == "/tf").map(|m| (m.1, &m.2)) {
+        let tf = foxglove::messages::FrameTransforms::decode(d.as_slice()).unwrap();
+        let step = (t - lo) / dt_ns;
+        let q = &states[&step]["q"];
+        let (q1, q2) = (q[0].as_f64().unwrap(), q[1].as_f64().unwrap());
+        // Compose world → slave_link1 → slave_link2 → slave_camera.
+        let (mut x, mut y, mut th) = (0.0f64, 0.0f64, 0.0f64);
+        for child in ["slave_link1", "slave_link2", "slave_camera"] {
+            let f = tf
+                .transforms
+                .iter()
+                .find(|f| f.child_frame_id == child)
+                .unwrap();
+            let tr = f.translation.as_ref().unwrap();
+            x += th.cos() * tr.x - th.sin() * tr.y;
+            y += th.sin() * tr.x + th.cos() * tr.y;
+            let r = f.rotation.as_ref().unwrap();
+            th += 2.0 * r.z.atan2(r.w);
+        }
+        let (l1, l2) = (0.4, 0.4);
+        let tip = (
+            l1 * q1.cos() + l2 * (q1 + q2).cos(),
+            l1 * q1.sin() + l2 * (q1 + q2).sin(),
+        );
+        assert!(
+            (x - tip.0).abs() < 1e-12 && (y - tip.1).abs() < 1e-12,
+            "step {step}"
+        );
+        assert!(
+            tf.transforms
+                .iter()
+                .any(|f| f.parent_frame_id == "world" && f.child_frame_id == "slave_link1")
+        );
+        frames += 1;
+    }
+    assert_eq!(frames, steps / every + 1);
+}
+
+/// A copy of a recording with one torque changed at `step`.
+fn alter_torque(src: &Path, dst: &Path, step: u64) {
+    let bytes = std::fs::read(src).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
+        .unwrap();
+    for idx in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(&bytes, idx).unwrap())
+            .unwrap();
+    }
+    let mut ids = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let id = *ids.entry(m.channel.id).or_insert_with(|| {
+            let sid = m
+                .channel
+                .schema
+                .as_ref()
+                .map_or(0, |s| w.add_schema(&s.name, &s.encoding, &s.data).unwrap());
+            w.add_channel(
+                sid,
+                &m.channel.topic,
+                &m.channel.message_encoding,
+                &m.channel.metadata,
+            )
+            .unwrap()
+        });
+        let mut data = m.data.into_owned();
+        if m.channel.topic == "/vservo/controller/torque" {
+            let mut t = json_of(&data);
+            if t["step"] == step {
+                let v = t["tau"][0].as_f64().unwrap();
+                t["tau"][0] = serde_json::json!(v + 1e-9);
+                data = serde_json::to_vec(&t).unwrap();
+            }
+        }
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
+            &data,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+fn replay(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
+    let out = vservo().arg("replay").args(args).bounded_output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() {
+    let dir = scratch("replay");
+    for sc in ["paper", "certified"] {
+        let rec = dir.join(format!("{sc}.mcap"));
+        let (code, _, err) = run_vservo(
+            &dir,
+            &format!("replay-{sc}"),
+            &[
+                "--scenario",
+                sc,
+                "--maneuver-time",
+                "2",
+                "--record",
+                rec.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(code, 0, "{err}");
+        let rep = dir.join(format!("{sc}-replay.json"));
+        let (code, out, err) = replay(&[
+            rec.as_os_str(),
+            "--verify".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ]);
+        assert_eq!(code, 0, "{sc}: {out}{err}");
+        let r = report(&rep);
+        assert_eq!(r["matched"], true);
+        assert_eq!(r["mode"], "verify");
+        assert_eq!(r["torques_compared"], 4001, "{r}");
+        assert_eq!(r["statuses_compared"], 4001, "{r}");
+        // One torque changed by a nanonewton-metre: named by its step.
+        let bad = dir.join(format!("{sc}-altered.mcap"));
+        alter_torque(&rec, &bad, 1234);
+        let (code, out, _) = replay(&[bad.as_os_str(), "--verify".as_ref()]);
+        assert_eq!(code, 1, "{out}");
+        assert!(
+            out.contains("first difference at step 1234: torque"),
+            "{out}"
+        );
+    }
+    // The in-process loop records the same way, and replays the same.
+    let rec = dir.join("sim.mcap");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "certified",
+            "--maneuver-time",
+            "2",
+            "--record",
+        ])
+        .arg(&rec)
+        .bounded_output()
+        .unwrap();
+    assert!(out.status.success());
+    let (code, out, err) = replay(&[rec.as_os_str(), "--verify".as_ref()]);
+    assert_eq!(code, 0, "{out}{err}");
+    // A what-if with another law is open loop: it runs, and says so.
+    let (code, out, _) = replay(&[rec.as_os_str(), "--law".as_ref(), "full".as_ref()]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("open loop"), "{out}");
+    // Not a recording: exit 2.
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").unwrap();
+    let (code, _, err) = replay(&[junk.as_os_str(), "--verify".as_ref()]);
+    assert_eq!(code, 2, "{err}");
+}
+
+/// A Python with the MCAP project's reader and Foxglove's published
+/// protobuf schemas, from PyPI, in a venv under the build's scratch folder
+/// (made once, reused by later runs).
+fn python_with_checkers() -> std::path::PathBuf {
+    let venv = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-check-recording");
+    let py = venv.join("bin/python");
+    let ready = venv.join(".ready");
+    if !ready.exists() {
+        let out = std::process::Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .bounded_output()
+            .expect("python3 -m venv");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let out = std::process::Command::new(&py)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "mcap==1.6.0",
+                "foxglove-schemas-protobuf==0.4.0",
+                "protobuf==7.37.0",
+            ])
+            .bounded_output()
+            .expect("pip install");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::write(&ready, b"").unwrap();
+    }
+    py
+}
+
+#[test]
+fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
+    let dir = scratch("rec-python");
+    let py = python_with_checkers();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check-recording.py");
+    let run_rec = dir.join("run.mcap");
+    let (code, _, err) = run_vservo(
+        &dir,
+        "rec-python",
+        &[
+            "--scenario",
+            "certified",
+            "--maneuver-time",
+            "2",
+            "--record",
+            run_rec.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let sim_rec = dir.join("sim.mcap");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "paper",
+            "--maneuver-time",
+            "2",
+            "--record-image-every",
+            "10",
+            "--record-image-scale",
+            "1",
+            "--record",
+        ])
+        .arg(&sim_rec)
+        .bounded_output()
+        .unwrap();
+    assert!(out.status.success());
+    for (rec, every, scale) in [(&run_rec, "20", "2"), (&sim_rec, "10", "1")] {
+        let out = std::process::Command::new(&py)
+            .arg(script)
+            .arg(rec)
+            .args(["--every", every, "--scale", scale, "--lockstep"])
+            .bounded_output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}: {text}{}",
+            rec.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_str(text.trim()).unwrap();
+        assert_eq!(v["images"], v["annotations"], "{v}");
+        assert!(v["circles_checked"].as_u64().unwrap() > 300, "{v}");
+        assert_eq!(v["span_s"], 4.0, "{v}");
+    }
+}
