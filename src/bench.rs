@@ -72,6 +72,7 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         mode,
         instance,
         record: None,
+        live: None,
         images: ImageOptions { every: 0, scale: 1 },
         ready_timeout: Duration::from_secs(30),
         timer_slack_ns: 1,

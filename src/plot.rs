@@ -1,4 +1,6 @@
-//! SVG plots: the Fig. 2 sweep and run time series.
+//! Plots: the Fig. 2 sweep and a run's time series and image-plane
+//! trajectories, as SVG, or PNG when the file's name ends in `.png` (the SVG
+//! rasterised by resvg, its text in the system's fonts).
 
 use std::path::Path;
 
@@ -38,7 +40,62 @@ pub fn log_panels(
     panels: &[(&str, Vec<Series<'_>>)],
 ) -> Result<()> {
     let height = 320 * panels.len() as u32 + 40;
-    let root = SVGBackend::new(path, (900, height)).into_drawing_area();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, height)).into_drawing_area();
+        draw_log_panels(&root, title, x_label, panels)?;
+        root.present()?;
+    }
+    save(path, &svg)
+}
+
+/// Writes `svg` to `path`: as it is, or rasterised when the name ends in
+/// `.png`.
+pub fn save(path: &Path, svg: &str) -> Result<()> {
+    let png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        return std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()));
+    }
+    let mut opt = resvg::usvg::Options::default();
+    let db = opt.fontdb_mut();
+    db.load_system_fonts();
+    // The plots ask for the generic `sans-serif`: give it a sans face this
+    // machine has (fontdb's default, Arial, is rarely installed on Linux).
+    let sans = ["DejaVu Sans", "Liberation Sans", "Noto Sans", "FreeSans"]
+        .into_iter()
+        .find(|f| {
+            db.faces()
+                .any(|face| face.families.iter().any(|(n, _)| n == f))
+        });
+    if let Some(f) = sans {
+        db.set_sans_serif_family(f);
+    }
+    let tree = resvg::usvg::Tree::from_str(svg, &opt).context("reading the plot's SVG")?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .context("a plot of zero size")?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .save_png(path)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn draw_log_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    panels: &[(&str, Vec<Series<'_>>)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
     let areas = root.split_evenly((panels.len(), 1));
@@ -107,8 +164,6 @@ pub fn log_panels(
             .position(SeriesLabelPosition::UpperRight)
             .draw()?;
     }
-    root.present()
-        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -178,10 +233,178 @@ pub fn trace(p: &Path, sc: &Scenario, law: &str, tr: &vservo_runtime::trace::Tra
             reference: false,
         }],
     ));
-    log_panels(
-        p,
-        &format!("{} / {} (T = {} s)", sc.name, law, sc.master.maneuver_time),
-        "t (s)",
-        &panels,
-    )
+    let cond = condition_numbers(sc, tr);
+    panels.push((
+        "cond(J_R)",
+        vec![Series {
+            label: "σmax / σmin of J_R".into(),
+            points: &cond,
+            color: 3,
+            reference: false,
+        }],
+    ));
+    let title = format!("{} / {} (T = {} s)", sc.name, law, sc.master.maneuver_time);
+    let log_h = 320 * panels.len() as u32 + 40;
+    let (tau_h, plane_h) = (340, 640);
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (900, log_h + tau_h + plane_h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (top, rest) = root.split_vertically(log_h);
+        let (mid, bottom) = rest.split_vertically(tau_h);
+        draw_log_panels(&top, &title, "t (s)", &panels)?;
+        draw_torques(&mid, tr)?;
+        draw_image_plane(&bottom, sc, tr)?;
+        root.present()?;
+    }
+    save(p, &svg)
+}
+
+/// The condition number of the image Jacobian J_R the controller uses
+/// (measured ξ, estimated depth), at each step with valid features.
+fn condition_numbers(sc: &Scenario, tr: &vservo_runtime::trace::Trace) -> Vec<(f64, f64)> {
+    use vservo_model::FeatureSet;
+    use vservo_model::linalg::singular_values_2;
+    let (arm, al) = (sc.arm(), sc.camera().alpha_lambda());
+    let set = sc.feature_set();
+    tr.t.iter()
+        .zip(&tr.q)
+        .zip(tr.points.iter().zip(&tr.depth))
+        .filter(|(_, (p, z))| p[0].is_finite() && z.is_finite() && **z > 0.0)
+        .map(|((&t, q), (p, &z))| {
+            let q = nalgebra::Vector2::from(*q);
+            let jp = arm.jacobian(&q);
+            let pts = nalgebra::SVector::<f64, 4>::from(*p);
+            let (lo, hi) = match set {
+                FeatureSet::Points => singular_values_2(
+                    &vservo_model::ImageJacobian::<4>::from_points(&pts, al / z, q[0] + q[1], &jp)
+                        .jr,
+                ),
+                FeatureSet::Centroid => singular_values_2(
+                    &vservo_model::ImageJacobian::<2>::from_points(&pts, al / z, q[0] + q[1], &jp)
+                        .jr,
+                ),
+            };
+            (t, if lo > 0.0 { hi / lo } else { f64::INFINITY })
+        })
+        .collect()
+}
+
+fn draw_torques<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    tr: &vservo_runtime::trace::Trace,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (t0, t1) = (
+        tr.t.first().copied().unwrap_or(0.0),
+        tr.t.last().copied().unwrap_or(1.0).max(1e-9),
+    );
+    let finite = tr.tau.iter().flatten().copied().filter(|v| v.is_finite());
+    let (lo, hi) = finite.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("joint torque (N·m)")
+        .draw()?;
+    for j in 0..2 {
+        let color = palette(j);
+        let data: Vec<(f64, f64)> =
+            tr.t.iter()
+                .zip(&tr.tau)
+                .filter(|(_, u)| u[j].is_finite())
+                .map(|(&t, u)| (t, u[j]))
+                .collect();
+        chart
+            .draw_series(LineSeries::new(data, color.stroke_width(2)))?
+            .label(format!("τ{}", j + 1))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
+}
+
+/// The measured image points over the run in the image's pixel frame (u
+/// right, v down), each from a circle (start) to a square (end), and the
+/// desired points as crosses: Corke's `plot_p`.
+fn draw_image_plane<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    sc: &Scenario,
+    tr: &vservo_runtime::trace::Trace,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (cu, cv) = sc.camera().principal_point();
+    let (w, h) = (sc.camera.width as f64, sc.camera.height as f64);
+    let k = sc.camera().k();
+    let d = sc.feature_set().desired(k, sc.target.segment_length / 2.0);
+    let desired: Vec<(f64, f64)> = match sc.feature_set() {
+        vservo_model::FeatureSet::Points => vec![(cu + d[0], cv + d[1]), (cu + d[2], cv + d[3])],
+        vservo_model::FeatureSet::Centroid => vec![(cu + d[0], cv + d[1])],
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "image plane: measured points (○ start, □ end), desired (×)",
+            ("sans-serif", 16),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(64)
+        // v grows downwards, as in the image.
+        .build_cartesian_2d(0.0..w, h..0.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("u (px)")
+        .y_desc("v (px)")
+        .draw()?;
+    for i in 0..2 {
+        let color = palette(i);
+        let path: Vec<(f64, f64)> = tr
+            .points
+            .iter()
+            .filter(|p| p[0].is_finite())
+            .map(|p| (cu + p[2 * i], cv + p[2 * i + 1]))
+            .collect();
+        if let (Some(&s), Some(&e)) = (path.first(), path.last()) {
+            chart
+                .draw_series(LineSeries::new(path, color.stroke_width(2)))?
+                .label(if i == 0 { "point +" } else { "point −" })
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            chart.draw_series(std::iter::once(Circle::new(s, 5, color.stroke_width(2))))?;
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(e.0 - 4.0, e.1 - 4.0), (e.0 + 4.0, e.1 + 4.0)],
+                color.filled(),
+            )))?;
+        }
+    }
+    chart.draw_series(
+        desired
+            .iter()
+            .map(|&p| Cross::new(p, 7, palette(5).stroke_width(2))),
+    )?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    Ok(())
 }

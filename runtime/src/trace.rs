@@ -59,6 +59,11 @@ pub struct Trace {
     pub q: Vec<[f64; 2]>,
     /// Torques (N·m).
     pub tau: Vec<[f64; 2]>,
+    /// Measured image points (x+, y+, x−, y−; px, paper frame; NaN when
+    /// invalid).
+    pub points: Vec<[f64; 4]>,
+    /// Estimated depth |Ẑ| (m).
+    pub depth: Vec<f64>,
 }
 
 impl Trace {
@@ -72,6 +77,8 @@ impl Trace {
             balls: Vec::with_capacity(n),
             q: Vec::with_capacity(n),
             tau: Vec::with_capacity(n),
+            points: Vec::with_capacity(n),
+            depth: Vec::with_capacity(n),
         }
     }
 
@@ -103,5 +110,9 @@ impl Trace {
         self.balls.push([f64::NAN; 2]);
         self.q.push(s.q);
         self.tau.push(torque.tau);
+        let valid = feat.valid != 0;
+        self.points
+            .push(if valid { feat.points } else { [f64::NAN; 4] });
+        self.depth.push(if valid { feat.depth } else { f64::NAN });
     }
 }

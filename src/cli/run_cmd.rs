@@ -33,6 +33,11 @@ pub struct RunArgs {
     /// Run instance name (default: unique per process).
     #[arg(long)]
     pub instance: Option<String>,
+    /// Serve the recording's channels live to Foxglove over its WebSocket
+    /// protocol at HOST:PORT (port 0: any free one; the address taken is
+    /// printed). Decimated for display, and never waited for.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<String>,
     /// Record every Nth camera frame (0: none).
     #[arg(long, default_value_t = 20)]
     pub record_image_every: u64,
@@ -206,6 +211,17 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
             .clone()
             .unwrap_or_else(|| format!("run{}", std::process::id())),
         record: a.record.clone(),
+        live: a
+            .foxglove
+            .as_deref()
+            .map(|s| {
+                s.parse::<std::net::SocketAddr>().map_err(|e| {
+                    BadInput(format!(
+                        "--foxglove: expected HOST:PORT (e.g. 127.0.0.1:8765), got `{s}`: {e}"
+                    ))
+                })
+            })
+            .transpose()?,
         images: record::ImageOptions {
             every: a.record_image_every,
             scale: a.record_image_scale.max(1),

@@ -44,13 +44,30 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         Some(p) => Some(start_recorder(p, &sc, &a)?),
         None => None,
     };
-    let res = match recorder.as_mut() {
-        Some(r) => {
-            let mut tap = |t: inprocess::Tap<'_>| record_step(r, &t);
-            inprocess::run_tapped(&sc, law, a.plot.is_some(), true, Some(&mut tap))
-        }
-        None => inprocess::run(&sc, law, a.plot.is_some(), true),
+    // On a terminal, a bar with the loop's live figures; plain output
+    // otherwise.
+    let bar = std::io::IsTerminal::is_terminal(&std::io::stderr())
+        .then(|| vservo_supervisor::launch::progress_bar(sc.steps()));
+    let res = if recorder.is_some() || bar.is_some() {
+        let mut tap = |t: inprocess::Tap<'_>| {
+            if let Some(r) = recorder.as_mut() {
+                record_step(r, &t);
+            }
+            if let Some(b) = &bar
+                && t.state.step.is_multiple_of(1000)
+            {
+                b.set_position(t.state.step);
+                let psi = t.status.map_or(f64::NAN, |s| s.psi);
+                b.set_message(format!("t = {:.2} s  ‖ψ‖ {psi:.3}", t.state.sim_time));
+            }
+        };
+        inprocess::run_tapped(&sc, law, a.plot.is_some(), true, Some(&mut tap))
+    } else {
+        inprocess::run(&sc, law, a.plot.is_some(), true)
     };
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
     if let Some(r) = recorder {
         r.finish()?;
     }

@@ -358,3 +358,36 @@ fn inspect_refuses_what_is_not_mcap_and_survives_corruption() {
         );
     }
 }
+
+#[test]
+fn a_run_plot_is_svg_or_png_by_its_name_with_the_image_plane_and_torques() {
+    let dir = tmp("plots");
+    let (svg, png) = (dir.join("c.svg"), dir.join("c.png"));
+    for p in [&svg, &png] {
+        let out = vservo()
+            .args([
+                "sim",
+                "--scenario",
+                "certified",
+                "--maneuver-time",
+                "2",
+                "--plot",
+            ])
+            .arg(p)
+            .bounded_output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for panel in ["image plane", "joint torque", "cond(J_R)", "‖ψ‖"] {
+        assert!(text.contains(panel), "no {panel} panel");
+    }
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // 900 px wide, as the SVG.
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 900);
+}

@@ -290,7 +290,11 @@ fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() 
 fn python_with_checkers() -> std::path::PathBuf {
     let venv = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-check-recording");
     let py = venv.join("bin/python");
-    let ready = venv.join(".ready");
+    let ready = venv.join(".ready-2");
+    // One test (or test process) builds it; the others wait for it.
+    std::fs::create_dir_all(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let lock = std::fs::File::create(venv.with_extension("lock")).unwrap();
+    lock.lock().unwrap();
     if !ready.exists() {
         let out = std::process::Command::new("python3")
             .args(["-m", "venv"])
@@ -311,6 +315,7 @@ fn python_with_checkers() -> std::path::PathBuf {
                 "mcap==1.6.0",
                 "foxglove-schemas-protobuf==0.4.0",
                 "protobuf==7.37.0",
+                "websockets==15.0.1",
             ])
             .bounded_output()
             .expect("pip install");
@@ -380,4 +385,96 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
         assert!(v["circles_checked"].as_u64().unwrap() > 300, "{v}");
         assert_eq!(v["span_s"], 4.0, "{v}");
     }
+}
+
+/// Starts a realtime `run` serving its live view on a free port; returns
+/// the child and the view's address, read from its stderr.
+fn start_live(name: &str, extra: &[&str]) -> (std::process::Child, String) {
+    use std::io::{BufRead, BufReader};
+    let mut child = vservo()
+        .args([
+            "run",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "3",
+            "--stall-ms",
+            "2000",
+        ])
+        .args([
+            "--foxglove",
+            "127.0.0.1:0",
+            "--instance",
+            &crate::support::instance(name),
+        ])
+        .args(extra)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let err = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            if let Some(i) = l.find("ws://") {
+                let _ = tx.send(l[i..].trim().to_string());
+            }
+        }
+    });
+    let url = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the run announces its live view");
+    (child, url)
+}
+
+#[test]
+fn the_live_view_serves_every_channel_and_a_stalled_viewer_holds_nothing_up() {
+    let py = python_with_checkers();
+    let client = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/foxglove-client.py");
+    let need = [
+        "/vservo/plant/state",
+        "/vservo/plant/truth",
+        "/vservo/vision/features",
+        "/vservo/controller/torque",
+        "/vservo/supervisor/status",
+        "/vservo/hello",
+        "/vservo/camera/image",
+        "/vservo/camera/annotations",
+        "/tf",
+        "/vservo/scene",
+        "/vservo/plot",
+    ]
+    .join(",");
+    // No file: the live view alone.
+    let (mut child, url) = start_live("live", &[]);
+    let out = std::process::Command::new(&py)
+        .args([client, &url, "--seconds", "20", "--need", &need])
+        .bounded_output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(text.trim()).unwrap();
+    for t in need.split(',') {
+        assert!(v["counts"][t].as_u64().unwrap() > 0, "{t}: {v}");
+    }
+    assert_eq!(crate::support::wait_bounded(&mut child).code(), Some(0));
+    // A viewer that subscribes and then stops reading: the run still
+    // completes, and its recording keeps every frame.
+    let dir = scratch("live-stalled");
+    let rec = dir.join("stalled.mcap");
+    let (mut child, url) = start_live("live-stalled", &["--record", rec.to_str().unwrap()]);
+    let mut stalled = std::process::Command::new(&py)
+        .args([client, &url, "--seconds", "30", "--stall"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    assert_eq!(crate::support::wait_bounded(&mut child).code(), Some(0));
+    let _ = stalled.kill();
+    let _ = stalled.wait();
+    let msgs = messages(&rec);
+    assert!(msgs.iter().filter(|m| m.0 == "/vservo/plant/state").count() > 4000);
 }

@@ -73,6 +73,8 @@ pub struct Follower<'a> {
     /// What stages that died had published, by role index, up to their
     /// last heartbeat.
     pub published_gone: [[u64; 4]; 3],
+    /// On a terminal: the loop's progress with its live figures.
+    bar: Option<indicatif::ProgressBar>,
     /// Widenings of the envelope, and its loss, sent to the log so far.
     widenings_told: usize,
     lost_told: bool,
@@ -118,8 +120,17 @@ impl<'a> Follower<'a> {
             supervisor_rss: Default::default(),
             watchdog: None,
             published_gone: [[0; 4]; 3],
+            bar: std::io::IsTerminal::is_terminal(&std::io::stderr())
+                .then(|| progress_bar(sc.steps())),
             widenings_told: 0,
             lost_told: false,
+        }
+    }
+
+    /// Takes the progress bar off the terminal.
+    pub fn finish_bar(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
         }
     }
 
@@ -287,7 +298,22 @@ impl<'a> Follower<'a> {
                 }
                 self.resume_pending = None;
             }
-            if let Some(every) = self.progress_steps
+            if let Some(bar) = &self.bar
+                && next.is_multiple_of(50)
+            {
+                bar.set_position(next);
+                let st = &verdict.status;
+                let err = if st.psi.is_finite() {
+                    format!("‖ψ‖ {:.3}", st.psi)
+                } else {
+                    format!("‖ξd − ξ‖ {:.3} px", st.feature_error)
+                };
+                bar.set_message(format!(
+                    "t = {t:.2} s  {err}  late torques {}",
+                    self.incomplete_steps
+                ));
+            } else if let Some(every) = self.progress_steps
+                && self.bar.is_none()
                 && next > 0
                 && next.is_multiple_of(every)
             {
@@ -580,6 +606,17 @@ impl<'a> Follower<'a> {
             interrupted: false,
         }))
     }
+}
+
+/// The bar a run shows on a terminal: steps done, and the loop's live
+/// figures as its message.
+pub fn progress_bar(steps: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(steps + 1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} step {pos}/{len} {elapsed} {msg}")
+            .expect("valid template"),
+    );
+    bar
 }
 
 /// Records a supervisor event and sends it to the operator's log as a

@@ -13,6 +13,7 @@ mod ports;
 mod stages;
 mod watchdog;
 
+pub use follow::progress_bar;
 pub use instance::InstanceInUse;
 pub use latency::percentiles_us;
 pub use options::{RunOptions, cpu_of, default_spin_us, take_fifo};
@@ -87,7 +88,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let ports = Ports::open(
         &node,
         &ServiceNames::new(&opts.instance),
-        opts.record.is_some() && opts.images.every > 0,
+        opts.records() && opts.images.every > 0,
     )?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
@@ -125,6 +126,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     f.watchdog = watchdog;
     let ending = f.follow(&ports, &mut stages, &mut cmd, &mut recorder)?;
     let wall = t_start.elapsed().as_secs_f64();
+    f.finish_bar();
     // Stopped before the stages are: a slow exit is not a starvation.
     f.watchdog = None;
     stages::shutdown(&mut stages, &mut cmd, &mut recorder);
@@ -196,9 +198,10 @@ fn start_stages(
 }
 
 fn start_recorder(sc: &Scenario, opts: &RunOptions) -> Result<Option<Recorder>> {
-    let Some(p) = &opts.record else {
+    if !opts.records() {
         return Ok(None);
-    };
+    }
+    let p = opts.record.clone().unwrap_or_default();
     let mut meta = BTreeMap::new();
     meta.insert("scenario".into(), sc.name.clone());
     meta.insert("mode".into(), opts.mode.name().into());
@@ -213,8 +216,9 @@ fn start_recorder(sc: &Scenario, opts: &RunOptions) -> Result<Option<Recorder>> 
     if opts.pin {
         ctx.writer_cpu = Some(cpu_of(ROLE_PLANT));
     }
+    ctx.live = opts.live;
     Ok(Some(Recorder::start_with(
-        p,
+        &p,
         opts.images,
         meta,
         Some(ctx),

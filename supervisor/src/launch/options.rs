@@ -20,6 +20,8 @@ pub struct RunOptions {
     pub instance: String,
     /// MCAP output.
     pub record: Option<PathBuf>,
+    /// Serve the recording's channels live (Foxglove WebSocket) here.
+    pub live: Option<std::net::SocketAddr>,
     /// Image recording.
     pub images: ImageOptions,
     /// How long a stage may take to report ready.
@@ -91,4 +93,11 @@ pub fn cpu_of(role: u32) -> usize {
         .map_or(2, |last| last + 1)
         .max(2);
     if role == ROLE_PLANT { n - 1 } else { n - 2 }
+}
+
+impl RunOptions {
+    /// Whether the supervisor runs a recorder: a file, a live view or both.
+    pub fn records(&self) -> bool {
+        self.record.is_some() || self.live.is_some()
+    }
 }

@@ -144,7 +144,7 @@ pub fn spawn_with(
         cmd.args(["--rt-priority", &(opts.rt_priority + above).to_string()]);
     }
     cmd.args(["--spin-us", &opts.spin_us.to_string()]);
-    if role == ROLE_PLANT && opts.record.is_some() && opts.images.every > 0 {
+    if role == ROLE_PLANT && opts.records() && opts.images.every > 0 {
         cmd.args(["--record-every", &opts.images.every.to_string()]);
     }
     cmd.args(&opts.stage_args[role_index(role)]);

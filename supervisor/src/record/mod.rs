@@ -428,8 +428,10 @@ impl Recorder {
     }
 
     /// [`Recorder::start`] with the Foxglove channels of `ctx` (and its
-    /// clock); `lossless`: a full queue waits for the writer (lockstep and
-    /// `sim`, whose pace the writer may set) instead of losing the record.
+    /// clock, and its live view); `lossless`: a full queue waits for the
+    /// writer (lockstep and `sim`, whose pace the writer may set) instead
+    /// of losing the record. An empty `path` writes no file (a live view
+    /// alone).
     pub fn start_with(
         path: &Path,
         images: ImageOptions,
@@ -437,8 +439,14 @@ impl Recorder {
         ctx: Option<RecordContext>,
         lossless: bool,
     ) -> Result<Self> {
-        let file =
-            File::create(path).with_context(|| format!("creating recording {}", path.display()))?;
+        let file = if path.as_os_str().is_empty() {
+            None
+        } else {
+            Some(
+                File::create(path)
+                    .with_context(|| format!("creating recording {}", path.display()))?,
+            )
+        };
         let (tx, rx) = sync_channel::<Vec<Record>>(BATCHES);
         let (batches_tx, batches_rx) = sync_channel::<Vec<Record>>(BATCHES + 2);
         for _ in 0..BATCHES {

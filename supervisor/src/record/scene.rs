@@ -45,6 +45,9 @@ pub struct RecordContext {
     /// controller and the supervisor share; in realtime the plant's
     /// SCHED_FIFO keeps the writer from delaying a tick.
     pub writer_cpu: Option<usize>,
+    /// Serve the channels live over the Foxglove WebSocket protocol here
+    /// (port 0: any free port; the address taken is printed).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl RecordContext {
@@ -72,6 +75,7 @@ impl RecordContext {
             track_window: sc.vision.track_window as f64,
             pose_every: if image_every > 0 { image_every } else { 20 },
             writer_cpu: None,
+            live: None,
         }
     }
 

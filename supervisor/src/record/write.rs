@@ -204,17 +204,136 @@ struct Derived {
     misses: u64,
 }
 
+/// Where the MCAP writer writes: the file, or nothing (a live view
+/// without a recording).
+pub(super) trait Sink: std::io::Write + std::io::Seek + Send {}
+impl<T: std::io::Write + std::io::Seek + Send> Sink for T {}
+
+/// A sink that keeps nothing but its position.
+pub(super) struct Discard(u64);
+
+impl Discard {
+    pub(super) fn new() -> Self {
+        Discard(0)
+    }
+}
+
+impl std::io::Write for Discard {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0 += b.len() as u64;
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Discard {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0 = match to {
+            std::io::SeekFrom::Start(n) => n,
+            std::io::SeekFrom::Current(d) => self.0.saturating_add_signed(d),
+            std::io::SeekFrom::End(d) => self.0.saturating_add_signed(d),
+        };
+        Ok(self.0)
+    }
+}
+
+/// Steps between the per-step samples shown live (a display does not need
+/// a thousand a second).
+const LIVE_EVERY: u64 = 10;
+
+/// The live view: a Foxglove WebSocket server with the recording's
+/// channels. Logging to it never blocks: the server keeps a bounded queue
+/// per client and drops what a slow client cannot take.
+struct Live {
+    server: foxglove::WebSocketServerHandle,
+    channels: BTreeMap<String, std::sync::Arc<foxglove::RawChannel>>,
+    /// Holds the channels open.
+    _ctx: std::sync::Arc<foxglove::Context>,
+}
+
+impl Live {
+    fn start(addr: std::net::SocketAddr) -> Result<Self> {
+        let ctx = foxglove::Context::new();
+        let server = foxglove::WebSocketServer::new()
+            .name("vservo")
+            .context(&ctx)
+            .bind(addr.ip().to_string(), addr.port())
+            .start_blocking()
+            .map_err(|e| anyhow::anyhow!("the Foxglove live view on {addr}: {e}"))?;
+        eprintln!(
+            "vservo: Foxglove live view on ws://{}:{}",
+            addr.ip(),
+            server.port()
+        );
+        let mut channels = BTreeMap::new();
+        for (key, name, data) in schemas() {
+            let topic = TOPICS.iter().find(|(k, _)| *k == key).expect("topic").1;
+            let ch = foxglove::ChannelBuilder::new(topic)
+                .context(&ctx)
+                .message_encoding("json")
+                .schema(foxglove::Schema::new(name, "jsonschema", data))
+                .build_raw()
+                .map_err(|e| anyhow::anyhow!("live channel {topic}: {e}"))?;
+            channels.insert(key.to_string(), ch);
+        }
+        let proto = [
+            (
+                FOXGLOVE_TOPICS[0],
+                foxglove::messages::ImageAnnotations::get_schema(),
+            ),
+            (
+                FOXGLOVE_TOPICS[1],
+                foxglove::messages::FrameTransforms::get_schema(),
+            ),
+            (
+                FOXGLOVE_TOPICS[2],
+                foxglove::messages::SceneUpdate::get_schema(),
+            ),
+        ];
+        for ((key, topic), schema) in proto {
+            let ch = foxglove::ChannelBuilder::new(topic)
+                .context(&ctx)
+                .message_encoding("protobuf")
+                .schema(schema)
+                .build_raw()
+                .map_err(|e| anyhow::anyhow!("live channel {topic}: {e}"))?;
+            channels.insert(key.to_string(), ch);
+        }
+        Ok(Self {
+            server,
+            channels,
+            _ctx: ctx,
+        })
+    }
+}
+
 /// Where the writer puts a message.
 struct Out<'a> {
-    w: mcap::Writer<BufWriter<File>>,
+    w: mcap::Writer<Box<dyn Sink>>,
     ids: BTreeMap<&'a str, u16>,
     seq: u32,
     counts: BTreeMap<String, u64>,
     buf: Vec<u8>,
+    live: Option<Live>,
+    /// The record being written is one the live view shows.
+    show: bool,
 }
 
 impl Out<'_> {
     fn put(&mut self, key: &str, log_time: u64, publish_time: u64, data: &[u8]) -> Result<()> {
+        if let Some(l) = &self.live
+            && (self.show || FOXGLOVE_TOPICS.iter().any(|(k, _)| *k == key) || key == "image")
+            && let Some(ch) = l.channels.get(key)
+        {
+            ch.log_with_meta(
+                data,
+                foxglove::PartialMetadata {
+                    log_time: Some(log_time),
+                },
+            );
+        }
         self.seq = self.seq.wrapping_add(1);
         self.w.write_to_known_channel(
             &mcap::records::MessageHeader {
@@ -246,7 +365,7 @@ impl Out<'_> {
     }
 }
 
-fn add_proto<M: Encode>(w: &mut mcap::Writer<BufWriter<File>>, topic: &str) -> Result<u16> {
+fn add_proto<M: Encode>(w: &mut mcap::Writer<Box<dyn Sink>>, topic: &str) -> Result<u16> {
     let s = M::get_schema().expect("foxglove messages have schemas");
     let sid = w.add_schema(&s.name, &s.encoding, &s.data)?;
     Ok(w.add_channel(sid, topic, &M::get_message_encoding(), &BTreeMap::new())?)
@@ -260,7 +379,7 @@ pub(super) const FOXGLOVE_TOPICS: &[(&str, &str)] = &[
 ];
 
 pub(super) fn write_loop(
-    file: File,
+    file: Option<File>,
     rx: Receiver<Vec<Record>>,
     batches: SyncSender<Vec<Record>>,
     pool: SyncSender<Vec<u8>>,
@@ -274,7 +393,11 @@ pub(super) fn write_loop(
     let opts = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Lz4))
         .profile("vservo");
-    let mut w = opts.create(BufWriter::new(file))?;
+    let sink: Box<dyn Sink> = match file {
+        Some(f) => Box::new(BufWriter::new(f)),
+        None => Box::new(Discard::new()),
+    };
+    let mut w = opts.create(sink)?;
     let mut ids = BTreeMap::new();
     for (key, name, data) in schemas() {
         let sid = w.add_schema(name, "jsonschema", &data)?;
@@ -316,6 +439,10 @@ pub(super) fn write_loop(
         misses: 0,
     });
     let off = time_offset_ns();
+    let live = match derived.as_ref().and_then(|d| d.ctx.live) {
+        Some(addr) => Some(Live::start(addr)?),
+        None => None,
+    };
     let mut wr = Writer {
         sim_clock: derived.as_ref().is_some_and(|d| d.ctx.sim_clock),
         dt_ns: derived.as_ref().map_or(1e6, |d| d.ctx.dt * 1e9),
@@ -326,6 +453,8 @@ pub(super) fn write_loop(
             seq: 0,
             counts: BTreeMap::new(),
             buf: Vec::with_capacity(4096),
+            live,
+            show: false,
         },
         small: Vec::with_capacity(640 * 480),
         pool,
@@ -342,6 +471,9 @@ pub(super) fn write_loop(
         let _ = batches.try_send(batch);
     }
     wr.out.w.finish()?;
+    if let Some(l) = wr.out.live.take() {
+        let _ = l.server.stop();
+    }
     Ok(wr.out.counts)
 }
 
@@ -380,6 +512,7 @@ impl Writer<'_> {
         if let Some(k) = step {
             self.newest_step = self.newest_step.max(k);
         }
+        self.out.show = step.is_none_or(|k| k.is_multiple_of(LIVE_EVERY));
         // In lockstep the log time is the experiment's: every record of step
         // k at start + k·dt (those without a step at the newest step seen),
         // the wall clock in the publish time. In realtime both are the wall
