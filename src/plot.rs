@@ -157,12 +157,7 @@ where
                 chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        legend(&mut chart)?;
     }
     Ok(())
 }
@@ -330,12 +325,7 @@ where
                 PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -400,6 +390,17 @@ where
             .iter()
             .map(|&p| Cross::new(p, 7, palette(5).stroke_width(2))),
     )?;
+    legend(&mut chart)?;
+    Ok(())
+}
+
+/// The legend every panel has, in its upper right corner.
+fn legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> Result<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate,
+{
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
