@@ -1,5 +1,7 @@
 //! `vservo sweep`: the paper's Fig. 2 — max tip error against maneuver time T,
-//! one line per law — run in parallel on all cores.
+//! one line per law — run in parallel on all cores; with `--vary`, over any
+//! scenario keys as well (the grid is the product), in shards that
+//! `--merge` joins, so a large grid runs on a batch engine.
 
 use std::path::Path;
 use std::sync::Mutex;
@@ -32,14 +34,140 @@ pub struct Row {
     pub saturations: u64,
     /// Where Π̇, Π̈ came from.
     pub target_motion: &'static str,
+    /// Its place in the whole grid.
+    pub index: usize,
+    /// The varied keys and the values of this point.
+    pub vary: Vec<(String, Value)>,
+}
+
+/// A key of the scenario and the values it takes (`--vary KEY=V1,V2,…`).
+#[derive(Debug, Clone)]
+pub struct Vary {
+    /// Dotted path, e.g. `camera.noise_sigma`.
+    pub key: String,
+    /// TOML values.
+    pub values: Vec<toml::Value>,
+}
+
+impl Vary {
+    /// Parses `KEY=V1,V2,…`; a value is read as TOML (a number, a string in
+    /// quotes, an array in brackets whose commas do not split), a bare word
+    /// as a string.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (key, vals) = s
+            .split_once('=')
+            .ok_or_else(|| format!("--vary `{s}`: expected KEY=V1,V2,…"))?;
+        let key = key.trim();
+        if key.is_empty() || !key.split('.').all(|p| !p.is_empty()) {
+            return Err(format!(
+                "--vary `{s}`: expected a dotted scenario key before ="
+            ));
+        }
+        let mut values = Vec::new();
+        let (mut depth, mut cur) = (0i32, String::new());
+        for c in vals.chars().chain(std::iter::once(',')) {
+            match c {
+                '[' => depth += 1,
+                ']' => depth -= 1,
+                _ => {}
+            }
+            if c == ',' && depth == 0 {
+                let v = cur.trim();
+                if v.is_empty() {
+                    return Err(format!("--vary {key}: an empty value"));
+                }
+                let parsed = toml::from_str::<toml::Table>(&format!("v = {v}"))
+                    .ok()
+                    .and_then(|mut t| t.remove("v"))
+                    .unwrap_or_else(|| toml::Value::String(v.to_string()));
+                values.push(parsed);
+                cur.clear();
+            } else {
+                cur.push(c);
+            }
+        }
+        Ok(Self {
+            key: key.to_string(),
+            values,
+        })
+    }
+}
+
+/// The scenario with `key` set to `value`, validated as a scenario file is.
+fn with_value(sc: &Scenario, key: &str, value: &toml::Value) -> Result<Scenario> {
+    let mut table: toml::Table = toml::from_str(&sc.to_toml())?;
+    let parts: Vec<&str> = key.split('.').collect();
+    let (last, path) = parts.split_last().expect("a non-empty key");
+    let mut t = &mut table;
+    for p in path {
+        t = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .ok_or_else(|| anyhow::anyhow!("--vary {key}: `{p}` is not a section"))?;
+    }
+    t.insert(last.to_string(), value.clone());
+    Scenario::parse(&toml::to_string(&table)?, &format!("--vary {key}={value}"))
+        .map_err(|e| crate::cli::BadInput(e.to_string()).into())
+}
+
+/// One point of the grid, before it runs.
+#[derive(Debug, Clone)]
+pub struct Point {
+    /// Its place in the whole grid.
+    pub index: usize,
+    /// Law.
+    pub law: Law,
+    /// Maneuver time T (s).
+    pub maneuver_time: f64,
+    /// The scenario with the varied keys set.
+    pub scenario: std::sync::Arc<Scenario>,
+    /// The varied keys and their values here.
+    pub vary: Vec<(String, Value)>,
+}
+
+/// The whole grid: every combination of the varied values, then laws, then
+/// times, in that order (its index is the row's `index`). Every varied
+/// scenario is validated before anything runs.
+pub fn grid(sc: &Scenario, laws: &[Law], times: &[f64], vary: &[Vary]) -> Result<Vec<Point>> {
+    let mut combos: Vec<(Scenario, Vec<(String, Value)>)> = vec![(sc.clone(), Vec::new())];
+    for v in vary {
+        let mut next = Vec::new();
+        for (base, labels) in &combos {
+            for value in &v.values {
+                let s = with_value(base, &v.key, value)?;
+                let mut l = labels.clone();
+                l.push((v.key.clone(), serde_json::to_value(value)?));
+                next.push((s, l));
+            }
+        }
+        combos = next;
+    }
+    let mut points = Vec::new();
+    for (s, labels) in combos {
+        let s = std::sync::Arc::new(s);
+        for &law in laws {
+            for &t in times {
+                points.push(Point {
+                    index: points.len(),
+                    law,
+                    maneuver_time: t,
+                    scenario: s.clone(),
+                    vary: labels.clone(),
+                });
+            }
+        }
+    }
+    Ok(points)
 }
 
 /// Runs every (law, T) pair, `jobs` at a time (default: all cores).
 pub fn run(sc: &Scenario, laws: &[Law], times: &[f64], jobs: Option<usize>) -> Result<Vec<Row>> {
-    let grid: Vec<(Law, f64)> = laws
-        .iter()
-        .flat_map(|&l| times.iter().map(move |&t| (l, t)))
-        .collect();
+    run_points(&grid(sc, laws, times, &[])?, jobs)
+}
+
+/// Runs the given points of a grid, `jobs` at a time (default: all cores).
+pub fn run_points(grid: &[Point], jobs: Option<usize>) -> Result<Vec<Row>> {
     let jobs = jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .clamp(1, grid.len().max(1));
@@ -55,8 +183,9 @@ pub fn run(sc: &Scenario, laws: &[Law], times: &[f64], jobs: Option<usize>) -> R
             s.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(law, t)) = grid.get(i) else { break };
-                    let mut sc = sc.clone();
+                    let Some(p) = grid.get(i) else { break };
+                    let (law, t) = (p.law, p.maneuver_time);
+                    let mut sc = (*p.scenario).clone();
                     sc.master.maneuver_time = t;
                     let r = sim::run(&sc, Some(law), false, false);
                     let m = &r.metrics;
@@ -69,6 +198,8 @@ pub fn run(sc: &Scenario, laws: &[Law], times: &[f64], jobs: Option<usize>) -> R
                         feature_max: m.feature.max,
                         saturations: m.saturations,
                         target_motion: r.controller.target_motion,
+                        index: p.index,
+                        vary: p.vary.clone(),
                     };
                     rows.lock().expect("no worker panicked").push((i, row));
                     bar.inc(1);
@@ -82,22 +213,34 @@ pub fn run(sc: &Scenario, laws: &[Law], times: &[f64], jobs: Option<usize>) -> R
     Ok(rows.into_iter().map(|(_, r)| r).collect())
 }
 
-/// The rows as a text table.
+/// The rows as a text table, the varied keys' values last.
 pub fn table(rows: &[Row]) -> String {
+    let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
+        r.vary.iter().map(|(k, _)| k.as_str()).collect()
+    });
     let mut s = format!(
-        "{:<11} {:>7} {:>14} {:>14} {:>18} {:>12} {:>6}\n",
-        "law", "T (s)", "tip max (mm)", "tip rms (mm)", "tip steady (mm)", "feat max px", "sat"
+        "{:<11} {:>7} {:>14} {:>14} {:>18} {:>12} {:>6} {}\n",
+        "law",
+        "T (s)",
+        "tip max (mm)",
+        "tip rms (mm)",
+        "tip steady (mm)",
+        "feat max px",
+        "sat",
+        keys.join(" ")
     );
     for r in rows {
+        let vals: Vec<String> = r.vary.iter().map(|(_, v)| v.to_string()).collect();
         s += &format!(
-            "{:<11} {:>7} {:>14.5} {:>14.5} {:>18.5} {:>12.4} {:>6}\n",
+            "{:<11} {:>7} {:>14.5} {:>14.5} {:>18.5} {:>12.4} {:>6} {}\n",
             r.law.name(),
             r.maneuver_time,
             r.tip_max * 1e3,
             r.tip_rms * 1e3,
             r.tip_steady_max * 1e3,
             r.feature_max,
-            r.saturations
+            r.saturations,
+            vals.join(" ")
         );
     }
     s
@@ -105,10 +248,27 @@ pub fn table(rows: &[Row]) -> String {
 
 /// The rows as JSON (`{"rows": [...]}`).
 pub fn to_json(sc: &Scenario, rows: &[Row]) -> Value {
-    json!({
+    let mut v = json!({
         "scenario": sc.name,
         "feature_set": sc.feature_set().name(),
-        "rows": rows.iter().map(|r| json!({
+        "rows": rows.iter().map(|r| {
+            let mut row = row_json(sc, r);
+            for (k, val) in &r.vary {
+                row[k.as_str()] = val.clone();
+            }
+            row["index"] = json!(r.index);
+            row
+        }).collect::<Vec<_>>(),
+    });
+    let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
+        r.vary.iter().map(|(k, _)| k.as_str()).collect()
+    });
+    v["vary"] = json!(keys);
+    v
+}
+
+fn row_json(sc: &Scenario, r: &Row) -> Value {
+    json!({
             "law": r.law.name(),
             "feature_set": sc.feature_set().name(),
             "maneuver_time_s": r.maneuver_time,
@@ -118,8 +278,57 @@ pub fn to_json(sc: &Scenario, rows: &[Row]) -> Value {
             "feature_error_max_px": r.feature_max,
             "saturations": r.saturations,
             "target_motion": r.target_motion,
-        })).collect::<Vec<_>>(),
     })
+}
+
+/// Joins the JSON of a grid's shards (`sweep --shard K/N --json`) into the
+/// JSON of the whole grid, rows in grid order; refuses shards of different
+/// grids, a row twice, or a missing one, naming it.
+pub fn merge(parts: &[(String, Value)]) -> Result<Value, String> {
+    let first = &parts.first().ok_or("--merge: no files")?.1;
+    let size = first["grid_size"]
+        .as_u64()
+        .ok_or("--merge: the file has no grid_size (not a `sweep --shard` output)")?;
+    let mut rows: Vec<Option<Value>> = vec![None; size as usize];
+    for (name, v) in parts {
+        for k in [
+            "scenario",
+            "feature_set",
+            "grid_size",
+            "vary",
+            "laws",
+            "times",
+        ] {
+            if v[k] != first[k] {
+                return Err(format!(
+                    "--merge: {name} is a shard of another grid ({k} differs)"
+                ));
+            }
+        }
+        for r in v["rows"]
+            .as_array()
+            .ok_or(format!("--merge: {name} has no rows"))?
+        {
+            let i = r["index"]
+                .as_u64()
+                .ok_or(format!("--merge: {name}: a row without index"))?
+                as usize;
+            let slot = rows.get_mut(i).ok_or(format!(
+                "--merge: {name}: row {i} is outside the grid of {size}"
+            ))?;
+            if slot.is_some() {
+                return Err(format!("--merge: row {i} is in two shards"));
+            }
+            *slot = Some(r.clone());
+        }
+    }
+    if let Some(i) = rows.iter().position(Option::is_none) {
+        return Err(format!("--merge: row {i} of {size} is in no shard"));
+    }
+    let mut out = first.clone();
+    out["rows"] = Value::Array(rows.into_iter().flatten().collect());
+    out["shard"] = Value::Null;
+    Ok(out)
 }
 
 /// Fig. 2: max tip error (log) against T, a line per law.

@@ -130,6 +130,71 @@ pub struct SweepArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Also vary a scenario key: KEY=V1,V2,… (repeatable; the grid is the
+    /// product, and each row carries the keys varied).
+    #[arg(long, value_name = "KEY=V1,V2,…")]
+    pub vary: Vec<String>,
+    /// Run only shard K of N (0 ≤ K < N): the rows whose grid index is K
+    /// modulo N, for a batch engine's array job; `--merge` joins the shards.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Join the JSON of shards (`--shard … --json`) instead of running;
+    /// writes the whole grid's JSON to --json and prints its table.
+    #[arg(long, value_name = "FILE", num_args = 1..)]
+    pub merge: Vec<PathBuf>,
+}
+
+/// `--shard K/N`.
+fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {
+    let bad = || BadInput(format!("--shard: expected K/N with 0 ≤ K < N, got `{s}`"));
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || k >= n {
+        return Err(bad().into());
+    }
+    Ok((k, n))
+}
+
+/// `vservo sweep --merge`.
+fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
+    let mut parts = Vec::new();
+    for f in &a.merge {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| BadInput(format!("--merge: {}: {e}", f.display())))?;
+        let v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| BadInput(format!("--merge: {}: not JSON: {e}", f.display())))?;
+        parts.push((f.display().to_string(), v));
+    }
+    let v = grid::merge(&parts).map_err(BadInput)?;
+    let keys: Vec<String> = v["vary"].as_array().map_or(Vec::new(), |k| {
+        k.iter()
+            .filter_map(|x| x.as_str().map(String::from))
+            .collect()
+    });
+    println!(
+        "{:<11} {:>7} {:>14} {}",
+        "law",
+        "T (s)",
+        "tip max (mm)",
+        keys.join(" ")
+    );
+    for r in v["rows"].as_array().into_iter().flatten() {
+        let vals: Vec<String> = keys.iter().map(|k| r[k.as_str()].to_string()).collect();
+        println!(
+            "{:<11} {:>7} {:>14.5} {}",
+            r["law"].as_str().unwrap_or("?"),
+            r["maneuver_time_s"],
+            r["tip_error_max_mm"].as_f64().unwrap_or(f64::NAN),
+            vals.join(" ")
+        );
+    }
+    if let Some(p) = &a.json {
+        write_json(p, &v)?;
+    }
+    Ok(EXIT_OK)
 }
 
 /// `vservo bench`.
@@ -243,6 +308,9 @@ pub fn inspect(a: InspectArgs) -> Result<i32, Failure> {
 
 /// `vservo sweep`.
 pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
+    if !a.merge.is_empty() {
+        return sweep_merge(&a);
+    }
     let sc = load_scenario(&a.scenario, None)?;
     let laws = a
         .laws
@@ -254,10 +322,28 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
             return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());
         }
     }
-    let rows = grid::run(&sc, &laws, &a.times, a.jobs)?;
+    let vary = a
+        .vary
+        .iter()
+        .map(|v| grid::Vary::parse(v).map_err(BadInput))
+        .collect::<Result<Vec<_>, _>>()?;
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let points = grid::grid(&sc, &laws, &a.times, &vary)?;
+    let size = points.len();
+    let mine: Vec<grid::Point> = match shard {
+        Some((k, n)) => points.into_iter().filter(|p| p.index % n == k).collect(),
+        None => points,
+    };
+    let rows = grid::run_points(&mine, a.jobs)?;
     print!("{}", grid::table(&rows));
     if let Some(p) = &a.json {
-        write_json(p, &grid::to_json(&sc, &rows))?;
+        let mut v = grid::to_json(&sc, &rows);
+        v["vary"] = json!(vary.iter().map(|v| v.key.as_str()).collect::<Vec<_>>());
+        v["grid_size"] = json!(size);
+        v["shard"] = json!(shard.map(|(k, n)| format!("{k}/{n}")));
+        v["laws"] = json!(laws.iter().map(|l| l.name()).collect::<Vec<_>>());
+        v["times"] = json!(a.times);
+        write_json(p, &v)?;
     }
     if let Some(p) = &a.plot {
         grid::plot(p, &sc, &rows)?;

@@ -391,3 +391,81 @@ fn a_run_plot_is_svg_or_png_by_its_name_with_the_image_plane_and_torques() {
     // 900 px wide, as the SVG.
     assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 900);
 }
+
+#[test]
+fn a_varied_grid_sharded_in_three_and_merged_equals_the_whole_grid_row_for_row() {
+    let dir = tmp("shards");
+    let grid = [
+        "sweep",
+        "--laws",
+        "simplified,full",
+        "--times",
+        "3",
+        "--vary",
+        "camera.noise_sigma=0,1",
+        "--vary",
+        "camera.dot_radius=3,4",
+        "--json",
+    ];
+    let run = |args: &[&str], json: &std::path::Path| {
+        let out = vservo().args(args).arg(json).bounded_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let whole = dir.join("whole.json");
+    run(&grid, &whole);
+    let mut shards = Vec::new();
+    for k in 0..3 {
+        let f = dir.join(format!("shard{k}.json"));
+        let shard = format!("{k}/3");
+        let mut args = grid.to_vec();
+        args.pop();
+        args.extend(["--shard", &shard, "--json"]);
+        run(&args, &f);
+        shards.push(f);
+    }
+    let merged = dir.join("merged.json");
+    let out = vservo()
+        .args(["sweep", "--merge"])
+        .args(&shards)
+        .arg("--json")
+        .arg(&merged)
+        .bounded_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (w, m) = (read(&whole), read(&merged));
+    assert_eq!(w["rows"].as_array().unwrap().len(), 8);
+    assert_eq!(w["rows"], m["rows"]);
+    // Each row carries the keys varied.
+    assert_eq!(w["rows"][7]["camera.noise_sigma"], 1.0);
+    assert_eq!(w["rows"][7]["camera.dot_radius"], 4.0);
+    // A missing shard is refused, naming the first row it lacks.
+    let out = vservo()
+        .args(["sweep", "--merge"])
+        .args(&shards[..2])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is in no shard"));
+    // A varied value the scenario cannot take is bad input, before any run.
+    let out = vservo()
+        .args(["sweep", "--vary", "camera.noise_sigma=-1"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
