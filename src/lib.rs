@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod doctor;
 pub mod plot;
 mod summary;
 pub mod sweep;

@@ -23,7 +23,8 @@ use certify::CertifyArgs;
 
 use sim::SimArgs;
 use tools::{
-    BenchArgs, BenchEchoArgs, BenchLoadArgs, InspectArgs, NodesArgs, ReplayArgs, SweepArgs,
+    BenchArgs, BenchEchoArgs, BenchLoadArgs, DoctorArgs, InspectArgs, NodesArgs, ReplayArgs,
+    SweepArgs,
 };
 
 #[derive(Parser)]
@@ -59,6 +60,8 @@ enum Command {
     Inspect(InspectArgs),
     /// Run the whole loop in one process, the stage cores called in order each step.
     Sim(SimArgs),
+    /// What this host gives a 1 kHz loop: kernel, clocks, limits, CPUs, and the FIFO timer's lateness.
+    Doctor(DoctorArgs),
     /// Feed a recording's states and features to a fresh controller and monitor; `--verify` checks every torque and status bit for bit.
     Replay(ReplayArgs),
     /// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
@@ -121,6 +124,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Certify(a) => certify::run(a),
         Command::Bench(a) => tools::bench(a),
         Command::Replay(a) => tools::replay(a),
+        Command::Doctor(a) => tools::doctor(a),
         Command::BenchLoad(a) => tools::bench_load(a),
         Command::BenchEcho(a) => tools::bench_echo(a),
         Command::Nodes(a) => tools::nodes(a),

@@ -89,6 +89,38 @@ pub struct InspectArgs {
     pub file: PathBuf,
 }
 
+/// What this host gives a 1 kHz loop.
+#[derive(clap::Args)]
+pub struct DoctorArgs {
+    /// Write the findings as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Seconds of FIFO timer measurement on each CPU.
+    #[arg(long, default_value_t = 2.0)]
+    pub seconds: f64,
+}
+
+/// `vservo doctor`: exit 0 when nothing blocks a 1 kHz loop, 1 otherwise.
+pub fn doctor(a: DoctorArgs) -> Result<i32, Failure> {
+    if !(a.seconds.is_finite() && (0.01..=600.0).contains(&a.seconds)) {
+        return Err(BadInput(format!(
+            "--seconds: expected 0.01 to 600 s, got {}",
+            a.seconds
+        ))
+        .into());
+    }
+    let (v, table) = crate::doctor::run(a.seconds);
+    print!("{table}");
+    if let Some(p) = &a.json {
+        write_json(p, &v)?;
+    }
+    Ok(if v["fit"] == true {
+        EXIT_OK
+    } else {
+        EXIT_FAILURE
+    })
+}
+
 /// Replay a recording through a fresh controller and monitor.
 #[derive(clap::Args)]
 pub struct ReplayArgs {

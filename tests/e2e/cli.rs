@@ -469,3 +469,58 @@ fn a_varied_grid_sharded_in_three_and_merged_equals_the_whole_grid_row_for_row()
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn doctor_reports_each_check_and_names_this_kernels_preemption_model() {
+    let dir = tmp("doctor");
+    let json = dir.join("d.json");
+    let out = vservo()
+        .args(["doctor", "--seconds", "0.05", "--json"])
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let fit = v["fit"].as_bool().unwrap();
+    assert_eq!(out.status.code(), Some(if fit { 0 } else { 1 }));
+    let checks = v["checks"].as_array().unwrap();
+    let by = |n: &str| {
+        checks
+            .iter()
+            .find(|c| c["name"] == n)
+            .unwrap_or_else(|| panic!("no {n} check"))
+    };
+    for n in [
+        "preemption",
+        "clocksource",
+        "cpu_governor",
+        "transparent_hugepages",
+        "rt_throttling",
+        "sched_fifo",
+        "memlock",
+        "isolated_cpus",
+        "smt_siblings",
+        "timer_lateness",
+    ] {
+        let c = by(n);
+        assert!(c["ok"].is_boolean() && c["advice"].is_string(), "{c}");
+    }
+    // The clock source and the preemption model are what the kernel says.
+    let cs = std::fs::read_to_string("/sys/devices/system/cpu/clocksource0/current_clocksource")
+        .or_else(|_| {
+            std::fs::read_to_string(
+                "/sys/devices/system/clocksource/clocksource0/current_clocksource",
+            )
+        })
+        .unwrap();
+    assert_eq!(by("clocksource")["value"], cs.trim());
+    if let Ok(o) = std::process::Command::new("dmesg").output() {
+        let log = String::from_utf8_lossy(&o.stdout);
+        if let Some(l) = log.lines().find(|l| l.contains("Dynamic Preempt:")) {
+            let model = l.rsplit("Dynamic Preempt:").next().unwrap().trim();
+            let got = by("preemption")["value"].as_str().unwrap();
+            assert!(got.starts_with(model), "{got} vs the boot log's {model}");
+        }
+    }
+    assert!(v["timer_lateness_us"]["p99"].as_f64().is_some());
+}
