@@ -250,3 +250,39 @@ pub fn demote_to_time_sharing(pid: u32) -> usize {
     }
     moved
 }
+
+/// Page faults of process `pid` so far: (minor, major), from
+/// `/proc/<pid>/stat`; None when it is gone.
+pub fn page_faults(pid: u32) -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The fields after the command name, which may hold spaces: field 3
+    // (state) first, so minflt (10) is the 8th and majflt (12) the 10th.
+    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    Some((rest.get(7)?.parse().ok()?, rest.get(9)?.parse().ok()?))
+}
+
+/// Locks this process's memory, present and future, so that the loop never
+/// waits on a page fault, and touches 256 KiB of stack so that it is mapped
+/// before the loop needs it. Needs CAP_IPC_LOCK or an RLIMIT_MEMLOCK as
+/// large as the process; the error says why it was refused.
+pub fn lock_memory() -> std::io::Result<()> {
+    // Locking future mappings under a finite limit would make the stage's
+    // shared-memory mappings fail once they outgrow it: lock only where
+    // nothing limits it.
+    let unlimited = nix::sys::resource::getrlimit(nix::sys::resource::Resource::RLIMIT_MEMLOCK)
+        .is_ok_and(|(soft, _)| soft == nix::sys::resource::RLIM_INFINITY);
+    // SAFETY: geteuid has no preconditions.
+    if !unlimited && unsafe { libc::geteuid() } != 0 {
+        return Err(std::io::Error::other(
+            "RLIMIT_MEMLOCK is finite and the process is not root",
+        ));
+    }
+    let mut stack = [0u8; 256 * 1024];
+    std::hint::black_box(&mut stack);
+    // SAFETY: mlockall takes flags only and changes no memory.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}

@@ -242,6 +242,18 @@ pub struct ProcessReport {
     pub rt_priority: Option<i32>,
     /// Its resident memory over the run.
     pub rss_kb: RssReport,
+    /// Page faults from step 200 of the loop to its end (None when the run
+    /// ended before).
+    pub page_faults: Option<PageFaults>,
+}
+
+/// Page faults of a process over the loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PageFaults {
+    /// Minor: a page mapped without I/O.
+    pub minor: u64,
+    /// Major: a page read from disk.
+    pub major: u64,
 }
 
 /// Resident memory of a process over a run (kB), sampled once a second:

@@ -27,6 +27,10 @@ fn start(a: &StageArgs) -> Result<Scenario> {
     }
     if a.rt_priority > 0 && a.mode == "realtime" {
         launch::take_fifo(a.rt_priority);
+        // A real-time stage does not wait on page faults once it runs.
+        if let Err(e) = vservo_ipc::lock_memory() {
+            tracing::warn!(error = %e, "memory not locked (mlockall)");
+        }
     }
     vservo_ipc::set_transport(super::args::parse_transport(&a.transport)?);
     #[cfg(feature = "test-stages")]

@@ -171,6 +171,14 @@ fn realtime_stages_run_at_the_priorities_asked_for() {
             };
             assert_eq!(p["sched"], want, "{tag}: {p}");
             assert_eq!(p["rt_priority"], want_prio, "{tag}: {p}");
+            // A real-time stage locks its memory: no page fault once the
+            // loop is under way.
+            if want == "fifo" {
+                assert_eq!(p["page_faults"]["minor"], 0, "{tag}: {p}");
+                assert_eq!(p["page_faults"]["major"], 0, "{tag}: {p}");
+            } else {
+                assert!(p["page_faults"]["minor"].is_u64(), "{tag}: {p}");
+            }
         }
         let sup = if prio == 0 { "other" } else { expect };
         assert_eq!(v["sched"]["supervisor"], sup, "{tag}");

@@ -23,6 +23,9 @@ use super::stages::{Stage, role_index, spawn_with, wait_restarted};
 use super::watchdog::Watchdog;
 use crate::record::{Record, Recorder};
 
+/// The step from which the report counts page faults.
+pub const FAULTS_FROM_STEP: u64 = 200;
+
 /// Restarts of dead stages allowed in one run.
 const MAX_RESTARTS: u32 = 3;
 
@@ -177,6 +180,13 @@ impl<'a> Follower<'a> {
                 return Ok(e);
             }
             self.sample_rss(stages);
+            // Page faults are counted from here: the stages' ports and
+            // samples are all mapped by then.
+            if self.gather.next >= FAULTS_FROM_STEP {
+                for s in stages.iter_mut().filter(|s| s.faults[0].is_none()) {
+                    s.faults[0] = vservo_ipc::page_faults(s.child.id());
+                }
+            }
             if vservo_ipc::stop_requested() {
                 let sig = vservo_ipc::stop_signal().unwrap_or(0);
                 let t_s = self.t();
@@ -228,6 +238,10 @@ impl<'a> Follower<'a> {
             n += 1;
             if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
                 s.last_hello = Some(h);
+                // A stage leaving: its counts before it is reaped.
+                if h.state == HELLO_EXIT && s.faults[0].is_some() {
+                    s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
+                }
             }
             if let Some(r) = rec.as_mut() {
                 r.push(Record::Hello(h));
@@ -529,6 +543,9 @@ impl<'a> Follower<'a> {
         for s in stages.iter_mut() {
             if let Some(kb) = vservo_ipc::rss_kb(s.child.id()) {
                 s.rss.add(kb, secs);
+            }
+            if s.faults[0].is_some() {
+                s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
             }
         }
         if let Some(kb) = vservo_ipc::rss_kb(std::process::id()) {

@@ -127,6 +127,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let ending = f.follow(&ports, &mut stages, &mut cmd, &mut recorder)?;
     let wall = t_start.elapsed().as_secs_f64();
     f.finish_bar();
+    for s in stages.iter_mut().filter(|s| s.faults[0].is_some()) {
+        s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
+    }
     // Stopped before the stages are: a slow exit is not a starvation.
     f.watchdog = None;
     stages::shutdown(&mut stages, &mut cmd, &mut recorder);
@@ -361,5 +364,12 @@ fn process_report(s: &Stage) -> ProcessReport {
         sched: s.sched.map(|p| p.name().into()),
         rt_priority: s.sched.map(|p| p.priority),
         rss_kb: s.rss,
+        page_faults: match s.faults {
+            [Some(a), Some(b)] => Some(vservo_runtime::report::PageFaults {
+                minor: b.0.saturating_sub(a.0),
+                major: b.1.saturating_sub(a.1),
+            }),
+            _ => None,
+        },
     }
 }

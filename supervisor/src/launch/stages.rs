@@ -50,6 +50,9 @@ pub struct Stage {
     pub sched: Option<vservo_ipc::Sched>,
     /// Its resident memory over the run.
     pub rss: vservo_runtime::report::RssReport,
+    /// Page faults (minor, major) when the loop was under way, and at its
+    /// end.
+    pub faults: [Option<(u64, u64)>; 2],
 }
 
 impl Stage {
@@ -162,6 +165,7 @@ pub fn spawn_with(
         last_hello: None,
         sched: None,
         rss: Default::default(),
+        faults: [None; 2],
     })
 }
 
