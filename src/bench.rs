@@ -5,6 +5,7 @@
 
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -144,6 +145,88 @@ pub fn echo_uds(path: &str, size: usize) -> Result<()> {
         }
         s.write_all(&buf)?;
     }
+}
+
+/// How long either side of the cache-line ping-pong spins for the other
+/// before it gives up.
+const FLOOR_WAIT: Duration = Duration::from_secs(2);
+
+/// Spins until `line` holds `want`, looking at the clock every 4096 polls;
+/// false after [`FLOOR_WAIT`].
+fn spin_for(line: &std::sync::atomic::AtomicU64, want: u64) -> bool {
+    let t0 = Instant::now();
+    loop {
+        for _ in 0..4096 {
+            if line.load(std::sync::atomic::Ordering::Acquire) == want {
+                return true;
+            }
+            std::hint::spin_loop();
+        }
+        if t0.elapsed() > FLOOR_WAIT {
+            return false;
+        }
+    }
+}
+
+/// The echo side of the cache-line ping-pong (`vservo bench-echo --floor`):
+/// answers every sequence number on line 0 on line 1, until u64::MAX.
+pub fn echo_floor(path: &Path, cpu: Option<usize>, parent: Option<u32>) -> Result<()> {
+    vservo_ipc::die_with_parent(parent);
+    if let Some(c) = cpu {
+        vservo_ipc::pin_to_cpu(c);
+    }
+    let page = vservo_ipc::SharedPage::open(path)?;
+    let (ping, pong) = (page.line(0), page.line(1));
+    pong.store(u64::MAX - 1, std::sync::atomic::Ordering::Release);
+    let mut next = 1u64;
+    loop {
+        if !spin_for(ping, next) {
+            return Ok(());
+        }
+        pong.store(next, std::sync::atomic::Ordering::Release);
+        next += 1;
+    }
+}
+
+/// The machine's floor for a hop: a busy-polling ping-pong of one cache
+/// line between two processes pinned to different CPUs, over a shared page.
+fn hardware_floor(rounds: u64) -> Result<Value> {
+    let path = std::env::temp_dir().join(format!("vservo-floor-{}", std::process::id()));
+    let _ = std::fs::remove_file(&path);
+    let page = vservo_ipc::SharedPage::open(&path)?;
+    let (ping, pong) = (page.line(0), page.line(1));
+    let n = vservo_ipc::cpus();
+    let (mine, theirs) = (n.saturating_sub(1), 0);
+    let affinity = vservo_ipc::Affinity::current();
+    vservo_ipc::pin_to_cpu(mine);
+    let p = path.to_string_lossy().to_string();
+    let mut child = spawn_echo(&["--floor", &p, "--cpu", &theirs.to_string()])?;
+    let ready = spin_for(pong, u64::MAX - 1);
+    let mut h = hist();
+    let warm = rounds / 10;
+    let mut complete = ready;
+    for i in 1..=(rounds + warm) {
+        if !complete {
+            break;
+        }
+        let t = monotonic_ns();
+        ping.store(i, std::sync::atomic::Ordering::Release);
+        complete = spin_for(pong, i);
+        if i > warm {
+            let _ = h.record((monotonic_ns() - t).max(1));
+        }
+    }
+    ping.store(u64::MAX, std::sync::atomic::Ordering::Release);
+    reap(&mut child, Duration::from_secs(3));
+    affinity.restore();
+    let _ = std::fs::remove_file(&path);
+    let ns = |q: f64| h.value_at_quantile(q) as f64;
+    Ok(json!({
+        "rtt_ns": {"p50": ns(0.5), "p99": ns(0.99), "max": h.max() as f64},
+        "rounds": h.len(),
+        "complete": complete,
+        "cpus": [mine, theirs],
+    }))
 }
 
 /// Writes a whole frame (header and every pixel) for the ping-pong.
@@ -497,6 +580,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let frame = pingpong_iceoryx2(true, rounds / 4)?;
     let uds_small = pingpong_uds(64, rounds)?;
     let uds_frame = pingpong_uds(FRAME_BYTES, rounds / 4)?;
+    let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
     // 4. Realtime, then the timer floor for as long.
     let mut rt_sc = sc.clone();
     rt_sc.master.maneuver_time = (rt_secs - rt_sc.run.settle_time).max(0.5);
@@ -586,6 +670,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "iceoryx2_speedup": ice_sps / uds.report.header.steps_per_s,
         },
         "pingpong": {"small": small, "frame": frame},
+        "hardware_floor": floor_hop,
         "uds_pingpong": {"small": uds_small, "frame": uds_frame},
         "realtime": {
             "ticks": r.header.steps,
@@ -605,7 +690,14 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         "timer_floor": floor,
         "cpu_percent": cpu,
     });
-    let t = table(&v, shared.is_some(), opts.load);
+    let mut t = table(&v, shared.is_some(), opts.load);
+    let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    t += &format!(
+        "hardware floor: cache-line ping-pong between two pinned processes, rtt p50 {:.0} ns, p99 {:.0} ns; iceoryx2 64 B round trip p50 = {:.0} × that\n",
+        f("/hardware_floor/rtt_ns/p50"),
+        f("/hardware_floor/rtt_ns/p99"),
+        f("/pingpong/small/rtt_us/p50") * 1e3 / f("/hardware_floor/rtt_ns/p50")
+    );
     Ok((v, t))
 }
 

@@ -286,3 +286,67 @@ pub fn lock_memory() -> std::io::Result<()> {
         Err(std::io::Error::last_os_error())
     }
 }
+
+/// One page of memory shared between processes through a file (in
+/// `/dev/shm`), seen as 64-byte-apart atomics: the two sides of a
+/// cache-line ping-pong, the machine's floor for one hop between CPUs.
+pub struct SharedPage {
+    ptr: std::ptr::NonNull<u8>,
+}
+
+// SAFETY: the page is only reached through atomics.
+unsafe impl Send for SharedPage {}
+
+impl SharedPage {
+    /// Maps the first 4 KiB of `path` (created and sized if missing).
+    pub fn open(path: &std::path::Path) -> std::io::Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)?;
+        f.set_len(4096)?;
+        use std::os::fd::AsRawFd;
+        // SAFETY: a fresh shared mapping of a file we hold open, of the
+        // length it has; the kernel keeps it after the file is closed.
+        let p = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                4096,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                f.as_raw_fd(),
+                0,
+            )
+        };
+        if p == libc::MAP_FAILED {
+            return Err(std::io::Error::last_os_error());
+        }
+        Ok(Self {
+            ptr: std::ptr::NonNull::new(p.cast()).expect("mmap never returns null on success"),
+        })
+    }
+
+    /// The atomic at cache line `i` (0–63).
+    pub fn line(&self, i: usize) -> &std::sync::atomic::AtomicU64 {
+        assert!(i < 64, "a page holds 64 cache lines");
+        // SAFETY: inside the 4 KiB mapping, 64-byte aligned (the mapping is
+        // page aligned), alive as long as `self`; other processes touch it
+        // only through atomics too.
+        unsafe {
+            &*self
+                .ptr
+                .as_ptr()
+                .add(64 * i)
+                .cast::<std::sync::atomic::AtomicU64>()
+        }
+    }
+}
+
+impl Drop for SharedPage {
+    fn drop(&mut self) {
+        // SAFETY: the mapping made in `open`, unmapped once.
+        unsafe { libc::munmap(self.ptr.as_ptr().cast(), 4096) };
+    }
+}

@@ -72,6 +72,12 @@ pub struct BenchEchoArgs {
     /// Parent pid.
     #[arg(long)]
     pub parent: Option<u32>,
+    /// The cache-line ping-pong over this shared file, pinned to --cpu.
+    #[arg(long)]
+    pub floor: Option<PathBuf>,
+    /// CPU to pin to (with --floor).
+    #[arg(long)]
+    pub cpu: Option<usize>,
 }
 
 /// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
@@ -264,6 +270,10 @@ pub fn bench_load(a: BenchLoadArgs) -> Result<i32, Failure> {
 
 /// The echo side of the benchmark's ping-pong.
 pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
+    if let Some(p) = &a.floor {
+        bench::echo_floor(p, a.cpu, a.parent)?;
+        return Ok(EXIT_OK);
+    }
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
         None => bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?,

@@ -52,6 +52,15 @@ fn bench_quick_writes_the_contract_keys() {
     assert_eq!(v["iceoryx2"]["trajectory_digest_matches_inprocess"], true);
     assert_eq!(v["uds"]["trajectory_digest_matches_inprocess"], true);
     assert!(v["uds"]["steps_per_s"].as_f64().unwrap() > 0.0);
+    // The floor's ping-pong went round every time, and recording was measured.
+    assert_eq!(
+        v["hardware_floor"]["complete"], true,
+        "{}",
+        v["hardware_floor"]
+    );
+    assert!(v["hardware_floor"]["rtt_ns"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(v["recording"]["steps_per_s"].as_f64().unwrap() > 0.0);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
+    assert!(text.contains("hardware floor"));
 }
