@@ -156,11 +156,15 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
         camera.delay();
-        frame_out.send_ready(frame)?;
+        // The recorded copy goes out before the frame vision works on: the
+        // supervisor can close step k only once its torque is in, and by
+        // then the copy is queued for it (the plant may be preempted
+        // between the two sends on a loaded machine).
         if let (Some(out), Some(mut f)) = (&rec_out, kept.take()) {
             f.payload_mut().t_pub_ns = t_pub;
             out.send_ready(f)?;
         }
+        frame_out.send_ready(frame)?;
         // The next frame's background is written while vision and the
         // controller work on this one.
         next = frame_out.loan()?.init(|f| plant.prepare_frame(f));

@@ -670,6 +670,12 @@ pub fn take_late_hellos(
             r.push(Record::Hello(h));
         }
     }
+    // Frames still queued for the recording are kept too.
+    if let (Some(frames), Some(r)) = (&ports.frame_in, rec.as_mut()) {
+        while let Some(f) = frames.receive()? {
+            r.push_frame(f.payload());
+        }
+    }
     Ok(())
 }
 
