@@ -381,12 +381,17 @@ fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
 /// own floor. It runs where and as the plant does: on the plant's CPU, at the
 /// plant's priority (`priority` 0: time sharing).
 fn timer_floor(secs: f64, priority: i32) -> Value {
+    timer_floor_at(secs, priority, 1_000_000)
+}
+
+/// The timer floor with a tick every `period_ns`.
+fn timer_floor_at(secs: f64, priority: i32, period_ns: u64) -> Value {
     let affinity = vservo_ipc::Affinity::current();
     if vservo_ipc::cpus() >= 2 {
         vservo_ipc::pin_to_cpu(launch::cpu_of(vservo_shm_types::ROLE_PLANT));
     }
     let fifo = priority > 0 && vservo_ipc::set_fifo(priority).is_ok();
-    let mut v = timer_loop(secs);
+    let mut v = timer_loop(secs, period_ns);
     if fifo {
         vservo_ipc::set_time_sharing();
     }
@@ -440,23 +445,123 @@ pub fn burn(parent: Option<u32>) {
     }
 }
 
-fn timer_loop(secs: f64) -> Value {
+fn timer_loop(secs: f64, period: u64) -> Value {
     vservo_ipc::set_timer_slack(1);
-    let period = 1_000_000u64;
-    let ticks = (secs * 1e3) as u64;
+    let ticks = (secs * 1e9 / period as f64) as u64;
     let t0 = monotonic_ns() + period;
     let mut h = hist();
-    let mut late_1ms = 0u64;
+    let (mut late_1ms, mut late_period) = (0u64, 0u64);
     for k in 0..ticks {
         let tick = t0 + k * period;
         vservo_ipc::sleep_until(tick);
         let late = monotonic_ns().saturating_sub(tick);
-        if late > period {
+        if late > 1_000_000 {
             late_1ms += 1;
+        }
+        if late > period {
+            late_period += 1;
         }
         let _ = h.record(late.max(1));
     }
-    json!({"ticks": ticks, "late_over_1ms": late_1ms, "lateness_us": percentiles_us(&h), "timer_slack_ns": 1})
+    json!({"ticks": ticks, "period_ns": period, "late_over_1ms": late_1ms,
+           "late_over_period": late_period, "lateness_us": percentiles_us(&h), "timer_slack_ns": 1})
+}
+
+/// `bench --rates`: the realtime loop at each rate for `secs`, each beside
+/// the timer floor at the same period, one after the other.
+pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, String)> {
+    let pid = std::process::id();
+    let mut rows = Vec::new();
+    for (i, &rate) in rates.iter().enumerate() {
+        let mut sc = Scenario::load("paper")?;
+        sc.run.rate_hz = rate;
+        sc.master.maneuver_time = (secs - sc.run.settle_time).max(0.5);
+        let mut o = run_opts(Mode::Realtime, format!("rates{pid}n{i}"));
+        o.rt_priority = rt_priority;
+        let cpu0 = vservo_ipc::cpu_time_ns();
+        let t0 = Instant::now();
+        let out = launch::run(&sc, &o)?;
+        let wall = t0.elapsed().as_secs_f64();
+        let sup_cpu = (vservo_ipc::cpu_time_ns() - cpu0) as f64 * 1e-9;
+        let r = &out.report;
+        let plant_priority = r
+            .processes
+            .iter()
+            .find(|p| p.role == "plant")
+            .and_then(|p| p.rt_priority)
+            .unwrap_or(0);
+        let period_ns = (1e9 / rate).round() as u64;
+        let floor = timer_floor_at(secs, plant_priority, period_ns);
+        let mut cpu: serde_json::Map<String, Value> = r
+            .processes
+            .iter()
+            .filter_map(|p| Some((p.role.clone(), json!(100.0 * p.cpu_s? / wall))))
+            .collect();
+        cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
+        let ticks = r.header.steps;
+        let floor_late = floor["late_over_period"].as_u64().unwrap_or(0);
+        rows.push(json!({
+            "rate_hz": rate,
+            "ticks": ticks,
+            "completed": r.completed,
+            "latency_us": r.latency_us,
+            "tick_lateness_us": r.tick_lateness_us,
+            "deadline_misses": r.deadline_misses,
+            "overruns": r.overruns,
+            "floor_late_ticks": floor_late,
+            "floor_ticks": floor["ticks"],
+            "floor_lateness_us": floor["lateness_us"],
+            // The loop misses no more ticks than the timer alone is late
+            // for, plus one in 10 000.
+            "within_floor": r.deadline_misses <= floor_late + ticks / 10_000,
+            "cpu_percent": cpu,
+            "sched": r.processes.iter().map(|p| (p.role.clone(), json!(p.sched))).collect::<serde_json::Map<_, _>>(),
+        }));
+    }
+    let v = json!({
+        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        "machine": machine(),
+        "rates": rows,
+    });
+    let f = |r: &Value, p: &str| r.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let n = |r: &Value, k: &str| r[k].as_u64().unwrap_or(0);
+    let mut t = format!(
+        "vservo bench --rates ({} CPUs, {:.0} s each)\n{:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>7} {:>8} {:>10} {:>9}  CPU % plant/vision/controller/supervisor\n",
+        v["machine"]["cpus"],
+        secs,
+        "rate Hz",
+        "ticks",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs",
+        "misses",
+        "overruns",
+        "floor late",
+        "within"
+    );
+    for r in v["rates"].as_array().expect("rows") {
+        t += &format!(
+            "{:>8.0} {:>8} {:>8.1} {:>8.1} {:>9.1} {:>9.1} {:>7} {:>8} {:>10} {:>9}  {:.1}/{:.1}/{:.1}/{:.1}\n",
+            f(r, "/rate_hz"),
+            n(r, "ticks"),
+            f(r, "/latency_us/p50"),
+            f(r, "/latency_us/p99"),
+            f(r, "/latency_us/p999"),
+            f(r, "/latency_us/max"),
+            n(r, "deadline_misses"),
+            n(r, "overruns"),
+            n(r, "floor_late_ticks"),
+            r["within_floor"]
+                .as_bool()
+                .map_or("-", |w| if w { "yes" } else { "no" }),
+            f(r, "/cpu_percent/plant"),
+            f(r, "/cpu_percent/vision"),
+            f(r, "/cpu_percent/controller"),
+            f(r, "/cpu_percent/supervisor"),
+        );
+    }
+    Ok((v, t))
 }
 
 /// `bench --soak`: the realtime loop alone for `secs`, under SCHED_FIFO at

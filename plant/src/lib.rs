@@ -215,6 +215,7 @@ impl Plant {
     /// pixels and capture step unchanged: what a stuck camera driver does.
     pub fn repeat_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame, held: &CameraFrame) {
         self.frame_dropped = false;
+        self.renderer.forget(frame);
         frame.pixels.copy_from_slice(&held.pixels);
         frame.width = held.width;
         frame.height = held.height;

@@ -47,6 +47,33 @@ pub struct Renderer {
     noise: Vec<f32>,
     noise_offset: usize,
     rng: SplitMix64,
+    /// The frames this renderer wrote the background of, and where it drew
+    /// on each since: a noise-free frame is cleaned by undrawing those
+    /// patches instead of rewriting all its bytes.
+    drawn: [Drawn; DRAWN_SLOTS],
+    /// Age counter for replacing the least recently prepared slot.
+    clock: u64,
+}
+
+/// How many distinct frame buffers are remembered (the publisher's pool
+/// cycles through a few; a buffer not remembered is cleared in full).
+const DRAWN_SLOTS: usize = 8;
+
+/// Most patches drawn into one frame between two preparations.
+const MAX_DIRTY: usize = 4;
+
+/// A frame buffer whose bytes are the background except in `dirty`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Drawn {
+    /// The buffer's address (0: slot unused).
+    addr: usize,
+    /// When it was last prepared ([`Renderer::clock`]).
+    used: u64,
+    /// The patches drawn since its background was written, as
+    /// (first pixel row, first column, rows, columns).
+    dirty: [(usize, usize, usize, usize); MAX_DIRTY],
+    /// Patches in `dirty`; more than [`MAX_DIRTY`] means "clear in full".
+    n: usize,
 }
 
 impl Renderer {
@@ -83,6 +110,8 @@ impl Renderer {
             noise,
             noise_offset: 0,
             rng,
+            drawn: [Drawn::default(); DRAWN_SLOTS],
+            clock: 0,
         }
     }
 
@@ -117,6 +146,11 @@ impl Renderer {
     /// it while it waits for the torque, off the loop's critical path.
     pub fn prepare<'a>(&mut self, frame: &'a mut MaybeUninit<CameraFrame>) -> &'a mut CameraFrame {
         let ptr = frame.as_mut_ptr();
+        if self.noise.is_empty()
+            && let Some(f) = self.undraw(ptr)
+        {
+            return f;
+        }
         // SAFETY: every field of the repr(C) frame is written before the
         // reference is formed; the struct has no padding (size test in
         // shm-types) and all its fields accept any bit pattern.
@@ -134,6 +168,7 @@ impl Renderer {
         }
         // SAFETY: fully initialised above.
         let frame = unsafe { frame.assume_init_mut() };
+        self.remember(ptr as usize);
         if !self.noise.is_empty() {
             self.noise_offset = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
             let n = self.p.width * self.p.height;
@@ -143,6 +178,79 @@ impl Renderer {
             }
         }
         frame
+    }
+
+    /// A frame this renderer prepared before and has drawn into at most
+    /// [`MAX_DIRTY`] patches since: its header is rewritten and only those
+    /// patches go back to the background, which leaves every byte as a full
+    /// preparation would. `None` when the buffer is not remembered.
+    fn undraw<'a>(&mut self, ptr: *mut CameraFrame) -> Option<&'a mut CameraFrame> {
+        let slot = self
+            .drawn
+            .iter()
+            .position(|d| d.addr == ptr as usize && d.addr != 0)?;
+        if self.drawn[slot].n > MAX_DIRTY {
+            return None;
+        }
+        // SAFETY: the buffer at this address was fully written by
+        // [`Renderer::prepare`] and since then only by [`Renderer::draw`]
+        // (the plant forgets a buffer it writes otherwise, see
+        // [`Renderer::forget`]); only the publishing process writes its
+        // samples, so every byte is still initialised.
+        let frame = unsafe { &mut *ptr };
+        frame.step = 0;
+        frame.t_pub_ns = 0;
+        frame.capture_step = 0;
+        frame.width = self.p.width as u32;
+        frame.height = self.p.height as u32;
+        frame.dropped = 0;
+        frame.reserved = 0;
+        let d = &mut self.drawn[slot];
+        for &(r0, c0, rows, cols) in &d.dirty[..d.n] {
+            for r in r0..r0 + rows {
+                let at = r * self.p.width + c0;
+                frame.pixels[at..at + cols].fill(self.p.background);
+            }
+        }
+        d.n = 0;
+        self.clock += 1;
+        d.used = self.clock;
+        Some(frame)
+    }
+
+    /// Notes that the buffer at `addr` holds a clean background now.
+    fn remember(&mut self, addr: usize) {
+        self.clock += 1;
+        let slot = match self.drawn.iter().position(|d| d.addr == addr) {
+            Some(i) => i,
+            None => (0..DRAWN_SLOTS)
+                .min_by_key(|&i| self.drawn[i].used)
+                .expect("slots"),
+        };
+        self.drawn[slot] = Drawn {
+            addr,
+            used: self.clock,
+            ..Drawn::default()
+        };
+    }
+
+    /// Forgets a buffer written by other means than [`Renderer::draw`] (a
+    /// repeated capture): its next preparation clears it in full.
+    pub fn forget(&mut self, frame: &CameraFrame) {
+        let addr = std::ptr::from_ref(frame) as usize;
+        for d in self.drawn.iter_mut().filter(|d| d.addr == addr) {
+            *d = Drawn::default();
+        }
+    }
+
+    /// Records a patch drawn into the buffer at `addr`.
+    fn dirty(&mut self, addr: usize, patch: (usize, usize, usize, usize)) {
+        if let Some(d) = self.drawn.iter_mut().find(|d| d.addr == addr) {
+            if d.n < MAX_DIRTY {
+                d.dirty[d.n] = patch;
+            }
+            d.n += 1;
+        }
     }
 
     /// Draws the dots into a prepared frame and stamps it.
@@ -156,8 +264,11 @@ impl Renderer {
         frame.step = step;
         frame.capture_step = step;
         frame.t_pub_ns = t_pub_ns;
+        let addr = std::ptr::from_mut(frame) as usize;
         for &(u, v) in dots {
-            self.draw_dot(&mut frame.pixels, u, v);
+            if let Some(patch) = self.draw_dot(&mut frame.pixels, u, v) {
+                self.dirty(addr, patch);
+            }
         }
     }
 
@@ -166,7 +277,15 @@ impl Renderer {
         self.noise[(self.noise_offset + i) & (NOISE_LEN - 1)]
     }
 
-    fn draw_dot(&mut self, px: &mut [u8], cu: f64, cv: f64) {
+    /// Draws one dot; returns the part of the frame its patch covers, as
+    /// (first row, first column, rows, columns), or `None` when it is off
+    /// the frame.
+    fn draw_dot(
+        &mut self,
+        px: &mut [u8],
+        cu: f64,
+        cv: f64,
+    ) -> Option<(usize, usize, usize, usize)> {
         let (w, h) = (self.p.width as i64, self.p.height as i64);
         let r = self.p.radius;
         let half_k = (self.kernel.len() / 2) as i64;
@@ -181,31 +300,47 @@ impl Renderer {
             || u0 >= w
             || v0 >= h
         {
-            return;
+            return None;
         }
         let patch = &mut self.patch[..side * side];
         patch.iter_mut().for_each(|c| *c = 0.0);
+        // The rows the disc reaches, with their edges relative to the centre.
+        let mut y0s = [0.0f64; MAX_PATCH];
+        let mut y1s = [0.0f64; MAX_PATCH];
+        let (mut jlo, mut jhi) = (side, 0);
+        for j in 0..side {
+            let vc = (v0 + j as i64) as f64;
+            let (y0, y1) = (vc - 0.5 - cv, vc + 0.5 - cv);
+            (y0s[j], y1s[j]) = (y0, y1);
+            if !(y0 >= r || y1 <= -r) {
+                jlo = jlo.min(j);
+                jhi = jhi.max(j + 1);
+            }
+        }
         let mut chords = [0.0f64; SUBCOLS];
+        let mut covers = [0.0f64; MAX_PATCH];
         for i in 0..side {
             let uc = (u0 + i as i64) as f64;
-            if (uc - cu).abs() > r + 0.5 {
+            if (uc - cu).abs() > r + 0.5 || jlo >= jhi {
                 continue;
             }
             for (s, ch) in chords.iter_mut().enumerate() {
                 let x = uc - 0.5 + (s as f64 + 0.5) / SUBCOLS as f64 - cu;
                 *ch = (r * r - x * x).max(0.0).sqrt();
             }
-            for j in 0..side {
-                let vc = (v0 + j as i64) as f64;
-                let (y0, y1) = (vc - 0.5 - cv, vc + 0.5 - cv);
-                if y0 >= r || y1 <= -r {
-                    continue;
+            // Each row's sum runs over the sub-columns in order, as a
+            // scalar loop would, but the rows advance together: the
+            // additions no longer wait on one another, and the result is the
+            // same to the bit.
+            let (cov, y0s, y1s) = (&mut covers[jlo..jhi], &y0s[jlo..jhi], &y1s[jlo..jhi]);
+            cov.fill(0.0);
+            for &ch in &chords {
+                for ((c, &y0), &y1) in cov.iter_mut().zip(y0s).zip(y1s) {
+                    *c += (y1.min(ch) - y0.max(-ch)).max(0.0);
                 }
-                let mut cover = 0.0;
-                for &ch in &chords {
-                    cover += (y1.min(ch) - y0.max(-ch)).max(0.0);
-                }
-                patch[j * side + i] = (cover / SUBCOLS as f64) as f32;
+            }
+            for (j, &c) in (jlo..jhi).zip(cov.iter()) {
+                patch[j * side + i] = (c / SUBCOLS as f64) as f32;
             }
         }
         if self.kernel.len() > 1 {
@@ -238,6 +373,14 @@ impl Renderer {
                 }
             }
         }
+        let (r0, c0) = (v0.max(0), u0.max(0));
+        let (r1, c1) = ((v0 + side as i64).min(h), (u0 + side as i64).min(w));
+        Some((
+            r0 as usize,
+            c0 as usize,
+            (r1 - r0) as usize,
+            (c1 - c0) as usize,
+        ))
     }
 }
 

@@ -347,8 +347,10 @@ pub fn at_pose<const F: usize>(
                 ni[(r, c)] = col[(i, r)];
             }
         }
-        let norm = ni.svd(false, false).singular_values.max();
-        sum += norm * norm;
+        // ‖N_i‖² is the largest eigenvalue of N_iᵀ N_i: a symmetric
+        // eigensolve costs about half the SVD it replaces.
+        let norm_sq = (ni.transpose() * ni).symmetric_eigenvalues().max().max(0.0);
+        sum += norm_sq;
     }
     AtPose {
         sigma_r,

@@ -41,6 +41,16 @@ pub struct BenchArgs {
     /// With --soak: record the run to this MCAP file as `run --record` does.
     #[arg(long, value_name = "FILE", requires = "soak")]
     pub soak_record: Option<PathBuf>,
+    /// Rates instead: only the realtime loop, at each of these loop rates
+    /// (Hz, comma-separated, e.g. 1000,2000,4000) for --duration seconds
+    /// each, beside the timer floor at the same period.
+    #[arg(
+        long,
+        value_name = "HZ,..",
+        value_delimiter = ',',
+        conflicts_with = "soak"
+    )]
+    pub rates: Option<Vec<f64>>,
 }
 
 /// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
@@ -242,6 +252,27 @@ pub fn bench(a: BenchArgs) -> Result<i32, Failure> {
             return Err(BadInput(format!("--soak: expected 1 to 86 400 s, got {secs}")).into());
         }
         let (v, table) = bench::soak(secs, a.rt_priority, a.soak_record.as_deref())?;
+        print!("{table}");
+        if let Some(p) = &a.json {
+            write_json(p, &v)?;
+        }
+        return Ok(EXIT_OK);
+    }
+    if let Some(rates) = &a.rates {
+        if let Some(bad) = rates
+            .iter()
+            .find(|r| !(r.is_finite() && (100.0..=20_000.0).contains(*r)))
+        {
+            return Err(BadInput(format!(
+                "--rates: expected rates from 100 to 20 000 Hz, got {bad}"
+            ))
+            .into());
+        }
+        let secs = a.duration.unwrap_or(if a.quick { 5.0 } else { 20.0 });
+        if !(secs.is_finite() && (1.0..=3_600.0).contains(&secs)) {
+            return Err(BadInput(format!("--duration: expected 1 to 3 600 s, got {secs}")).into());
+        }
+        let (v, table) = bench::rates(rates, secs, a.rt_priority)?;
         print!("{table}");
         if let Some(p) = &a.json {
             write_json(p, &v)?;

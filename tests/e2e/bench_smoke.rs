@@ -2,7 +2,7 @@
 //! (speed itself is never asserted).
 
 use crate::support::Bounded;
-use crate::support::{report, scratch, vservo};
+use crate::support::{assert_success, report, scratch, vservo};
 
 #[test]
 fn bench_quick_writes_the_contract_keys() {
@@ -13,11 +13,7 @@ fn bench_quick_writes_the_contract_keys() {
         .arg(&json)
         .bounded_output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let v = report(&json);
     for p in [
         "/machine/cpus",
@@ -63,4 +59,55 @@ fn bench_quick_writes_the_contract_keys() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
     assert!(text.contains("hardware floor"));
+}
+
+#[test]
+fn bench_rates_runs_the_loop_at_each_rate_beside_its_timer_floor() {
+    let dir = scratch("bench-rates");
+    let json = dir.join("rates.json");
+    let out = vservo()
+        .args(["bench", "--rates", "1000,2000", "--duration", "1", "--json"])
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let v = report(&json);
+    let rows = v["rates"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (r, hz) in rows.iter().zip([1000.0, 2000.0]) {
+        assert_eq!(r["rate_hz"], hz);
+        assert_eq!(r["completed"], true, "{r}");
+        for p in [
+            "/latency_us/p50",
+            "/latency_us/p99",
+            "/latency_us/p999",
+            "/latency_us/max",
+            "/deadline_misses",
+            "/overruns",
+            "/floor_late_ticks",
+            "/cpu_percent/plant",
+            "/cpu_percent/supervisor",
+        ] {
+            assert!(r.pointer(p).is_some(), "rates row lacks {p}: {r}");
+        }
+        // The timer floor ran one second at the same period.
+        assert_eq!(r["floor_ticks"].as_f64().unwrap(), hz);
+    }
+    // The same experiment at twice the rate takes twice the ticks: the loop
+    // really ran at the rate asked for.
+    assert_eq!(
+        rows[1]["ticks"].as_u64().unwrap(),
+        2 * rows[0]["ticks"].as_u64().unwrap()
+    );
+    let bad = vservo()
+        .args(["bench", "--rates", "1000,abc"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let bad = vservo()
+        .args(["bench", "--rates", "1e9"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--rates"));
 }

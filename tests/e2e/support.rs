@@ -310,3 +310,13 @@ pub fn fifo_permitted() -> bool {
     .join()
     .unwrap()
 }
+
+/// Asserts that a finished `vservo` command exited 0, showing its stderr
+/// when it did not.
+pub fn assert_success(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

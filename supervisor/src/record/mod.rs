@@ -378,7 +378,10 @@ pub struct ImageOptions {
 
 /// Records per batch handed to the writer.
 const BATCH: usize = 4096;
-/// Batches in flight: what the writer may be behind by.
+/// Batches in flight. A batch goes to the writer at each flush (once a
+/// millisecond) when one is free, and grows up to [`BATCH`] records while
+/// none is: in realtime the writer may fall about four seconds behind
+/// before anything is lost.
 const BATCHES: usize = 8;
 
 /// The recorder's handle, held by the supervisor loop.
@@ -500,8 +503,13 @@ impl Recorder {
             self.batches_rx.try_recv().ok()
         };
         let Some(next) = next else {
-            self.dropped += self.batch.len() as u64;
-            self.batch.clear();
+            // The writer is behind (a loaded machine holds its thread off
+            // the CPU for a while): the batch keeps growing, within the
+            // room it was given, and is only lost once that is full.
+            if self.batch.len() >= BATCH {
+                self.dropped += self.batch.len() as u64;
+                self.batch.clear();
+            }
             return;
         };
         let full = std::mem::replace(&mut self.batch, next);
