@@ -13,10 +13,13 @@ use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::ZeroCopySend;
 use serde_json::{Value, json};
-use vservo_ipc::{Depth, Inbox, Outbox};
+use vservo_ipc::{Depth, FrameInbox, FrameOutbox, Inbox, Outbox};
 use vservo_model::Scenario;
 use vservo_runtime::Mode;
-use vservo_shm_types::{CameraFrame, FRAME_BYTES, monotonic_ns};
+use vservo_shm_types::{FrameHeader, monotonic_ns};
+
+/// Pixels of the ping-pong's frame: the paper's 640 × 480 camera.
+const FRAME_BYTES: usize = 640 * 480;
 
 use vservo_supervisor::launch::{self, RunOptions, percentiles_us};
 use vservo_supervisor::record::ImageOptions;
@@ -99,18 +102,18 @@ pub fn echo_iceoryx2(instance: &str, frame: bool, parent: Option<u32>) -> Result
         format!("vservo/{instance}/bench/pong"),
     );
     if frame {
-        let rx = Inbox::<CameraFrame>::open(&node, &ping, Depth::Stage)?;
-        let tx = Outbox::<CameraFrame>::open(&node, &pong)?;
+        let rx = FrameInbox::open_frames(&node, &ping, Depth::Stage, FRAME_BYTES, true)?;
+        let tx = FrameOutbox::open(&node, &pong, FRAME_BYTES)?;
         tx.notify()?;
         loop {
             rx.wait(Duration::from_millis(50))?;
-            while let Some(s) = rx.receive()? {
-                let seq = s.payload().step;
+            while let Some(s) = rx.receive_frame()? {
+                let seq = s.frame().header.step;
                 if seq == u64::MAX {
                     return Ok(());
                 }
                 drop(s);
-                tx.send_in_place(|f| fill_frame(f, seq))?;
+                tx.send_ready(tx.loan()?.init(|h, px| fill_frame(h, px, seq)))?;
             }
             if vservo_ipc::stop_requested() {
                 return Ok(());
@@ -229,25 +232,23 @@ fn hardware_floor(rounds: u64) -> Result<Value> {
     }))
 }
 
-/// Writes a whole frame (header and every pixel) for the ping-pong.
-/// Writes a whole test frame in one pass over its bytes.
-fn fill_frame(f: &mut std::mem::MaybeUninit<CameraFrame>, seq: u64) -> &mut CameraFrame {
-    let p = f.as_mut_ptr();
-    // SAFETY: every field of the repr(C), padding-free frame is written
-    // (the header fields, then every pixel) before the reference is formed.
-    unsafe {
-        (&raw mut (*p).step).write(seq);
-        (&raw mut (*p).t_pub_ns).write(0);
-        (&raw mut (*p).capture_step).write(seq);
-        (&raw mut (*p).width).write(640);
-        (&raw mut (*p).height).write(480);
-        (&raw mut (*p).dropped).write(0);
-        (&raw mut (*p).reserved).write(0);
-        (&raw mut (*p).pixels)
-            .cast::<u8>()
-            .write_bytes(seq as u8, FRAME_BYTES);
-        f.assume_init_mut()
-    }
+/// Writes a whole test frame (header and every pixel) in one pass over its
+/// bytes, for the ping-pong.
+fn fill_frame<'a>(
+    h: &mut FrameHeader,
+    px: &'a mut [std::mem::MaybeUninit<u8>],
+    seq: u64,
+) -> &'a mut [u8] {
+    *h = FrameHeader {
+        step: seq,
+        capture_step: seq,
+        width: 640,
+        height: 480,
+        ..FrameHeader::default()
+    };
+    px.fill(std::mem::MaybeUninit::new(seq as u8));
+    // SAFETY: every byte was written just above.
+    unsafe { &mut *(std::ptr::from_mut(px) as *mut [u8]) }
 }
 
 /// Waits for an echo process to leave after its stop message, at most
@@ -296,9 +297,9 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
     let mut h = hist();
     let result = (|| -> Result<()> {
         macro_rules! run {
-            ($t:ty, $send:expr, $seq:expr) => {{
-                let tx = Outbox::<$t>::open(&node, &ping)?;
-                let rx = Inbox::<$t>::open(&node, &pong, Depth::Stage)?;
+            ($tx:expr, $rx:expr, $send:expr, $next:expr) => {{
+                let tx = $tx;
+                let rx = $rx;
                 // The echo announces itself with a notification once its ports are open.
                 let t0 = Instant::now();
                 while !rx.wait(Duration::from_millis(100))? {
@@ -311,8 +312,8 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
                     let t = monotonic_ns();
                     $send(&tx, i)?;
                     loop {
-                        match rx.take()? {
-                            Some(v) if $seq(&v) == i => break,
+                        match $next(&rx)? {
+                            Some(seq) if seq == i => break,
                             Some(_) => continue,
                             None => {
                                 rx.wait(Duration::from_millis(100))?;
@@ -329,25 +330,30 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
         }
         if frame {
             run!(
-                CameraFrame,
-                |tx: &Outbox<CameraFrame>, i: u64| tx.send_in_place(|f| fill_frame(f, i)),
-                |v: &CameraFrame| v.step
+                FrameOutbox::open(&node, &ping, FRAME_BYTES)?,
+                FrameInbox::open_frames(&node, &pong, Depth::Stage, FRAME_BYTES, true)?,
+                |tx: &FrameOutbox, i: u64| tx
+                    .send_ready(tx.loan()?.init(|h, px| fill_frame(h, px, i))),
+                |rx: &FrameInbox| -> Result<Option<u64>> {
+                    Ok(rx.receive_frame()?.map(|s| s.frame().header.step))
+                }
             )
         } else {
             run!(
-                Ping64,
+                Outbox::<Ping64>::open(&node, &ping)?,
+                Inbox::<Ping64>::open(&node, &pong, Depth::Stage)?,
                 |tx: &Outbox<Ping64>, i: u64| tx.send(&Ping64 {
                     seq: i,
                     pad: [0; 7]
                 }),
-                |v: &Ping64| v.seq
+                |rx: &Inbox<Ping64>| -> Result<Option<u64>> { Ok(rx.take()?.map(|v| v.seq)) }
             )
         }
     })();
     reap(&mut child, Duration::from_secs(2));
     result?;
     Ok(
-        json!({"bytes": if frame { std::mem::size_of::<CameraFrame>() } else { 64 }, "rtt_us": percentiles_us(&h)}),
+        json!({"bytes": if frame { std::mem::size_of::<FrameHeader>() + FRAME_BYTES } else { 64 }, "rtt_us": percentiles_us(&h)}),
     )
 }
 
@@ -559,6 +565,97 @@ pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, Strin
             f(r, "/cpu_percent/vision"),
             f(r, "/cpu_percent/controller"),
             f(r, "/cpu_percent/supervisor"),
+        );
+    }
+    Ok((v, t))
+}
+
+/// The paper scenario with a `w` × `h` camera, pixel noise σ `noise`.
+pub fn sized_scenario(w: usize, h: usize, noise: f64) -> Result<Scenario> {
+    let mut sc = Scenario::load("paper")?;
+    sc.camera.width = w;
+    sc.camera.height = h;
+    sc.camera.noise_sigma = noise;
+    Ok(sc)
+}
+
+/// `bench --resolution`: for each camera size, without and with pixel
+/// noise, the four-process lockstep loop (steps/s) and the realtime loop for
+/// `secs` (latency), one after the other.
+pub fn resolutions(
+    sizes: &[(usize, usize)],
+    secs: f64,
+    rt_priority: i32,
+) -> Result<(Value, String)> {
+    let pid = std::process::id();
+    let mut rows = Vec::new();
+    for (i, &(w, h)) in sizes.iter().enumerate() {
+        for (j, noise) in [0.0, 2.0].into_iter().enumerate() {
+            let mut sc = sized_scenario(w, h, noise)?;
+            sc.master.maneuver_time = 2.0;
+            let lock = launch::run(&sc, &run_opts(Mode::Lockstep, format!("res{pid}l{i}n{j}")))?;
+            // The bench's runs use the full law (see `run_opts`).
+            let digest =
+                vservo_runtime::inprocess::run(&sc, Some(vservo_model::Law::Full), false, false)
+                    .digest
+                    .hex();
+            sc.master.maneuver_time = (secs - sc.run.settle_time).max(0.5);
+            let mut o = run_opts(Mode::Realtime, format!("res{pid}r{i}n{j}"));
+            o.rt_priority = rt_priority;
+            let t0 = Instant::now();
+            let rt = launch::run(&sc, &o)?;
+            let wall = t0.elapsed().as_secs_f64();
+            let r = &rt.report;
+            let cpu: serde_json::Map<String, Value> = r
+                .processes
+                .iter()
+                .filter_map(|p| Some((p.role.clone(), json!(100.0 * p.cpu_s? / wall))))
+                .collect();
+            rows.push(json!({
+                "width": w,
+                "height": h,
+                "noise": noise > 0.0,
+                "noise_sigma": noise,
+                "lockstep_steps_per_s": lock.report.header.steps_per_s,
+                "lockstep_latency_us": lock.report.latency_us,
+                "lockstep_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
+                "latency_us": r.latency_us,
+                "ticks": r.header.steps,
+                "deadline_misses": r.deadline_misses,
+                "cpu_percent": cpu,
+            }));
+        }
+    }
+    let v = json!({
+        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        "machine": machine(),
+        "resolutions": rows,
+    });
+    let f = |r: &Value, p: &str| r.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let mut t = format!(
+        "vservo bench --resolution ({} CPUs, realtime {:.0} s each)\n{:>11} {:>6} {:>14} {:>12} {:>12} {:>8} {:>8}  CPU % plant/vision\n",
+        v["machine"]["cpus"],
+        secs,
+        "size",
+        "noise",
+        "lockstep st/s",
+        "rt p50 µs",
+        "rt p99 µs",
+        "ticks",
+        "misses"
+    );
+    for r in v["resolutions"].as_array().expect("rows") {
+        t += &format!(
+            "{:>11} {:>6} {:>14.0} {:>12.1} {:>12.1} {:>8} {:>8}  {:.1}/{:.1}\n",
+            format!("{}x{}", r["width"], r["height"]),
+            if r["noise"] == true { "on" } else { "off" },
+            f(r, "/lockstep_steps_per_s"),
+            f(r, "/latency_us/p50"),
+            f(r, "/latency_us/p99"),
+            r["ticks"].as_u64().unwrap_or(0),
+            r["deadline_misses"].as_u64().unwrap_or(0),
+            f(r, "/cpu_percent/plant"),
+            f(r, "/cpu_percent/vision"),
         );
     }
     Ok((v, t))

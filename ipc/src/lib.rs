@@ -8,6 +8,7 @@
 //! Every process opens its services through [`Outbox`] and [`Inbox`], so the
 //! service settings — which iceoryx2 checks on open — are the same everywhere.
 
+pub mod frame;
 pub mod link;
 pub mod os;
 pub mod port;
@@ -17,6 +18,7 @@ mod uds;
 use anyhow::{Result, anyhow};
 use iceoryx2::prelude::*;
 
+pub use frame::{FrameInbox, FrameLoan, FrameOutbox, FrameReady};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use link::{Directive, StageLink};
 pub use os::*;
@@ -49,6 +51,10 @@ pub enum Depth {
     /// [`Outbox::open_lossless`]).
     Lossless,
 }
+
+/// Queue depth of the camera frame services (frames are large; a stage
+/// has at most one in flight).
+pub(crate) const FRAME_DEPTH: usize = 4;
 
 /// Queue depth of a [`Depth::Lossless`] service.
 pub(crate) const LOSSLESS_DEPTH: usize = 32;

@@ -15,6 +15,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::IceoryxSend;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use nix::errno::Errno;
@@ -27,12 +28,12 @@ use crate::{
     Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer, uds,
 };
 
-fn service_name(name: &str) -> Result<ServiceName> {
+pub(crate) fn service_name(name: &str) -> Result<ServiceName> {
     name.try_into()
         .map_err(|e| anyhow!("service name {name}: {e:?}"))
 }
 
-fn event_service(
+pub(crate) fn event_service(
     node: &Node<Svc>,
     name: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
@@ -65,6 +66,32 @@ fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
         .enable_safe_overflow(!lossless)
         .open_or_create()
         .map_err(|e| anyhow!("opening service {name}: {e:?}"))
+}
+
+/// The notifier that wakes the subscribers of service `name`.
+pub(crate) fn notifier(node: &Node<Svc>, name: &str) -> Result<Notifier<Svc>> {
+    event_service(node, name)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow!("notifier on {name}: {e:?}"))
+}
+
+/// The backpressure handler of a lossless service: a send to a full queue
+/// retries every 50 µs for at most `wait`, then that subscriber misses the
+/// sample.
+pub(crate) fn retry_for(
+    wait: Duration,
+) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
+    let nap = Duration::from_micros(50);
+    let tries = (wait.as_micros() / nap.as_micros()).max(1) as u64;
+    move |info: &BackpressureInfo| {
+        if info.retries < tries {
+            std::thread::sleep(nap);
+            BackpressureAction::Retry
+        } else {
+            BackpressureAction::DiscardData
+        }
+    }
 }
 
 /// A publisher plus the notifier that wakes its subscribers (or, with the
@@ -113,28 +140,15 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                     let service = pubsub_service::<T>(node, name, lossless.is_some())?;
                     let b = service.publisher_builder().max_loaned_samples(2);
                     match lossless {
-                        Some(wait) => {
-                            let nap = Duration::from_micros(50);
-                            let tries = (wait.as_micros() / nap.as_micros()).max(1) as u64;
-                            b.backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-                                .set_backpressure_handler(move |info: &BackpressureInfo| {
-                                    if info.retries < tries {
-                                        std::thread::sleep(nap);
-                                        BackpressureAction::Retry
-                                    } else {
-                                        BackpressureAction::DiscardData
-                                    }
-                                })
-                        }
+                        Some(wait) => b
+                            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                            .set_backpressure_handler(retry_for(wait)),
                         None => b,
                     }
                     .create()
                     .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?
                 },
-                notifier: event_service(node, name)?
-                    .notifier_builder()
-                    .create()
-                    .map_err(|e| anyhow!("notifier on {name}: {e:?}"))?,
+                notifier: notifier(node, name)?,
             },
         };
         Ok(Self {
@@ -295,9 +309,9 @@ impl<T: Debug + ZeroCopySend + 'static> Ready<T> {
 
 /// A received sample: borrowed from shared memory, or the Unix-socket
 /// inbox's buffer.
-pub enum Received<'a, T: Debug + ZeroCopySend + 'static> {
+pub enum Received<'a, T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend = ()> {
     /// iceoryx2.
-    Shm(Sample<Svc, T, ()>),
+    Shm(Sample<Svc, T, H>),
     /// Unix socket.
     Uds(Ref<'a, uds::UdsIn>),
 }
@@ -314,12 +328,15 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
 }
 
 /// An iceoryx2 subscriber and, unless polled, the listener its publisher notifies.
-type ShmIn<T> = (Subscriber<Svc, T, ()>, Option<Listener<Svc>>);
+type ShmIn<T, H> = (Subscriber<Svc, T, H>, Option<Listener<Svc>>);
 
 /// A subscriber plus the listener its publisher notifies (or, with the
-/// Unix-socket transport, a listening socket).
-pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
-    shm: Option<ShmIn<T>>,
+/// Unix-socket transport, a listening socket). `T` is a fixed-size sample,
+/// or `[u8]` with a header `H` for the camera frames (see
+/// [`crate::frame`]).
+pub struct Inbox<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'static = ()>
+{
+    shm: Option<ShmIn<T, H>>,
     uds: Option<RefCell<uds::UdsIn>>,
     spins: std::cell::Cell<u64>,
     name: String,
@@ -339,21 +356,41 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
 
     fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
         if transport() == Transport::Uds {
-            return Ok(Self {
-                shm: None,
-                uds: Some(RefCell::new(uds::UdsIn::open(
-                    name,
-                    std::mem::size_of::<T>(),
-                )?)),
-                spins: std::cell::Cell::new(0),
-                name: name.to_string(),
-            });
+            return Self::over_uds(name, std::mem::size_of::<T>());
         }
         let subscriber = pubsub_service::<T>(node, name, d == Depth::Lossless)?
             .subscriber_builder()
             .buffer_size(depth::<T>(d))
             .create()
             .map_err(|e| anyhow!("subscriber on {name}: {e:?}"))?;
+        Self::over_shm(node, name, subscriber, listen)
+    }
+
+    /// A copy of the oldest unread sample.
+    pub fn take(&self) -> Result<Option<T>> {
+        Ok(self.receive()?.map(|s| *s.payload()))
+    }
+}
+
+impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'static> Inbox<T, H> {
+    /// An inbox on the Unix-socket transport, for samples of `size` bytes.
+    pub(crate) fn over_uds(name: &str, size: usize) -> Result<Self> {
+        Ok(Self {
+            shm: None,
+            uds: Some(RefCell::new(uds::UdsIn::open(name, size)?)),
+            spins: std::cell::Cell::new(0),
+            name: name.to_string(),
+        })
+    }
+
+    /// An inbox on `subscriber`, with a listener on the service's event
+    /// unless `listen` is false.
+    pub(crate) fn over_shm(
+        node: &Node<Svc>,
+        name: &str,
+        subscriber: Subscriber<Svc, T, H>,
+        listen: bool,
+    ) -> Result<Self> {
         let listener = if listen {
             Some(
                 event_service(node, name)?
@@ -485,23 +522,36 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
             .map_err(|e| anyhow!("draining {}: {e:?}", self.name))
     }
 
-    /// The oldest unread sample, borrowed from shared memory (or from the
-    /// socket inbox's buffer).
-    pub fn receive(&self) -> Result<Option<Received<'_, T>>> {
-        if let Some(u) = &self.uds {
-            if !u.borrow_mut().take_into_current() {
-                return Ok(None);
-            }
-            return Ok(Some(Received::Uds(u.borrow())));
+    /// The Unix-socket inbox's next sample, moved into its buffer.
+    pub(crate) fn receive_uds(&self) -> Option<Option<Received<'_, T, H>>> {
+        let u = self.uds.as_ref()?;
+        if !u.borrow_mut().take_into_current() {
+            return Some(None);
         }
-        let (sub, _) = self.shm.as_ref().expect("one transport is open");
-        sub.receive()
-            .map(|o| o.map(Received::Shm))
-            .map_err(|e| anyhow!("receive on {}: {e:?}", self.name))
+        Some(Some(Received::Uds(u.borrow())))
     }
 
-    /// A copy of the oldest unread sample.
-    pub fn take(&self) -> Result<Option<T>> {
-        Ok(self.receive()?.map(|s| *s.payload()))
+    /// The iceoryx2 subscriber (when that is the transport).
+    pub(crate) fn subscriber(&self) -> &Subscriber<Svc, T, H> {
+        &self.shm.as_ref().expect("one transport is open").0
+    }
+
+    /// The service's name.
+    pub(crate) fn name(&self) -> &str {
+        &self.name
+    }
+}
+
+impl<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'static> Inbox<T, H> {
+    /// The oldest unread sample, borrowed from shared memory (or from the
+    /// socket inbox's buffer).
+    pub fn receive(&self) -> Result<Option<Received<'_, T, H>>> {
+        if let Some(r) = self.receive_uds() {
+            return Ok(r);
+        }
+        self.subscriber()
+            .receive()
+            .map(|o| o.map(Received::Shm))
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.name))
     }
 }

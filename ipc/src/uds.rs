@@ -86,9 +86,15 @@ impl UdsOut {
     /// Writes the sample whole to every subscriber; a subscriber that went
     /// away is dropped.
     pub fn send<T: bytemuck::Pod>(&mut self, v: &T) -> Result<()> {
+        self.send_parts(&[bytemuck::bytes_of(v)])
+    }
+
+    /// Writes one sample made of `parts` (a frame's header, then its
+    /// pixels) whole to every subscriber.
+    pub fn send_parts(&mut self, parts: &[&[u8]]) -> Result<()> {
         self.scan(self.conns.is_empty());
-        let bytes = bytemuck::bytes_of(v);
-        self.conns.retain_mut(|(_, s)| s.write_all(bytes).is_ok());
+        self.conns
+            .retain_mut(|(_, s)| parts.iter().all(|p| s.write_all(p).is_ok()));
         Ok(())
     }
 }
@@ -188,6 +194,12 @@ impl UdsIn {
     /// does not fit panics).
     pub fn current<T: bytemuck::Pod>(&self) -> &T {
         bytemuck::from_bytes(&bytemuck::cast_slice::<u64, u8>(&self.current)[..self.size])
+    }
+
+    /// The bytes of the sample last moved by [`UdsIn::take_into_current`],
+    /// 8-byte aligned.
+    pub fn current_bytes(&self) -> &[u8] {
+        &bytemuck::cast_slice::<u64, u8>(&self.current)[..self.size]
     }
 
     /// Blocks until a connection or the listener is readable, or `timeout`.

@@ -16,9 +16,9 @@ pub use camera::{
     point_jt_dot,
 };
 pub use scenario::{Law, Scenario, ScenarioError};
-/// The largest image the wire frame carries (px), `vservo_shm_types::FRAME_WIDTH`.
-pub const MAX_FRAME_WIDTH: usize = 640;
+/// The largest image the wire frame carries (px), `vservo_shm_types::MAX_FRAME_WIDTH`.
+pub const MAX_FRAME_WIDTH: usize = 1920;
 /// See [`MAX_FRAME_WIDTH`].
-pub const MAX_FRAME_HEIGHT: usize = 480;
+pub const MAX_FRAME_HEIGHT: usize = 1080;
 
 pub use trajectory::{JointMotion, MasterTrajectory, Target, TargetMotion, quintic};

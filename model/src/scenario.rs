@@ -1055,6 +1055,12 @@ impl Scenario {
         Ok(())
     }
 
+    /// Pixels of one camera frame (width × height): the frame services are
+    /// sized from it once per run.
+    pub fn frame_pixels(&self) -> usize {
+        self.camera.width * self.camera.height
+    }
+
     /// The loop period (s).
     pub fn dt(&self) -> f64 {
         1.0 / self.run.rate_hz

@@ -13,7 +13,7 @@ use vservo_model::{
     ArmParams, ArmState, Camera, JointMotion, MasterTrajectory, Scenario, Target, TargetMotion,
     rk4_step,
 };
-use vservo_shm_types::{CameraFrame, GroundTruth, PlantState};
+use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState};
 
 pub use render::{RenderParams, Renderer, SplitMix64};
 
@@ -168,27 +168,34 @@ impl Plant {
 
     /// Renders the camera image of the current step in place into `frame`:
     /// [`Plant::prepare_frame`] then [`Plant::draw_frame`].
-    pub fn render<'a>(
-        &mut self,
-        t_pub_ns: u64,
-        frame: &'a mut MaybeUninit<CameraFrame>,
-    ) -> &'a mut CameraFrame {
-        let f = self.renderer.prepare(frame);
-        self.draw_frame(t_pub_ns, f);
-        f
+    pub fn render(&mut self, t_pub_ns: u64, mut frame: FrameMut<'_>) {
+        self.renderer.prepare(frame.reborrow());
+        self.draw_frame(t_pub_ns, frame);
     }
 
-    /// Writes the background of a frame (every byte of it); independent of
-    /// the state, so it can be done ahead of the step.
+    /// Pixels of the camera image (width × height).
+    pub fn frame_pixels(&self) -> usize {
+        self.renderer.pixels()
+    }
+
+    /// Writes the background of a loaned frame (every byte of it) and
+    /// returns its pixels initialised; independent of the state, so it can
+    /// be done ahead of the step.
     pub fn prepare_frame<'a>(
         &mut self,
-        frame: &'a mut MaybeUninit<CameraFrame>,
-    ) -> &'a mut CameraFrame {
-        self.renderer.prepare(frame)
+        header: &mut FrameHeader,
+        pixels: &'a mut [MaybeUninit<u8>],
+    ) -> &'a mut [u8] {
+        self.renderer.prepare_uninit(header, pixels)
+    }
+
+    /// [`Plant::prepare_frame`] for a frame in process memory.
+    pub fn prepare_frame_buf(&mut self, frame: FrameMut<'_>) {
+        self.renderer.prepare(frame);
     }
 
     /// Draws the target as seen from the current state into a prepared frame.
-    pub fn draw_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
+    pub fn draw_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>) {
         self.frame_dropped = false;
         let tip = self.arm.tip(&self.state.q);
         let phi = self.state.q[0] + self.state.q[1];
@@ -203,26 +210,28 @@ impl Plant {
     /// Marks the frame of the current step dropped at the camera → vision
     /// boundary (fault injection): vision gets no pixels, and the ground
     /// truth says so.
-    pub fn drop_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame) {
-        frame.step = self.step;
-        frame.capture_step = self.step;
-        frame.t_pub_ns = t_pub_ns;
-        frame.dropped = 1;
+    pub fn drop_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>) {
+        let h = frame.header;
+        h.step = self.step;
+        h.capture_step = self.step;
+        h.t_pub_ns = t_pub_ns;
+        h.dropped = 1;
         self.frame_dropped = true;
     }
 
     /// Publishes an earlier capture again as the frame of the current step,
     /// pixels and capture step unchanged: what a stuck camera driver does.
-    pub fn repeat_frame(&mut self, t_pub_ns: u64, frame: &mut CameraFrame, held: &CameraFrame) {
+    pub fn repeat_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>, held: Frame<'_>) {
         self.frame_dropped = false;
-        self.renderer.forget(frame);
-        frame.pixels.copy_from_slice(&held.pixels);
-        frame.width = held.width;
-        frame.height = held.height;
-        frame.dropped = 0;
-        frame.capture_step = held.capture_step;
-        frame.step = self.step;
-        frame.t_pub_ns = t_pub_ns;
+        self.renderer.forget(frame.pixels);
+        frame.pixels.copy_from_slice(held.pixels);
+        let h = frame.header;
+        h.width = held.header.width;
+        h.height = held.header.height;
+        h.dropped = 0;
+        h.capture_step = held.header.capture_step;
+        h.step = self.step;
+        h.t_pub_ns = t_pub_ns;
     }
 
     /// Integrates from step k to k + 1 with `torque` held over the step
@@ -259,6 +268,6 @@ impl Plant {
 
 // The scenario's image-size check and the wire frame agree.
 const _: () = assert!(
-    vservo_model::MAX_FRAME_WIDTH == vservo_shm_types::FRAME_WIDTH
-        && vservo_model::MAX_FRAME_HEIGHT == vservo_shm_types::FRAME_HEIGHT
+    vservo_model::MAX_FRAME_WIDTH == vservo_shm_types::MAX_FRAME_WIDTH
+        && vservo_model::MAX_FRAME_HEIGHT == vservo_shm_types::MAX_FRAME_HEIGHT
 );

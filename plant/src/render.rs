@@ -8,7 +8,7 @@
 
 use std::mem::MaybeUninit;
 
-use vservo_shm_types::{CameraFrame, FRAME_BYTES};
+use vservo_shm_types::{FrameHeader, FrameMut};
 
 /// Sub-columns per pixel for the coverage integral.
 const SUBCOLS: usize = 16;
@@ -45,6 +45,9 @@ pub struct Renderer {
     tmp: Vec<f32>,
     kernel: Vec<f32>,
     noise: Vec<f32>,
+    /// The background's grey level plus each noise sample, as the pixel
+    /// it gives: a noisy background is a copy out of this table.
+    noise_grey: Vec<u8>,
     noise_offset: usize,
     rng: SplitMix64,
     /// The frames this renderer wrote the background of, and where it drew
@@ -79,10 +82,6 @@ struct Drawn {
 impl Renderer {
     /// Builds the renderer; the noise table is drawn here, not per frame.
     pub fn new(p: RenderParams) -> Self {
-        assert!(
-            p.width * p.height <= FRAME_BYTES,
-            "image larger than the wire frame"
-        );
         let mut rng = SplitMix64(p.seed);
         let noise = if p.noise_sigma > 0.0 {
             (0..NOISE_LEN)
@@ -102,11 +101,17 @@ impl Renderer {
         } else {
             vec![1.0]
         };
+        let bg = p.background as f32;
+        let noise_grey = noise
+            .iter()
+            .map(|&z| (bg + z + 0.5).clamp(0.0, 255.0) as u8)
+            .collect();
         Self {
             p,
             patch: vec![0.0; MAX_PATCH * MAX_PATCH],
             tmp: vec![0.0; MAX_PATCH * MAX_PATCH],
             kernel,
+            noise_grey,
             noise,
             noise_offset: 0,
             rng,
@@ -116,19 +121,22 @@ impl Renderer {
     }
 
     /// Renders dots centred at pixel coordinates `dots` (column u, row v; pixel
-    /// i covers [i − 0.5, i + 0.5]) into `frame`, writing every byte of it,
-    /// and returns the now initialised frame: [`Renderer::prepare`] then
-    /// [`Renderer::draw`].
-    pub fn render<'a>(
+    /// i covers [i − 0.5, i + 0.5]) into `frame`, writing every byte of it:
+    /// [`Renderer::prepare`] then [`Renderer::draw`].
+    pub fn render(
         &mut self,
-        frame: &'a mut MaybeUninit<CameraFrame>,
+        mut frame: FrameMut<'_>,
         step: u64,
         t_pub_ns: u64,
         dots: &[(f64, f64); 2],
-    ) -> &'a mut CameraFrame {
-        let f = self.prepare(frame);
-        self.draw(f, step, t_pub_ns, dots);
-        f
+    ) {
+        self.prepare(frame.reborrow());
+        self.draw(frame, step, t_pub_ns, dots);
+    }
+
+    /// Pixels per frame.
+    pub fn pixels(&self) -> usize {
+        self.p.width * self.p.height
     }
 
     /// Moves the noise sequence on by `frames` frames, as if that many had
@@ -142,80 +150,94 @@ impl Renderer {
     }
 
     /// Writes the header and the background (with its noise) into every byte
-    /// of `frame`. It depends on nothing of the arm's state, so the plant does
-    /// it while it waits for the torque, off the loop's critical path.
-    pub fn prepare<'a>(&mut self, frame: &'a mut MaybeUninit<CameraFrame>) -> &'a mut CameraFrame {
-        let ptr = frame.as_mut_ptr();
-        if self.noise.is_empty()
-            && let Some(f) = self.undraw(ptr)
-        {
-            return f;
-        }
-        // SAFETY: every field of the repr(C) frame is written before the
-        // reference is formed; the struct has no padding (size test in
-        // shm-types) and all its fields accept any bit pattern.
-        unsafe {
-            (&raw mut (*ptr).step).write(0);
-            (&raw mut (*ptr).t_pub_ns).write(0);
-            (&raw mut (*ptr).capture_step).write(0);
-            (&raw mut (*ptr).width).write(self.p.width as u32);
-            (&raw mut (*ptr).height).write(self.p.height as u32);
-            (&raw mut (*ptr).dropped).write(0);
-            (&raw mut (*ptr).reserved).write(0);
-            (&raw mut (*ptr).pixels)
-                .cast::<u8>()
-                .write_bytes(self.p.background, FRAME_BYTES);
-        }
-        // SAFETY: fully initialised above.
-        let frame = unsafe { frame.assume_init_mut() };
-        self.remember(ptr as usize);
-        if !self.noise.is_empty() {
-            self.noise_offset = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
-            let n = self.p.width * self.p.height;
-            let bg = self.p.background as f32;
-            for (i, p) in frame.pixels[..n].iter_mut().enumerate() {
-                *p = (bg + self.noise_at(i) + 0.5).clamp(0.0, 255.0) as u8;
-            }
-        }
-        frame
+    /// of an initialised frame (see [`Renderer::prepare_uninit`]).
+    pub fn prepare(&mut self, frame: FrameMut<'_>) {
+        let px: &mut [u8] = frame.pixels;
+        // SAFETY: viewing initialised bytes as possibly uninitialised ones;
+        // `prepare_uninit` only writes bytes into them.
+        let px = unsafe { &mut *(std::ptr::from_mut(px) as *mut [MaybeUninit<u8>]) };
+        self.prepare_uninit(frame.header, px);
     }
 
-    /// A frame this renderer prepared before and has drawn into at most
-    /// [`MAX_DIRTY`] patches since: its header is rewritten and only those
-    /// patches go back to the background, which leaves every byte as a full
-    /// preparation would. `None` when the buffer is not remembered.
-    fn undraw<'a>(&mut self, ptr: *mut CameraFrame) -> Option<&'a mut CameraFrame> {
-        let slot = self
+    /// Writes the header and the background (with its noise) into every byte
+    /// of a loaned frame, and returns its pixels initialised. It depends on
+    /// nothing of the arm's state, so the plant does it while it waits for
+    /// the torque, off the loop's critical path. A frame this renderer
+    /// prepared before, without noise, is only put back to the background
+    /// where it drew since.
+    pub fn prepare_uninit<'a>(
+        &mut self,
+        header: &mut FrameHeader,
+        px: &'a mut [MaybeUninit<u8>],
+    ) -> &'a mut [u8] {
+        let n = self.pixels();
+        assert_eq!(px.len(), n, "a frame of another size than the camera's");
+        *header = FrameHeader {
+            width: self.p.width as u32,
+            height: self.p.height as u32,
+            ..FrameHeader::default()
+        };
+        let addr = px.as_ptr() as usize;
+        if !self.noise.is_empty() {
+            // Every pixel is background plus its noise sample, taken from the
+            // table of those grey levels: two copies, no arithmetic.
+            self.noise_offset = (self.rng.next_u64() as usize) & (NOISE_LEN - 1);
+            let mut at = 0;
+            while at < n {
+                let from = (self.noise_offset + at) & (NOISE_LEN - 1);
+                let len = (NOISE_LEN - from).min(n - at);
+                copy_into(&mut px[at..at + len], &self.noise_grey[from..from + len]);
+                at += len;
+            }
+            // SAFETY: every byte was written just above.
+            return unsafe { &mut *(std::ptr::from_mut(px) as *mut [u8]) };
+        }
+        let undrawn = self.undraw(addr, px);
+        let pixels: &mut [u8] = if undrawn {
+            // SAFETY: `undraw` only succeeds on a buffer this renderer wrote
+            // in full before and that only it has written since (see
+            // `undraw`).
+            unsafe { &mut *(std::ptr::from_mut(px) as *mut [u8]) }
+        } else {
+            px.fill(MaybeUninit::new(self.p.background));
+            self.remember(addr);
+            // SAFETY: every byte was written just above.
+            unsafe { &mut *(std::ptr::from_mut(px) as *mut [u8]) }
+        };
+        pixels
+    }
+
+    /// A buffer this renderer prepared before and has drawn into at most
+    /// [`MAX_DIRTY`] patches since: only those patches go back to the
+    /// background, which leaves every byte as a full preparation would.
+    /// False when the buffer is not remembered.
+    fn undraw(&mut self, addr: usize, px: &mut [MaybeUninit<u8>]) -> bool {
+        let Some(slot) = self
             .drawn
             .iter()
-            .position(|d| d.addr == ptr as usize && d.addr != 0)?;
+            .position(|d| d.addr == addr && d.addr != 0)
+        else {
+            return false;
+        };
         if self.drawn[slot].n > MAX_DIRTY {
-            return None;
+            return false;
         }
-        // SAFETY: the buffer at this address was fully written by
-        // [`Renderer::prepare`] and since then only by [`Renderer::draw`]
-        // (the plant forgets a buffer it writes otherwise, see
-        // [`Renderer::forget`]); only the publishing process writes its
-        // samples, so every byte is still initialised.
-        let frame = unsafe { &mut *ptr };
-        frame.step = 0;
-        frame.t_pub_ns = 0;
-        frame.capture_step = 0;
-        frame.width = self.p.width as u32;
-        frame.height = self.p.height as u32;
-        frame.dropped = 0;
-        frame.reserved = 0;
+        // The buffer at this address was fully written by `prepare_uninit`
+        // and since then only by `draw` (the plant forgets a buffer it
+        // writes otherwise, see `forget`); only the publishing process writes
+        // its samples, so every byte is still initialised.
+        let bg = MaybeUninit::new(self.p.background);
         let d = &mut self.drawn[slot];
         for &(r0, c0, rows, cols) in &d.dirty[..d.n] {
             for r in r0..r0 + rows {
                 let at = r * self.p.width + c0;
-                frame.pixels[at..at + cols].fill(self.p.background);
+                px[at..at + cols].fill(bg);
             }
         }
         d.n = 0;
         self.clock += 1;
         d.used = self.clock;
-        Some(frame)
+        true
     }
 
     /// Notes that the buffer at `addr` holds a clean background now.
@@ -236,8 +258,8 @@ impl Renderer {
 
     /// Forgets a buffer written by other means than [`Renderer::draw`] (a
     /// repeated capture): its next preparation clears it in full.
-    pub fn forget(&mut self, frame: &CameraFrame) {
-        let addr = std::ptr::from_ref(frame) as usize;
+    pub fn forget(&mut self, pixels: &[u8]) {
+        let addr = pixels.as_ptr() as usize;
         for d in self.drawn.iter_mut().filter(|d| d.addr == addr) {
             *d = Drawn::default();
         }
@@ -254,27 +276,16 @@ impl Renderer {
     }
 
     /// Draws the dots into a prepared frame and stamps it.
-    pub fn draw(
-        &mut self,
-        frame: &mut CameraFrame,
-        step: u64,
-        t_pub_ns: u64,
-        dots: &[(f64, f64); 2],
-    ) {
-        frame.step = step;
-        frame.capture_step = step;
-        frame.t_pub_ns = t_pub_ns;
-        let addr = std::ptr::from_mut(frame) as usize;
+    pub fn draw(&mut self, frame: FrameMut<'_>, step: u64, t_pub_ns: u64, dots: &[(f64, f64); 2]) {
+        frame.header.step = step;
+        frame.header.capture_step = step;
+        frame.header.t_pub_ns = t_pub_ns;
+        let addr = frame.pixels.as_ptr() as usize;
         for &(u, v) in dots {
-            if let Some(patch) = self.draw_dot(&mut frame.pixels, u, v) {
+            if let Some(patch) = self.draw_dot(frame.pixels, u, v) {
                 self.dirty(addr, patch);
             }
         }
-    }
-
-    /// The noise sample of pixel `i` in the current frame.
-    fn noise_at(&self, i: usize) -> f32 {
-        self.noise[(self.noise_offset + i) & (NOISE_LEN - 1)]
     }
 
     /// Draws one dot; returns the part of the frame its patch covers, as
@@ -438,5 +449,15 @@ impl SplitMix64 {
         let u1 = self.uniform().max(1e-300);
         let u2 = self.uniform();
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// Copies `src` into `dst` (the same length), as one `memcpy`.
+fn copy_into(dst: &mut [MaybeUninit<u8>], src: &[u8]) {
+    assert_eq!(dst.len(), src.len());
+    // SAFETY: same lengths, checked above; a frame and the renderer's own
+    // table never overlap.
+    unsafe {
+        std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr().cast::<u8>(), src.len());
     }
 }

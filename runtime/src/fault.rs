@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use vservo_model::scenario::{FaultConfig, Hop};
 use vservo_plant::{Plant, SplitMix64};
-use vservo_shm_types::{CameraFrame, Features, PlantState, Torque};
+use vservo_shm_types::{Features, FrameBuf, FrameMut, PlantState, Torque};
 
 /// One injected fault.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,7 +112,7 @@ impl FaultPlan {
                     hop.freeze = Some((from, steps));
                     // The copy of the capture to repeat: allocated here, at
                     // start, never in the loop.
-                    hop.held = Some(bytemuck::zeroed_box());
+                    hop.held = Some(FrameBuf::default());
                 }
                 Fault::Delay {
                     hop: Hop::Camera,
@@ -158,7 +158,7 @@ pub struct CameraHop {
     rng: SplitMix64,
     freeze: Option<(u64, u64)>,
     /// The capture a freeze repeats.
-    held: Option<Box<CameraFrame>>,
+    held: Option<FrameBuf>,
     delay: Duration,
 }
 
@@ -189,23 +189,31 @@ impl CameraHop {
         }
     }
 
+    /// Makes room for a held capture of `pixels` pixels now, so a freeze
+    /// does not allocate in the loop.
+    pub fn reserve(&mut self, pixels: usize) {
+        if let Some(h) = self.held.as_mut() {
+            h.pixels.reserve(pixels);
+        }
+    }
+
     /// Produces the frame of the plant's current step into a prepared
     /// `frame`: rendered, marked dropped, or the held capture repeated.
-    pub fn produce(&mut self, plant: &mut Plant, frame: &mut CameraFrame, t_pub_ns: u64) -> Fate {
+    pub fn produce(&mut self, plant: &mut Plant, mut frame: FrameMut<'_>, t_pub_ns: u64) -> Fate {
         let k = plant.step();
         let fate = self.fate(k);
         match fate {
             Fate::Fresh => {
-                plant.draw_frame(t_pub_ns, frame);
+                plant.draw_frame(t_pub_ns, frame.reborrow());
                 if let (Some((from, _)), Some(held)) = (self.freeze, self.held.as_mut())
                     && k + 1 == from
                 {
-                    **held = *frame;
+                    held.copy_from(frame.as_frame());
                 }
             }
             Fate::Dropped => plant.drop_frame(t_pub_ns, frame),
-            Fate::Frozen => match self.held.as_deref() {
-                Some(held) => plant.repeat_frame(t_pub_ns, frame, held),
+            Fate::Frozen => match self.held.as_ref() {
+                Some(held) => plant.repeat_frame(t_pub_ns, frame, held.frame()),
                 None => plant.draw_frame(t_pub_ns, frame),
             },
         }

@@ -3,7 +3,6 @@
 //! as the four-process loop — the reference that loop must reproduce
 //! exactly.
 
-use std::mem::MaybeUninit;
 use std::time::Instant;
 
 use vservo_controller::{Controller, ControllerInfo};
@@ -12,7 +11,7 @@ use vservo_model::{ImageModel, Law, Scenario};
 use vservo_plant::Plant;
 use vservo_safety::{Certificate, Monitor};
 use vservo_shm_types::{
-    CameraFrame, Features, GroundTruth, PlantState, SupervisorStatus, Torque, monotonic_ns,
+    Features, Frame, FrameBuf, GroundTruth, PlantState, SupervisorStatus, Torque, monotonic_ns,
 };
 use vservo_vision::Vision;
 
@@ -53,7 +52,7 @@ pub struct Tap<'a> {
     /// The monitor's status of step k (when monitored).
     pub status: Option<&'a SupervisorStatus>,
     /// Frame k (pixels mode).
-    pub frame: Option<&'a CameraFrame>,
+    pub frame: Option<Frame<'a>>,
 }
 
 /// The faults at each hop of one process.
@@ -77,7 +76,7 @@ pub struct InProcess {
     /// What the run learns from each step.
     pub observer: Observer,
     hops: Hops,
-    frame: Box<MaybeUninit<CameraFrame>>,
+    frame: FrameBuf,
     state: PlantState,
     truth: GroundTruth,
     features: Features,
@@ -92,19 +91,23 @@ impl InProcess {
         let controller = Controller::new(sc, law);
         let info = controller.info();
         let plan = FaultPlan::from_config(&sc.faults);
+        let plant = Plant::new(sc);
+        let pixels = plant.frame_pixels();
+        let mut camera = plan.camera();
+        camera.reserve(pixels);
         Self {
             observer: Observer::new(sc, info.law, keep_trace, monitor),
             vision: Vision::new(sc),
-            plant: Plant::new(sc),
+            plant,
             controller,
             info,
             hops: Hops {
-                camera: plan.camera(),
+                camera,
                 state: plan.output(Hop::State),
                 features: plan.output(Hop::Features),
                 torque: plan.output(Hop::Torque),
             },
-            frame: Box::new_uninit(),
+            frame: FrameBuf::new(pixels),
             state: PlantState::default(),
             truth: GroundTruth::default(),
             features: Features::default(),
@@ -133,18 +136,21 @@ impl InProcess {
         let t_pub = monotonic_ns();
         // Render first, as the plant process does: the frame (and whether it
         // was dropped) belongs to the state sensed at the same instant.
-        let frame: Option<&CameraFrame> = match &self.ideal {
+        let frame: Option<Frame<'_>> = match &self.ideal {
             Some(model) => {
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
                 Vision::ideal(model, &self.state, &self.truth, &mut self.features);
                 None
             }
             None => {
-                let f = self.plant.prepare_frame(&mut self.frame);
-                self.hops.camera.produce(&mut self.plant, f, t_pub);
-                self.vision.step(f, monotonic_ns(), &mut self.features);
+                self.plant.prepare_frame_buf(self.frame.frame_mut());
+                self.hops
+                    .camera
+                    .produce(&mut self.plant, self.frame.frame_mut(), t_pub);
+                self.vision
+                    .step(self.frame.frame(), monotonic_ns(), &mut self.features);
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
-                Some(f)
+                Some(self.frame.frame())
             }
         };
         self.hops.state.inject(k, &mut self.state);

@@ -12,14 +12,13 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
-/// Largest image the wire carries: 640 × 480, 8-bit grey.
-pub const FRAME_WIDTH: usize = 640;
-/// See [`FRAME_WIDTH`].
-pub const FRAME_HEIGHT: usize = 480;
-/// Bytes of pixel data in a [`CameraFrame`].
-pub const FRAME_BYTES: usize = FRAME_WIDTH * FRAME_HEIGHT;
+/// Widest image the wire carries (px): frames are sized per run from the
+/// scenario's camera, up to 1920 × 1080, 8-bit grey.
+pub const MAX_FRAME_WIDTH: usize = 1920;
+/// Tallest image, see [`MAX_FRAME_WIDTH`].
+pub const MAX_FRAME_HEIGHT: usize = 1080;
 
 /// Encoder readings of the SLAVE at step k (plant → controller, supervisor).
 #[derive(
@@ -86,12 +85,17 @@ pub struct GroundTruth {
     pub frame_dropped: u64,
 }
 
-/// The camera image of step k (plant → vision), rendered in place into the
-/// loaned sample.
-#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
+/// The header of the camera image of step k (plant → vision). The frame
+/// service's payload is a slice of `width × height` row-major 8-bit grey
+/// pixels, sized once per run from the scenario's camera, with this header
+/// in front (iceoryx2's user header); the plant renders both in place into
+/// the loaned sample.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[repr(C)]
-#[type_name("vservo::CameraFrame::v2")]
-pub struct CameraFrame {
+#[type_name("vservo::CameraFrame::v3")]
+pub struct FrameHeader {
     /// Step number k at which the frame was published.
     pub step: u64,
     /// Monotonic time the plant published step k (ns).
@@ -100,17 +104,93 @@ pub struct CameraFrame {
     /// when the camera repeats a capture (a stuck driver). Vision treats a
     /// capture it has already seen as no measurement.
     pub capture_step: u64,
-    /// Image width in use (px, ≤ [`FRAME_WIDTH`]).
+    /// Image width (px, ≤ [`MAX_FRAME_WIDTH`]).
     pub width: u32,
-    /// Image height in use (px, ≤ [`FRAME_HEIGHT`]).
+    /// Image height (px, ≤ [`MAX_FRAME_HEIGHT`]).
     pub height: u32,
     /// 1 when the frame was dropped at the camera → vision boundary (fault
     /// injection): the pixels are not valid and vision must not use them.
     pub dropped: u32,
     /// Reserved, zero.
     pub reserved: u32,
+}
+
+/// A camera frame as read: its header and its `width × height` pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct Frame<'a> {
+    /// Step, stamps, size and state.
+    pub header: &'a FrameHeader,
     /// Row-major 8-bit grey pixels, `width` per row.
-    pub pixels: [u8; FRAME_BYTES],
+    pub pixels: &'a [u8],
+}
+
+/// A camera frame being written.
+#[derive(Debug)]
+pub struct FrameMut<'a> {
+    /// Step, stamps, size and state.
+    pub header: &'a mut FrameHeader,
+    /// Row-major 8-bit grey pixels, `width` per row.
+    pub pixels: &'a mut [u8],
+}
+
+impl FrameMut<'_> {
+    /// The same frame, read-only.
+    pub fn as_frame(&self) -> Frame<'_> {
+        Frame {
+            header: self.header,
+            pixels: self.pixels,
+        }
+    }
+
+    /// The same frame, reborrowed for writing.
+    pub fn reborrow(&mut self) -> FrameMut<'_> {
+        FrameMut {
+            header: self.header,
+            pixels: self.pixels,
+        }
+    }
+}
+
+/// A camera frame in process memory (the in-process loop, a held capture).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameBuf {
+    /// Step, stamps, size and state.
+    pub header: FrameHeader,
+    /// Row-major 8-bit grey pixels.
+    pub pixels: Vec<u8>,
+}
+
+impl FrameBuf {
+    /// A zeroed frame of `pixels` pixels (allocated once, here).
+    pub fn new(pixels: usize) -> Self {
+        Self {
+            header: FrameHeader::default(),
+            pixels: vec![0; pixels],
+        }
+    }
+
+    /// The frame, read-only.
+    pub fn frame(&self) -> Frame<'_> {
+        Frame {
+            header: &self.header,
+            pixels: &self.pixels,
+        }
+    }
+
+    /// The frame, for writing.
+    pub fn frame_mut(&mut self) -> FrameMut<'_> {
+        FrameMut {
+            header: &mut self.header,
+            pixels: &mut self.pixels,
+        }
+    }
+
+    /// Makes this a copy of `f` without allocating when the sizes match.
+    pub fn copy_from(&mut self, f: Frame<'_>) {
+        self.header = *f.header;
+        self.pixels.clear();
+        self.pixels.extend_from_slice(f.pixels);
+    }
 }
 
 /// Image features of step k (vision → controller, supervisor).
@@ -250,7 +330,7 @@ pub struct Hello {
     /// CPU time of the process so far (ns).
     pub cpu_ns: u64,
     /// Samples the stage published so far, per service: the plant's
-    /// PlantState, GroundTruth, CameraFrame and recorded frames; vision's
+    /// PlantState, GroundTruth, camera frames and recorded frames; vision's
     /// Features; the controller's Torque (unused slots 0).
     pub published: [u64; 4],
 }
@@ -343,7 +423,7 @@ mod tests {
     fn sizes_and_alignments_are_the_contract() {
         assert_eq!(size_of::<PlantState>(), 104);
         assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2) + 8);
-        assert_eq!(size_of::<CameraFrame>(), 40 + FRAME_BYTES);
+        assert_eq!(size_of::<FrameHeader>(), 40);
         assert_eq!(size_of::<Features>(), 80);
         assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
@@ -352,7 +432,7 @@ mod tests {
         for a in [
             align_of::<PlantState>(),
             align_of::<GroundTruth>(),
-            align_of::<CameraFrame>(),
+            align_of::<FrameHeader>(),
             align_of::<Features>(),
             align_of::<Torque>(),
             align_of::<Command>(),
@@ -369,7 +449,7 @@ mod tests {
         let names = unsafe {
             [
                 <PlantState as ZeroCopySend>::type_name(),
-                <CameraFrame as ZeroCopySend>::type_name(),
+                <FrameHeader as ZeroCopySend>::type_name(),
                 <Torque as ZeroCopySend>::type_name(),
             ]
         };
@@ -381,8 +461,8 @@ mod tests {
             );
         }
         assert!(
-            names[1].ends_with("::v2"),
-            "CameraFrame carries its capture step"
+            names[1].ends_with("::v3"),
+            "the frame is sized per run behind its header"
         );
     }
 

@@ -51,6 +51,12 @@ pub struct BenchArgs {
         conflicts_with = "soak"
     )]
     pub rates: Option<Vec<f64>>,
+    /// Camera sizes instead: for each WxH (comma-separated, e.g.
+    /// 640x480,1280x1024,1920x1080), without and with pixel noise, the
+    /// four-process lockstep loop and the realtime loop for --duration
+    /// seconds.
+    #[arg(long, value_name = "WxH,..", value_delimiter = ',', conflicts_with_all = ["soak", "rates"])]
+    pub resolution: Option<Vec<String>>,
 }
 
 /// Burns a CPU until its parent is gone (the load of `vservo bench --load`).
@@ -252,6 +258,37 @@ pub fn bench(a: BenchArgs) -> Result<i32, Failure> {
             return Err(BadInput(format!("--soak: expected 1 to 86 400 s, got {secs}")).into());
         }
         let (v, table) = bench::soak(secs, a.rt_priority, a.soak_record.as_deref())?;
+        print!("{table}");
+        if let Some(p) = &a.json {
+            write_json(p, &v)?;
+        }
+        return Ok(EXIT_OK);
+    }
+    if let Some(sizes) = &a.resolution {
+        let mut parsed = Vec::new();
+        for t in sizes {
+            let bad = || {
+                BadInput(format!(
+                    "--resolution: expected WIDTHxHEIGHT such as 1280x1024, got {t:?}"
+                ))
+            };
+            let (w, h) = t.split_once(['x', 'X']).ok_or_else(bad)?;
+            let (w, h): (usize, usize) = (
+                w.trim().parse().map_err(|_| bad())?,
+                h.trim().parse().map_err(|_| bad())?,
+            );
+            // The scenario's own checks name the camera key at fault.
+            let sc = bench::sized_scenario(w, h, 0.0)?;
+            if let Err((key, why)) = sc.validate() {
+                return Err(BadInput(format!("--resolution {t}: {key}: {why}")).into());
+            }
+            parsed.push((w, h));
+        }
+        let secs = a.duration.unwrap_or(if a.quick { 3.0 } else { 10.0 });
+        if !(secs.is_finite() && (1.0..=3_600.0).contains(&secs)) {
+            return Err(BadInput(format!("--duration: expected 1 to 3 600 s, got {secs}")).into());
+        }
+        let (v, table) = bench::resolutions(&parsed, secs, a.rt_priority)?;
         print!("{table}");
         if let Some(p) = &a.json {
             write_json(p, &v)?;

@@ -111,3 +111,55 @@ fn bench_rates_runs_the_loop_at_each_rate_beside_its_timer_floor() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--rates"));
 }
+
+#[test]
+fn bench_resolution_runs_each_camera_size_with_and_without_noise() {
+    let dir = scratch("bench-res");
+    let json = dir.join("res.json");
+    let out = vservo()
+        .args([
+            "bench",
+            "--resolution",
+            "640x480,1280x1024",
+            "--duration",
+            "1",
+            "--json",
+        ])
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let v = report(&json);
+    let rows = v["resolutions"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for (r, (w, h, noise)) in rows.iter().zip([
+        (640, 480, false),
+        (640, 480, true),
+        (1280, 1024, false),
+        (1280, 1024, true),
+    ]) {
+        assert_eq!(
+            (&r["width"], &r["height"], &r["noise"]),
+            (&w.into(), &h.into(), &noise.into())
+        );
+        // Four processes over frames of that size compute what one does.
+        assert_eq!(r["lockstep_digest_matches_inprocess"], true, "{r}");
+        assert!(r["lockstep_steps_per_s"].as_f64().unwrap() > 0.0);
+        for p in [
+            "/latency_us/p50",
+            "/latency_us/p99",
+            "/deadline_misses",
+            "/cpu_percent/plant",
+        ] {
+            assert!(r.pointer(p).is_some(), "resolution row lacks {p}: {r}");
+        }
+    }
+    for bad in ["640x", "1921x1080", "640x480x2"] {
+        let out = vservo()
+            .args(["bench", "--resolution", bad])
+            .bounded_output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--resolution"));
+    }
+}

@@ -4,6 +4,7 @@
 //! has its own instance, and nothing asserts a wall-clock count.
 
 mod bench_smoke;
+mod camera_size;
 mod cli;
 mod faults;
 mod four_process;

@@ -9,19 +9,7 @@ use std::path::Path;
 use prost::Message;
 use serde_json::Value;
 
-use crate::support::{Bounded, report, run_vservo, scratch, vservo};
-
-/// Every message of a recording: (topic, log time, bytes).
-fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
-        })
-        .collect()
-}
+use crate::support::{Bounded, messages, report, run_vservo, scratch, vservo};
 
 fn json_of(data: &[u8]) -> Value {
     serde_json::from_slice(data).unwrap()

@@ -10,7 +10,7 @@ mod extract;
 pub use extract::{Dot, ExtractParams, Extraction, Extractor};
 
 use vservo_model::Scenario;
-use vservo_shm_types::{CameraFrame, Features};
+use vservo_shm_types::{Features, Frame};
 
 /// The vision core.
 pub struct Vision {
@@ -69,7 +69,8 @@ impl Vision {
     /// invalid features: a stale image is not a new measurement. The same
     /// step published again (a resync, a restarted plant) gives the same
     /// features as the first time, bit for bit.
-    pub fn step(&mut self, frame: &CameraFrame, t_vision_ns: u64, out: &mut Features) {
+    pub fn step(&mut self, frame: Frame<'_>, t_vision_ns: u64, out: &mut Features) {
+        let (pixels, frame) = (frame.pixels, frame.header);
         *out = Features {
             step: frame.step,
             t_pub_ns: frame.t_pub_ns,
@@ -94,7 +95,12 @@ impl Vision {
         }
         self.last = Some((frame.step, frame.capture_step));
         let (w, h) = (frame.width as usize, frame.height as usize);
-        let ex = self.extractor.extract(&frame.pixels[..w * h], w, h);
+        // A header that claims more pixels than the frame holds (a foreign
+        // camera stage's bug) is no measurement.
+        let Some(px) = pixels.get(..w * h) else {
+            return;
+        };
+        let ex = self.extractor.extract(px, w, h);
         out.blobs = ex.blobs;
         if let Some([a, b]) = ex.dots {
             let (cu, cv) = self.principal;

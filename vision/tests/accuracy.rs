@@ -1,9 +1,7 @@
 //! Extraction accuracy on frames rendered by the plant's renderer.
 
-use std::mem::MaybeUninit;
-
 use vservo_plant::{RenderParams, Renderer, SplitMix64};
-use vservo_shm_types::CameraFrame;
+use vservo_shm_types::FrameBuf;
 use vservo_vision::{ExtractParams, Extractor};
 
 fn worst_error(noise_sigma: f64, blur_sigma: f64, trials: usize) -> f64 {
@@ -18,7 +16,7 @@ fn worst_error(noise_sigma: f64, blur_sigma: f64, trials: usize) -> f64 {
         seed: 7,
     });
     let mut rng = SplitMix64(42);
-    let mut frame: Box<MaybeUninit<CameraFrame>> = Box::new_uninit();
+    let mut frame = FrameBuf::new(640 * 480);
     let mut worst = 0.0f64;
     for _ in 0..trials {
         // A fresh extractor each time: every frame goes through acquisition.
@@ -35,8 +33,8 @@ fn worst_error(noise_sigma: f64, blur_sigma: f64, trials: usize) -> f64 {
             (cu + 60.0 * c, cv + 60.0 * s),
             (cu - 60.0 * c, cv - 60.0 * s),
         ];
-        let f = r.render(&mut frame, 0, 0, &truth);
-        let got = ex.extract(&f.pixels, 640, 480).dots.expect("two dots");
+        r.render(frame.frame_mut(), 0, 0, &truth);
+        let got = ex.extract(&frame.pixels, 640, 480).dots.expect("two dots");
         for t in truth {
             let e = got
                 .iter()

@@ -9,13 +9,13 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_ipc::frame::copy_pixels;
+use vservo_ipc::{Depth, Directive, FrameOutbox, Inbox, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_model::scenario::Hop;
 use vservo_plant::Plant;
 use vservo_shm_types::{
-    CameraFrame, GroundTruth, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames, Torque,
-    monotonic_ns,
+    GroundTruth, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames, Torque, monotonic_ns,
 };
 
 use crate::Mode;
@@ -61,7 +61,12 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let link = StageLink::open(&node, n, ROLE_PLANT, opts.parent)?;
     let state_out = Outbox::<PlantState>::open(&node, &n.plant_state)?;
     let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
-    let frame_out = Outbox::<CameraFrame>::open(&node, &n.camera_frame)?;
+    let mut plant = match &opts.resume {
+        Some(st) => Plant::resume(sc, st),
+        None => Plant::new(sc),
+    };
+    let pixels = plant.frame_pixels();
+    let frame_out = FrameOutbox::open(&node, &n.camera_frame, pixels)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
     // In lockstep a full queue waits for the recorder (2 s at most); in
     // realtime the tick never waits, and a frame the recorder has no room
@@ -71,22 +76,19 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         Mode::Realtime => Duration::ZERO,
     };
     let rec_out = (opts.record_every > 0)
-        .then(|| Outbox::<CameraFrame>::open_lossless(&node, &n.camera_recorded, rec_wait))
+        .then(|| FrameOutbox::open_lossless(&node, &n.camera_recorded, pixels, rec_wait))
         .transpose()?;
-    let published = |rec: &Option<Outbox<CameraFrame>>| {
+    let published = |rec: &Option<FrameOutbox>| {
         [
             state_out.sent(),
             truth_out.sent(),
             frame_out.sent(),
-            rec.as_ref().map_or(0, Outbox::sent),
+            rec.as_ref().map_or(0, FrameOutbox::sent),
         ]
-    };
-    let mut plant = match &opts.resume {
-        Some(st) => Plant::resume(sc, st),
-        None => Plant::new(sc),
     };
     let plan = FaultPlan::from_config(&sc.faults);
     let mut camera = plan.camera();
+    camera.reserve(pixels);
     camera.skip_to(plant.step());
     let state_fault = plan.output(Hop::State);
     let mut exit = PlantExit {
@@ -107,7 +109,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let k0 = plant.step();
     let mut t0 = monotonic_ns() + 2 * period_ns;
     let mut tau = opts.resume.map_or([0.0f64; 2], |st| st.applied_torque);
-    let mut next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
+    let mut next = Some(frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)));
     loop {
         let k = plant.step();
         let tick = t0 + (k - k0) * period_ns;
@@ -116,16 +118,22 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // The frame of step k is rendered into shared memory first — the
         // camera's exposure and read-out — and published with the state at
         // the tick (in realtime) or at once (lockstep).
-        camera.produce(&mut plant, next.payload_mut(), 0);
-        let mut frame = next;
+        let mut frame = match next.take() {
+            Some(f) => f,
+            None => frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)),
+        };
+        camera.produce(&mut plant, frame.frame_mut(), 0);
         // The copy kept for the recording is made now, before the plant's
         // sleep to the tick: in realtime it costs the loop nothing.
         let mut kept = match &rec_out {
             Some(out)
-                if k.is_multiple_of(opts.record_every) && frame.payload_mut().dropped == 0 =>
+                if k.is_multiple_of(opts.record_every) && frame.frame_mut().header.dropped == 0 =>
             {
-                let src = frame.payload_mut();
-                Some(out.loan()?.init(|f| f.write(*src)))
+                let src = frame.frame_mut();
+                Some(out.loan()?.init(|h, px| {
+                    *h = *src.header;
+                    copy_pixels(px, src.pixels)
+                }))
             }
             _ => None,
         };
@@ -151,7 +159,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         if opts.mode == Mode::Realtime {
             state.tick_ns = tick;
         }
-        frame.payload_mut().t_pub_ns = t_pub;
+        frame.frame_mut().header.t_pub_ns = t_pub;
         state_fault.inject(k, &mut state);
         state_out.send_quiet(&state)?;
         truth_out.send_quiet(&truth)?;
@@ -161,13 +169,18 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // then the copy is queued for it (the plant may be preempted
         // between the two sends on a loaded machine).
         if let (Some(out), Some(mut f)) = (&rec_out, kept.take()) {
-            f.payload_mut().t_pub_ns = t_pub;
+            f.frame_mut().header.t_pub_ns = t_pub;
             out.send_ready(f)?;
         }
         frame_out.send_ready(frame)?;
-        // The next frame's background is written while vision and the
-        // controller work on this one.
-        next = frame_out.loan()?.init(|f| plant.prepare_frame(f));
+        // In lockstep the next frame's background is written while vision
+        // and the controller work on this one. In realtime it waits until
+        // the torque is in, before the sleep to the next tick: a noisy
+        // background is a copy of the whole frame, and reading the torque
+        // must not wait for it.
+        if opts.mode == Mode::Lockstep {
+            next = Some(frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)));
+        }
         exit.last_step = k;
         link.set_published(published(&rec_out));
         link.beat(k, exit.deadline_misses)?;

@@ -5,12 +5,10 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Directive, Inbox, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, FrameInbox, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_model::scenario::Hop;
-use vservo_shm_types::{
-    CameraFrame, Features, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns,
-};
+use vservo_shm_types::{Features, HELLO_EXIT, ROLE_VISION, ServiceNames, monotonic_ns};
 use vservo_vision::Vision;
 
 use crate::Mode;
@@ -29,7 +27,13 @@ pub fn run(
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Features);
     let node = vservo_ipc::node("vservo-vision")?;
     let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
-    let frames = Inbox::<CameraFrame>::open(&node, &names.camera_frame, Depth::Stage)?;
+    let frames = FrameInbox::open_frames(
+        &node,
+        &names.camera_frame,
+        Depth::Stage,
+        sc.frame_pixels(),
+        true,
+    )?;
     let out = Outbox::<Features>::open(&node, &names.features)?;
     let mut vision = Vision::new(sc);
     let mut handled = 0u64;
@@ -45,11 +49,12 @@ pub fn run(
         };
         // Every frame in order: lockstep has one in flight, and skipping
         // frames would make the run differ from the in-process one.
-        while let Some(sample) = frames.receive()? {
+        while let Some(sample) = frames.receive_frame()? {
             let rx = monotonic_ns();
-            expected = Some(sample.payload().t_pub_ns + period_ns);
+            let frame = sample.frame();
+            expected = Some(frame.header.t_pub_ns + period_ns);
             let mut f = Features::default();
-            vision.step(sample.payload(), 0, &mut f);
+            vision.step(frame, 0, &mut f);
             drop(sample);
             f.t_frame_rx_ns = rx;
             f.t_vision_ns = monotonic_ns();

@@ -223,10 +223,10 @@ impl<'a> Follower<'a> {
         }
         if let Some(frames) = &ports.frame_in {
             let mut n = 0;
-            while let Some(f) = frames.receive()? {
+            while let Some(f) = frames.receive_frame()? {
                 n += 1;
                 if let Some(r) = rec.as_mut() {
-                    r.push_frame(f.payload());
+                    r.push_frame(f.frame());
                 }
             }
             if n > 0 {
@@ -672,8 +672,8 @@ pub fn take_late_hellos(
     }
     // Frames still queued for the recording are kept too.
     if let (Some(frames), Some(r)) = (&ports.frame_in, rec.as_mut()) {
-        while let Some(f) = frames.receive()? {
-            r.push_frame(f.payload());
+        while let Some(f) = frames.receive_frame()? {
+            r.push_frame(f.frame());
         }
     }
     Ok(())

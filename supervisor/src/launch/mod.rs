@@ -88,7 +88,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let ports = Ports::open(
         &node,
         &ServiceNames::new(&opts.instance),
-        opts.records() && opts.images.every > 0,
+        (opts.records() && opts.images.every > 0).then(|| sc.frame_pixels()),
     )?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;

@@ -2,10 +2,10 @@
 //! commands.
 
 use anyhow::Result;
-use vservo_ipc::{Depth, Inbox, Outbox};
+use vservo_ipc::{Depth, FrameInbox, Inbox, Outbox};
 use vservo_shm_types::{
-    CameraFrame, Command as Cmd, Features, GroundTruth, Hello, PlantState, ServiceNames,
-    SupervisorStatus, Torque, monotonic_ns,
+    Command as Cmd, Features, GroundTruth, Hello, PlantState, ServiceNames, SupervisorStatus,
+    Torque, monotonic_ns,
 };
 
 use crate::record::{Record, Recorder};
@@ -18,14 +18,19 @@ pub struct Ports {
     pub(super) torque_in: Inbox<Torque>,
     pub(super) hello_in: Inbox<Hello>,
     /// Every Nth frame, for the recording, from the service that loses none.
-    pub(super) frame_in: Option<Inbox<CameraFrame>>,
+    pub(super) frame_in: Option<FrameInbox>,
     pub(super) command_out: Outbox<Cmd>,
     pub(super) status_out: Outbox<SupervisorStatus>,
 }
 
 impl Ports {
-    /// Opens every port on the run's services; frames only when recorded.
-    pub fn open(node: &vservo_ipc::IpcNode, names: &ServiceNames, frames: bool) -> Result<Self> {
+    /// Opens every port on the run's services; frames (of `pixels` pixels)
+    /// only when recorded.
+    pub fn open(
+        node: &vservo_ipc::IpcNode,
+        names: &ServiceNames,
+        frames: Option<usize>,
+    ) -> Result<Self> {
         let d = Depth::Supervisor;
         Ok(Self {
             state_in: Inbox::open_polled(node, &names.plant_state, d)?,
@@ -34,12 +39,14 @@ impl Ports {
             torque_in: Inbox::open_polled(node, &names.torque, d)?,
             hello_in: Inbox::open(node, &names.hello, d)?,
             frame_in: match frames {
-                true => Some(Inbox::open_polled(
+                Some(pixels) => Some(FrameInbox::open_frames(
                     node,
                     &names.camera_recorded,
                     Depth::Lossless,
+                    pixels,
+                    false,
                 )?),
-                false => None,
+                None => None,
             },
             command_out: Outbox::open(node, &names.command)?,
             status_out: Outbox::open(node, &names.status)?,

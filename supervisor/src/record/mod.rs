@@ -19,7 +19,7 @@ use std::thread::JoinHandle;
 
 use anyhow::{Context, Result, anyhow};
 use vservo_shm_types::{
-    CameraFrame, Command, Features, GroundTruth, Hello, PlantState, SupervisorStatus, Torque,
+    Command, Features, Frame, GroundTruth, Hello, PlantState, SupervisorStatus, Torque,
 };
 
 /// One thing to record.
@@ -531,7 +531,8 @@ impl Recorder {
     /// step is a multiple of `every` and not recorded yet (a plant
     /// publishes a step again after a restart). Lossless, it waits for a
     /// buffer the writer has done with (at most 2 s).
-    pub fn push_frame(&mut self, frame: &CameraFrame) {
+    pub fn push_frame(&mut self, frame: Frame<'_>) {
+        let (pixels, frame) = (frame.pixels, frame.header);
         let every = self.images.every;
         if every == 0
             || frame.dropped != 0
@@ -559,7 +560,7 @@ impl Recorder {
         // Copied whole: the writer's thread downsamples it, off the loop's CPU.
         let n = frame.width as usize * frame.height as usize;
         buf.clear();
-        buf.extend_from_slice(&frame.pixels[..n.min(frame.pixels.len())]);
+        buf.extend_from_slice(&pixels[..n.min(pixels.len())]);
         self.push(Record::Image(Image {
             step: frame.step,
             t_pub_ns: frame.t_pub_ns,
