@@ -88,6 +88,7 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         plant_stall_timeout: Duration::from_millis(500),
         transport,
         restart: false,
+        external: [false; 3],
         rt_priority: 0,
     }
 }

@@ -127,8 +127,16 @@ impl StageLink {
     /// Announces readiness and blocks until the supervisor says start; false
     /// when told to stop (or orphaned) instead.
     pub fn ready_and_wait_start(&self) -> Result<bool> {
-        self.hello(vservo_shm_types::HELLO_READY, 0, 0)?;
+        let mut last_ready = 0;
         loop {
+            // Repeated every 100 ms until the start: a stage started by
+            // hand before the supervisor would otherwise announce itself
+            // to nobody (the hello service keeps no history).
+            let now = vservo_shm_types::monotonic_ns();
+            if now.saturating_sub(last_ready) >= 100_000_000 {
+                self.hello(vservo_shm_types::HELLO_READY, 0, 0)?;
+                last_ready = now;
+            }
             if self.orphaned() {
                 return Ok(false);
             }

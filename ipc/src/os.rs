@@ -74,6 +74,22 @@ pub fn process_alive(pid: u32) -> bool {
     )
 }
 
+/// Whether process `pid` exists and has not exited: a zombie (exited, not
+/// yet reaped by its parent) counts as gone.
+pub fn process_running(pid: u32) -> bool {
+    if !process_alive(pid) {
+        return false;
+    }
+    // /proc/PID/stat: "pid (comm) S ...", the state after the last ')'.
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X"),
+        Err(_) => false,
+    }
+}
+
 /// Lowers the timer slack of this thread to `ns` (Linux defaults to 50 µs,
 /// which makes every sleep wake that late); returns whether it took.
 pub fn set_timer_slack(ns: u64) -> bool {

@@ -232,6 +232,9 @@ pub struct ProcessReport {
     pub role: String,
     /// OS pid.
     pub pid: u32,
+    /// Started by someone else (`run --external`): supervised, not spawned;
+    /// its exit code is 0 when it said goodbye before it went, else 1.
+    pub external: bool,
     /// Exit code, when it exited.
     pub exit_code: Option<i32>,
     /// CPU time of the process (s), from its last hello.

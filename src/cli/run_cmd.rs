@@ -67,6 +67,13 @@ pub struct RunArgs {
     /// hold) or on-failure (hold, restart it, resume the run).
     #[arg(long, default_value = "no")]
     pub restart: String,
+    /// A stage started by someone else (repeatable: plant, vision or
+    /// controller): the supervisor does not spawn it, waits --ready-timeout
+    /// for its ready hello on the instance's services, and supervises it
+    /// like its own (docs/wire.md). Start it with the same --instance,
+    /// --mode and scenario, e.g. `vservo vision --instance I`.
+    #[arg(long, value_name = "ROLE")]
+    pub external: Vec<String>,
     /// Transport between the processes: iceoryx2 (zero-copy shared memory)
     /// or uds (Unix stream sockets, every sample copied whole; the baseline).
     #[arg(long, default_value = "iceoryx2")]
@@ -243,6 +250,21 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
             }
         },
         transport: super::args::parse_transport(&a.transport)?,
+        external: {
+            let mut e = [false; 3];
+            for r in &a.external {
+                let i = ["plant", "vision", "controller"]
+                    .iter()
+                    .position(|n| n == r)
+                    .ok_or_else(|| {
+                        BadInput(format!(
+                            "--external: expected plant, vision or controller, got `{r}`"
+                        ))
+                    })?;
+                e[i] = true;
+            }
+            e
+        },
         stall_timeout: Duration::from_secs_f64(stall_ms * 1e-3),
         plant_stall_timeout: Duration::from_secs_f64(plant_stall_ms * 1e-3),
     })

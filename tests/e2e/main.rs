@@ -6,6 +6,7 @@
 mod bench_smoke;
 mod camera_size;
 mod cli;
+mod external;
 mod faults;
 mod four_process;
 mod fuzz_flags;

@@ -184,7 +184,7 @@ impl<'a> Follower<'a> {
             // samples are all mapped by then.
             if self.gather.next >= FAULTS_FROM_STEP {
                 for s in stages.iter_mut().filter(|s| s.faults[0].is_none()) {
-                    s.faults[0] = vservo_ipc::page_faults(s.child.id());
+                    s.faults[0] = vservo_ipc::page_faults(s.pid);
                 }
             }
             if vservo_ipc::stop_requested() {
@@ -240,7 +240,7 @@ impl<'a> Follower<'a> {
                 s.last_hello = Some(h);
                 // A stage leaving: its counts before it is reaped.
                 if h.state == HELLO_EXIT && s.faults[0].is_some() {
-                    s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
+                    s.faults[1] = vservo_ipc::page_faults(s.pid).or(s.faults[1]);
                 }
             }
             if let Some(r) = rec.as_mut() {
@@ -437,7 +437,7 @@ impl<'a> Follower<'a> {
                 Event::StageDied(gone)
             });
             event(rec, "stage_exit", detail.clone());
-            if self.opts.restart && self.restarts < MAX_RESTARTS {
+            if self.opts.restart && !s.external() && self.restarts < MAX_RESTARTS {
                 if s.role != ROLE_PLANT {
                     self.restart(ports, s, None, cmd, rec)?;
                     continue;
@@ -505,7 +505,7 @@ impl<'a> Follower<'a> {
         }
         *s = spawn_with(self.opts, self.run_dir, s.role, s.name, &resume)?;
         if let Some(w) = &self.watchdog {
-            w.watch(role_index(s.role), s.child.id());
+            w.watch(role_index(s.role), s.pid);
         }
         let at = from.map_or(String::new(), |st| format!(" from step {}", st.step));
         event(
@@ -513,9 +513,7 @@ impl<'a> Follower<'a> {
             "stage_restarted",
             format!(
                 "stage {} restarted as pid {}{at} (restart {} of the run)",
-                s.name,
-                s.child.id(),
-                self.restarts
+                s.name, s.pid, self.restarts
             ),
         );
         wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
@@ -541,11 +539,11 @@ impl<'a> Follower<'a> {
         self.last_rss = Instant::now();
         let secs = self.started.elapsed().as_secs_f64();
         for s in stages.iter_mut() {
-            if let Some(kb) = vservo_ipc::rss_kb(s.child.id()) {
+            if let Some(kb) = vservo_ipc::rss_kb(s.pid) {
                 s.rss.add(kb, secs);
             }
             if s.faults[0].is_some() {
-                s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
+                s.faults[1] = vservo_ipc::page_faults(s.pid).or(s.faults[1]);
             }
         }
         if let Some(kb) = vservo_ipc::rss_kb(std::process::id()) {
@@ -668,6 +666,13 @@ pub fn take_late_hellos(
         }
         if let Some(r) = rec.as_mut() {
             r.push(Record::Hello(h));
+        }
+    }
+    // An external stage that left after its exit hello left cleanly: the
+    // hello may only be read now, after its process was seen gone.
+    for s in stages.iter_mut().filter(|s| s.external()) {
+        if s.exit == Some(1) && s.last_hello.is_some_and(|h| h.state == HELLO_EXIT) {
+            s.exit = Some(0);
         }
     }
     // Frames still queued for the recording are kept too.

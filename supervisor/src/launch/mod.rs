@@ -115,7 +115,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let watchdog = supervisor_sched.filter(|s| s.fifo).map(|s| {
         let w = watchdog::Watchdog::start((s.priority + 3).min(99), watchdog::LIMIT);
         for st in &stages {
-            w.watch(stages::role_index(st.role), st.child.id());
+            w.watch(stages::role_index(st.role), st.pid);
         }
         w
     });
@@ -128,7 +128,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let wall = t_start.elapsed().as_secs_f64();
     f.finish_bar();
     for s in stages.iter_mut().filter(|s| s.faults[0].is_some()) {
-        s.faults[1] = vservo_ipc::page_faults(s.child.id()).or(s.faults[1]);
+        s.faults[1] = vservo_ipc::page_faults(s.pid).or(s.faults[1]);
     }
     // Stopped before the stages are: a slow exit is not a starvation.
     f.watchdog = None;
@@ -195,7 +195,11 @@ fn start_stages(
     recorder: &mut Option<Recorder>,
 ) -> Result<()> {
     for (role, name) in stages::ROLES {
-        stages.push(stages::spawn(opts, &dir.0, role, name)?);
+        stages.push(if opts.external[stages::role_index(role)] {
+            stages::external(role, name)
+        } else {
+            stages::spawn(opts, &dir.0, role, name)?
+        });
     }
     stages::wait_ready(stages, &ports.hello_in, recorder, opts.ready_timeout)
 }
@@ -237,7 +241,7 @@ fn announce(opts: &RunOptions, steps: u64, stages: &[Stage]) {
         steps,
         stages
             .iter()
-            .map(|s| format!("{}={}", s.name, s.child.id()))
+            .map(|s| format!("{}={}", s.name, s.pid))
             .collect::<Vec<_>>()
             .join(" ")
     );
@@ -358,7 +362,8 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
 fn process_report(s: &Stage) -> ProcessReport {
     ProcessReport {
         role: s.name.into(),
-        pid: s.child.id(),
+        pid: s.pid,
+        external: s.external(),
         exit_code: s.exit,
         cpu_s: s.last_hello.map(|h| h.cpu_ns as f64 * 1e-9),
         sched: s.sched.map(|p| p.name().into()),

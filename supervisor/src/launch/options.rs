@@ -52,6 +52,10 @@ pub struct RunOptions {
     /// Extra arguments for the plant, vision and controller processes (a
     /// test build passes its stage misbehaviours here).
     pub stage_args: [Vec<String>; 3],
+    /// The roles (plant, vision, controller, in that order) whose stage is
+    /// started by someone else: the supervisor waits for its ready hello
+    /// instead of spawning it, and supervises it by its pid and outputs.
+    pub external: [bool; 3],
 }
 
 /// The default `--spin-us`: 200 µs of polling in lockstep, 100 µs before

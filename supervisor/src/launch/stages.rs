@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
 use vservo_ipc::Inbox;
-use vservo_shm_types::{CMD_STOP, HELLO_READY, Hello, PROTOCOL_VERSION, ROLE_PLANT};
+use vservo_shm_types::{CMD_STOP, HELLO_EXIT, HELLO_READY, Hello, PROTOCOL_VERSION, ROLE_PLANT};
 
 use super::options::{RunOptions, cpu_of};
 use super::ports::Commander;
@@ -37,8 +37,11 @@ pub struct Stage {
     pub role: u32,
     /// Its name.
     pub name: &'static str,
-    /// The process.
-    pub child: Child,
+    /// The process, when the supervisor started it (`None`: an external
+    /// stage).
+    pub child: Option<Child>,
+    /// Its pid (an external stage's from its ready hello; 0 until then).
+    pub pid: u32,
     stderr_path: PathBuf,
     /// Exit code, once it exited (128 + signal when killed).
     pub exit: Option<i32>,
@@ -57,25 +60,52 @@ pub struct Stage {
 
 impl Stage {
     /// Its exit code, once it exited.
+    /// An external stage's exit is seen as its process going away: 0 when
+    /// it said goodbye (an exit hello) first, 1 otherwise (its own exit
+    /// code is its parent's to read).
     pub fn poll_exit(&mut self) -> Option<i32> {
-        if self.exit.is_none()
-            && let Ok(Some(st)) = self.child.try_wait()
-        {
-            use std::os::unix::process::ExitStatusExt;
-            self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
+        if self.exit.is_some() {
+            return self.exit;
+        }
+        match self.child.as_mut() {
+            Some(c) => {
+                if let Ok(Some(st)) = c.try_wait() {
+                    use std::os::unix::process::ExitStatusExt;
+                    self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
+                }
+            }
+            None if self.pid != 0 && !vservo_ipc::process_running(self.pid) => {
+                let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
+                self.exit = Some(if said_goodbye { 0 } else { 1 });
+            }
+            None => {}
         }
         self.exit
     }
 
+    /// Whether someone else started it.
+    pub fn external(&self) -> bool {
+        self.child.is_none()
+    }
+
     /// The end of its stderr, for an error message.
     pub fn stderr_tail(&self) -> String {
+        if self.external() {
+            return format!(
+                "(an external stage, pid {}: its output is its own)",
+                self.pid
+            );
+        }
         tail(&self.stderr_path, 2000)
     }
 
     /// Marks it ready from a ready hello.
-    fn set_ready(&mut self) {
+    fn set_ready(&mut self, h: &Hello) {
+        if self.external() {
+            self.pid = h.pid;
+        }
         self.ready = true;
-        self.sched = vservo_ipc::sched_of(self.child.id());
+        self.sched = vservo_ipc::sched_of(self.pid);
     }
 }
 
@@ -101,6 +131,31 @@ fn tail(path: &Path, n: u64) -> String {
     let mut s = String::new();
     let _ = f.read_to_string(&mut s);
     format!("{head}{}", s.trim())
+}
+
+/// The stage `role` of the run, started by someone else: it is waited for,
+/// not spawned.
+pub fn external(role: u32, name: &'static str) -> Stage {
+    Stage::new(role, name, None, PathBuf::new())
+}
+
+impl Stage {
+    /// A stage not yet ready, its process `child` (`None`: external).
+    fn new(role: u32, name: &'static str, child: Option<Child>, stderr_path: PathBuf) -> Self {
+        Stage {
+            role,
+            name,
+            pid: child.as_ref().map_or(0, Child::id),
+            child,
+            stderr_path,
+            exit: None,
+            ready: false,
+            last_hello: None,
+            sched: None,
+            rss: Default::default(),
+            faults: [None; 2],
+        }
+    }
 }
 
 /// Starts the stage `role` of the run.
@@ -155,18 +210,7 @@ pub fn spawn_with(
     let child = cmd
         .spawn()
         .with_context(|| format!("spawning the {name} stage"))?;
-    Ok(Stage {
-        role,
-        name,
-        child,
-        stderr_path,
-        exit: None,
-        ready: false,
-        last_hello: None,
-        sched: None,
-        rss: Default::default(),
-        faults: [None; 2],
-    })
+    Ok(Stage::new(role, name, Some(child), stderr_path))
 }
 
 /// The run's scenario in the run folder.
@@ -225,7 +269,7 @@ pub fn wait_ready(
                     ));
                 }
                 if h.state == HELLO_READY {
-                    s.set_ready();
+                    s.set_ready(&h);
                 }
             }
         }
@@ -262,7 +306,7 @@ pub fn wait_restarted(stage: &mut Stage, hello_in: &Inbox<Hello>, timeout: Durat
         hello_in.wait(Duration::from_millis(5))?;
         while let Some(h) = hello_in.take()? {
             if h.role == stage.role && h.state == HELLO_READY {
-                stage.set_ready();
+                stage.set_ready(&h);
             }
         }
         if let Some(c) = stage.poll_exit() {
@@ -287,16 +331,18 @@ pub fn shutdown(stages: &mut [Stage], cmd: &mut Commander<'_>, rec: &mut Option<
     // A stage that never reported ready is not reading commands yet: it
     // gets SIGTERM, which its handler turns into a clean exit (its iceoryx2
     // node removed), instead of a command it cannot see.
-    for s in stages.iter_mut().filter(|s| !s.ready) {
+    // An external stage is never signalled: it is not ours.
+    for s in stages.iter_mut().filter(|s| !s.ready && !s.external()) {
         if s.poll_exit().is_none() {
-            let pid = nix::unistd::Pid::from_raw(s.child.id() as i32);
+            let pid = nix::unistd::Pid::from_raw(s.pid as i32);
             let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
         }
     }
     let deadline = Instant::now() + Duration::from_secs(2);
     loop {
         let mut running = false;
-        for s in stages.iter_mut() {
+        // An external stage that never reported ready is not waited for.
+        for s in stages.iter_mut().filter(|s| s.pid != 0) {
             running |= s.poll_exit().is_none();
         }
         if !running {
@@ -304,9 +350,11 @@ pub fn shutdown(stages: &mut [Stage], cmd: &mut Commander<'_>, rec: &mut Option<
         }
         if Instant::now() > deadline {
             for s in stages.iter_mut() {
-                if s.poll_exit().is_none() {
-                    let _ = s.child.kill();
-                    let _ = s.child.wait();
+                if s.poll_exit().is_none()
+                    && let Some(c) = s.child.as_mut()
+                {
+                    let _ = c.kill();
+                    let _ = c.wait();
                     s.exit = Some(137);
                 }
             }

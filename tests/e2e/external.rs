@@ -1,0 +1,100 @@
+//! A stage started by someone else (issue 14): `run --external vision`
+//! waits for a vision process started by hand on the instance's services,
+//! supervises it like its own, and computes the same run bit for bit; a
+//! killed external stage ends the run in a safe hold.
+
+use std::process::Stdio;
+
+use crate::support::{
+    Bounded, event, instance, report, run_vservo, scratch, sim_digest, start_run, vservo,
+    wait_bounded,
+};
+
+/// `vservo vision` started by hand on `inst` (it may start before the
+/// supervisor: the services are opened or created with the same settings).
+fn hand_started_vision(inst: &str, scenario: &str) -> std::process::Child {
+    vservo()
+        .args([
+            "vision",
+            "--instance",
+            inst,
+            "--scenario",
+            scenario,
+            "--spin-us",
+            "200",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starting vservo vision")
+}
+
+#[test]
+fn an_external_vision_stage_runs_the_loop_as_its_own_would() {
+    let dir = scratch("external");
+    for sc in ["paper", "certified"] {
+        let name = format!("external-{sc}");
+        let inst = instance(&name);
+        let mut vision = hand_started_vision(&inst, sc);
+        let args = ["--scenario", sc, "--maneuver-time", "1"];
+        let want = sim_digest(&dir, &name, &args);
+        let mut run_args = args.to_vec();
+        run_args.extend(["--external", "vision"]);
+        let (code, v, err) = run_vservo(&dir, &name, &run_args);
+        let status = wait_bounded(&mut vision);
+        assert_eq!(code, 0, "{err}");
+        assert!(status.success(), "the external vision left cleanly");
+        assert_eq!(v["trajectory_digest"], want, "{sc}");
+        let p = v["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["role"] == "vision")
+            .unwrap();
+        assert_eq!(p["external"], true);
+        assert_eq!(p["pid"], vision.id());
+        assert_eq!(p["exit_code"], 0);
+        for p in v["processes"].as_array().unwrap() {
+            if p["role"] != "vision" {
+                assert_eq!(p["external"], false);
+            }
+        }
+    }
+    let bad = vservo()
+        .args(["run", "--external", "camera"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--external"));
+}
+
+#[test]
+fn a_killed_external_stage_ends_the_run_in_a_safe_hold() {
+    let dir = scratch("external-kill");
+    let inst = instance("external-kill");
+    let mut vision = hand_started_vision(&inst, "certified");
+    let rep = dir.join("r.json");
+    let extra: Vec<&std::ffi::OsStr> = [
+        "--scenario".as_ref(),
+        "certified".as_ref(),
+        "--external".as_ref(),
+        "vision".as_ref(),
+        "--report".as_ref(),
+        rep.as_os_str(),
+    ]
+    .to_vec();
+    let mut run = start_run("lockstep", &inst, &extra);
+    vision.kill().unwrap();
+    let _ = vision.wait();
+    let status = wait_bounded(&mut run.child);
+    assert_eq!(status.code(), Some(3), "a dead stage ends in a safe hold");
+    let v = report(&rep);
+    let died = event(&v, "stage_died");
+    assert_eq!(died["stage"], "vision");
+    assert!(died["detection_ms"].as_f64().unwrap() >= 0.0);
+    let hold = &v["monitor"]["hold"];
+    assert!(
+        hold["reason"].as_str().unwrap().contains("a stage died"),
+        "{hold}"
+    );
+}
