@@ -98,3 +98,57 @@ fn a_killed_external_stage_ends_the_run_in_a_safe_hold() {
         "{hold}"
     );
 }
+
+/// The Python vision stage of `examples/python/` (iceoryx2 and numpy from
+/// PyPI, in a venv made once under the build's scratch folder) in the
+/// vision role of a lockstep run.
+#[test]
+fn the_python_vision_stage_computes_the_run_rust_vision_does() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let req = root.join("examples/python/requirements.txt");
+    let py = crate::support::python_venv("py-vision", &["-r", req.to_str().unwrap()]);
+    let dir = scratch("python-vision");
+    for sc in ["paper", "certified"] {
+        let name = format!("py-{sc}");
+        let inst = instance(&name);
+        let mut vision = std::process::Command::new(&py)
+            .arg(root.join("examples/python/vision.py"))
+            .args(["--instance", &inst])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("starting examples/python/vision.py");
+        let args = ["--scenario", sc, "--maneuver-time", "1"];
+        let (_, sim, _) = crate::support::sim_report(&dir, &name, &args);
+        let mut run_args = args.to_vec();
+        run_args.extend(["--external", "vision", "--stall-ms", "5000"]);
+        let (code, v, err) = run_vservo(&dir, &name, &run_args);
+        let status = wait_bounded(&mut vision);
+        assert_eq!(code, 0, "{err}");
+        assert!(status.success(), "vision.py left cleanly");
+        let p = v["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["role"] == "vision")
+            .unwrap();
+        assert_eq!(
+            (&p["external"], &p["pid"]),
+            (&true.into(), &vision.id().into())
+        );
+        // Noise-free frames weigh each pixel by a whole grey level, so the
+        // centroid sums are exact in any order: numpy's features are Rust's
+        // to the bit, and so is the whole run.
+        assert_eq!(v["trajectory_digest"], sim["trajectory_digest"], "{sc}");
+        for k in ["max", "rms"] {
+            let (a, b) = (
+                v["tip_error_mm"][k].as_f64().unwrap(),
+                sim["tip_error_mm"][k].as_f64().unwrap(),
+            );
+            assert!(
+                (a - b).abs() <= 0.01 * b,
+                "{sc} tip error {k}: {a} against {b}"
+            );
+        }
+    }
+}

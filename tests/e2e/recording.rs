@@ -276,45 +276,15 @@ fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() 
 /// protobuf schemas, from PyPI, in a venv under the build's scratch folder
 /// (made once, reused by later runs).
 fn python_with_checkers() -> std::path::PathBuf {
-    let venv = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("py-check-recording");
-    let py = venv.join("bin/python");
-    let ready = venv.join(".ready-2");
-    // One test (or test process) builds it; the others wait for it.
-    std::fs::create_dir_all(env!("CARGO_TARGET_TMPDIR")).unwrap();
-    let lock = std::fs::File::create(venv.with_extension("lock")).unwrap();
-    lock.lock().unwrap();
-    if !ready.exists() {
-        let out = std::process::Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .bounded_output()
-            .expect("python3 -m venv");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let out = std::process::Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "-q",
-                "mcap==1.6.0",
-                "foxglove-schemas-protobuf==0.4.0",
-                "protobuf==7.37.0",
-                "websockets==15.0.1",
-            ])
-            .bounded_output()
-            .expect("pip install");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        std::fs::write(&ready, b"").unwrap();
-    }
-    py
+    crate::support::python_venv(
+        "py-check-recording",
+        &[
+            "mcap==1.6.0",
+            "foxglove-schemas-protobuf==0.4.0",
+            "protobuf==7.37.0",
+            "websockets==15.0.1",
+        ],
+    )
 }
 
 #[test]

@@ -332,3 +332,40 @@ pub fn messages(path: &std::path::Path) -> Vec<(String, u64, Vec<u8>)> {
         })
         .collect()
 }
+
+/// A Python venv named `name` under the build's scratch folder with the
+/// PyPI packages `packages` (pip's arguments: specs or `-r FILE`), made once
+/// and reused by later runs; returns its interpreter.
+pub fn python_venv(name: &str, packages: &[&str]) -> PathBuf {
+    let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let py = venv.join("bin/python");
+    let ready = venv.join(".ready-2");
+    // One test (or test process) builds it; the others wait for it.
+    std::fs::create_dir_all(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let lock = std::fs::File::create(venv.with_extension("lock")).unwrap();
+    lock.lock().unwrap();
+    if !ready.exists() {
+        let out = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .bounded_output()
+            .expect("python3 -m venv");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let out = Command::new(&py)
+            .args(["-m", "pip", "install", "-q"])
+            .args(packages)
+            .bounded_output()
+            .expect("pip install");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::write(&ready, b"").unwrap();
+    }
+    py
+}
