@@ -10,7 +10,7 @@
 /**
  * Protocol version, stamped into every [`Hello`] and checked by the supervisor.
  */
-#define PROTOCOL_VERSION 4
+#define PROTOCOL_VERSION 5
 
 /**
  * Widest image the wire carries (px): frames are sized per run from the
@@ -406,6 +406,13 @@ typedef struct Hello {
    * Features; the controller's Torque (unused slots 0).
    */
   uint64_t published[4];
+  /**
+   * The stage's layout of each sample, as [`layout_fingerprints`]
+   * computes it (in the order of [`SAMPLE_LAYOUTS`]; 0 for a sample its
+   * role does not use): the supervisor refuses a stage whose layout of a
+   * sample it uses differs from its own.
+   */
+  uint64_t layout[8];
 } Hello;
 
 #endif  /* VSERVO_WIRE_H */

@@ -20,10 +20,11 @@ import time
 import numpy as np
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 ROLE_VISION = 2
 HELLO_READY, HELLO_ALIVE, HELLO_EXIT = 1, 2, 3
 CMD_START, CMD_STOP = 1, 3
+LAYOUT = []
 
 u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 
@@ -88,11 +89,32 @@ class Hello(ctypes.Structure):
         ("deadline_misses", u64),
         ("cpu_ns", u64),
         ("published", u64 * 4),
+        ("layout", u64 * 8),
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vservo::Hello::v2"
+        return "vservo::Hello::v3"
+
+
+def fingerprint(cls) -> int:
+    """FNV-1a (64-bit) over `name:offset:size;` of each field of a ctypes
+    structure, from its own declaration (docs/wire.md, the layout
+    fingerprint)."""
+    h = 0xCBF29CE484222325
+    for name, _ in cls._fields_:
+        f = getattr(cls, name)
+        for b in f"{name}:{f.offset}:{f.size};".encode():
+            h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def layout() -> list:
+    """The fingerprints of the samples this stage uses, in the wire's
+    order (PlantState, GroundTruth, FrameHeader, Features, Torque, Command,
+    SupervisorStatus, Hello); 0 for the others."""
+    return [0, 0, fingerprint(FrameHeader), fingerprint(Features), 0,
+            fingerprint(Command), 0, fingerprint(Hello)]
 
 
 def now_ns() -> int:
@@ -207,7 +229,16 @@ def main() -> int:
     ap.add_argument("--alpha-lambda", type=float, default=800.0, help="α·λ of the camera (px)")
     ap.add_argument("--segment-length", type=float, default=0.12, help="between the dots (m)")
     ap.add_argument("--ready-timeout", type=float, default=30.0, help="s to wait for the start")
+    ap.add_argument("--swap-fields", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
+    global LAYOUT
+    LAYOUT = layout()
+    if a.swap_fields:
+        # A test of the supervisor's layout check: Features declared with
+        # `valid` and `blobs` swapped, as a mistaken port of the header would.
+        class Swapped(ctypes.Structure):
+            _fields_ = Features._fields_[:-2] + [("blobs", u32), ("valid", u32)]
+        LAYOUT[3] = fingerprint(Swapped)
 
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
     node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
@@ -255,6 +286,7 @@ def main() -> int:
         h = Hello(role=ROLE_VISION, pid=os.getpid(), protocol=PROTOCOL_VERSION, state=state,
                   step=step, t_ns=now_ns(), cpu_ns=time.process_time_ns())
         h.published[0] = sent
+        h.layout[:] = LAYOUT
         hello_out.loan_uninit().write_payload(h).send()
         hello_wake.notify()
 

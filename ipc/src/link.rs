@@ -73,6 +73,7 @@ impl StageLink {
             deadline_misses,
             cpu_ns: cpu_time_ns(),
             published: self.published.get(),
+            layout: vservo_shm_types::layout_fingerprints(),
         })
     }
 

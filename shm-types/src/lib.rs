@@ -12,7 +12,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Widest image the wire carries (px): frames are sized per run from the
 /// scenario's camera, up to 1920 × 1080, 8-bit grey.
@@ -311,7 +311,7 @@ pub const ROLE_SUPERVISOR: u32 = 4;
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
 #[repr(C)]
-#[type_name("vservo::Hello::v2")]
+#[type_name("vservo::Hello::v3")]
 pub struct Hello {
     /// One of the `ROLE_*` constants.
     pub role: u32,
@@ -333,6 +333,129 @@ pub struct Hello {
     /// PlantState, GroundTruth, camera frames and recorded frames; vision's
     /// Features; the controller's Torque (unused slots 0).
     pub published: [u64; 4],
+    /// The stage's layout of each sample, as [`layout_fingerprints`]
+    /// computes it (in the order of [`SAMPLE_LAYOUTS`]; 0 for a sample its
+    /// role does not use): the supervisor refuses a stage whose layout of a
+    /// sample it uses differs from its own.
+    pub layout: [u64; 8],
+}
+
+/// One field of a sample: its name, offset and size (bytes).
+pub type FieldLayout = (&'static str, usize, usize);
+
+macro_rules! fields {
+    ($t:ty: $($f:ident),+ $(,)?) => {
+        &[$((
+            stringify!($f),
+            core::mem::offset_of!($t, $f),
+            {
+                // The size of one field, without a value of the type.
+                const fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
+                    core::mem::size_of::<F>()
+                }
+                size_of_field::<$t, _>(|x| &x.$f)
+            },
+        )),+]
+    };
+}
+
+/// Every sample's fields, in the order of [`Hello::layout`] (docs/wire.md
+/// gives the same tables, checked against these).
+pub const SAMPLE_LAYOUTS: [(&str, &[FieldLayout]); 8] = [
+    (
+        "PlantState",
+        fields!(PlantState: step, t_pub_ns, sim_time, tick_ns, q, qd,
+        applied_torque, torque_rx_ns, hold, last, rejected_torques),
+    ),
+    (
+        "GroundTruth",
+        fields!(GroundTruth: step, t_pub_ns, master_q, master_qd, master_tip,
+        master_tip_dot, master_tip_ddot, pi, pi_dot, pi_ddot, slave_tip, frame_dropped),
+    ),
+    (
+        "FrameHeader",
+        fields!(FrameHeader: step, t_pub_ns, capture_step, width, height,
+        dropped, reserved),
+    ),
+    (
+        "Features",
+        fields!(Features: step, t_pub_ns, t_frame_rx_ns, t_vision_ns, points,
+        depth, valid, blobs),
+    ),
+    (
+        "Torque",
+        fields!(Torque: step, t_pub_ns, t_features_rx_ns, t_ctrl_ns, tau, saturated,
+        held),
+    ),
+    ("Command", fields!(Command: seq, kind, reason)),
+    (
+        "SupervisorStatus",
+        fields!(SupervisorStatus: step, t_pub_ns, state, reason, psi, r1,
+        r2, feature_error, tip_error),
+    ),
+    (
+        "Hello",
+        fields!(Hello: role, pid, protocol, state, step, t_ns, deadline_misses,
+        cpu_ns, published, layout),
+    ),
+];
+
+/// The fingerprint of one sample's layout: FNV-1a (64 bit) over
+/// `name:offset:size;` of each field in order. Field names count, so two
+/// fields of the same size swapped give another fingerprint.
+pub fn layout_fingerprint(fields: &[FieldLayout]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: &[u8]| {
+        for &x in b {
+            h ^= x as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for (name, off, size) in fields {
+        eat(name.as_bytes());
+        eat(format!(":{off}:{size};").as_bytes());
+    }
+    h
+}
+
+/// This build's fingerprint of every sample, in the order of
+/// [`SAMPLE_LAYOUTS`]; computed once (every heartbeat carries it).
+pub fn layout_fingerprints() -> [u64; 8] {
+    static ONCE: std::sync::OnceLock<[u64; 8]> = std::sync::OnceLock::new();
+    *ONCE.get_or_init(|| SAMPLE_LAYOUTS.map(|(_, f)| layout_fingerprint(f)))
+}
+
+/// The samples (indices into [`SAMPLE_LAYOUTS`]) a stage of `role` reads
+/// or writes: only those are compared.
+pub fn samples_of_role(role: u32) -> &'static [usize] {
+    match role {
+        ROLE_PLANT => &[0, 1, 2, 4, 5, 7],
+        ROLE_VISION => &[2, 3, 5, 7],
+        ROLE_CONTROLLER => &[0, 1, 3, 4, 5, 7],
+        _ => &[0, 1, 2, 3, 4, 5, 6, 7],
+    }
+}
+
+/// The samples a stage of `role` uses whose layout in `theirs` differs
+/// from this build's, each with this build's fields, for a refusal that
+/// says what was expected.
+pub fn layout_mismatches(role: u32, theirs: &[u64; 8]) -> Vec<String> {
+    let used = samples_of_role(role);
+    SAMPLE_LAYOUTS
+        .iter()
+        .zip(theirs)
+        .enumerate()
+        .filter(|(i, _)| used.contains(i))
+        .map(|(_, x)| x)
+        .filter(|((_, f), t)| layout_fingerprint(f) != **t)
+        .map(|(&(name, f), _)| {
+            let fields: Vec<String> = f
+                .iter()
+                .map(|(n, o, s)| format!("{n} at {o} ({s} bytes)"))
+                .collect();
+            format!("{name} (expected {})", fields.join(", "))
+        })
+        .collect()
 }
 
 /// [`Hello::state`]: all ports open, waiting for [`CMD_START`].
@@ -428,7 +551,7 @@ mod tests {
         assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
         assert_eq!(size_of::<SupervisorStatus>(), 64);
-        assert_eq!(size_of::<Hello>(), 48 + 4 * 8);
+        assert_eq!(size_of::<Hello>(), 48 + 4 * 8 + 8 * 8);
         for a in [
             align_of::<PlantState>(),
             align_of::<GroundTruth>(),

@@ -161,7 +161,8 @@ fn rust_layout() -> Tables {
                 t_ns,
                 deadline_misses,
                 cpu_ns,
-                published
+                published,
+                layout
             ),
         ),
     ]
@@ -296,4 +297,39 @@ fn the_c_header_is_generated_from_the_samples_and_has_their_layout() {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_fingerprinted_layouts_are_the_documented_ones() {
+    let rust = rust_layout();
+    for (name, fields) in SAMPLE_LAYOUTS {
+        let want: Vec<(usize, usize, String)> = fields
+            .iter()
+            .map(|&(n, o, s)| (o, s, n.to_string()))
+            .collect();
+        assert_eq!(rust[name].1, want, "{name}");
+    }
+    // Swapping two fields of the same size changes the fingerprint.
+    let mut swapped: Vec<FieldLayout> = SAMPLE_LAYOUTS[0].1.to_vec();
+    let (q, qd) = (swapped[4].0, swapped[5].0);
+    swapped[4].0 = qd;
+    swapped[5].0 = q;
+    assert_ne!(
+        layout_fingerprint(&swapped),
+        layout_fingerprint(SAMPLE_LAYOUTS[0].1)
+    );
+    let mut theirs = layout_fingerprints();
+    assert!(layout_mismatches(ROLE_VISION, &theirs).is_empty());
+    // A sample the role does not use is not compared.
+    theirs[0] = 0;
+    assert!(layout_mismatches(ROLE_VISION, &theirs).is_empty());
+    assert_eq!(layout_mismatches(ROLE_PLANT, &theirs).len(), 1);
+    theirs[3] ^= 1;
+    let wrong = layout_mismatches(ROLE_VISION, &theirs);
+    assert_eq!(wrong.len(), 1);
+    assert!(
+        wrong[0].starts_with("Features (expected step at 0 (8 bytes)"),
+        "{}",
+        wrong[0]
+    );
 }

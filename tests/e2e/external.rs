@@ -151,4 +151,27 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
             );
         }
     }
+    // A stage that declares two fields of Features the other way round is
+    // refused by name before the run starts, not read crossed.
+    let inst = instance("py-swapped");
+    let mut vision = std::process::Command::new(&py)
+        .arg(root.join("examples/python/vision.py"))
+        .args(["--instance", &inst, "--swap-fields"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starting examples/python/vision.py");
+    let out = vservo()
+        .args(["run", "--scenario", "paper", "--maneuver-time", "1"])
+        .args(["--external", "vision", "--instance", &inst])
+        .bounded_output()
+        .unwrap();
+    let _ = wait_bounded(&mut vision);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("lays out Features (expected step at 0 (8 bytes)")
+            && err.contains("valid at 72 (4 bytes), blobs at 76 (4 bytes)"),
+        "{err}"
+    );
 }

@@ -268,6 +268,15 @@ pub fn wait_ready(
                         h.protocol
                     ));
                 }
+                let wrong = vservo_shm_types::layout_mismatches(h.role, &h.layout);
+                if !wrong.is_empty() {
+                    return Err(anyhow!(
+                        "stage {} (pid {}) lays out {} otherwise than this build: refused (docs/wire.md)",
+                        s.name,
+                        h.pid,
+                        wrong.join("; ")
+                    ));
+                }
                 if h.state == HELLO_READY {
                     s.set_ready(&h);
                 }
