@@ -413,6 +413,12 @@ typedef struct Hello {
    * sample it uses differs from its own.
    */
   uint64_t layout[8];
+  /**
+   * Fingerprint of the scenario the stage runs (FNV-1a of its canonical
+   * TOML, its text as `Scenario::to_toml` writes it; 0: not told): the supervisor
+   * refuses a stage that runs another scenario than the run's.
+   */
+  uint64_t scenario;
 } Hello;
 
 #endif  /* VSERVO_WIRE_H */

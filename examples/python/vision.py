@@ -90,6 +90,8 @@ class Hello(ctypes.Structure):
         ("cpu_ns", u64),
         ("published", u64 * 4),
         ("layout", u64 * 8),
+        # The scenario's fingerprint; 0: this stage does not read scenarios.
+        ("scenario", u64),
     ]
 
     @staticmethod

@@ -21,6 +21,7 @@ pub struct StageLink {
     last_parent_check: std::cell::Cell<u64>,
     last_beat: std::cell::Cell<u64>,
     published: std::cell::Cell<[u64; 4]>,
+    scenario: std::cell::Cell<u64>,
 }
 
 /// What a stage should do after looking at its commands.
@@ -58,6 +59,7 @@ impl StageLink {
             last_parent_check: std::cell::Cell::new(0),
             last_beat: std::cell::Cell::new(0),
             published: std::cell::Cell::new([0; 4]),
+            scenario: std::cell::Cell::new(0),
         })
     }
 
@@ -74,7 +76,14 @@ impl StageLink {
             cpu_ns: cpu_time_ns(),
             published: self.published.get(),
             layout: vservo_shm_types::layout_fingerprints(),
+            scenario: self.scenario.get(),
         })
+    }
+
+    /// The fingerprint of the scenario the stage runs, sent with every
+    /// later hello (the supervisor refuses another scenario than the run's).
+    pub fn set_scenario(&self, fingerprint: u64) {
+        self.scenario.set(fingerprint);
     }
 
     /// The stage's published counts, sent with every later hello.

@@ -338,6 +338,21 @@ pub struct Hello {
     /// role does not use): the supervisor refuses a stage whose layout of a
     /// sample it uses differs from its own.
     pub layout: [u64; 8],
+    /// Fingerprint of the scenario the stage runs (FNV-1a of its canonical
+    /// TOML, its text as `Scenario::to_toml` writes it; 0: not told): the supervisor
+    /// refuses a stage that runs another scenario than the run's.
+    pub scenario: u64,
+}
+
+/// FNV-1a (64 bit) of `bytes`: the fingerprints of the wire's layouts and
+/// of a run's scenario.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &x in bytes {
+        h ^= x as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }
 
 /// One field of a sample: its name, offset and size (bytes).
@@ -396,7 +411,7 @@ pub const SAMPLE_LAYOUTS: [(&str, &[FieldLayout]); 8] = [
     (
         "Hello",
         fields!(Hello: role, pid, protocol, state, step, t_ns, deadline_misses,
-        cpu_ns, published, layout),
+        cpu_ns, published, layout, scenario),
     ),
 ];
 
@@ -404,18 +419,11 @@ pub const SAMPLE_LAYOUTS: [(&str, &[FieldLayout]); 8] = [
 /// `name:offset:size;` of each field in order. Field names count, so two
 /// fields of the same size swapped give another fingerprint.
 pub fn layout_fingerprint(fields: &[FieldLayout]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |b: &[u8]| {
-        for &x in b {
-            h ^= x as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    for (name, off, size) in fields {
-        eat(name.as_bytes());
-        eat(format!(":{off}:{size};").as_bytes());
-    }
-    h
+    let text: String = fields
+        .iter()
+        .map(|(name, off, size)| format!("{name}:{off}:{size};"))
+        .collect();
+    fnv1a(text.as_bytes())
 }
 
 /// This build's fingerprint of every sample, in the order of
@@ -551,7 +559,7 @@ mod tests {
         assert_eq!(size_of::<Torque>(), 56);
         assert_eq!(size_of::<Command>(), 16);
         assert_eq!(size_of::<SupervisorStatus>(), 64);
-        assert_eq!(size_of::<Hello>(), 48 + 4 * 8 + 8 * 8);
+        assert_eq!(size_of::<Hello>(), 48 + 4 * 8 + 8 * 8 + 8);
         for a in [
             align_of::<PlantState>(),
             align_of::<GroundTruth>(),

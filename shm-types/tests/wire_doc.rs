@@ -162,7 +162,8 @@ fn rust_layout() -> Tables {
                 deadline_misses,
                 cpu_ns,
                 published,
-                layout
+                layout,
+                scenario
             ),
         ),
     ]

@@ -10,19 +10,13 @@ use crate::support::{
     wait_bounded,
 };
 
-/// `vservo vision` started by hand on `inst` (it may start before the
-/// supervisor: the services are opened or created with the same settings).
-fn hand_started_vision(inst: &str, scenario: &str) -> std::process::Child {
+/// `vservo vision` started by hand on `inst` with the run's scenario and
+/// maneuver time (it may start before the supervisor: the services are
+/// opened or created with the same settings).
+fn hand_started_vision(inst: &str, scenario: &str, maneuver: &str) -> std::process::Child {
     vservo()
-        .args([
-            "vision",
-            "--instance",
-            inst,
-            "--scenario",
-            scenario,
-            "--spin-us",
-            "200",
-        ])
+        .args(["vision", "--instance", inst, "--scenario", scenario])
+        .args(["--maneuver-time", maneuver, "--spin-us", "200"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -35,7 +29,7 @@ fn an_external_vision_stage_runs_the_loop_as_its_own_would() {
     for sc in ["paper", "certified"] {
         let name = format!("external-{sc}");
         let inst = instance(&name);
-        let mut vision = hand_started_vision(&inst, sc);
+        let mut vision = hand_started_vision(&inst, sc, "1");
         let args = ["--scenario", sc, "--maneuver-time", "1"];
         let want = sim_digest(&dir, &name, &args);
         let mut run_args = args.to_vec();
@@ -72,7 +66,8 @@ fn an_external_vision_stage_runs_the_loop_as_its_own_would() {
 fn a_killed_external_stage_ends_the_run_in_a_safe_hold() {
     let dir = scratch("external-kill");
     let inst = instance("external-kill");
-    let mut vision = hand_started_vision(&inst, "certified");
+    // start_run runs a 30 s maneuver.
+    let mut vision = hand_started_vision(&inst, "certified", "30");
     let rep = dir.join("r.json");
     let extra: Vec<&std::ffi::OsStr> = [
         "--scenario".as_ref(),
@@ -172,6 +167,50 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     assert!(
         err.contains("lays out Features (expected step at 0 (8 bytes)")
             && err.contains("valid at 72 (4 bytes), blobs at 76 (4 bytes)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_external_plant_must_run_the_runs_scenario() {
+    let dir = scratch("external-plant");
+    let args = ["--scenario", "paper", "--maneuver-time", "1"];
+    let want = sim_digest(&dir, "ext-plant", &args);
+    // Started with the run's scenario and overrides: the run equals sim.
+    let inst = instance("ext-plant");
+    let mut plant = vservo()
+        .args(["plant", "--instance", &inst])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut run_args = args.to_vec();
+    run_args.extend(["--external", "plant"]);
+    let (code, v, err) = run_vservo(&dir, "ext-plant", &run_args);
+    assert!(wait_bounded(&mut plant).success());
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["trajectory_digest"], want);
+    // Started without the run's --maneuver-time it would move the MASTER
+    // along another trajectory: refused before the run starts.
+    let inst = instance("ext-plant-wrong");
+    let mut plant = vservo()
+        .args(["plant", "--instance", &inst, "--scenario", "paper"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let out = vservo()
+        .arg("run")
+        .args(args)
+        .args(["--external", "plant", "--instance", &inst])
+        .bounded_output()
+        .unwrap();
+    let _ = wait_bounded(&mut plant);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stage plant") && err.contains("runs another scenario than the run's"),
         "{err}"
     );
 }

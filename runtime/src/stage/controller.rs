@@ -54,6 +54,7 @@ pub fn run(
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Torque);
     let node = vservo_ipc::node("vservo-controller")?;
     let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
+    link.set_scenario(vservo_shm_types::fnv1a(sc.to_toml().as_bytes()));
     let mut controller = Controller::new(sc, law);
     let needs_truth = controller.info().needs_truth;
     let features_in = Inbox::<Features>::open(&node, &names.features, Depth::Stage)?;

@@ -94,7 +94,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
-    let started = start_stages(opts, &dir, &ports, &mut stages, &mut recorder);
+    let started = start_stages(sc, opts, &dir, &ports, &mut stages, &mut recorder);
     if let Err(e) = started {
         stages::shutdown(&mut stages, &mut cmd, &mut recorder);
         if let Some(r) = recorder {
@@ -188,6 +188,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 
 /// Spawns the three stages and waits until each is ready.
 fn start_stages(
+    sc: &Scenario,
     opts: &RunOptions,
     dir: &RunDir,
     ports: &Ports,
@@ -201,7 +202,13 @@ fn start_stages(
             stages::spawn(opts, &dir.0, role, name)?
         });
     }
-    stages::wait_ready(stages, &ports.hello_in, recorder, opts.ready_timeout)
+    stages::wait_ready(
+        stages,
+        &ports.hello_in,
+        recorder,
+        opts.ready_timeout,
+        vservo_shm_types::fnv1a(sc.to_toml().as_bytes()),
+    )
 }
 
 fn start_recorder(sc: &Scenario, opts: &RunOptions) -> Result<Option<Recorder>> {

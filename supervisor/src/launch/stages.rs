@@ -252,6 +252,7 @@ pub fn wait_ready(
     hello_in: &Inbox<Hello>,
     recorder: &mut Option<Recorder>,
     timeout: Duration,
+    scenario: u64,
 ) -> Result<()> {
     let started = Instant::now();
     while !stages.iter().all(|s| s.ready) {
@@ -275,6 +276,13 @@ pub fn wait_ready(
                         s.name,
                         h.pid,
                         wrong.join("; ")
+                    ));
+                }
+                if h.scenario != 0 && h.scenario != scenario {
+                    return Err(anyhow!(
+                        "stage {} (pid {}) runs another scenario than the run's: refused (start it with the run's --scenario and the same overrides, e.g. --maneuver-time)",
+                        s.name,
+                        h.pid
                     ));
                 }
                 if h.state == HELLO_READY {
