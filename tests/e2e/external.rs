@@ -213,4 +213,33 @@ fn an_external_plant_must_run_the_runs_scenario() {
         err.contains("stage plant") && err.contains("runs another scenario than the run's"),
         "{err}"
     );
+    // A controller started without the run's --law would run another law.
+    let inst = instance("ext-controller-law");
+    let mut controller = vservo()
+        .args(["controller", "--instance", &inst])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let out = vservo()
+        .arg("run")
+        .args(args)
+        .args([
+            "--law",
+            "full",
+            "--external",
+            "controller",
+            "--instance",
+            &inst,
+        ])
+        .bounded_output()
+        .unwrap();
+    let _ = wait_bounded(&mut controller);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stage controller") && err.contains("another scenario"),
+        "{err}"
+    );
 }

@@ -54,8 +54,12 @@ pub fn run(
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Torque);
     let node = vservo_ipc::node("vservo-controller")?;
     let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
-    link.set_scenario(vservo_shm_types::fnv1a(sc.to_toml().as_bytes()));
     let mut controller = Controller::new(sc, law);
+    // The law it runs counts too: `run --law` is not part of the scenario.
+    link.set_scenario(crate::stage::controller_fingerprint(
+        sc,
+        controller.info().law,
+    ));
     let needs_truth = controller.info().needs_truth;
     let features_in = Inbox::<Features>::open(&node, &names.features, Depth::Stage)?;
     let state_in = Inbox::<PlantState>::open_polled(&node, &names.plant_state, Depth::Stage)?;

@@ -5,3 +5,15 @@
 pub mod controller;
 pub mod plant;
 pub mod vision;
+
+/// The scenario fingerprint a plant or vision stage sends in its hello:
+/// FNV-1a of the scenario's canonical TOML (every override applied).
+pub fn scenario_fingerprint(sc: &vservo_model::Scenario) -> u64 {
+    vservo_shm_types::fnv1a(sc.to_toml().as_bytes())
+}
+
+/// The controller's: the scenario's TOML and the law it runs, which
+/// `run --law` sets outside the scenario.
+pub fn controller_fingerprint(sc: &vservo_model::Scenario, law: vservo_model::Law) -> u64 {
+    vservo_shm_types::fnv1a(format!("{}law = {:?}\n", sc.to_toml(), law.name()).as_bytes())
+}

@@ -59,7 +59,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let node = vservo_ipc::node("vservo-plant")?;
     let n = &opts.names;
     let link = StageLink::open(&node, n, ROLE_PLANT, opts.parent)?;
-    link.set_scenario(vservo_shm_types::fnv1a(sc.to_toml().as_bytes()));
+    link.set_scenario(crate::stage::scenario_fingerprint(sc));
     let state_out = Outbox::<PlantState>::open(&node, &n.plant_state)?;
     let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
     let mut plant = match &opts.resume {

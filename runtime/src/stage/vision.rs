@@ -27,7 +27,7 @@ pub fn run(
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Features);
     let node = vservo_ipc::node("vservo-vision")?;
     let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
-    link.set_scenario(vservo_shm_types::fnv1a(sc.to_toml().as_bytes()));
+    link.set_scenario(crate::stage::scenario_fingerprint(sc));
     let frames = FrameInbox::open_frames(
         &node,
         &names.camera_frame,

@@ -94,7 +94,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
-    let started = start_stages(sc, opts, &dir, &ports, &mut stages, &mut recorder);
+    let started = start_stages(sc, law, opts, &dir, &ports, &mut stages, &mut recorder);
     if let Err(e) = started {
         stages::shutdown(&mut stages, &mut cmd, &mut recorder);
         if let Some(r) = recorder {
@@ -189,6 +189,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 /// Spawns the three stages and waits until each is ready.
 fn start_stages(
     sc: &Scenario,
+    law: vservo_model::Law,
     opts: &RunOptions,
     dir: &RunDir,
     ports: &Ports,
@@ -207,7 +208,11 @@ fn start_stages(
         &ports.hello_in,
         recorder,
         opts.ready_timeout,
-        vservo_shm_types::fnv1a(sc.to_toml().as_bytes()),
+        [
+            vservo_runtime::stage::scenario_fingerprint(sc),
+            vservo_runtime::stage::scenario_fingerprint(sc),
+            vservo_runtime::stage::controller_fingerprint(sc, law),
+        ],
     )
 }
 

@@ -252,7 +252,7 @@ pub fn wait_ready(
     hello_in: &Inbox<Hello>,
     recorder: &mut Option<Recorder>,
     timeout: Duration,
-    scenario: u64,
+    scenarios: [u64; 3],
 ) -> Result<()> {
     let started = Instant::now();
     while !stages.iter().all(|s| s.ready) {
@@ -278,9 +278,9 @@ pub fn wait_ready(
                         wrong.join("; ")
                     ));
                 }
-                if h.scenario != 0 && h.scenario != scenario {
+                if h.scenario != 0 && h.scenario != scenarios[role_index(s.role)] {
                     return Err(anyhow!(
-                        "stage {} (pid {}) runs another scenario than the run's: refused (start it with the run's --scenario and the same overrides, e.g. --maneuver-time)",
+                        "stage {} (pid {}) runs another scenario than the run's: refused (start it with the run's --scenario and the same overrides, e.g. --maneuver-time, and a controller with the run's --law)",
                         s.name,
                         h.pid
                     ));
