@@ -14,13 +14,15 @@ use crate::support::{
 /// maneuver time (it may start before the supervisor: the services are
 /// opened or created with the same settings).
 fn hand_started_vision(inst: &str, scenario: &str, maneuver: &str) -> std::process::Child {
-    vservo()
-        .args(["vision", "--instance", inst, "--scenario", scenario])
-        .args(["--maneuver-time", maneuver, "--spin-us", "200"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("starting vservo vision")
+    let args = [
+        "--scenario",
+        scenario,
+        "--maneuver-time",
+        maneuver,
+        "--spin-us",
+        "200",
+    ];
+    hand_started("vision", inst, &args)
 }
 
 #[test]
@@ -156,19 +158,46 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
         .stderr(Stdio::null())
         .spawn()
         .expect("starting examples/python/vision.py");
+    let run_args = [
+        "--scenario",
+        "paper",
+        "--maneuver-time",
+        "1",
+        "--external",
+        "vision",
+    ];
+    let says = [
+        "lays out Features (expected step at 0 (8 bytes)",
+        "valid at 72 (4 bytes), blobs at 76 (4 bytes)",
+    ];
+    refused(&mut vision, &inst, &run_args, &says);
+}
+
+/// `vservo ROLE --instance INST ARGS` started by hand, quietly.
+fn hand_started(role: &str, inst: &str, args: &[&str]) -> std::process::Child {
+    vservo()
+        .args([role, "--instance", inst])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starting a stage by hand")
+}
+
+/// Runs `vservo run RUN_ARGS --instance INST` beside the already started
+/// `stage` and checks that it is refused (exit 1) with a message holding
+/// every one of `says`.
+fn refused(stage: &mut std::process::Child, inst: &str, run_args: &[&str], says: &[&str]) {
     let out = vservo()
-        .args(["run", "--scenario", "paper", "--maneuver-time", "1"])
-        .args(["--external", "vision", "--instance", &inst])
+        .arg("run")
+        .args(run_args)
+        .args(["--instance", inst])
         .bounded_output()
         .unwrap();
-    let _ = wait_bounded(&mut vision);
+    let _ = wait_bounded(stage);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("lays out Features (expected step at 0 (8 bytes)")
-            && err.contains("valid at 72 (4 bytes), blobs at 76 (4 bytes)"),
-        "{err}"
-    );
+    assert!(says.iter().all(|s| err.contains(s)), "{err}");
 }
 
 #[test]
@@ -177,14 +206,7 @@ fn an_external_plant_must_run_the_runs_scenario() {
     let args = ["--scenario", "paper", "--maneuver-time", "1"];
     let want = sim_digest(&dir, "ext-plant", &args);
     // Started with the run's scenario and overrides: the run equals sim.
-    let inst = instance("ext-plant");
-    let mut plant = vservo()
-        .args(["plant", "--instance", &inst])
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut plant = hand_started("plant", &instance("ext-plant"), &args);
     let mut run_args = args.to_vec();
     run_args.extend(["--external", "plant"]);
     let (code, v, err) = run_vservo(&dir, "ext-plant", &run_args);
@@ -194,52 +216,14 @@ fn an_external_plant_must_run_the_runs_scenario() {
     // Started without the run's --maneuver-time it would move the MASTER
     // along another trajectory: refused before the run starts.
     let inst = instance("ext-plant-wrong");
-    let mut plant = vservo()
-        .args(["plant", "--instance", &inst, "--scenario", "paper"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let out = vservo()
-        .arg("run")
-        .args(args)
-        .args(["--external", "plant", "--instance", &inst])
-        .bounded_output()
-        .unwrap();
-    let _ = wait_bounded(&mut plant);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("stage plant") && err.contains("runs another scenario than the run's"),
-        "{err}"
-    );
+    let mut plant = hand_started("plant", &inst, &["--scenario", "paper"]);
+    let says = ["stage plant", "runs another scenario than the run's"];
+    refused(&mut plant, &inst, &run_args, &says);
     // A controller started without the run's --law would run another law.
     let inst = instance("ext-controller-law");
-    let mut controller = vservo()
-        .args(["controller", "--instance", &inst])
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let out = vservo()
-        .arg("run")
-        .args(args)
-        .args([
-            "--law",
-            "full",
-            "--external",
-            "controller",
-            "--instance",
-            &inst,
-        ])
-        .bounded_output()
-        .unwrap();
-    let _ = wait_bounded(&mut controller);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("stage controller") && err.contains("another scenario"),
-        "{err}"
-    );
+    let mut controller = hand_started("controller", &inst, &args);
+    let mut run_args = args.to_vec();
+    run_args.extend(["--law", "full", "--external", "controller"]);
+    let says = ["stage controller", "another scenario"];
+    refused(&mut controller, &inst, &run_args, &says);
 }
