@@ -41,12 +41,7 @@ fn an_external_vision_stage_runs_the_loop_as_its_own_would() {
         assert_eq!(code, 0, "{err}");
         assert!(status.success(), "the external vision left cleanly");
         assert_eq!(v["trajectory_digest"], want, "{sc}");
-        let p = v["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["role"] == "vision")
-            .unwrap();
+        let p = process(&v, "vision");
         assert_eq!(p["external"], true);
         assert_eq!(p["pid"], vision.id());
         assert_eq!(p["exit_code"], 0);
@@ -123,12 +118,7 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
         let status = wait_bounded(&mut vision);
         assert_eq!(code, 0, "{err}");
         assert!(status.success(), "vision.py left cleanly");
-        let p = v["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["role"] == "vision")
-            .unwrap();
+        let p = process(&v, "vision");
         assert_eq!(
             (&p["external"], &p["pid"]),
             (&true.into(), &vision.id().into())
@@ -171,6 +161,16 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
         "valid at 72 (4 bytes), blobs at 76 (4 bytes)",
     ];
     refused(&mut vision, &inst, &run_args, &says);
+}
+
+/// The report's entry for the process of `role`.
+fn process<'a>(report: &'a serde_json::Value, role: &str) -> &'a serde_json::Value {
+    report["processes"]
+        .as_array()
+        .expect("processes in the report")
+        .iter()
+        .find(|p| p["role"] == role)
+        .unwrap_or_else(|| panic!("no {role} in {}", report["processes"]))
 }
 
 /// `vservo ROLE --instance INST ARGS` started by hand, quietly.
