@@ -82,16 +82,21 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         timer_slack_ns: 1,
         keep_trace: false,
         pin: vservo_ipc::cpus() >= 2,
-        spin_us: launch::default_spin_us(mode),
         progress_every: None,
         stall_timeout: Duration::from_millis(500),
         plant_stall_timeout: Duration::from_millis(500),
         transport,
+        spin_us: launch::default_spin_us_over(mode, transport),
+        zenoh_listen: Vec::new(),
+        zenoh_connect: Vec::new(),
         restart: false,
         external: [false; 3],
         rt_priority: 0,
     }
 }
+
+/// The ping's sequence number that only asks whether the echo is there.
+const HELLO_SEQ: u64 = u64::MAX - 1;
 
 /// The echo side of the iceoryx2 ping-pong (`vservo bench-echo`), in its own process.
 pub fn echo_iceoryx2(instance: &str, frame: bool, parent: Option<u32>) -> Result<()> {
@@ -280,6 +285,27 @@ fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
 }
 
 fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
+    pingpong_ports(frame, rounds, &[])
+}
+
+/// The same ping-pong over Zenoh: this process is the router on a free
+/// loopback port, the echo a client connected to it.
+fn pingpong_zenoh(frame: bool, rounds: u64) -> Result<Value> {
+    let ep = vservo_ipc::free_loopback_endpoint()?;
+    vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
+    let before = vservo_ipc::transport();
+    vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
+    let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep]);
+    vservo_ipc::close_zenoh();
+    vservo_ipc::set_transport(before);
+    let mut v = r?;
+    v["transport"] = json!("zenoh tcp loopback, router and client");
+    Ok(v)
+}
+
+/// The ping-pong through this process's ports (`Outbox` / `Inbox`) on its
+/// transport, the echo started with `echo_args`.
+fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str]) -> Result<Value> {
     let instance = format!(
         "bench{}{}",
         std::process::id(),
@@ -290,22 +316,46 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
         format!("vservo/{instance}/bench/ping"),
         format!("vservo/{instance}/bench/pong"),
     );
-    let mut child = spawn_echo(&[
+    let mut args = vec![
         "--instance",
         &instance,
         if frame { "--frame" } else { "--small" },
-    ])?;
+    ];
+    args.extend_from_slice(echo_args);
+    let mut child = spawn_echo(&args)?;
+    // A copying transport's echo cannot wake this side without a sample:
+    // it answers pings of this sequence number until one comes back.
+    let handshake = vservo_ipc::transport().wakes_by_data_only();
     let mut h = hist();
     let result = (|| -> Result<()> {
         macro_rules! run {
             ($tx:expr, $rx:expr, $send:expr, $next:expr) => {{
                 let tx = $tx;
                 let rx = $rx;
-                // The echo announces itself with a notification once its ports are open.
+                // The echo announces itself with a notification once its
+                // ports are open, or, over a copying transport, by
+                // answering a ping.
                 let t0 = Instant::now();
-                while !rx.wait(Duration::from_millis(100))? {
+                let up = |t0: Instant| -> Result<()> {
                     if t0.elapsed() > Duration::from_secs(20) {
                         return Err(anyhow!("the echo process did not come up"));
+                    }
+                    Ok(())
+                };
+                if handshake {
+                    'up: loop {
+                        $send(&tx, HELLO_SEQ)?;
+                        rx.wait(Duration::from_millis(10))?;
+                        while let Some(seq) = $next(&rx)? {
+                            if seq == HELLO_SEQ {
+                                break 'up;
+                            }
+                        }
+                        up(t0)?;
+                    }
+                } else {
+                    while !rx.wait(Duration::from_millis(100))? {
+                        up(t0)?;
                     }
                 }
                 let warm = rounds / 10;
@@ -315,6 +365,7 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
                     loop {
                         match $next(&rx)? {
                             Some(seq) if seq == i => break,
+                            Some(seq) if seq == HELLO_SEQ => continue,
                             Some(_) => continue,
                             None => {
                                 rx.wait(Duration::from_millis(100))?;
@@ -783,6 +834,22 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let frame = pingpong_iceoryx2(true, rounds / 4)?;
     let uds_small = pingpong_uds(64, rounds)?;
     let uds_frame = pingpong_uds(FRAME_BYTES, rounds / 4)?;
+    // Zenoh, when this build has it: the same loop and ping-pongs.
+    let zenoh = if vservo_ipc::Transport::Zenoh.available() {
+        let z = launch::run(
+            &sc,
+            &run_opts_over(
+                Mode::Lockstep,
+                format!("bench{pid}z"),
+                vservo_ipc::Transport::Zenoh,
+            ),
+        )?;
+        let small = pingpong_zenoh(false, rounds / 4)?;
+        let frame = pingpong_zenoh(true, rounds / 16)?;
+        Some((z, small, frame))
+    } else {
+        None
+    };
     let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
     // 4. Realtime, then the timer floor for as long.
     let mut rt_sc = sc.clone();
@@ -875,6 +942,14 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         "pingpong": {"small": small, "frame": frame},
         "hardware_floor": floor_hop,
         "uds_pingpong": {"small": uds_small, "frame": uds_frame},
+        "zenoh": zenoh.as_ref().map(|(z, _, _)| json!({
+            "steps_per_s": z.report.header.steps_per_s,
+            "latency_us": z.report.latency_us,
+            "hops_us": z.report.hops_us,
+            "trajectory_digest_matches_inprocess": z.report.header.trajectory_digest == digest,
+            "iceoryx2_speedup": ice_sps / z.report.header.steps_per_s,
+        })),
+        "zenoh_pingpong": zenoh.as_ref().map(|(_, s, f)| json!({"small": s, "frame": f})),
         "realtime": {
             "ticks": r.header.steps,
             "deadline_misses": r.deadline_misses,
@@ -894,6 +969,9 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         "cpu_percent": cpu,
     });
     let mut t = table(&v, shared.is_some(), opts.load);
+    if zenoh.is_none() {
+        t += &format!("Zenoh: not in this build ({})\n", vservo_ipc::ZENOH_BUILD);
+    }
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
     t += &format!(
         "hardware floor: cache-line ping-pong between two pinned processes, rtt p50 {:.0} ns, p99 {:.0} ns; iceoryx2 64 B round trip p50 = {:.0} × that\n",
@@ -957,6 +1035,17 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
         f("/uds/latency_us/p999"),
         f("/uds/latency_us/max")
     );
+    if !v["zenoh"].is_null() {
+        t += &format!(
+            "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+            "Zenoh four-process lockstep (loop)",
+            f("/zenoh/steps_per_s"),
+            f("/zenoh/latency_us/p50"),
+            f("/zenoh/latency_us/p99"),
+            f("/zenoh/latency_us/p999"),
+            f("/zenoh/latency_us/max")
+        );
+    }
     for (label, key) in [
         ("iceoryx2 ping-pong 64 B (round trip)", "/pingpong/small"),
         (
@@ -971,7 +1060,15 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
             "Unix stream socket 307 KB (round trip)",
             "/uds_pingpong/frame",
         ),
+        ("Zenoh ping-pong 64 B (round trip)", "/zenoh_pingpong/small"),
+        (
+            "Zenoh ping-pong 307 KB frame (round trip)",
+            "/zenoh_pingpong/frame",
+        ),
     ] {
+        if v.pointer(key).is_none_or(Value::is_null) {
+            continue;
+        }
         t += &format!(
             "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
             label,
@@ -1025,9 +1122,14 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
         f("/timer_floor/lateness_us/max")
     );
     t += &format!(
-        "ratio iceoryx2 / in-process: {:.2}   iceoryx2 / Unix sockets: {:.2}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
+        "ratio iceoryx2 / in-process: {:.2}   iceoryx2 / Unix sockets: {:.2}{}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
         f("/iceoryx2/ratio_to_inprocess"),
         f("/uds/iceoryx2_speedup"),
+        if v["zenoh"].is_null() {
+            String::new()
+        } else {
+            format!("   iceoryx2 / Zenoh: {:.2}", f("/zenoh/iceoryx2_speedup"))
+        },
         v["realtime"]["deadline_misses"],
         v["realtime"]["ticks"],
         v["timer_floor"]["late_over_1ms"],

@@ -1,8 +1,8 @@
 //! The camera frame services: a slice of `width × height` pixels behind a
 //! [`FrameHeader`] (iceoryx2's user header), sized once per run from the
 //! scenario's camera, so a 1920 × 1080 camera and a 640 × 480 one each use
-//! the shared memory they need. Over the Unix-socket transport a frame is its
-//! header's bytes followed by its pixels.
+//! the shared memory they need. Over a copying transport (Unix sockets,
+//! Zenoh) a frame is its header's bytes followed by its pixels.
 
 use std::cell::RefCell;
 use std::mem::MaybeUninit;
@@ -15,11 +15,10 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use vservo_shm_types::{Frame, FrameBuf, FrameHeader, FrameMut};
 
-use crate::port::{Inbox, Received, notifier, retry_for, service_name};
-use crate::transport::{Transport, transport};
-use crate::{
-    Depth, FRAME_DEPTH, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, uds,
-};
+use crate::copied::CopyOut;
+use crate::port::{Inbox, Received, notifier, open_copied_out, retry_for, service_name};
+use crate::transport::transport;
+use crate::{Depth, FRAME_DEPTH, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc};
 
 const HEADER: usize = std::mem::size_of::<FrameHeader>();
 
@@ -61,10 +60,15 @@ impl Inbox<[u8], FrameHeader> {
         pixels: usize,
         listen: bool,
     ) -> Result<Self> {
-        if transport() == Transport::Uds {
-            return Self::over_uds(name, HEADER + pixels);
-        }
         let lossless = d == Depth::Lossless;
+        if transport().copies() {
+            let depth = if lossless {
+                LOSSLESS_DEPTH
+            } else {
+                FRAME_DEPTH
+            };
+            return Self::over_copied(name, HEADER + pixels, depth, lossless);
+        }
         let subscriber = frame_service(node, name, lossless)?
             .subscriber_builder()
             .buffer_size(if lossless {
@@ -82,7 +86,7 @@ impl Inbox<[u8], FrameHeader> {
     /// The oldest unread frame, where it lies in shared memory (or in the
     /// socket inbox's buffer).
     pub fn receive_frame(&self) -> Result<Option<Received<'_, [u8], FrameHeader>>> {
-        if let Some(r) = self.receive_uds() {
+        if let Some(r) = self.receive_copied() {
             return Ok(r);
         }
         self.subscriber()
@@ -100,7 +104,7 @@ impl Received<'_, [u8], FrameHeader> {
                 header: s.user_header(),
                 pixels: s.payload(),
             },
-            Received::Uds(r) => {
+            Received::Copied(r) => {
                 let b = r.current_bytes();
                 Frame {
                     header: bytemuck::from_bytes(&b[..HEADER]),
@@ -127,8 +131,8 @@ enum FrameOut {
         publisher: Publisher<Svc, [u8], FrameHeader>,
         notifier: Notifier<Svc>,
     },
-    Uds {
-        out: RefCell<uds::UdsOut>,
+    Copied {
+        out: RefCell<Box<dyn CopyOut>>,
         spare: RefCell<Option<FrameBuf>>,
     },
 }
@@ -158,11 +162,11 @@ impl FrameOutbox {
         lossless: Option<Duration>,
     ) -> Result<Self> {
         let inner = match transport() {
-            Transport::Uds => FrameOut::Uds {
-                out: RefCell::new(uds::UdsOut::open(name)?),
+            t if t.copies() => FrameOut::Copied {
+                out: RefCell::new(open_copied_out(name, lossless.is_some())?),
                 spare: RefCell::new(Some(FrameBuf::new(pixels))),
             },
-            Transport::Iceoryx2 => {
+            _ => {
                 let service = frame_service(node, name, lossless.is_some())?;
                 let b = service
                     .publisher_builder()
@@ -209,7 +213,7 @@ impl FrameOutbox {
                     .loan_slice_uninit(self.pixels)
                     .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?,
             )),
-            FrameOut::Uds { spare, .. } => Ok(FrameLoan::Heap(
+            FrameOut::Copied { spare, .. } => Ok(FrameLoan::Heap(
                 spare
                     .borrow_mut()
                     .take()
@@ -226,7 +230,7 @@ impl FrameOutbox {
                 .notify()
                 .map(|_| ())
                 .map_err(|e| anyhow!("notify on {}: {e:?}", self.name)),
-            FrameOut::Uds { .. } => Ok(()),
+            FrameOut::Copied { .. } => Ok(()),
         }
     }
 
@@ -242,7 +246,7 @@ impl FrameOutbox {
                 self.sent.set(self.sent.get() + 1);
                 self.notify()
             }
-            (FrameLoan::Heap(b), FrameOut::Uds { out, spare }) => {
+            (FrameLoan::Heap(b), FrameOut::Copied { out, spare }) => {
                 let r = out
                     .borrow_mut()
                     .send_parts(&[bytemuck::bytes_of(&b.header), &b.pixels]);

@@ -8,12 +8,16 @@
 //! Every process opens its services through [`Outbox`] and [`Inbox`], so the
 //! service settings — which iceoryx2 checks on open — are the same everywhere.
 
+pub mod copied;
 pub mod frame;
 pub mod link;
 pub mod os;
 pub mod port;
+pub mod remote;
 pub mod transport;
 mod uds;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 use anyhow::{Result, anyhow};
 use iceoryx2::prelude::*;
@@ -23,7 +27,11 @@ pub use iceoryx2::prelude::ZeroCopySend;
 pub use link::{Directive, StageLink};
 pub use os::*;
 pub use port::{Inbox, Loaned, Outbox, Ready, Received};
-pub use transport::{Transport, set_transport, transport};
+pub use remote::{close_zenoh, configure_zenoh, open_zenoh};
+pub use transport::{
+    Transport, ZENOH_BUILD, ZENOH_LEASE_MS, connect_endpoint_for, free_loopback_endpoint,
+    set_transport, transport,
+};
 
 /// The iceoryx2 service flavour every vservo port uses.
 pub type Svc = ipc::Service;

@@ -22,6 +22,16 @@ pub struct StageLink {
     last_beat: std::cell::Cell<u64>,
     published: std::cell::Cell<[u64; 4]>,
     scenario: std::cell::Cell<u64>,
+    _presence: crate::remote::PresenceToken,
+}
+
+/// Index of a `ROLE_*` among the stages: plant 0, vision 1, controller 2.
+fn role_index(role: u32) -> usize {
+    match role {
+        vservo_shm_types::ROLE_PLANT => 0,
+        vservo_shm_types::ROLE_VISION => 1,
+        _ => 2,
+    }
 }
 
 /// What a stage should do after looking at its commands.
@@ -60,6 +70,7 @@ impl StageLink {
             last_beat: std::cell::Cell::new(0),
             published: std::cell::Cell::new([0; 4]),
             scenario: std::cell::Cell::new(0),
+            _presence: crate::remote::announce(&names.presence, role_index(role))?,
         })
     }
 

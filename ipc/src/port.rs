@@ -1,8 +1,9 @@
 //! The ports every process opens its services through: [`Outbox`] (a
 //! publisher and the notifier that wakes its subscribers) and [`Inbox`] (a
 //! subscriber and the listener it waits on), over iceoryx2 shared memory or
-//! the Unix-socket baseline, with the same service settings everywhere
-//! (iceoryx2 checks them on open).
+//! a transport that copies each sample ([`crate::copied`]: Unix sockets,
+//! Zenoh), with the same service settings everywhere (iceoryx2 checks them
+//! on open).
 
 use std::cell::{Ref, RefCell};
 use std::fmt::Debug;
@@ -22,10 +23,11 @@ use nix::errno::Errno;
 use nix::poll::{PollFd, PollFlags, ppoll};
 use nix::sys::time::TimeSpec;
 
+use crate::copied::{self, CopyIn, CopyOut};
 use crate::os::sleep_until;
-use crate::transport::{Transport, transport};
+use crate::transport::transport;
 use crate::{
-    Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer, uds,
+    Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer,
 };
 
 pub(crate) fn service_name(name: &str) -> Result<ServiceName> {
@@ -94,8 +96,39 @@ pub(crate) fn retry_for(
     }
 }
 
-/// A publisher plus the notifier that wakes its subscribers (or, with the
-/// Unix-socket transport, the connections to them).
+/// Opens the publishing side of service `name` on this process's copying
+/// transport; `lossless` waits for room rather than dropping.
+pub(crate) fn open_copied_out(name: &str, lossless: bool) -> Result<Box<dyn CopyOut>> {
+    let _ = lossless;
+    match transport() {
+        #[cfg(feature = "zenoh")]
+        crate::transport::Transport::Zenoh => {
+            Ok(Box::new(crate::zenoh::ZenohOut::open(name, lossless)?))
+        }
+        _ => Ok(Box::new(crate::uds::UdsOut::open(name)?)),
+    }
+}
+
+/// Opens the subscribing side of service `name` for samples of `size`
+/// bytes, queueing up to `depth` of them.
+pub(crate) fn open_copied_in(
+    name: &str,
+    size: usize,
+    depth: usize,
+    lossless: bool,
+) -> Result<Box<dyn CopyIn>> {
+    let _ = (depth, lossless);
+    match transport() {
+        #[cfg(feature = "zenoh")]
+        crate::transport::Transport::Zenoh => Ok(Box::new(crate::zenoh::ZenohIn::open(
+            name, size, depth, lossless,
+        )?)),
+        _ => Ok(Box::new(crate::uds::UdsIn::open(name, size)?)),
+    }
+}
+
+/// A publisher plus the notifier that wakes its subscribers (or, with a
+/// copying transport, its publishing side).
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     inner: OutImpl<T>,
     name: String,
@@ -109,8 +142,8 @@ enum OutImpl<T: Debug + ZeroCopySend + 'static> {
         publisher: Publisher<Svc, T, ()>,
         notifier: Notifier<Svc>,
     },
-    Uds {
-        out: RefCell<uds::UdsOut>,
+    Copied {
+        out: RefCell<Box<dyn CopyOut>>,
         spare: RefCell<Option<Box<MaybeUninit<T>>>>,
     },
 }
@@ -131,11 +164,11 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
 
     fn open_with(node: &Node<Svc>, name: &str, lossless: Option<Duration>) -> Result<Self> {
         let inner = match transport() {
-            Transport::Uds => OutImpl::Uds {
-                out: RefCell::new(uds::UdsOut::open(name)?),
+            t if t.copies() => OutImpl::Copied {
+                out: RefCell::new(open_copied_out(name, lossless.is_some())?),
                 spare: RefCell::new(Some(Box::new_uninit())),
             },
-            Transport::Iceoryx2 => OutImpl::Shm {
+            _ => OutImpl::Shm {
                 publisher: {
                     let service = pubsub_service::<T>(node, name, lossless.is_some())?;
                     let b = service.publisher_builder().max_loaned_samples(2);
@@ -183,7 +216,9 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                     .send()
                     .map_err(|e| anyhow!("send on {}: {e:?}", self.name))?;
             }
-            OutImpl::Uds { out, .. } => out.borrow_mut().send(value)?,
+            OutImpl::Copied { out, .. } => {
+                out.borrow_mut().send_parts(&[bytemuck::bytes_of(value)])?
+            }
         }
         self.sent.set(self.sent.get() + 1);
         Ok(())
@@ -209,7 +244,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                     .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
                 Ok(Loaned::Shm(sample))
             }
-            OutImpl::Uds { spare, .. } => Ok(Loaned::Heap(
+            OutImpl::Copied { spare, .. } => Ok(Loaned::Heap(
                 spare.borrow_mut().take().unwrap_or_else(Box::new_uninit),
             )),
         }
@@ -227,9 +262,11 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                 self.sent.set(self.sent.get() + 1);
                 self.notify()
             }
-            (Loaned::Heap(b), OutImpl::Uds { out, spare }) => {
+            (Loaned::Heap(b), OutImpl::Copied { out, spare }) => {
                 // SAFETY: as above.
-                let r = out.borrow_mut().send(unsafe { b.assume_init_ref() });
+                let r = out
+                    .borrow_mut()
+                    .send_parts(&[bytemuck::bytes_of(unsafe { b.assume_init_ref() })]);
                 *spare.borrow_mut() = Some(b);
                 if r.is_ok() {
                     self.sent.set(self.sent.get() + 1);
@@ -242,15 +279,15 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
         }
     }
 
-    /// Wakes the subscribers without sending (the Unix-socket transport's
-    /// data wakes its readers by itself).
+    /// Wakes the subscribers without sending (a copying transport's data
+    /// wakes its readers by itself).
     pub fn notify(&self) -> Result<()> {
         match &self.inner {
             OutImpl::Shm { notifier, .. } => notifier
                 .notify()
                 .map(|_| ())
                 .map_err(|e| anyhow!("notify on {}: {e:?}", self.name)),
-            OutImpl::Uds { .. } => Ok(()),
+            OutImpl::Copied { .. } => Ok(()),
         }
     }
 }
@@ -260,7 +297,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
 pub enum Loaned<T: Debug + ZeroCopySend + 'static> {
     /// In iceoryx2 shared memory.
     Shm(iceoryx2::sample_mut_uninit::SampleMutUninit<Svc, MaybeUninit<T>, ()>),
-    /// A reused buffer of the Unix-socket transport.
+    /// A reused buffer of a copying transport.
     Heap(Box<MaybeUninit<T>>),
 }
 
@@ -307,13 +344,13 @@ impl<T: Debug + ZeroCopySend + 'static> Ready<T> {
     }
 }
 
-/// A received sample: borrowed from shared memory, or the Unix-socket
-/// inbox's buffer.
+/// A received sample: borrowed from shared memory, or a copying inbox's
+/// buffer.
 pub enum Received<'a, T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend = ()> {
     /// iceoryx2.
     Shm(Sample<Svc, T, H>),
-    /// Unix socket.
-    Uds(Ref<'a, uds::UdsIn>),
+    /// A copying transport (Unix sockets, Zenoh).
+    Copied(Ref<'a, Box<dyn CopyIn>>),
 }
 
 impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
@@ -321,8 +358,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
     pub fn payload(&self) -> &T {
         match self {
             Received::Shm(s) => s.payload(),
-            // SAFETY: the inbox was opened for `T`.
-            Received::Uds(r) => r.current::<T>(),
+            Received::Copied(r) => copied::current::<T>(&***r),
         }
     }
 }
@@ -330,14 +366,14 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
 /// An iceoryx2 subscriber and, unless polled, the listener its publisher notifies.
 type ShmIn<T, H> = (Subscriber<Svc, T, H>, Option<Listener<Svc>>);
 
-/// A subscriber plus the listener its publisher notifies (or, with the
-/// Unix-socket transport, a listening socket). `T` is a fixed-size sample,
+/// A subscriber plus the listener its publisher notifies (or a copying
+/// transport's subscribing side). `T` is a fixed-size sample,
 /// or `[u8]` with a header `H` for the camera frames (see
 /// [`crate::frame`]).
 pub struct Inbox<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'static = ()>
 {
     shm: Option<ShmIn<T, H>>,
-    uds: Option<RefCell<uds::UdsIn>>,
+    copied: Option<RefCell<Box<dyn CopyIn>>>,
     spins: std::cell::Cell<u64>,
     name: String,
 }
@@ -355,8 +391,13 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
     }
 
     fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
-        if transport() == Transport::Uds {
-            return Self::over_uds(name, std::mem::size_of::<T>());
+        if transport().copies() {
+            return Self::over_copied(
+                name,
+                std::mem::size_of::<T>(),
+                depth::<T>(d),
+                d == Depth::Lossless,
+            );
         }
         let subscriber = pubsub_service::<T>(node, name, d == Depth::Lossless)?
             .subscriber_builder()
@@ -373,11 +414,17 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
 }
 
 impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'static> Inbox<T, H> {
-    /// An inbox on the Unix-socket transport, for samples of `size` bytes.
-    pub(crate) fn over_uds(name: &str, size: usize) -> Result<Self> {
+    /// An inbox on this process's copying transport, for samples of `size`
+    /// bytes, `depth` of them queued.
+    pub(crate) fn over_copied(
+        name: &str,
+        size: usize,
+        depth: usize,
+        lossless: bool,
+    ) -> Result<Self> {
         Ok(Self {
             shm: None,
-            uds: Some(RefCell::new(uds::UdsIn::open(name, size)?)),
+            copied: Some(RefCell::new(open_copied_in(name, size, depth, lossless)?)),
             spins: std::cell::Cell::new(0),
             name: name.to_string(),
         })
@@ -405,14 +452,14 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
         };
         Ok(Self {
             shm: Some((subscriber, listener)),
-            uds: None,
+            copied: None,
             spins: std::cell::Cell::new(0),
             name: name.to_string(),
         })
     }
 
     fn has_samples(&self) -> bool {
-        match (&self.shm, &self.uds) {
+        match (&self.shm, &self.copied) {
             (Some((sub, _)), _) => sub.has_samples().unwrap_or(false),
             (_, Some(u)) => u.borrow_mut().has_sample(),
             _ => false,
@@ -422,7 +469,7 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
     /// Waits up to `timeout` for a notification and consumes every pending
     /// one; true when woken by a notification (samples may be waiting).
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
-        if let Some(u) = &self.uds {
+        if let Some(u) = &self.copied {
             return u.borrow_mut().wait(timeout);
         }
         let Some((_, Some(listener))) = &self.shm else {
@@ -522,13 +569,14 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
             .map_err(|e| anyhow!("draining {}: {e:?}", self.name))
     }
 
-    /// The Unix-socket inbox's next sample, moved into its buffer.
-    pub(crate) fn receive_uds(&self) -> Option<Option<Received<'_, T, H>>> {
-        let u = self.uds.as_ref()?;
+    /// A copying inbox's next sample, moved into its buffer (None on
+    /// iceoryx2).
+    pub(crate) fn receive_copied(&self) -> Option<Option<Received<'_, T, H>>> {
+        let u = self.copied.as_ref()?;
         if !u.borrow_mut().take_into_current() {
             return Some(None);
         }
-        Some(Some(Received::Uds(u.borrow())))
+        Some(Some(Received::Copied(u.borrow())))
     }
 
     /// The iceoryx2 subscriber (when that is the transport).
@@ -543,10 +591,10 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
 }
 
 impl<T: Debug + ZeroCopySend + 'static, H: Debug + ZeroCopySend + 'static> Inbox<T, H> {
-    /// The oldest unread sample, borrowed from shared memory (or from the
-    /// socket inbox's buffer).
+    /// The oldest unread sample, borrowed from shared memory (or from a
+    /// copying inbox's buffer).
     pub fn receive(&self) -> Result<Option<Received<'_, T, H>>> {
-        if let Some(r) = self.receive_uds() {
+        if let Some(r) = self.receive_copied() {
             return Ok(r);
         }
         self.subscriber()

@@ -1,5 +1,5 @@
-//! Which transport this process's ports use: iceoryx2 shared memory or the
-//! Unix-socket baseline. Chosen once per process, before its ports open
+//! Which transport this process's ports use: iceoryx2 shared memory, the
+//! Unix-socket baseline, or Zenoh (cargo feature `zenoh`). Chosen once per process, before its ports open
 //! (the launcher passes its choice to each stage as `--transport`).
 
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -11,6 +11,10 @@ pub enum Transport {
     Iceoryx2,
     /// Unix-domain stream sockets, every sample copied whole (the baseline).
     Uds,
+    /// Zenoh: every sample copied whole over TCP (or Zenoh's shared memory
+    /// on one host), so stages can run on other hosts. Needs the cargo
+    /// feature `zenoh`.
+    Zenoh,
 }
 
 impl Transport {
@@ -19,6 +23,7 @@ impl Transport {
         match s {
             "iceoryx2" => Some(Transport::Iceoryx2),
             "uds" => Some(Transport::Uds),
+            "zenoh" => Some(Transport::Zenoh),
             _ => None,
         }
     }
@@ -28,15 +33,44 @@ impl Transport {
         match self {
             Transport::Iceoryx2 => "iceoryx2",
             Transport::Uds => "uds",
+            Transport::Zenoh => "zenoh",
         }
     }
+
+    /// Whether this build has the transport (Zenoh needs the cargo feature
+    /// `zenoh`).
+    pub fn available(self) -> bool {
+        self != Transport::Zenoh || cfg!(feature = "zenoh")
+    }
+
+    /// Whether every sample is copied whole through [`crate::copied`]
+    /// (all but iceoryx2).
+    pub(crate) fn copies(self) -> bool {
+        self != Transport::Iceoryx2
+    }
+
+    /// Whether samples are copied and notifications carry nothing of their
+    /// own (Zenoh: a reader is woken by data only).
+    pub fn wakes_by_data_only(self) -> bool {
+        self == Transport::Zenoh
+    }
 }
+
+/// How long a Zenoh link may stay silent before it is declared lost (ms):
+/// its keep-alives go out four times as often, and Zenoh's threads share
+/// two CPUs with four processes here, so a shorter lease could close a
+/// healthy link on a loaded host.
+pub const ZENOH_LEASE_MS: u64 = 1000;
+
+/// The build command that gives a binary with the Zenoh transport.
+pub const ZENOH_BUILD: &str = "cargo build --release --features zenoh";
 
 /// The transport of this process (iceoryx2 unless [`set_transport`] chose
 /// another).
 pub fn transport() -> Transport {
     match TRANSPORT.load(Ordering::Relaxed) {
         2 => Transport::Uds,
+        3 => Transport::Zenoh,
         _ => Transport::Iceoryx2,
     }
 }
@@ -49,7 +83,24 @@ pub fn set_transport(t: Transport) {
         match t {
             Transport::Iceoryx2 => 1,
             Transport::Uds => 2,
+            Transport::Zenoh => 3,
         },
         Ordering::Relaxed,
     );
+}
+
+/// A free TCP port on loopback as a Zenoh endpoint (`tcp/127.0.0.1:P`):
+/// the kernel picks it, and it is free again when this returns.
+pub fn free_loopback_endpoint() -> anyhow::Result<String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
+    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+/// The endpoint a stage on this host connects to for a router listening
+/// on `listen`: an unspecified address (`0.0.0.0`, `[::]`) becomes
+/// loopback.
+pub fn connect_endpoint_for(listen: &str) -> String {
+    listen
+        .replace("/0.0.0.0:", "/127.0.0.1:")
+        .replace("/[::]:", "/[::1]:")
 }

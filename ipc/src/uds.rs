@@ -3,8 +3,8 @@
 //! publisher connects to the sockets it finds there and writes each sample
 //! whole (a 307 KB frame is 307 KB written and read, per reader). Samples are
 //! fixed-size records, so the stream needs no framing. It sits behind the
-//! same [`crate::Outbox`] / [`crate::Inbox`] interface as iceoryx2, so the
-//! stage code is the same for both.
+//! same [`crate::Outbox`] / [`crate::Inbox`] interface as iceoryx2 (through
+//! [`crate::copied`]), so the stage code is the same for every transport.
 
 use nix::errno::Errno;
 use nix::poll::{PollFd, PollFlags, ppoll};
@@ -16,6 +16,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
+
+use crate::copied::{CopyIn, CopyOut};
 
 static SEQ: AtomicU64 = AtomicU64::new(0);
 
@@ -82,16 +84,13 @@ impl UdsOut {
             }
         }
     }
+}
 
-    /// Writes the sample whole to every subscriber; a subscriber that went
-    /// away is dropped.
-    pub fn send<T: bytemuck::Pod>(&mut self, v: &T) -> Result<()> {
-        self.send_parts(&[bytemuck::bytes_of(v)])
-    }
-
+impl CopyOut for UdsOut {
     /// Writes one sample made of `parts` (a frame's header, then its
-    /// pixels) whole to every subscriber.
-    pub fn send_parts(&mut self, parts: &[&[u8]]) -> Result<()> {
+    /// pixels) whole to every subscriber; a subscriber that went away is
+    /// dropped.
+    fn send_parts(&mut self, parts: &[&[u8]]) -> Result<()> {
         self.scan(self.conns.is_empty());
         self.conns
             .retain_mut(|(_, s)| parts.iter().all(|p| s.write_all(p).is_ok()));
@@ -163,9 +162,11 @@ impl UdsIn {
             }
         }
     }
+}
 
+impl CopyIn for UdsIn {
     /// True when a whole sample is buffered.
-    pub fn has_sample(&mut self) -> bool {
+    fn has_sample(&mut self) -> bool {
         if self.conns.iter().any(|c| c.fill >= self.size) {
             return true;
         }
@@ -174,7 +175,7 @@ impl UdsIn {
     }
 
     /// Moves the oldest whole sample of any connection into `current`.
-    pub fn take_into_current(&mut self) -> bool {
+    fn take_into_current(&mut self) -> bool {
         if !self.has_sample() {
             return false;
         }
@@ -189,21 +190,14 @@ impl UdsIn {
         true
     }
 
-    /// The sample last moved by [`UdsIn::take_into_current`], as the
-    /// plain-data type this inbox was opened for (a size or alignment that
-    /// does not fit panics).
-    pub fn current<T: bytemuck::Pod>(&self) -> &T {
-        bytemuck::from_bytes(&bytemuck::cast_slice::<u64, u8>(&self.current)[..self.size])
-    }
-
-    /// The bytes of the sample last moved by [`UdsIn::take_into_current`],
-    /// 8-byte aligned.
-    pub fn current_bytes(&self) -> &[u8] {
+    /// The bytes of the sample last moved by
+    /// [`CopyIn::take_into_current`], 8-byte aligned.
+    fn current_bytes(&self) -> &[u8] {
         &bytemuck::cast_slice::<u64, u8>(&self.current)[..self.size]
     }
 
     /// Blocks until a connection or the listener is readable, or `timeout`.
-    pub fn wait(&mut self, timeout: Duration) -> Result<bool> {
+    fn wait(&mut self, timeout: Duration) -> Result<bool> {
         if self.has_sample() {
             return Ok(true);
         }

@@ -198,6 +198,16 @@ pub enum Event {
         /// Stage threads moved off SCHED_FIFO.
         demoted_threads: u32,
     },
+    /// The network link to a stage on another host (Zenoh) was lost: its
+    /// session closed, or it was silent past the lease.
+    LinkLost {
+        /// Which.
+        stage: String,
+        /// Simulated time (s).
+        t_s: f64,
+        /// Zenoh's lease: the longest a silent link is still trusted (ms).
+        lease_ms: u64,
+    },
     /// SIGINT or SIGTERM.
     Interrupted {
         /// The signal number.
@@ -235,6 +245,9 @@ pub struct ProcessReport {
     /// Started by someone else (`run --external`): supervised, not spawned;
     /// its exit code is 0 when it said goodbye before it went, else 1.
     pub external: bool,
+    /// An external stage over Zenoh, possibly on another host: watched by
+    /// its liveliness token, not its pid (`pid` is the one it reported).
+    pub remote: bool,
     /// Exit code, when it exited.
     pub exit_code: Option<i32>,
     /// CPU time of the process (s), from its last hello.
@@ -328,7 +341,7 @@ pub struct RunReport {
     pub safety: SafetyReport,
     /// The run instance.
     pub instance: String,
-    /// iceoryx2 or uds.
+    /// iceoryx2, uds or zenoh.
     pub transport: String,
     /// Whether the stages were pinned to CPUs.
     pub pinned: bool,

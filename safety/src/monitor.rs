@@ -89,6 +89,8 @@ pub enum Reason {
     StageHung = 10,
     /// A real-time stage kept the supervisor off its CPU.
     SupervisorStarved = 11,
+    /// The network link to a stage on another host was lost.
+    LinkLost = 12,
 }
 
 impl Reason {
@@ -111,6 +113,7 @@ impl Reason {
             Reason::SupervisorStarved => {
                 "a real-time stage kept the supervisor off its CPU (it does not yield)"
             }
+            Reason::LinkLost => "the network link to a stage was lost",
         }
     }
 }

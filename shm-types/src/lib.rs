@@ -495,6 +495,9 @@ pub struct ServiceNames {
     pub status: String,
     /// `vservo/<instance>/hello`.
     pub hello: String,
+    /// `vservo/<instance>/alive`: over Zenoh, each stage's liveliness token
+    /// `alive/<role index>` (0 plant, 1 vision, 2 controller).
+    pub presence: String,
 }
 
 impl ServiceNames {
@@ -511,6 +514,7 @@ impl ServiceNames {
             command: n("supervisor/command"),
             status: n("supervisor/status"),
             hello: n("hello"),
+            presence: n("alive"),
         }
     }
 }

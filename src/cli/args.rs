@@ -132,9 +132,17 @@ pub struct StageArgs {
     /// passes the last one it saw when it restarts a dead plant).
     #[arg(long, value_name = "HEX")]
     pub resume: Option<String>,
-    /// Transport of the run: iceoryx2 or uds.
+    /// Transport of the run: iceoryx2, uds or zenoh.
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,
+    /// With --transport zenoh: the supervisor's endpoint to connect to,
+    /// e.g. tcp/192.168.1.10:7447 (repeatable; the launcher passes its own).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_connect: Vec<String>,
+    /// With --transport zenoh: listen here instead (the supervisor connects
+    /// to it with `run --zenoh-connect`), e.g. tcp/0.0.0.0:7448.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_listen: Vec<String>,
     /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
     #[arg(long, default_value_t = 0)]
     pub rt_priority: i32,
@@ -220,8 +228,46 @@ pub fn state_from_hex(s: &str) -> Result<vservo_shm_types::PlantState, BadInput>
     })
 }
 
-/// Parses `--transport`.
+/// Parses `--transport`; a transport this build lacks is bad input that
+/// names the build command which has it.
 pub fn parse_transport(s: &str) -> Result<vservo_ipc::Transport, BadInput> {
-    vservo_ipc::Transport::parse(s)
-        .ok_or_else(|| BadInput(format!("--transport: expected iceoryx2 or uds, got `{s}`")))
+    let t = vservo_ipc::Transport::parse(s).ok_or_else(|| {
+        BadInput(format!(
+            "--transport: expected iceoryx2, uds or zenoh, got `{s}`"
+        ))
+    })?;
+    if !t.available() {
+        return Err(BadInput(format!(
+            "--transport {s}: this vservo was built without it; build it with `{}`",
+            vservo_ipc::ZENOH_BUILD
+        )));
+    }
+    Ok(t)
+}
+
+/// Checks `--zenoh-connect` / `--zenoh-listen` endpoints: `PROTO/ADDRESS`
+/// with a TCP or UDP locator, and only with `--transport zenoh`.
+pub fn check_zenoh_endpoints(
+    transport: vservo_ipc::Transport,
+    connect: &[String],
+    listen: &[String],
+) -> Result<(), BadInput> {
+    for (flag, eps) in [("--zenoh-connect", connect), ("--zenoh-listen", listen)] {
+        if !eps.is_empty() && transport != vservo_ipc::Transport::Zenoh {
+            return Err(BadInput(format!("{flag}: only with --transport zenoh")));
+        }
+        for e in eps {
+            let ok = e.split_once('/').is_some_and(|(p, a)| {
+                matches!(p, "tcp" | "udp")
+                    && a.rsplit_once(':')
+                        .is_some_and(|(h, port)| !h.is_empty() && port.parse::<u16>().is_ok())
+            });
+            if !ok {
+                return Err(BadInput(format!(
+                    "{flag}: expected tcp/HOST:PORT or udp/HOST:PORT, got `{e}`"
+                )));
+            }
+        }
+    }
+    Ok(())
 }

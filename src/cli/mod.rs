@@ -75,7 +75,9 @@ where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
-    std::process::ExitCode::from(code(args).clamp(0, 255) as u8)
+    let code = code(args);
+    vservo_ipc::remote::release_shared_memory();
+    std::process::ExitCode::from(code.clamp(0, 255) as u8)
 }
 
 fn code<I, T>(args: I) -> i32

@@ -74,10 +74,20 @@ pub struct RunArgs {
     /// --mode and scenario, e.g. `vservo vision --instance I`.
     #[arg(long, value_name = "ROLE")]
     pub external: Vec<String>,
-    /// Transport between the processes: iceoryx2 (zero-copy shared memory)
-    /// or uds (Unix stream sockets, every sample copied whole; the baseline).
+    /// Transport between the processes: iceoryx2 (zero-copy shared memory),
+    /// uds (Unix stream sockets, every sample copied whole; the baseline) or
+    /// zenoh (stages on other hosts; needs a build with `--features zenoh`).
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,
+    /// With --transport zenoh: where the supervisor's Zenoh router listens
+    /// (repeatable; default a free loopback TCP port), e.g. tcp/0.0.0.0:7447
+    /// for external stages on other hosts.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_listen: Vec<String>,
+    /// With --transport zenoh: endpoints the router connects to, for an
+    /// external stage that listens (`--zenoh-listen` on the stage).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_connect: Vec<String>,
     /// A vision or controller whose output does not advance for this many
     /// ms is a hung stage: fault and safe hold (default: 20 in realtime, 500
     /// in lockstep, whose pace depends on the CPU share it gets).
@@ -209,6 +219,8 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
         ))
         .into());
     }
+    let transport = super::args::parse_transport(&a.transport)?;
+    super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
         law: a.scenario.law.clone(),
@@ -237,7 +249,9 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
         timer_slack_ns: a.timer_slack_ns,
         keep_trace: a.plot.is_some(),
         pin: !a.no_pin && vservo_ipc::cpus() >= 2,
-        spin_us: a.spin_us.unwrap_or(launch::default_spin_us(mode)),
+        spin_us: a
+            .spin_us
+            .unwrap_or(launch::default_spin_us_over(mode, transport)),
         progress_every: a.progress_every,
         rt_priority: if realtime { a.rt_priority } else { 0 },
         restart: match a.restart.as_str() {
@@ -249,7 +263,9 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
                 );
             }
         },
-        transport: super::args::parse_transport(&a.transport)?,
+        transport,
+        zenoh_listen: a.zenoh_listen.clone(),
+        zenoh_connect: a.zenoh_connect.clone(),
         external: {
             let mut e = [false; 3];
             for r in &a.external {

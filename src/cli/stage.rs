@@ -32,7 +32,18 @@ fn start(a: &StageArgs) -> Result<Scenario> {
             tracing::warn!(error = %e, "memory not locked (mlockall)");
         }
     }
-    vservo_ipc::set_transport(super::args::parse_transport(&a.transport)?);
+    let transport = super::args::parse_transport(&a.transport)?;
+    super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
+    if transport == vservo_ipc::Transport::Zenoh {
+        if a.zenoh_connect.is_empty() && a.zenoh_listen.is_empty() {
+            return Err(super::error::BadInput(
+                "--transport zenoh: expected --zenoh-connect ENDPOINT (the supervisor's) or --zenoh-listen ENDPOINT".into(),
+            )
+            .into());
+        }
+        vservo_ipc::configure_zenoh(a.zenoh_listen.clone(), a.zenoh_connect.clone(), false)?;
+    }
+    vservo_ipc::set_transport(transport);
     #[cfg(feature = "test-stages")]
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");

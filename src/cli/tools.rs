@@ -82,6 +82,9 @@ pub struct BenchEchoArgs {
     /// Unix socket path (instead of iceoryx2).
     #[arg(long)]
     pub uds: Option<String>,
+    /// Echo over Zenoh instead, connecting to this endpoint.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub zenoh_connect: Option<String>,
     /// Message size for the Unix socket.
     #[arg(long, default_value_t = 64)]
     pub size: usize,
@@ -344,7 +347,13 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
     }
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
-        None => bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?,
+        None => {
+            if let Some(ep) = &a.zenoh_connect {
+                vservo_ipc::configure_zenoh(Vec::new(), vec![ep.clone()], false)?;
+                vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
+            }
+            bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?
+        }
     }
     Ok(EXIT_OK)
 }

@@ -59,6 +59,23 @@ fn bench_quick_writes_the_contract_keys() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
     assert!(text.contains("hardware floor"));
+    // Zenoh's row, from the same run, has the keys of the Unix-socket one.
+    if cfg!(feature = "zenoh") {
+        let keys = |k: &str| {
+            let mut v: Vec<String> = v[k].as_object().expect(k).keys().cloned().collect();
+            v.sort();
+            v
+        };
+        assert_eq!(keys("zenoh"), keys("uds"));
+        assert_eq!(v["zenoh"]["trajectory_digest_matches_inprocess"], true);
+        for k in ["small", "frame"] {
+            assert!(v["zenoh_pingpong"][k]["rtt_us"]["p50"].as_f64().unwrap() > 0.0);
+        }
+        assert!(text.contains("Zenoh four-process lockstep") && text.contains("iceoryx2 / Zenoh"));
+    } else {
+        assert!(v["zenoh"].is_null());
+        assert!(text.contains("Zenoh: not in this build (cargo build --release --features zenoh)"));
+    }
 }
 
 #[test]

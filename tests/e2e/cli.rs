@@ -525,3 +525,22 @@ fn doctor_reports_each_check_and_names_this_kernels_preemption_model() {
     }
     assert!(v["timer_lateness_us"]["p99"].as_f64().is_some());
 }
+
+/// A build without the cargo feature `zenoh` refuses the transport as bad
+/// input, naming the build command that has it.
+#[cfg(not(feature = "zenoh"))]
+#[test]
+fn zenoh_without_the_feature_names_the_build_that_has_it() {
+    for args in [
+        &["run", "--transport", "zenoh", "--instance", "no-zenoh"][..],
+        &["vision", "--transport", "zenoh", "--instance", "no-zenoh"][..],
+    ] {
+        let out = vservo().args(args).bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("cargo build --release --features zenoh"),
+            "{err}"
+        );
+    }
+}

@@ -15,3 +15,5 @@ mod monitor;
 mod paper_sweep;
 mod recording;
 mod support;
+#[cfg(feature = "zenoh")]
+mod zenoh;

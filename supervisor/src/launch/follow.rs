@@ -81,6 +81,8 @@ pub struct Follower<'a> {
     /// Widenings of the envelope, and its loss, sent to the log so far.
     widenings_told: usize,
     lost_told: bool,
+    /// Since when the plant is done and no step has closed.
+    done_idle: Option<Instant>,
 }
 
 impl<'a> Follower<'a> {
@@ -108,14 +110,7 @@ impl<'a> Follower<'a> {
                 .map(|s| ((s / dt).round() as u64).max(1)),
             plant_done: false,
             resume_pending: None,
-            liveness: Liveness::new(
-                [
-                    opts.plant_stall_timeout,
-                    opts.stall_timeout,
-                    opts.stall_timeout,
-                ],
-                Instant::now(),
-            ),
+            liveness: Liveness::new(stall_limits(opts), Instant::now()),
             seen: [None; 3],
             last_liveness: Instant::now(),
             started: Instant::now(),
@@ -127,6 +122,7 @@ impl<'a> Follower<'a> {
                 .then(|| progress_bar(sc.steps())),
             widenings_told: 0,
             lost_told: false,
+            done_idle: None,
         }
     }
 
@@ -170,8 +166,12 @@ impl<'a> Follower<'a> {
             }
             ports.drain_events()?;
             self.gather_all(ports, stages, rec)?;
+            let before = self.gather.next;
             if self.close_steps(ports, cmd, rec)? {
                 return Ok(Ending::default());
+            }
+            if let Some(e) = self.check_lost_steps(before) {
+                return Ok(e);
             }
             if let Some(e) = self.check_exits(ports, stages, cmd, rec)? {
                 return Ok(e);
@@ -422,6 +422,9 @@ impl<'a> Follower<'a> {
                 continue;
             };
             let next = self.gather.next;
+            if s.link_lost {
+                return self.link_lost(s, cmd, rec).map(Some);
+            }
             let detail = format!("stage {} exited with code {code} at step {next}", s.name);
             let gone = StageGone {
                 stage: s.name.into(),
@@ -457,6 +460,35 @@ impl<'a> Follower<'a> {
             }));
         }
         Ok(None)
+    }
+
+    /// The link to a remote stage was lost: fault, hold, the end (the
+    /// stage may live on, unreachable, so it is not restarted).
+    fn link_lost(
+        &mut self,
+        s: &Stage,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Ending> {
+        let t = self.t();
+        let lease_ms = vservo_ipc::ZENOH_LEASE_MS;
+        let detail = format!(
+            "the Zenoh link to stage {} was lost at step {}: its session closed, or it sent nothing within the {lease_ms} ms lease",
+            s.name, self.gather.next
+        );
+        self.events.push(Event::LinkLost {
+            stage: s.name.into(),
+            t_s: t,
+            lease_ms,
+        });
+        event(rec, "link_lost", detail.clone());
+        if self.monitor().external_fault(t, Reason::LinkLost) {
+            cmd.send(CMD_HOLD, 1, rec)?;
+        }
+        Ok(Ending {
+            error: Some(detail),
+            interrupted: false,
+        })
     }
 
     /// Starts a dead stage again and resumes the run.
@@ -587,6 +619,25 @@ impl<'a> Follower<'a> {
         }))
     }
 
+    /// The plant has finished, yet a step it published never reached the
+    /// supervisor whole (a transport that lost it): after half a second
+    /// with nothing closing, the run ends with the steps that are missing,
+    /// instead of waiting for them for ever.
+    fn check_lost_steps(&mut self, before: u64) -> Option<Ending> {
+        if !self.plant_done || self.gather.next != before {
+            self.done_idle = None;
+            return None;
+        }
+        let since = *self.done_idle.get_or_insert_with(Instant::now);
+        (since.elapsed() > Duration::from_millis(500)).then(|| Ending {
+            error: Some(format!(
+                "the plant finished, but steps {} to {} never reached the supervisor whole (lost in transport)",
+                self.gather.next, self.steps
+            )),
+            interrupted: false,
+        })
+    }
+
     /// A hung stage (stopped, deadlocked): fault, hold, the end.
     fn check_hung(
         &mut self,
@@ -621,6 +672,30 @@ impl<'a> Follower<'a> {
             interrupted: false,
         }))
     }
+}
+
+/// The hung-stage limit of each stage. In lockstep a stage on another host
+/// (external, over Zenoh) gets at least one and a half Zenoh leases: its
+/// silence is then told as the lost link it is (`link_lost`) before it is
+/// judged hung. Lockstep's arm waits for every torque, so the longer limit
+/// costs no safety; in realtime the limits stay as they are, and a remote
+/// stage's silence ends as `stage_hung` within them.
+fn stall_limits(opts: &RunOptions) -> [Duration; 3] {
+    let mut limits = [
+        opts.plant_stall_timeout,
+        opts.stall_timeout,
+        opts.stall_timeout,
+    ];
+    if opts.transport == vservo_ipc::Transport::Zenoh && opts.mode == vservo_runtime::Mode::Lockstep
+    {
+        let floor = Duration::from_millis(vservo_ipc::ZENOH_LEASE_MS * 3 / 2);
+        for (l, remote) in limits.iter_mut().zip(opts.external) {
+            if remote {
+                *l = (*l).max(floor);
+            }
+        }
+    }
+    limits
 }
 
 /// The bar a run shows on a terminal: steps done, and the loop's live

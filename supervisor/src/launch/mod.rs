@@ -16,7 +16,7 @@ mod watchdog;
 pub use follow::progress_bar;
 pub use instance::InstanceInUse;
 pub use latency::percentiles_us;
-pub use options::{RunOptions, cpu_of, default_spin_us, take_fifo};
+pub use options::{RunOptions, cpu_of, default_spin_us, default_spin_us_over, take_fifo};
 pub use ports::{Commander, Ports};
 
 use std::collections::BTreeMap;
@@ -56,7 +56,11 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let sched = vservo_ipc::sched_of(0);
     let transport = vservo_ipc::transport();
     vservo_ipc::set_transport(opts.transport);
-    let out = run_pinned(sc, opts);
+    let out = if opts.transport == vservo_ipc::Transport::Zenoh {
+        with_zenoh(sc, opts)
+    } else {
+        run_pinned(sc, opts)
+    };
     vservo_ipc::set_transport(transport);
     affinity.restore();
     // `bench` goes on in this thread under the policy it had.
@@ -66,6 +70,20 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         }
         _ => vservo_ipc::set_time_sharing(),
     }
+    out
+}
+
+/// A run over Zenoh: the supervisor's session is the router, listening
+/// before any stage starts (on a free loopback port unless told where), and
+/// closed when the run ends.
+fn with_zenoh(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
+    let mut opts = opts.clone();
+    if opts.zenoh_listen.is_empty() {
+        opts.zenoh_listen = vec![vservo_ipc::free_loopback_endpoint()?];
+    }
+    vservo_ipc::configure_zenoh(opts.zenoh_listen.clone(), opts.zenoh_connect.clone(), true)?;
+    let out = run_pinned(sc, &opts);
+    vservo_ipc::close_zenoh();
     out
 }
 
@@ -85,11 +103,14 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     vservo_ipc::install_signal_handlers();
     let node = vservo_ipc::node("vservo-supervisor")?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
+    let names = ServiceNames::new(&opts.instance);
     let ports = Ports::open(
         &node,
-        &ServiceNames::new(&opts.instance),
+        &names,
         (opts.records() && opts.images.every > 0).then(|| sc.frame_pixels()),
     )?;
+    // Over Zenoh the stages' liveliness tokens tell a lost link.
+    vservo_ipc::remote::watch(&names.presence)?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
@@ -198,7 +219,7 @@ fn start_stages(
 ) -> Result<()> {
     for (role, name) in stages::ROLES {
         stages.push(if opts.external[stages::role_index(role)] {
-            stages::external(role, name)
+            stages::external(role, name, opts.transport == vservo_ipc::Transport::Zenoh)
         } else {
             stages::spawn(opts, &dir.0, role, name)?
         });
@@ -374,8 +395,13 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
 fn process_report(s: &Stage) -> ProcessReport {
     ProcessReport {
         role: s.name.into(),
-        pid: s.pid,
+        pid: if s.remote {
+            s.last_hello.map_or(0, |h| h.pid)
+        } else {
+            s.pid
+        },
         external: s.external(),
+        remote: s.remote,
         exit_code: s.exit,
         cpu_s: s.last_hello.map(|h| h.cpu_ns as f64 * 1e-9),
         sched: s.sched.map(|p| p.name().into()),

@@ -44,6 +44,11 @@ pub struct RunOptions {
     pub plant_stall_timeout: Duration,
     /// The transport between the processes.
     pub transport: vservo_ipc::Transport,
+    /// Zenoh: where the supervisor's router listens (none: a free loopback
+    /// port); the stages it starts connect to the first.
+    pub zenoh_listen: Vec<String>,
+    /// Zenoh: endpoints the router connects to (stages that listen).
+    pub zenoh_connect: Vec<String>,
     /// Restart a vision or controller stage that dies, and resume the run.
     pub restart: bool,
     /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get
@@ -63,6 +68,16 @@ pub struct RunOptions {
 /// 60 µs often enough to set the p99), and none in realtime on one CPU, where
 /// a real-time stage that polls only keeps the stage it waits for off the CPU.
 pub fn default_spin_us(mode: Mode) -> u64 {
+    default_spin_us_over(mode, vservo_ipc::Transport::Iceoryx2)
+}
+
+/// [`default_spin_us`] for `transport`: none over Zenoh, whose samples are
+/// delivered by a thread of the reader's own process that a polling
+/// real-time thread would keep off the CPU.
+pub fn default_spin_us_over(mode: Mode, transport: vservo_ipc::Transport) -> u64 {
+    if transport == vservo_ipc::Transport::Zenoh {
+        return 0;
+    }
     match mode {
         Mode::Lockstep => 200,
         Mode::Realtime if vservo_ipc::cpus() < 2 => 0,

@@ -56,6 +56,11 @@ pub struct Stage {
     /// Page faults (minor, major) when the loop was under way, and at its
     /// end.
     pub faults: [Option<(u64, u64)>; 2],
+    /// An external stage over Zenoh, perhaps on another host: its pid means
+    /// nothing here (`pid` stays 0), its liveliness token is watched.
+    pub remote: bool,
+    /// Its token went away without an exit hello first.
+    pub link_lost: bool,
 }
 
 impl Stage {
@@ -74,7 +79,16 @@ impl Stage {
                     self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
                 }
             }
-            None if self.pid != 0 && !vservo_ipc::process_running(self.pid) => {
+            // A remote stage is gone when its liveliness token is.
+            None if self.remote
+                && self.ready
+                && vservo_ipc::remote::gone(role_index(self.role)) =>
+            {
+                let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
+                self.link_lost = !said_goodbye;
+                self.exit = Some(if said_goodbye { 0 } else { 1 });
+            }
+            None if !self.remote && self.pid != 0 && !vservo_ipc::process_running(self.pid) => {
                 let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
                 self.exit = Some(if said_goodbye { 0 } else { 1 });
             }
@@ -91,21 +105,22 @@ impl Stage {
     /// The end of its stderr, for an error message.
     pub fn stderr_tail(&self) -> String {
         if self.external() {
-            return format!(
-                "(an external stage, pid {}: its output is its own)",
-                self.pid
-            );
+            let pid = self.last_hello.map_or(self.pid, |h| h.pid);
+            return format!("(an external stage, pid {pid}: its output is its own)");
         }
         tail(&self.stderr_path, 2000)
     }
 
     /// Marks it ready from a ready hello.
     fn set_ready(&mut self, h: &Hello) {
-        if self.external() {
+        if self.external() && !self.remote {
             self.pid = h.pid;
         }
         self.ready = true;
-        self.sched = vservo_ipc::sched_of(self.pid);
+        // `sched_of(0)` would be the supervisor's own.
+        self.sched = (self.pid != 0)
+            .then(|| vservo_ipc::sched_of(self.pid))
+            .flatten();
     }
 }
 
@@ -134,9 +149,12 @@ fn tail(path: &Path, n: u64) -> String {
 }
 
 /// The stage `role` of the run, started by someone else: it is waited for,
-/// not spawned.
-pub fn external(role: u32, name: &'static str) -> Stage {
-    Stage::new(role, name, None, PathBuf::new())
+/// not spawned; a `remote` one (over Zenoh) is watched by its liveliness
+/// token rather than its pid.
+pub fn external(role: u32, name: &'static str, remote: bool) -> Stage {
+    let mut s = Stage::new(role, name, None, PathBuf::new());
+    s.remote = remote;
+    s
 }
 
 impl Stage {
@@ -154,6 +172,8 @@ impl Stage {
             sched: None,
             rss: Default::default(),
             faults: [None; 2],
+            remote: false,
+            link_lost: false,
         }
     }
 }
@@ -191,6 +211,11 @@ pub fn spawn_with(
         // Own process group: a terminal's Ctrl-C reaches the supervisor
         // alone, which then stops the stages.
         .process_group(0);
+    if opts.transport == vservo_ipc::Transport::Zenoh {
+        for e in &opts.zenoh_listen {
+            cmd.args(["--zenoh-connect", &vservo_ipc::connect_endpoint_for(e)]);
+        }
+    }
     if let Some(l) = &opts.law {
         cmd.args(["--law", l]);
     }
@@ -358,8 +383,12 @@ pub fn shutdown(stages: &mut [Stage], cmd: &mut Commander<'_>, rec: &mut Option<
     let deadline = Instant::now() + Duration::from_secs(2);
     loop {
         let mut running = false;
-        // An external stage that never reported ready is not waited for.
-        for s in stages.iter_mut().filter(|s| s.pid != 0) {
+        // An external stage that never reported ready is not waited for; a
+        // remote one until its token goes.
+        for s in stages
+            .iter_mut()
+            .filter(|s| s.pid != 0 || (s.remote && s.ready))
+        {
             running |= s.poll_exit().is_none();
         }
         if !running {

@@ -1,0 +1,180 @@
+//! What a stage on another host needs, in every build: the endpoints of
+//! this process's Zenoh session, and whether a stage on the far end of a
+//! network link is still there. Over Zenoh every stage declares a
+//! liveliness token under its role; the supervisor watches them. A token goes away when its stage's session
+//! closes or when the link to it stays silent past Zenoh's lease: a
+//! process id on another host says nothing, this does. On the other
+//! transports every stage shares the supervisor's host, and its pid is
+//! watched instead; these calls then do nothing.
+
+use anyhow::Result;
+
+#[cfg(not(feature = "zenoh"))]
+use crate::transport::ZENOH_BUILD;
+
+/// Sets the endpoints of this process's Zenoh session (a `router` listens
+/// and forwards between the stages; otherwise a client, or a peer when it
+/// listens): before the first Zenoh port opens. An error in a build
+/// without the cargo feature `zenoh`.
+pub fn configure_zenoh(
+    listen: Vec<String>,
+    connect: Vec<String>,
+    router: bool,
+) -> anyhow::Result<()> {
+    if listen.is_empty() && connect.is_empty() {
+        anyhow::bail!("the Zenoh transport needs an endpoint: --zenoh-connect or --zenoh-listen");
+    }
+    #[cfg(feature = "zenoh")]
+    {
+        crate::zenoh::configure(crate::zenoh::ZenohSettings {
+            listen,
+            connect,
+            router,
+        });
+        Ok(())
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = router;
+        anyhow::bail!("this vservo was built without Zenoh: {ZENOH_BUILD}")
+    }
+}
+
+/// Opens this process's Zenoh session now (the supervisor's router must
+/// listen before its stages start); nothing without the feature.
+pub fn open_zenoh() -> anyhow::Result<()> {
+    #[cfg(feature = "zenoh")]
+    crate::zenoh::session()?;
+    Ok(())
+}
+
+/// Closes this process's Zenoh session, if any: its peers see the link end
+/// at once rather than at their lease.
+pub fn close_zenoh() {
+    unwatch();
+    #[cfg(feature = "zenoh")]
+    crate::zenoh::close();
+}
+
+/// A stage's token: present while it is held.
+pub struct PresenceToken {
+    #[cfg(feature = "zenoh")]
+    _token: Option<zenoh::liveliness::LivelinessToken>,
+}
+
+/// Declares this stage's presence as role `index` (0 plant, 1 vision, 2
+/// controller) under `prefix`, over Zenoh; nothing on other transports.
+pub fn announce(prefix: &str, index: usize) -> Result<PresenceToken> {
+    #[cfg(feature = "zenoh")]
+    if crate::transport() == crate::Transport::Zenoh {
+        use zenoh::Wait;
+        let key = format!("{prefix}/{index}");
+        let token = crate::zenoh::session()?
+            .liveliness()
+            .declare_token(key.clone())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("Zenoh liveliness token {key}: {e}"))?;
+        return Ok(PresenceToken {
+            _token: Some(token),
+        });
+    }
+    let _ = (prefix, index);
+    Ok(PresenceToken {
+        #[cfg(feature = "zenoh")]
+        _token: None,
+    })
+}
+
+#[cfg(feature = "zenoh")]
+mod watch {
+    use std::sync::atomic::{AtomicU8, Ordering};
+
+    /// Per role: 0 never seen, 1 present, 2 gone.
+    pub(super) static STATE: [AtomicU8; 3] = [AtomicU8::new(0), AtomicU8::new(0), AtomicU8::new(0)];
+    pub(super) static WATCHER: std::sync::Mutex<Option<zenoh::pubsub::Subscriber<()>>> =
+        std::sync::Mutex::new(None);
+
+    pub(super) fn on_sample(s: &zenoh::sample::Sample) {
+        let i = s
+            .key_expr()
+            .as_str()
+            .rsplit('/')
+            .next()
+            .and_then(|v| v.parse::<usize>().ok());
+        if let Some(i) = i.filter(|i| *i < 3) {
+            let v = match s.kind() {
+                zenoh::sample::SampleKind::Put => 1,
+                zenoh::sample::SampleKind::Delete => 2,
+            };
+            STATE[i].store(v, Ordering::Release);
+        }
+    }
+}
+
+/// Starts watching the stages' tokens under `prefix` (the supervisor,
+/// over Zenoh; nothing otherwise). Tokens already declared are reported
+/// at once.
+pub fn watch(prefix: &str) -> Result<()> {
+    #[cfg(feature = "zenoh")]
+    if crate::transport() == crate::Transport::Zenoh {
+        use zenoh::Wait;
+        for s in &watch::STATE {
+            s.store(0, std::sync::atomic::Ordering::Relaxed);
+        }
+        let sub = crate::zenoh::session()?
+            .liveliness()
+            .declare_subscriber(format!("{prefix}/*"))
+            .history(true)
+            .callback(|s| watch::on_sample(&s))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("watching Zenoh liveliness under {prefix}: {e}"))?;
+        *watch::WATCHER.lock().unwrap_or_else(|e| e.into_inner()) = Some(sub);
+    }
+    let _ = prefix;
+    Ok(())
+}
+
+/// True once the token of role `index` was seen and then went away (its
+/// session closed, or its link was silent past the lease).
+pub fn gone(index: usize) -> bool {
+    #[cfg(feature = "zenoh")]
+    return watch::STATE[index].load(std::sync::atomic::Ordering::Acquire) == 2;
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = index;
+        false
+    }
+}
+
+/// Stops watching (the run is over).
+pub fn unwatch() {
+    #[cfg(feature = "zenoh")]
+    {
+        let _ = watch::WATCHER
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take();
+    }
+}
+
+/// Removes the names of the Zenoh shared-memory segments this process has
+/// mapped, as it leaves: Zenoh's own clean-up at exit spares the segments
+/// of the process that runs it, which are still in use then, and would
+/// leave them in `/dev/shm` until the next Zenoh process starts. The
+/// mappings stay valid until the process is gone; by then the peers of this
+/// run, which mapped them too, have left. Nothing without the feature, or
+/// when the process never used Zenoh's shared memory.
+pub fn release_shared_memory() {
+    #[cfg(feature = "zenoh")]
+    {
+        let Ok(maps) = std::fs::read_to_string("/proc/self/maps") else {
+            return;
+        };
+        let mut seen = std::collections::BTreeSet::new();
+        for path in maps.lines().filter_map(|l| l.split_whitespace().nth(5)) {
+            if path.starts_with("/dev/shm/") && path.ends_with(".zenoh") && seen.insert(path) {
+                let _ = std::fs::remove_file(path);
+            }
+        }
+    }
+}
