@@ -1,5 +1,6 @@
-//! Shared math of vservo: the two-link arm, the camera and its image
-//! Jacobians, the MASTER trajectory and target, and the scenario format.
+//! Shared math of vservo: the two-link arm, any serial arm from a DH table
+//! (`serial`), the camera and its image Jacobians, the MASTER trajectory
+//! and target, and the scenario format.
 //!
 //! Everything here is plain nalgebra code with no I/O, used by every stage
 //! and by the in-process runner, so one process and four compute the same.
@@ -8,6 +9,7 @@ mod arm;
 mod camera;
 pub mod linalg;
 pub mod scenario;
+pub mod serial;
 mod trajectory;
 
 pub use arm::{ArmParams, ArmState, rk4_step};

@@ -5,6 +5,7 @@
 mod args;
 mod certify;
 mod error;
+mod model;
 mod run_cmd;
 mod sim;
 mod stage;
@@ -66,6 +67,8 @@ enum Command {
     Replay(ReplayArgs),
     /// Run a grid of laws × maneuver times on all cores (the paper's Fig. 2).
     Sweep(SweepArgs),
+    /// An arm's M(q), c(q, q̇), g(q), flange pose and Jacobian at one state (a built-in serial arm).
+    Model(model::ModelArgs),
 }
 
 /// Runs the command line `args` (the program name first) and returns the
@@ -133,5 +136,6 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Inspect(a) => tools::inspect(a),
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => tools::sweep(a),
+        Command::Model(a) => model::run(a),
     }
 }

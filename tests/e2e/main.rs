@@ -11,6 +11,7 @@ mod faults;
 mod four_process;
 mod fuzz_flags;
 mod launch_script;
+mod model;
 mod monitor;
 mod paper_sweep;
 mod recording;

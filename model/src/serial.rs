@@ -1,0 +1,582 @@
+//! Any serial arm of up to [`MAX_JOINTS`] joints from a standard
+//! Denavit–Hartenberg table (SPEC §9): forward kinematics, the geometric
+//! Jacobian of a frame fixed to the flange, and the dynamics
+//! M(q) q̈ + c(q, q̇) + g(q) + B q̇ = u by recursive Newton–Euler.
+//!
+//! Vectors and matrices have the fixed size of the largest arm, with the
+//! entries past the arm's n joints zero (M's padding is the identity, so a
+//! Cholesky factorisation of the whole 7 × 7 matrix solves the n × n
+//! system): nothing here allocates, so the same code can serve a 1 kHz
+//! loop.
+
+use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+
+use crate::arm::ArmParams;
+
+/// Most joints an arm may have (a 7-axis arm).
+pub const MAX_JOINTS: usize = 7;
+
+/// A joint-space vector: the first n entries are the arm's.
+pub type JointVector = SVector<f64, MAX_JOINTS>;
+/// A joint-space matrix: the top-left n × n block is the arm's.
+pub type JointMatrix = SMatrix<f64, MAX_JOINTS, MAX_JOINTS>;
+/// A geometric Jacobian: rows 0–2 linear, 3–5 angular velocity (world
+/// frame), one column per joint.
+pub type Jacobian6 = SMatrix<f64, 6, MAX_JOINTS>;
+
+/// What a joint moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// About z of the previous frame: q is θ.
+    Revolute,
+    /// Along z of the previous frame: q is d.
+    Prismatic,
+}
+
+/// One link of a standard DH table and its inertial parameters. Frame i is
+/// at the distal end of link i: A_i = Rz(θ) Tz(d) Tx(a) Rx(α), with θ = q +
+/// `offset` for a revolute joint and d = q + `offset` for a prismatic one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DhLink {
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// Link length a (m).
+    pub a: f64,
+    /// Link twist α (rad).
+    pub alpha: f64,
+    /// Link offset d (m; the fixed part for a revolute joint).
+    pub d: f64,
+    /// Joint offset: added to q before it is used (rad or m).
+    pub offset: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the link's own frame (m).
+    pub com: Vector3<f64>,
+    /// Inertia tensor about the centre of mass, in the link's frame (kg m²).
+    pub inertia: Matrix3<f64>,
+    /// Viscous friction at the joint (N m s/rad or N s/m).
+    pub friction: f64,
+    /// Motor inertia reflected through the gears, J_m G² (kg m²): added to
+    /// M's diagonal.
+    pub armature: f64,
+}
+
+impl DhLink {
+    /// The link transform A_i(q).
+    pub fn transform(&self, q: f64) -> Isometry3<f64> {
+        let (theta, d) = match self.kind {
+            JointKind::Revolute => (q + self.offset, self.d),
+            JointKind::Prismatic => (self.offset, q + self.offset + self.d),
+        };
+        let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+        let rx = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha);
+        // Rz(θ) Tz(d) Tx(a) Rx(α): the origin moves by d along z and by a
+        // along the rotated x.
+        let t = Vector3::new(0.0, 0.0, d) + rz * Vector3::new(self.a, 0.0, 0.0);
+        Isometry3::from_parts(Translation3::from(t), rz * rx)
+    }
+}
+
+/// A serial arm: its links from the base outwards, where its base stands,
+/// and gravity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialArm {
+    links: Vec<DhLink>,
+    /// Pose of the base frame (frame 0) in the world.
+    pub base: Isometry3<f64>,
+    /// Gravity in the world frame (m/s²), e.g. (0, 0, −9.81).
+    pub gravity: Vector3<f64>,
+}
+
+/// The world poses of frames 0 … n (frame 0 the base).
+pub type Frames = [Isometry3<f64>; MAX_JOINTS + 1];
+
+impl SerialArm {
+    /// An arm of `links` (1 to [`MAX_JOINTS`]); None for more or none.
+    pub fn new(links: Vec<DhLink>, base: Isometry3<f64>, gravity: Vector3<f64>) -> Option<Self> {
+        (1..=MAX_JOINTS).contains(&links.len()).then_some(Self {
+            links,
+            base,
+            gravity,
+        })
+    }
+
+    /// Number of joints.
+    pub fn n(&self) -> usize {
+        self.links.len()
+    }
+
+    /// The links.
+    pub fn links(&self) -> &[DhLink] {
+        &self.links
+    }
+
+    /// World poses of frames 0 … n at `q` (entries past n repeat frame n).
+    pub fn frames(&self, q: &JointVector) -> Frames {
+        let mut f = [self.base; MAX_JOINTS + 1];
+        for (i, l) in self.links.iter().enumerate() {
+            f[i + 1] = f[i] * l.transform(q[i]);
+        }
+        for i in self.n() + 1..=MAX_JOINTS {
+            f[i] = f[self.n()];
+        }
+        f
+    }
+
+    /// World pose of the flange (frame n).
+    pub fn flange(&self, q: &JointVector) -> Isometry3<f64> {
+        self.frames(q)[self.n()]
+    }
+
+    /// Geometric Jacobian of a frame fixed to the flange at `tool` (its pose
+    /// in the flange frame): [v; ω] = J q̇, both in the world frame, v the
+    /// velocity of the tool frame's origin.
+    pub fn jacobian(&self, q: &JointVector, tool: &Isometry3<f64>) -> Jacobian6 {
+        let f = self.frames(q);
+        let p = (f[self.n()] * tool).translation.vector;
+        let mut j = Jacobian6::zeros();
+        for (i, l) in self.links.iter().enumerate() {
+            // Joint i + 1 moves about (or along) z of frame i.
+            let z = f[i].rotation * Vector3::z();
+            let o = f[i].translation.vector;
+            let (v, w) = match l.kind {
+                JointKind::Revolute => (z.cross(&(p - o)), z),
+                JointKind::Prismatic => (z, Vector3::zeros()),
+            };
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&w);
+        }
+        j
+    }
+
+    /// Inverse dynamics by recursive Newton–Euler in the world frame: the
+    /// joint forces that give accelerations `qdd` at (`q`, `qd`), with
+    /// gravity when `with_gravity`, the armature J_m G² q̈ included,
+    /// friction not.
+    pub fn rne(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        qdd: &JointVector,
+        with_gravity: bool,
+    ) -> JointVector {
+        let n = self.n();
+        let f = self.frames(q);
+        // Outward: angular velocity and acceleration of each link, the
+        // linear acceleration of its frame's origin, and the force and
+        // moment its motion needs. Gravity enters as an upward acceleration
+        // of the base.
+        let mut w = Vector3::zeros();
+        let mut wd = Vector3::zeros();
+        let mut a_o = if with_gravity {
+            -self.gravity
+        } else {
+            Vector3::zeros()
+        };
+        let mut force = [Vector3::zeros(); MAX_JOINTS];
+        let mut moment = [Vector3::zeros(); MAX_JOINTS];
+        let mut com = [Vector3::zeros(); MAX_JOINTS];
+        for (i, l) in self.links.iter().enumerate() {
+            let z = f[i].rotation * Vector3::z();
+            let d = f[i + 1].translation.vector - f[i].translation.vector;
+            match l.kind {
+                JointKind::Revolute => {
+                    let w_prev = w;
+                    w += z * qd[i];
+                    wd += z * qdd[i] + w_prev.cross(&(z * qd[i]));
+                    a_o += wd.cross(&d) + w.cross(&w.cross(&d));
+                }
+                JointKind::Prismatic => {
+                    a_o += wd.cross(&d)
+                        + w.cross(&w.cross(&d))
+                        + 2.0 * w.cross(&(z * qd[i]))
+                        + z * qdd[i];
+                }
+            }
+            let r = f[i + 1].rotation * l.com;
+            com[i] = f[i + 1].translation.vector + r;
+            let a_c = a_o + wd.cross(&r) + w.cross(&w.cross(&r));
+            let rot = f[i + 1].rotation.to_rotation_matrix();
+            let inertia = rot.matrix() * l.inertia * rot.matrix().transpose();
+            force[i] = l.mass * a_c;
+            moment[i] = inertia * wd + w.cross(&(inertia * w));
+        }
+        // Inward: the force and moment (about frame i's origin, on joint
+        // i + 1's axis) that link i − 1 exerts on link i, projected on the
+        // joint's axis.
+        let mut tau = JointVector::zeros();
+        let mut f_next = Vector3::zeros();
+        let mut n_next = Vector3::zeros();
+        for i in (0..n).rev() {
+            let o = f[i].translation.vector;
+            let o_next = f[i + 1].translation.vector;
+            let n_i =
+                n_next + (o_next - o).cross(&f_next) + moment[i] + (com[i] - o).cross(&force[i]);
+            let f_i = f_next + force[i];
+            let z = f[i].rotation * Vector3::z();
+            let l = &self.links[i];
+            tau[i] = match l.kind {
+                JointKind::Revolute => n_i.dot(&z),
+                JointKind::Prismatic => f_i.dot(&z),
+            } + l.armature * qdd[i];
+            f_next = f_i;
+            n_next = n_i;
+        }
+        tau
+    }
+
+    /// The inertia matrix M(q), armature on its diagonal; the identity past
+    /// the arm's joints.
+    pub fn mass_matrix(&self, q: &JointVector) -> JointMatrix {
+        let mut m = JointMatrix::identity();
+        let zero = JointVector::zeros();
+        for j in 0..self.n() {
+            let mut e = JointVector::zeros();
+            e[j] = 1.0;
+            let col = self.rne(q, &zero, &e, false);
+            for i in 0..self.n() {
+                m[(i, j)] = col[i];
+            }
+        }
+        // Exactly symmetric: the recursion's rounding differs by column.
+        let n = self.n();
+        for i in 0..n {
+            for j in i + 1..n {
+                let s = 0.5 * (m[(i, j)] + m[(j, i)]);
+                m[(i, j)] = s;
+                m[(j, i)] = s;
+            }
+        }
+        m
+    }
+
+    /// Coriolis and centrifugal forces c(q, q̇) = C(q, q̇) q̇.
+    pub fn coriolis(&self, q: &JointVector, qd: &JointVector) -> JointVector {
+        self.rne(q, qd, &JointVector::zeros(), false)
+    }
+
+    /// Gravity forces g(q) (what the motors must give to hold the arm).
+    pub fn gravity_torque(&self, q: &JointVector) -> JointVector {
+        let zero = JointVector::zeros();
+        self.rne(q, &zero, &zero, true)
+    }
+
+    /// Viscous friction B q̇.
+    pub fn friction_torque(&self, qd: &JointVector) -> JointVector {
+        let mut t = JointVector::zeros();
+        for (i, l) in self.links.iter().enumerate() {
+            t[i] = l.friction * qd[i];
+        }
+        t
+    }
+
+    /// Everything but the inertial term: c + B q̇ + g.
+    pub fn bias_torque(&self, q: &JointVector, qd: &JointVector) -> JointVector {
+        self.rne(q, qd, &JointVector::zeros(), true) + self.friction_torque(qd)
+    }
+
+    /// Joint accelerations q̈ = M⁻¹ (u − c − B q̇ − g); None when M is not
+    /// positive definite (parameters that describe no physical arm).
+    pub fn forward_dynamics(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        u: &JointVector,
+    ) -> Option<JointVector> {
+        let mut rhs = u - self.bias_torque(q, qd);
+        for i in self.n()..MAX_JOINTS {
+            rhs[i] = 0.0;
+        }
+        self.mass_matrix(q).cholesky().map(|c| c.solve(&rhs))
+    }
+
+    /// The paper's planar two-link arm as a DH table: z out of the plane,
+    /// gravity along −y, each link's centre of mass `lc` from its joint.
+    pub fn planar_two_link(p: &ArmParams) -> Self {
+        let link = |i: usize| DhLink {
+            kind: JointKind::Revolute,
+            a: p.l[i],
+            alpha: 0.0,
+            d: 0.0,
+            offset: 0.0,
+            mass: p.m[i],
+            // Frame i sits at the link's far end, x along the link.
+            com: Vector3::new(p.lc[i] - p.l[i], 0.0, 0.0),
+            inertia: Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, p.inertia[i])),
+            friction: p.friction[i],
+            armature: 0.0,
+        };
+        Self {
+            links: vec![link(0), link(1)],
+            base: Isometry3::identity(),
+            gravity: Vector3::new(0.0, -p.gravity, 0.0),
+        }
+    }
+
+    /// Corke's Puma 560 (the robotics toolbox's `models.DH.Puma560` as
+    /// published on PyPI, standard DH, after Corke and Armstrong-Hélouvry
+    /// 1994, with the shoulder 0.67183 m above the mounting surface): its links,
+    /// the motors' inertia J_m G² on M's diagonal, friction off, gravity
+    /// −9.81 m/s² along the world's z.
+    pub fn puma560() -> Self {
+        use std::f64::consts::FRAC_PI_2;
+        let link =
+            |a: f64, alpha: f64, d: f64, m: f64, r: [f64; 3], i: [f64; 3], jm: f64, g: f64| {
+                DhLink {
+                    kind: JointKind::Revolute,
+                    a,
+                    alpha,
+                    d,
+                    offset: 0.0,
+                    mass: m,
+                    com: Vector3::from(r),
+                    inertia: Matrix3::from_diagonal(&Vector3::from(i)),
+                    friction: 0.0,
+                    armature: jm * g * g,
+                }
+            };
+        Self {
+            links: vec![
+                link(
+                    0.0,
+                    FRAC_PI_2,
+                    0.67183,
+                    0.0,
+                    [0.0; 3],
+                    [0.0, 0.35, 0.0],
+                    200e-6,
+                    -62.6111,
+                ),
+                link(
+                    0.4318,
+                    0.0,
+                    0.0,
+                    17.4,
+                    [-0.3638, 0.006, 0.2275],
+                    [0.13, 0.524, 0.539],
+                    200e-6,
+                    107.815,
+                ),
+                link(
+                    0.0203,
+                    -FRAC_PI_2,
+                    0.15005,
+                    4.8,
+                    [-0.0203, -0.0141, 0.070],
+                    [0.066, 0.086, 0.0125],
+                    200e-6,
+                    -53.7063,
+                ),
+                link(
+                    0.0,
+                    FRAC_PI_2,
+                    0.4318,
+                    0.82,
+                    [0.0, 0.019, 0.0],
+                    [1.8e-3, 1.3e-3, 1.8e-3],
+                    33e-6,
+                    76.0364,
+                ),
+                link(
+                    0.0,
+                    -FRAC_PI_2,
+                    0.0,
+                    0.34,
+                    [0.0; 3],
+                    [0.3e-3, 0.4e-3, 0.3e-3],
+                    33e-6,
+                    71.923,
+                ),
+                link(
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.09,
+                    [0.0, 0.0, 0.032],
+                    [0.15e-3, 0.15e-3, 0.04e-3],
+                    33e-6,
+                    76.686,
+                ),
+            ],
+            base: Isometry3::identity(),
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    fn jv(v: &[f64]) -> JointVector {
+        let mut q = JointVector::zeros();
+        q.as_mut_slice()[..v.len()].copy_from_slice(v);
+        q
+    }
+
+    /// States spread over the workspace, with velocities.
+    fn states(n: usize) -> Vec<(JointVector, JointVector)> {
+        (0..8)
+            .map(|k| {
+                let q: Vec<f64> = (0..n)
+                    .map(|i| ((k * 7 + i * 3) as f64 * 0.61).sin() * 2.0)
+                    .collect();
+                let qd: Vec<f64> = (0..n)
+                    .map(|i| ((k * 5 + i) as f64 * 1.3).cos() * 1.5)
+                    .collect();
+                (jv(&q), jv(&qd))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_planar_arm_as_a_dh_table_is_the_closed_form() {
+        for p in [
+            ArmParams::paper(),
+            ArmParams::uniform_rods([0.7, 0.3], [3.0, 1.2], [0.2, 0.1], 9.81),
+        ] {
+            let dh = SerialArm::planar_two_link(&p);
+            for (q, qd) in states(2) {
+                let (q2, qd2) = (Vector2::new(q[0], q[1]), Vector2::new(qd[0], qd[1]));
+                let m = dh.mass_matrix(&q);
+                let want: Matrix2<f64> = p.mass_matrix(&q2);
+                let c = dh.coriolis(&q, &qd);
+                let g = dh.gravity_torque(&q);
+                let want_c = p.coriolis(&q2, &qd2);
+                let want_g = p.gravity_torque(&q2);
+                for i in 0..2 {
+                    for j in 0..2 {
+                        assert!((m[(i, j)] - want[(i, j)]).abs() < 1e-12, "M{i}{j}");
+                    }
+                    assert!(
+                        (c[i] - want_c[i]).abs() < 1e-12,
+                        "c{i}: {} vs {}",
+                        c[i],
+                        want_c[i]
+                    );
+                    assert!(
+                        (g[i] - want_g[i]).abs() < 1e-12,
+                        "g{i}: {} vs {}",
+                        g[i],
+                        want_g[i]
+                    );
+                }
+                let tip = dh.flange(&q).translation.vector;
+                let want_tip = p.tip(&q2);
+                assert!((tip.x - want_tip.x).abs() < 1e-12 && (tip.y - want_tip.y).abs() < 1e-12);
+                let j = dh.jacobian(&q, &Isometry3::identity());
+                let want_j = p.jacobian(&q2);
+                for r in 0..2 {
+                    for k in 0..2 {
+                        assert!((j[(r, k)] - want_j[(r, k)]).abs() < 1e-12);
+                    }
+                }
+            }
+        }
+    }
+
+    /// ∂M/∂q_k by central differences.
+    fn dm(arm: &SerialArm, q: &JointVector, k: usize) -> JointMatrix {
+        let h = 1e-6;
+        let (mut a, mut b) = (*q, *q);
+        a[k] += h;
+        b[k] -= h;
+        (arm.mass_matrix(&a) - arm.mass_matrix(&b)) / (2.0 * h)
+    }
+
+    #[test]
+    fn the_puma_mass_matrix_is_positive_definite_and_its_coriolis_term_skew() {
+        let arm = SerialArm::puma560();
+        let n = arm.n();
+        for (q, qd) in states(n) {
+            let m = arm.mass_matrix(&q);
+            assert!(m.cholesky().is_some(), "M positive definite at {q}");
+            for i in 0..n {
+                for j in 0..n {
+                    assert_eq!(m[(i, j)], m[(j, i)]);
+                }
+            }
+            // The Christoffel C from M's derivatives: C q̇ must be the
+            // recursion's c, and Ṁ − 2C skew-symmetric.
+            let d: Vec<JointMatrix> = (0..n).map(|k| dm(&arm, &q, k)).collect();
+            let mut c = JointMatrix::zeros();
+            let mut mdot = JointMatrix::zeros();
+            for k in 0..n {
+                mdot += d[k] * qd[k];
+                for j in 0..n {
+                    for i in 0..n {
+                        c[(k, j)] += 0.5 * (d[i][(k, j)] + d[j][(k, i)] - d[k][(i, j)]) * qd[i];
+                    }
+                }
+            }
+            let cq = c * qd;
+            let rne_c = arm.coriolis(&q, &qd);
+            for i in 0..n {
+                assert!(
+                    (cq[i] - rne_c[i]).abs() < 1e-6,
+                    "c{i}: {} vs {}",
+                    cq[i],
+                    rne_c[i]
+                );
+            }
+            let s = mdot - 2.0 * c;
+            for i in 0..n {
+                for j in 0..n {
+                    assert!((s[(i, j)] + s[(j, i)]).abs() < 1e-6, "skew ({i}, {j})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_jacobian_column_is_the_flange_motion_of_its_joint() {
+        let arm = SerialArm::puma560();
+        let tool = Isometry3::from_parts(
+            Translation3::new(0.01, -0.02, 0.05),
+            UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+        );
+        for (q, _) in states(arm.n()) {
+            let j = arm.jacobian(&q, &tool);
+            let h = 1e-7;
+            for k in 0..arm.n() {
+                let (mut a, mut b) = (q, q);
+                a[k] += h;
+                b[k] -= h;
+                let (ta, tb) = (arm.flange(&a) * tool, arm.flange(&b) * tool);
+                let v = (ta.translation.vector - tb.translation.vector) / (2.0 * h);
+                let w = (ta.rotation * tb.rotation.inverse()).scaled_axis() / (2.0 * h);
+                for r in 0..3 {
+                    assert!((j[(r, k)] - v[r]).abs() < 1e-6, "v{r} of joint {k}");
+                    assert!((j[(r + 3, k)] - w[r]).abs() < 1e-6, "w{r} of joint {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn forward_dynamics_inverts_the_recursion() {
+        let arm = SerialArm::puma560();
+        for (q, qd) in states(arm.n()) {
+            let qdd = jv(&[0.3, -1.0, 2.0, 0.5, -0.7, 1.1]);
+            let u = arm.rne(&q, &qd, &qdd, true) + arm.friction_torque(&qd);
+            let back = arm
+                .forward_dynamics(&q, &qd, &u)
+                .expect("M positive definite");
+            for i in 0..arm.n() {
+                assert!((back[i] - qdd[i]).abs() < 1e-9, "q̈{i}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_arm_has_one_to_seven_joints() {
+        let l = SerialArm::puma560().links()[1];
+        assert!(SerialArm::new(vec![], Isometry3::identity(), Vector3::zeros()).is_none());
+        assert!(SerialArm::new(vec![l; 8], Isometry3::identity(), Vector3::zeros()).is_none());
+        assert_eq!(
+            SerialArm::new(vec![l; 7], Isometry3::identity(), Vector3::zeros()).map(|a| a.n()),
+            Some(7)
+        );
+    }
+}
