@@ -1,5 +1,6 @@
 //! Shared math of vservo: the two-link arm, any serial arm from a DH table
-//! (`serial`), the camera and its image Jacobians, the MASTER trajectory
+//! (`serial`) with an eye-in-hand camera (`eye_in_hand`), the planar camera
+//! and its image Jacobians, the MASTER trajectory
 //! and target, and the scenario format.
 //!
 //! Everything here is plain nalgebra code with no I/O, used by every stage
@@ -7,6 +8,7 @@
 
 mod arm;
 mod camera;
+pub mod eye_in_hand;
 pub mod linalg;
 pub mod scenario;
 pub mod serial;

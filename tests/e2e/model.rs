@@ -90,6 +90,31 @@ fn the_puma_560_is_the_robotics_toolbox_s() {
             }
         }
     }
+    // A point on the camera's optical axis, half a metre out, is seen at
+    // the principal point; one behind the camera is not seen.
+    let pose = &ours[1]["flange_pose"];
+    let at = |r: usize, c: usize| pose[r][c].as_f64().unwrap();
+    let ahead: Vec<f64> = (0..3).map(|r| at(r, 3) + 0.5 * at(r, 2)).collect();
+    let behind: Vec<f64> = (0..3).map(|r| at(r, 3) - 0.5 * at(r, 2)).collect();
+    let json = dir.join("view.json");
+    let (q, qd) = &states[1];
+    let out = vservo()
+        .args(["model", "--q", &list(q), "--qd", &list(qd), "--points"])
+        .arg(list(&[ahead, behind].concat()))
+        .arg("--json")
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let view = report(&json);
+    let f: Vec<f64> = flat(&view["features"]);
+    assert!(
+        (f[0] - 320.0).abs() < 1e-9 && (f[1] - 240.0).abs() < 1e-9,
+        "{f:?}"
+    );
+    assert_eq!(view["visible"], serde_json::json!([true, false]));
+    assert_eq!(flat(&view["j_r"]).len(), 4 * 6);
+    assert_eq!(flat(&view["j_t"]).len(), 4 * 6);
     // Bad input is refused before anything is computed.
     for (args, says) in [
         (&["model", "--q", "0,0"][..], "--q: expected 6 values"),

@@ -1,0 +1,211 @@
+//! A 3-D eye-in-hand pinhole camera on a [`SerialArm`]'s flange, watching
+//! points in the world (SPEC §9): their image features and the image
+//! Jacobians J_R (features per joint velocity) and J_T (features per point
+//! velocity), so that ξ̇ = J_R q̇ + J_T Π̇. Mirror-free convention:
+//! u = f_x X/Z + c_u, v = f_y Y/Z + c_v, Z > 0 in front of the camera.
+//! Fixed-size throughout: at most [`MAX_POINTS`] points.
+
+use nalgebra::{Isometry3, Matrix2x3, SMatrix, SVector, Vector3};
+
+use crate::serial::{JointVector, MAX_JOINTS, SerialArm};
+
+/// Most target points.
+pub const MAX_POINTS: usize = 8;
+/// Most features (two per point).
+pub const MAX_FEATURES: usize = 2 * MAX_POINTS;
+
+/// Image features (u₁, v₁, u₂, v₂, …) in pixels.
+pub type Features = SVector<f64, MAX_FEATURES>;
+/// J_R: features per joint velocity.
+pub type ImageJacobianR = SMatrix<f64, MAX_FEATURES, MAX_JOINTS>;
+
+/// A pinhole camera fixed to the flange.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PinholeCamera {
+    /// Focal lengths in pixels.
+    pub fx: f64,
+    /// See [`PinholeCamera::fx`].
+    pub fy: f64,
+    /// Principal point (px).
+    pub cu: f64,
+    /// See [`PinholeCamera::cu`].
+    pub cv: f64,
+    /// Image size (px): a point outside it is not seen.
+    pub width: f64,
+    /// See [`PinholeCamera::width`].
+    pub height: f64,
+    /// The camera's pose in the flange frame (the hand–eye transform).
+    pub hand_eye: Isometry3<f64>,
+}
+
+/// What the camera sees of the points at one state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct View {
+    /// The camera's pose in the world.
+    pub camera_pose: Isometry3<f64>,
+    /// The features of the points, in order (zero past the last point).
+    pub features: Features,
+    /// Whether each point is in front of the camera and inside the image.
+    pub visible: [bool; MAX_POINTS],
+    /// J_R, rows 2i and 2i + 1 for point i, one column per joint.
+    pub j_r: ImageJacobianR,
+    /// J_T per point: its features per its world velocity.
+    pub j_t: [Matrix2x3<f64>; MAX_POINTS],
+    /// Each point's depth Z in the camera frame (m).
+    pub depth: [f64; MAX_POINTS],
+}
+
+impl PinholeCamera {
+    /// The view of `points` (world frame, at most [`MAX_POINTS`]; more are
+    /// ignored) with the arm at `q`.
+    pub fn view(&self, arm: &SerialArm, q: &JointVector, points: &[Vector3<f64>]) -> View {
+        let camera_pose = arm.flange(q) * self.hand_eye;
+        let world_to_cam = camera_pose.inverse();
+        let r_cw = world_to_cam.rotation.to_rotation_matrix();
+        // The camera's twist per joint velocity, in the camera frame.
+        let jw = arm.jacobian(q, &self.hand_eye);
+        let mut twist = SMatrix::<f64, 6, MAX_JOINTS>::zeros();
+        for j in 0..arm.n() {
+            let v = r_cw * Vector3::new(jw[(0, j)], jw[(1, j)], jw[(2, j)]);
+            let w = r_cw * Vector3::new(jw[(3, j)], jw[(4, j)], jw[(5, j)]);
+            twist.fixed_view_mut::<3, 1>(0, j).copy_from(&v);
+            twist.fixed_view_mut::<3, 1>(3, j).copy_from(&w);
+        }
+        let mut view = View {
+            camera_pose,
+            features: Features::zeros(),
+            visible: [false; MAX_POINTS],
+            j_r: ImageJacobianR::zeros(),
+            j_t: [Matrix2x3::zeros(); MAX_POINTS],
+            depth: [0.0; MAX_POINTS],
+        };
+        for (i, p) in points.iter().take(MAX_POINTS).enumerate() {
+            let pc = world_to_cam * nalgebra::Point3::from(*p);
+            let z = pc.z;
+            view.depth[i] = z;
+            if z <= 0.0 {
+                continue;
+            }
+            let (x, y) = (pc.x / z, pc.y / z);
+            let (u, v) = (self.fx * x + self.cu, self.fy * y + self.cv);
+            view.features[2 * i] = u;
+            view.features[2 * i + 1] = v;
+            view.visible[i] = (0.0..self.width).contains(&u) && (0.0..self.height).contains(&v);
+            // The interaction matrix of a static point, in pixels.
+            let l = SMatrix::<f64, 2, 6>::new(
+                -self.fx / z,
+                0.0,
+                self.fx * x / z,
+                self.fx * x * y,
+                -self.fx * (1.0 + x * x),
+                self.fx * y,
+                0.0,
+                -self.fy / z,
+                self.fy * y / z,
+                self.fy * (1.0 + y * y),
+                -self.fy * x * y,
+                -self.fy * x,
+            );
+            let rows = l * twist;
+            view.j_r
+                .fixed_view_mut::<2, MAX_JOINTS>(2 * i, 0)
+                .copy_from(&rows);
+            // A moving point: ∂(u, v)/∂(X, Y, Z) in the camera frame,
+            // rotated from the world's.
+            let d = Matrix2x3::new(
+                self.fx / z,
+                0.0,
+                -self.fx * x / z,
+                0.0,
+                self.fy / z,
+                -self.fy * y / z,
+            );
+            view.j_t[i] = d * r_cw.matrix();
+        }
+        view
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    /// The Puma with a camera looking out of its flange along z, a little
+    /// off the axis, and three points in front of it.
+    fn setup() -> (SerialArm, PinholeCamera, JointVector, Vec<Vector3<f64>>) {
+        let arm = SerialArm::puma560();
+        let cam = PinholeCamera {
+            fx: 800.0,
+            fy: 790.0,
+            cu: 320.0,
+            cv: 240.0,
+            width: 640.0,
+            height: 480.0,
+            hand_eye: Isometry3::from_parts(
+                Translation3::new(0.0, 0.03, 0.05),
+                UnitQuaternion::from_euler_angles(0.05, -0.03, 0.2),
+            ),
+        };
+        let mut q = JointVector::zeros();
+        q.as_mut_slice()[..6].copy_from_slice(&[0.2, 0.6, -0.4, 0.3, 0.5, -0.2]);
+        let c = arm.flange(&q) * cam.hand_eye;
+        let points = [(0.05, 0.0, 0.6), (-0.04, 0.03, 0.55), (0.0, -0.05, 0.65)]
+            .iter()
+            .map(|&(x, y, z)| (c * nalgebra::Point3::new(x, y, z)).coords)
+            .collect();
+        (arm, cam, q, points)
+    }
+
+    #[test]
+    fn points_in_front_are_seen_where_the_pinhole_puts_them() {
+        let (arm, cam, q, points) = setup();
+        let v = cam.view(&arm, &q, &points);
+        assert_eq!(&v.visible[..3], &[true; 3]);
+        // The first point sits at (0.05, 0, 0.6) in the camera frame.
+        assert!((v.features[0] - (800.0 * 0.05 / 0.6 + 320.0)).abs() < 1e-9);
+        assert!((v.features[1] - 240.0).abs() < 1e-9);
+        assert!((v.depth[0] - 0.6).abs() < 1e-12);
+        // Behind the camera: not seen.
+        let behind = [(v.camera_pose * nalgebra::Point3::new(0.0, 0.0, -0.5)).coords];
+        assert!(!cam.view(&arm, &q, &behind).visible[0]);
+    }
+
+    #[test]
+    fn j_r_and_j_t_are_the_features_derivatives() {
+        let (arm, cam, q, points) = setup();
+        let v = cam.view(&arm, &q, &points);
+        let h = 1e-7;
+        for j in 0..arm.n() {
+            let (mut a, mut b) = (q, q);
+            a[j] += h;
+            b[j] -= h;
+            let d = (cam.view(&arm, &a, &points).features - cam.view(&arm, &b, &points).features)
+                / (2.0 * h);
+            for r in 0..2 * points.len() {
+                assert!(
+                    (v.j_r[(r, j)] - d[r]).abs() < 1e-4 * (1.0 + d[r].abs()),
+                    "J_R ({r}, {j}): {} against {}",
+                    v.j_r[(r, j)],
+                    d[r]
+                );
+            }
+        }
+        for (i, p) in points.iter().enumerate() {
+            for k in 0..3 {
+                let (mut a, mut b) = (points.clone(), points.clone());
+                a[i][k] += h;
+                b[i][k] -= h;
+                let d =
+                    (cam.view(&arm, &q, &a).features - cam.view(&arm, &q, &b).features) / (2.0 * h);
+                for r in 0..2 {
+                    let fd = d[2 * i + r];
+                    assert!(
+                        (v.j_t[i][(r, k)] - fd).abs() < 1e-4 * (1.0 + fd.abs()),
+                        "J_T of point {i} ({r}, {k}) at {p}"
+                    );
+                }
+            }
+        }
+    }
+}
