@@ -9,8 +9,12 @@
 //! A subscriber's callback copies each sample into a slot of a ring
 //! allocated when the inbox opens and wakes the reader through an eventfd,
 //! so the stage waits as it does on the other transports (`ppoll` on a
-//! descriptor, with a timeout). Zenoh itself allocates per message on its
-//! own threads; the stage's thread allocates nothing.
+//! descriptor, with a timeout), and takes a sample without allocating. A
+//! put does allocate: the sample's bytes are copied into a buffer Zenoh
+//! owns, and Zenoh's send path allocates too. That is the price of this
+//! transport, not of iceoryx2's, whose 1 kHz path stays allocation-free. The
+//! ring's lock is held for a slot swap; the callback and the reader meet on
+//! it only when a sample arrives as the previous one is taken.
 
 use std::os::fd::AsFd;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};

@@ -395,11 +395,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
 fn process_report(s: &Stage) -> ProcessReport {
     ProcessReport {
         role: s.name.into(),
-        pid: if s.remote {
-            s.last_hello.map_or(0, |h| h.pid)
-        } else {
-            s.pid
-        },
+        pid: s.reported_pid(),
         external: s.external(),
         remote: s.remote,
         exit_code: s.exit,

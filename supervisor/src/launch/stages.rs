@@ -79,20 +79,20 @@ impl Stage {
                     self.exit = Some(st.code().unwrap_or_else(|| 128 + st.signal().unwrap_or(0)));
                 }
             }
-            // A remote stage is gone when its liveliness token is.
-            None if self.remote
-                && self.ready
-                && vservo_ipc::remote::gone(role_index(self.role)) =>
-            {
-                let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
-                self.link_lost = !said_goodbye;
-                self.exit = Some(if said_goodbye { 0 } else { 1 });
+            None => {
+                // A remote stage is gone when its liveliness token is; a
+                // stage on this host when its pid is.
+                let gone = if self.remote {
+                    self.ready && vservo_ipc::remote::gone(role_index(self.role))
+                } else {
+                    self.pid != 0 && !vservo_ipc::process_running(self.pid)
+                };
+                if gone {
+                    let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
+                    self.link_lost = self.remote && !said_goodbye;
+                    self.exit = Some(if said_goodbye { 0 } else { 1 });
+                }
             }
-            None if !self.remote && self.pid != 0 && !vservo_ipc::process_running(self.pid) => {
-                let said_goodbye = self.last_hello.is_some_and(|h| h.state == HELLO_EXIT);
-                self.exit = Some(if said_goodbye { 0 } else { 1 });
-            }
-            None => {}
         }
         self.exit
     }
@@ -105,10 +105,22 @@ impl Stage {
     /// The end of its stderr, for an error message.
     pub fn stderr_tail(&self) -> String {
         if self.external() {
-            let pid = self.last_hello.map_or(self.pid, |h| h.pid);
-            return format!("(an external stage, pid {pid}: its output is its own)");
+            return format!(
+                "(an external stage, pid {}: its output is its own)",
+                self.reported_pid()
+            );
         }
         tail(&self.stderr_path, 2000)
+    }
+
+    /// Its pid as the report gives it: for a remote stage the one it
+    /// reported (on its own host).
+    pub fn reported_pid(&self) -> u32 {
+        if self.remote {
+            self.last_hello.map_or(0, |h| h.pid)
+        } else {
+            self.pid
+        }
     }
 
     /// Marks it ready from a ready hello.
