@@ -362,14 +362,30 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str]) -> Result<Value>
                 for i in 0..rounds + warm {
                     let t = monotonic_ns();
                     $send(&tx, i)?;
+                    // Bounded: a round whose pong has not come within a
+                    // second sends its ping again (the echo answers any), and
+                    // an echo that is gone, or ten silent seconds, end the
+                    // ping-pong with an error instead of a wait for ever.
+                    let (mut sent_at, t_round) = (Instant::now(), Instant::now());
                     loop {
                         match $next(&rx)? {
                             Some(seq) if seq == i => break,
-                            Some(seq) if seq == HELLO_SEQ => continue,
                             Some(_) => continue,
                             None => {
                                 rx.wait(Duration::from_millis(100))?;
                             }
+                        }
+                        if sent_at.elapsed() > Duration::from_secs(1) {
+                            if child.try_wait().ok().flatten().is_some() {
+                                return Err(anyhow!("the echo process left at round {i}"));
+                            }
+                            if t_round.elapsed() > Duration::from_secs(10) {
+                                return Err(anyhow!(
+                                    "no answer from the echo at round {i} for 10 s"
+                                ));
+                            }
+                            $send(&tx, i)?;
+                            sent_at = Instant::now();
                         }
                     }
                     if i >= warm {
