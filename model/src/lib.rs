@@ -10,8 +10,10 @@ mod arm;
 mod camera;
 pub mod eye_in_hand;
 pub mod linalg;
+pub mod link_config;
 pub mod scenario;
 pub mod serial;
+pub mod serial_scenario;
 mod trajectory;
 
 pub use arm::{ArmParams, ArmState, rk4_step};

@@ -9,12 +9,21 @@ use std::path::Path;
 use nalgebra::Vector2;
 use serde::Deserialize;
 
+use crate::link_config::LinkConfig;
 use crate::{ArmParams, Camera, FeatureSet, MasterTrajectory, Target};
 
 /// Built-in scenarios, by name.
 pub const BUILTIN: &[(&str, &str)] = &[
     ("paper", include_str!("../../scenarios/paper.toml")),
     ("certified", include_str!("../../scenarios/certified.toml")),
+    (
+        "puma560-3pt",
+        include_str!("../../scenarios/puma560-3pt.toml"),
+    ),
+    (
+        "puma560-4pt",
+        include_str!("../../scenarios/puma560-4pt.toml"),
+    ),
 ];
 
 /// A scenario that could not be loaded.
@@ -155,6 +164,15 @@ pub struct ArmConfig {
     pub gravity: f64,
     /// Torque limit (N·m); 0 disables it.
     pub torque_limit: f64,
+    /// Pose of a serial arm's base in the world, `[x, y, z, roll, pitch,
+    /// yaw]` (m, deg); identity when not given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base: Option<[f64; 6]>,
+    /// A serial arm as a standard DH table, one entry per joint
+    /// (`[[arm.links]]`): when given, the arm is this one and `lengths`,
+    /// `masses` and `friction` are not used.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<LinkConfig>,
 }
 
 impl Default for ArmConfig {
@@ -165,6 +183,8 @@ impl Default for ArmConfig {
             friction: [0.0, 0.0],
             gravity: 0.0,
             torque_limit: 50.0,
+            base: None,
+            links: Vec::new(),
         }
     }
 }
@@ -195,6 +215,11 @@ pub struct CameraConfig {
     pub blur_sigma: f64,
     /// Seed of the pixel noise.
     pub noise_seed: u64,
+    /// A serial arm's camera pose in its flange frame, `[x, y, z, roll,
+    /// pitch, yaw]` (m, deg); identity (looking along the flange's z) when
+    /// not given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hand_eye: Option<[f64; 6]>,
 }
 
 impl Default for CameraConfig {
@@ -211,6 +236,7 @@ impl Default for CameraConfig {
             noise_sigma: 0.0,
             blur_sigma: 0.0,
             noise_seed: 1,
+            hand_eye: None,
         }
     }
 }
@@ -221,12 +247,35 @@ impl Default for CameraConfig {
 pub struct TargetConfig {
     /// Segment length L between the two points (m).
     pub segment_length: f64,
+    /// A serial arm's target: its points `[x, y, z]` in the target frame (m).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<[f64; 3]>,
+    /// Pose of the target frame in the world at the start, `[x, y, z,
+    /// roll, pitch, yaw]` (m, deg); identity when not given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose: Option<[f64; 6]>,
+    /// Where the target frame ends, `[x, y, z, roll, pitch, yaw]` (m, deg):
+    /// it moves there from `pose` along a quintic blend over
+    /// `master.maneuver_time` (straight line, rotation about one axis); it
+    /// stays at `pose` when not given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pose_final: Option<[f64; 6]>,
+    /// The camera's desired pose in the target frame, `[x, y, z, roll,
+    /// pitch, yaw]` (m, deg): ξ_d is the image of the points from there,
+    /// and the nominal SLAVE motion holds it; when not given, the camera's
+    /// pose relative to the target at the start.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub desired_camera: Option<[f64; 6]>,
 }
 
 impl Default for TargetConfig {
     fn default() -> Self {
         Self {
             segment_length: 0.12,
+            points: Vec::new(),
+            pose: None,
+            pose_final: None,
+            desired_camera: None,
         }
     }
 }
@@ -269,6 +318,9 @@ pub struct SlaveConfig {
     /// q̇(0) (rad/s).
     #[serde(deserialize_with = "pair")]
     pub initial_velocity: [f64; 2],
+    /// A serial arm's q(0), one value per joint (deg; m for a prismatic joint).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub q0_deg: Vec<f64>,
 }
 
 impl Default for SlaveConfig {
@@ -276,6 +328,7 @@ impl Default for SlaveConfig {
         Self {
             initial_offset_deg: [0.0, 0.0],
             initial_velocity: [0.0, 0.0],
+            q0_deg: Vec::new(),
         }
     }
 }
@@ -682,6 +735,7 @@ impl Scenario {
     /// in a range the loop can run, and consistent with the image.
     pub fn validate(&self) -> Result<(), (String, String)> {
         self.validate_arm()?;
+        self.validate_serial()?;
         self.validate_camera()?;
         self.validate_controller()?;
         self.validate_faults()?;
@@ -1213,7 +1267,7 @@ mod round_trip {
 
     #[test]
     fn a_scenario_written_as_toml_reads_back_to_the_same_bits() {
-        for name in ["paper", "certified"] {
+        for name in ["paper", "certified", "puma560-3pt"] {
             let mut sc = Scenario::load(name).unwrap();
             // Values that print long: every bit must survive the text.
             sc.master.maneuver_time = 7.123_456_789_012_345;

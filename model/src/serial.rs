@@ -149,6 +149,35 @@ impl SerialArm {
         j
     }
 
+    /// Joint positions that put the frame `tool` (its pose in the flange
+    /// frame) at `goal` in the world, by damped Newton steps from `seed`:
+    /// the solution nearest the seed, or None when 100 steps do not bring
+    /// the pose error below 1e-10 (m and rad).
+    pub fn inverse_kinematics(
+        &self,
+        goal: &Isometry3<f64>,
+        tool: &Isometry3<f64>,
+        seed: &JointVector,
+    ) -> Option<JointVector> {
+        let mut q = *seed;
+        for _ in 0..100 {
+            let at = self.flange(&q) * tool;
+            let dp = goal.translation.vector - at.translation.vector;
+            let dr = (goal.rotation * at.rotation.inverse()).scaled_axis();
+            let e = nalgebra::Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+            if e.norm() < 1e-10 {
+                return Some(q);
+            }
+            let j = self.jacobian(&q, tool);
+            // Damped least squares: the columns past n are zero, so they
+            // stay untouched, and a redundant or short arm still steps.
+            let jjt = j * j.transpose() + nalgebra::Matrix6::identity() * 1e-12;
+            let step = j.transpose() * jjt.cholesky()?.solve(&e);
+            q += step;
+        }
+        None
+    }
+
     /// Inverse dynamics by recursive Newton–Euler in the world frame: the
     /// joint forces that give accelerations `qdd` at (`q`, `qd`), with
     /// gravity when `with_gravity`, the armature J_m G² q̈ included,
@@ -578,5 +607,25 @@ mod tests {
             SerialArm::new(vec![l; 7], Isometry3::identity(), Vector3::zeros()).map(|a| a.n()),
             Some(7)
         );
+    }
+
+    #[test]
+    fn inverse_kinematics_returns_to_a_known_pose() {
+        let arm = SerialArm::puma560();
+        let tool = Isometry3::from_parts(
+            Translation3::new(0.01, -0.02, 0.05),
+            UnitQuaternion::from_euler_angles(0.1, -0.05, 0.2),
+        );
+        let q = JointVector::from_column_slice(&[0.1, 0.7, 3.0, 0.2, 0.6, -0.3, 0.0]);
+        let goal = arm.flange(&q) * tool;
+        let mut seed = q;
+        for i in 0..6 {
+            seed[i] += 0.05 * (i as f64 - 2.5);
+        }
+        let back = arm.inverse_kinematics(&goal, &tool, &seed).unwrap();
+        let at = arm.flange(&back) * tool;
+        assert!((at.translation.vector - goal.translation.vector).norm() < 1e-10);
+        assert!((at.rotation.inverse() * goal.rotation).angle() < 1e-10);
+        assert!((back - q).norm() < 1e-8, "{back} vs {q}");
     }
 }

@@ -40,6 +40,21 @@ pub struct Extremes {
     pub samples: usize,
 }
 
+impl Extremes {
+    /// Nothing sampled yet: the identity of every min and max taken.
+    pub fn empty() -> Self {
+        Extremes {
+            sigma_rm: f64::INFINITY,
+            sigma_m: f64::INFINITY,
+            sigma_tm: 0.0,
+            chi_m: 0.0,
+            nu: 0.0,
+            delta_max: 0.0,
+            samples: 0,
+        }
+    }
+}
+
 /// The certificate and every intermediate quantity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Certificate {
@@ -77,6 +92,12 @@ pub struct Certificate {
     pub theorem1: bool,
     /// Failed assumptions and checks, as sentences.
     pub failed: Vec<String>,
+    /// Number of features f.
+    pub f: usize,
+    /// Number of joints n.
+    pub n: usize,
+    /// ‖ψ(0)‖ at the scenario's start, where computed (serial arms).
+    pub psi0: Option<f64>,
 }
 
 impl Certificate {
@@ -123,6 +144,9 @@ impl Certificate {
             "certified": self.certified(),
             "theorem1": self.theorem1,
             "failed": self.failed,
+            "f": self.f,
+            "n": self.n,
+            "psi0": self.psi0,
         })
     }
 }
@@ -370,15 +394,7 @@ fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
     let target = sc.target();
     let n = sc.steps();
     let dt = sc.dt();
-    let mut e = Extremes {
-        sigma_rm: f64::INFINITY,
-        sigma_m: f64::INFINITY,
-        sigma_tm: 0.0,
-        chi_m: 0.0,
-        nu: 0.0,
-        delta_max: 0.0,
-        samples: 0,
-    };
+    let mut e = Extremes::empty();
     for k in 0..=n {
         let m = traj.at(k as f64 * dt);
         let tm = target.motion(&m);
@@ -507,8 +523,19 @@ pub fn extremes(sc: &Scenario) -> Extremes {
     }
 }
 
-/// Computes the certificate from inputs and extremes.
+/// Computes the certificate of the two-link arm from inputs and extremes.
 pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate {
+    certify_sized(inputs, set, set.len(), 2, e)
+}
+
+/// Computes the certificate for f features and n joints from inputs and extremes.
+pub fn certify_sized(
+    inputs: Inputs,
+    set: FeatureSet,
+    f: usize,
+    n: usize,
+    e: Extremes,
+) -> Certificate {
     let Inputs {
         beta,
         kappa01,
@@ -523,10 +550,9 @@ pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate
             "condition (8) fails: A_o + I is not Hurwitz (needs κ02 > 2 and κ01 > κ02 − 1; κ01 = {kappa01}, κ02 = {kappa02})"
         ));
     }
-    let f = set.len();
-    if f > 2 {
+    if f > n {
         failed.push(format!(
-            "Assumption 3 fails: with f = {f} features and n = 2 joints, Δ = I − J_R J_R# has a null direction of J_Rᵀ, so ‖Δ‖ = 1 (measured max {:.6}) > γ = {gamma:.6}; no certificate exists for the `{}` set",
+            "Assumption 3 fails: with f = {f} features and n = {n} joints, Δ = I − J_R J_R# has a null direction of J_Rᵀ, so ‖Δ‖ = 1 (measured max {:.6}) > γ = {gamma:.6}; no certificate exists for the `{}` set",
             e.delta_max,
             set.name()
         ));
@@ -607,22 +633,27 @@ pub fn certify_with(inputs: Inputs, set: FeatureSet, e: Extremes) -> Certificate
         r2,
         theorem1,
         failed,
+        f,
+        n,
+        psi0: None,
     }
 }
 
-/// The certificate of a scenario along its nominal trajectory.
+/// The certificate of a two-link scenario along its nominal trajectory
+/// (`crate::certify` takes any arm).
 pub fn certify(sc: &Scenario) -> Certificate {
+    certify_with(inputs_of(sc), sc.feature_set(), extremes(sc))
+}
+
+/// The certificate's inputs from the scenario's controller.
+pub fn inputs_of(sc: &Scenario) -> Inputs {
     let c = &sc.controller;
-    certify_with(
-        Inputs {
-            beta: c.beta,
-            kappa01: c.kappa01,
-            kappa02: c.kappa02,
-            varsigma: c.damping,
-        },
-        sc.feature_set(),
-        extremes(sc),
-    )
+    Inputs {
+        beta: c.beta,
+        kappa01: c.kappa01,
+        kappa02: c.kappa02,
+        varsigma: c.damping,
+    }
 }
 
 /// ‖ψ‖² = Σ_i E_iᵀ 𝐁 P_o 𝐁 E_i with E_i = (ξ̃_i, ξ̃̇_i), 𝐁 = diag(β, 1).
@@ -647,8 +678,10 @@ pub fn render(c: &Certificate, scenario: &str) -> String {
     let e = &c.extremes;
     let pf = |ok: bool| if ok { "pass" } else { "FAIL" };
     let mut s = format!(
-        "certificate for scenario {scenario} ({} features, {} samples of the nominal trajectory)\n",
+        "certificate for scenario {scenario} ({} features, f = {}, n = {}, {} samples of the nominal trajectory)\n",
         c.feature_set.name(),
+        c.f,
+        c.n,
         e.samples
     );
     let i = &c.inputs;
@@ -702,6 +735,16 @@ pub fn render(c: &Certificate, scenario: &str) -> String {
     match (c.r1, c.r2) {
         (Some(r1), Some(r2)) if c.certified() => {
             s += &format!("  CERTIFIED (Theorem 2): R1 = {r1:.6}   R2 = {r2:.6}\n");
+            if let Some(p) = c.psi0 {
+                let place = if p < r1 {
+                    "inside R1"
+                } else if p < r2 {
+                    "between R1 and R2"
+                } else {
+                    "outside R2: no guarantee from this start"
+                };
+                s += &format!("  ‖ψ(0)‖ = {p:.6} at the start: {place}\n");
+            }
         }
         _ => {
             s += "  NOT CERTIFIED: no R1/R2\n";

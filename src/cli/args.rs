@@ -57,7 +57,14 @@ pub struct ScenarioArgs {
 impl ScenarioArgs {
     /// Loads the scenario with every override applied.
     pub fn load(&self) -> Result<Scenario> {
-        let mut sc = load_scenario(&self.scenario, self.maneuver_time)?;
+        let sc = self.load_any()?;
+        refuse_serial(&sc, &self.scenario)?;
+        Ok(sc)
+    }
+
+    /// [`ScenarioArgs::load`], a serial arm included (what `certify` reads).
+    pub fn load_any(&self) -> Result<Scenario> {
+        let mut sc = load_scenario_any(&self.scenario, self.maneuver_time)?;
         if let Some(p) = self.drop_frames {
             sc.faults.drop_frames = p;
         }
@@ -162,8 +169,29 @@ pub struct StageArgs {
     pub hog_after_ms: Option<u64>,
 }
 
-/// Loads the scenario and applies the command-line overrides.
+/// Loads the scenario and applies the command-line overrides; a serial arm
+/// is refused, as the loop runs the two-link arm.
 pub fn load_scenario(name: &str, maneuver_time: Option<f64>) -> Result<Scenario> {
+    let sc = load_scenario_any(name, maneuver_time)?;
+    refuse_serial(&sc, name)?;
+    Ok(sc)
+}
+
+fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
+    if sc.is_serial() {
+        return Err(BadInput(format!(
+            "scenario {name}: arm.links: a serial arm from a DH table ({} joints) is read by \
+             `vservo model --scenario {name}` and `vservo certify` only; the loop and its laws \
+             run the planar two-link arm (paper, certified) in this version",
+            sc.arm.links.len()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// [`load_scenario`], a serial arm included.
+pub fn load_scenario_any(name: &str, maneuver_time: Option<f64>) -> Result<Scenario> {
     let mut sc = Scenario::load(name)?;
     if let Some(t) = maneuver_time {
         if !(t.is_finite() && t > 0.0) {

@@ -22,7 +22,7 @@ pub struct CertifyArgs {
 
 /// Runs `vservo certify`.
 pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
-    let sc = a.scenario.load()?;
+    let sc = a.scenario.load_any()?;
     let law = match a.scenario.law.as_deref() {
         Some(l) => parse_law(l)?,
         None => sc.controller.law,
@@ -30,7 +30,13 @@ pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
     let c = vservo_safety::certify(&sc);
     let g = Guarantee::of(law);
     print!("{}", vservo_safety::certificate::render(&c, &sc.name));
-    println!("  law {}: {}", law.name(), certify_verdict(&c, g, law));
+    let mut verdict = certify_verdict(&c, g, law);
+    if sc.is_serial() {
+        verdict = format!(
+            "{verdict} (in a run: the loop runs the two-link arm only in this version, so no run holds this arm yet)"
+        );
+    }
+    println!("  law {}: {verdict}", law.name());
     if let Some(p) = &a.json {
         let mut v = c.to_json();
         v["law"] = json!(law.name());

@@ -17,7 +17,12 @@ pub struct ModelArgs {
     /// inertia on M's diagonal) or two-link (the paper's arm as a DH table).
     #[arg(long, default_value = "puma560")]
     pub arm: String,
-    /// Joint positions, one per joint (rad; m for a prismatic joint).
+    /// A scenario (built-in name or TOML file): its arm, camera and target
+    /// at its start, or at --q; instead of --arm and --points.
+    #[arg(long, conflicts_with_all = ["arm", "points"])]
+    pub scenario: Option<String>,
+    /// Joint positions, one per joint (rad; m for a prismatic joint); with
+    /// --scenario, the scenario's start when not given.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub q: Vec<f64>,
     /// Joint velocities (rad/s; default zero).
@@ -89,8 +94,125 @@ fn rows(m: impl Fn(usize, usize) -> f64, r: usize, c: usize) -> Value {
     )
 }
 
+/// What the camera sees, in the shapes of the JSON keys.
+struct Seen {
+    camera_pose: nalgebra::Matrix4<f64>,
+    np: usize,
+    features: Vec<f64>,
+    visible: Vec<bool>,
+    depth: Vec<f64>,
+    /// f × n, row-major.
+    j_r: Vec<Vec<f64>>,
+    /// f × (dimension of Π), row-major.
+    j_t: Vec<Vec<f64>>,
+}
+
+fn to_rows(m: impl Fn(usize, usize) -> f64, r: usize, c: usize) -> Vec<Vec<f64>> {
+    (0..r).map(|i| (0..c).map(|j| m(i, j)).collect()).collect()
+}
+
+/// The eye-in-hand view of `targets` (world frame).
+fn eye_view(
+    cam: &PinholeCamera,
+    arm: &SerialArm,
+    q: &JointVector,
+    targets: &[nalgebra::Vector3<f64>],
+) -> Seen {
+    let w = cam.view(arm, q, targets);
+    let np = targets.len();
+    let n = arm.n();
+    Seen {
+        camera_pose: w.camera_pose.to_homogeneous(),
+        np,
+        features: w.features.as_slice()[..2 * np].to_vec(),
+        visible: w.visible[..np].to_vec(),
+        depth: w.depth[..np].to_vec(),
+        j_r: to_rows(|i, k| w.j_r[(i, k)], 2 * np, n),
+        // J_T is block-diagonal, one 2 × 3 block per point: f × 3 N_p.
+        j_t: to_rows(
+            |i, k| {
+                if i / 2 == k / 3 {
+                    w.j_t[i / 2][(i % 2, k % 3)]
+                } else {
+                    0.0
+                }
+            },
+            2 * np,
+            3 * np,
+        ),
+    }
+}
+
+/// The paper's planar camera on the SLAVE tip watching the MASTER's two
+/// points at the scenario's start: features (x+, y+, x−, y−) in the paper's
+/// image frame, J_R (4 × 2) and J_T (4 × 4, per Π = (P+, P−) in the plane).
+fn planar_view(
+    sc: &vservo_model::Scenario,
+    q: &JointVector,
+    flange: &nalgebra::Matrix4<f64>,
+) -> Seen {
+    let model = vservo_model::ImageModel {
+        arm: sc.arm(),
+        camera: sc.camera(),
+    };
+    let q2 = nalgebra::Vector2::new(q[0], q[1]);
+    let pi = sc.target().motion(&sc.master_trajectory().at(0.0)).pi;
+    let pts = model.points(&q2, &pi);
+    let j: vservo_model::ImageJacobian<4> = model.jacobian(&q2, &pi);
+    let (cu, cv) = sc.camera().principal_point();
+    let (w, h) = (sc.camera.width as f64, sc.camera.height as f64);
+    let visible = (0..2)
+        .map(|i| {
+            let (u, v) = (pts[2 * i] + cu, pts[2 * i + 1] + cv);
+            (0.0..w).contains(&u) && (0.0..h).contains(&v)
+        })
+        .collect();
+    Seen {
+        camera_pose: *flange,
+        np: 2,
+        features: pts.as_slice().to_vec(),
+        visible,
+        depth: vec![sc.camera.plane_distance; 2],
+        j_r: to_rows(|i, k| j.jr[(i, k)], 4, 2),
+        j_t: to_rows(|i, k| j.jt[(i, k)], 4, 4),
+    }
+}
+
 /// Runs `vservo model`.
 pub fn run(a: ModelArgs) -> Result<i32, Failure> {
+    if let Some(name) = &a.scenario {
+        let sc = vservo_model::Scenario::load(name).map_err(|e| BadInput(e.to_string()))?;
+        let arm = sc
+            .serial_arm()
+            .unwrap_or_else(|| SerialArm::planar_two_link(&sc.arm()));
+        let q = if a.q.is_empty() {
+            if sc.is_serial() {
+                sc.serial_q0()
+            } else {
+                let q0 = sc.slave_q0();
+                JointVector::from_fn(|i, _| if i < 2 { q0[i] } else { 0.0 })
+            }
+        } else {
+            joints("--q", &a.q, arm.n())?
+        };
+        let qd = joint_rates(&a, arm.n())?;
+        let flange = arm.flange(&q).to_homogeneous();
+        let seen = if sc.is_serial() {
+            eye_view(&sc.eye_camera(), &arm, &q, &sc.target_points_world())
+        } else {
+            planar_view(&sc, &q, &flange)
+        };
+        let label = format!("scenario {}", sc.name);
+        return report(
+            &a,
+            &label,
+            json!({"scenario": sc.name}),
+            &arm,
+            &q,
+            &qd,
+            Some(&seen),
+        );
+    }
     let arm = match a.arm.as_str() {
         "puma560" => SerialArm::puma560(),
         "two-link" => SerialArm::planar_two_link(&vservo_model::ArmParams::paper()),
@@ -104,49 +226,60 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
     let n = arm.n();
     debug_assert!(n <= MAX_JOINTS);
     let q = joints("--q", &a.q, n)?;
-    let qd = if a.qd.is_empty() {
-        JointVector::zeros()
-    } else {
-        joints("--qd", &a.qd, n)?
-    };
+    let qd = joint_rates(&a, n)?;
     let targets = points(&a.points)?;
-    let m = arm.mass_matrix(&q);
-    let c = arm.coriolis(&q, &qd);
-    let g = arm.gravity_torque(&q);
-    let flange = arm.flange(&q).to_homogeneous();
-    let j = arm.jacobian(&q, &nalgebra::Isometry3::identity());
-    let mut v = json!({
-        "arm": a.arm,
-        "n": n,
-        "q": &q.as_slice()[..n],
-        "qd": &qd.as_slice()[..n],
-        "m": rows(|i, k| m[(i, k)], n, n),
-        "c": &c.as_slice()[..n],
-        "g": &g.as_slice()[..n],
-        "flange_pose": rows(|i, k| flange[(i, k)], 4, 4),
-        "flange_jacobian": rows(|i, k| j[(i, k)], 6, n),
-    });
-    let view = (!targets.is_empty()).then(|| flange_camera().view(&arm, &q, &targets));
-    if let Some(w) = &view {
-        let np = targets.len();
-        let pose = w.camera_pose.to_homogeneous();
-        v["camera_pose"] = rows(|i, k| pose[(i, k)], 4, 4);
-        v["features"] = json!(&w.features.as_slice()[..2 * np]);
-        v["visible"] = json!(&w.visible[..np]);
-        v["depth"] = json!(&w.depth[..np]);
-        v["j_r"] = rows(|i, k| w.j_r[(i, k)], 2 * np, n);
-        // J_T is block-diagonal, one 2 × 3 block per point: f × 3 N_p.
-        v["j_t"] = rows(
-            |i, k| {
-                if i / 2 == k / 3 {
-                    w.j_t[i / 2][(i % 2, k % 3)]
-                } else {
-                    0.0
-                }
-            },
-            2 * np,
-            3 * np,
-        );
+    let seen = (!targets.is_empty()).then(|| eye_view(&flange_camera(), &arm, &q, &targets));
+    let label = format!("arm {}", a.arm);
+    report(
+        &a,
+        &label,
+        json!({"arm": a.arm}),
+        &arm,
+        &q,
+        &qd,
+        seen.as_ref(),
+    )
+}
+
+fn joint_rates(a: &ModelArgs, n: usize) -> Result<JointVector, BadInput> {
+    if a.qd.is_empty() {
+        Ok(JointVector::zeros())
+    } else {
+        joints("--qd", &a.qd, n)
+    }
+}
+
+/// Prints the figures and writes them as JSON.
+fn report(
+    a: &ModelArgs,
+    label: &str,
+    mut v: Value,
+    arm: &SerialArm,
+    q: &JointVector,
+    qd: &JointVector,
+    seen: Option<&Seen>,
+) -> Result<i32, Failure> {
+    let n = arm.n();
+    let m = arm.mass_matrix(q);
+    let c = arm.coriolis(q, qd);
+    let g = arm.gravity_torque(q);
+    let flange = arm.flange(q).to_homogeneous();
+    let j = arm.jacobian(q, &nalgebra::Isometry3::identity());
+    v["n"] = json!(n);
+    v["q"] = json!(&q.as_slice()[..n]);
+    v["qd"] = json!(&qd.as_slice()[..n]);
+    v["m"] = rows(|i, k| m[(i, k)], n, n);
+    v["c"] = json!(&c.as_slice()[..n]);
+    v["g"] = json!(&g.as_slice()[..n]);
+    v["flange_pose"] = rows(|i, k| flange[(i, k)], 4, 4);
+    v["flange_jacobian"] = rows(|i, k| j[(i, k)], 6, n);
+    if let Some(w) = seen {
+        v["camera_pose"] = rows(|i, k| w.camera_pose[(i, k)], 4, 4);
+        v["features"] = json!(w.features);
+        v["visible"] = json!(w.visible);
+        v["depth"] = json!(w.depth);
+        v["j_r"] = json!(w.j_r);
+        v["j_t"] = json!(w.j_t);
     }
     let fmt = |x: &[f64]| {
         x.iter()
@@ -154,7 +287,8 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
             .collect::<Vec<_>>()
             .join(" ")
     };
-    println!("vservo model: arm {} ({n} joints)", a.arm);
+    println!("vservo model: {label} ({n} joints)");
+    println!("q:              {}", fmt(&q.as_slice()[..n]));
     println!("M(q) (kg m², motor inertia on the diagonal):");
     for i in 0..n {
         let r: Vec<f64> = (0..n).map(|k| m[(i, k)]).collect();
@@ -167,16 +301,28 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
         let r: Vec<f64> = (0..4).map(|k| flange[(i, k)]).collect();
         println!("  {}", fmt(&r));
     }
-    if let Some(w) = &view {
-        for i in 0..targets.len() {
+    if let Some(w) = seen {
+        for i in 0..w.np {
             println!(
-                "point {i}: (u, v) = ({:.3}, {:.3}) px, Z = {:.4} m{}",
+                "point {i}: features ({:.3}, {:.3}) px, Z = {:.4} m{}",
                 w.features[2 * i],
                 w.features[2 * i + 1],
                 w.depth[i],
                 if w.visible[i] { "" } else { "  (not seen)" }
             );
         }
+        let jr = nalgebra::DMatrix::from_fn(w.j_r.len(), n, |i, k| w.j_r[i][k]);
+        let sv = jr.singular_values();
+        let (lo, hi) = (sv.min(), sv.max());
+        println!(
+            "J_R: {} × {n}, singular values {lo:.4} … {hi:.4} px/rad{}",
+            w.j_r.len(),
+            if w.j_r.len() > n {
+                " (f > n: more features than joints)"
+            } else {
+                ""
+            }
+        );
     }
     if let Some(p) = &a.json {
         std::fs::write(p, serde_json::to_string_pretty(&v).expect("JSON"))

@@ -5,9 +5,9 @@
 
 use crate::support::{Bounded, assert_success, report, scratch, vservo};
 
-#[test]
-fn the_puma_560_is_the_robotics_toolbox_s() {
-    let py = crate::support::python_venv(
+/// The venv with Corke's toolbox, made once per build folder.
+fn toolbox_venv() -> std::path::PathBuf {
+    crate::support::python_venv(
         "py-rtb",
         &[
             "roboticstoolbox-python==1.5.0",
@@ -15,7 +15,12 @@ fn the_puma_560_is_the_robotics_toolbox_s() {
             "numpy==2.4.6",
             "scipy==1.17.1",
         ],
-    );
+    )
+}
+
+#[test]
+fn the_puma_560_is_the_robotics_toolbox_s() {
+    let py = toolbox_venv();
     let dir = scratch("model");
     let states: [([f64; 6], [f64; 6]); 4] = [
         ([0.0; 6], [0.0; 6]),
@@ -132,4 +137,186 @@ fn the_puma_560_is_the_robotics_toolbox_s() {
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains(says), "{err}");
     }
+}
+
+/// Flattens nested JSON arrays of numbers.
+fn flat(v: &serde_json::Value) -> Vec<f64> {
+    match v {
+        serde_json::Value::Array(a) => a.iter().flat_map(flat).collect(),
+        x => vec![x.as_f64().expect("a number")],
+    }
+}
+
+/// Runs `vservo ARGS --json FILE` in `dir` and reads the JSON back, with stdout.
+fn json_of(dir: &std::path::Path, name: &str, args: &[&str]) -> (serde_json::Value, String) {
+    let json = dir.join(name);
+    let out = vservo()
+        .args(args)
+        .arg("--json")
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    (
+        report(&json),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
+}
+
+#[test]
+fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
+    let py = toolbox_venv();
+    let dir = scratch("model-scenario");
+    // The built-in scenario with a hand–eye transform and a target frame
+    // that are not the identity, so that the pose convention is checked too.
+    let src = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/puma560-3pt.toml"),
+    )
+    .unwrap()
+    .replace(
+        "hand_eye = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "hand_eye = [0.01, -0.02, -0.03, 1.0, -0.8, 2.0]",
+    )
+    .replace(
+        "pose = [1.05, -0.15005, 0.65748, 0.0, 0.0, 0.0]",
+        "pose = [1.05, -0.15005, 0.65748, 1.5, -1.0, 2.0]",
+    );
+    assert!(src.contains("1.0, -0.8, 2.0") && src.contains("1.5, -1.0, 2.0"));
+    let scenario = dir.join("puma-tilted.toml");
+    std::fs::write(&scenario, src).unwrap();
+    let list = |v: &[f64]| v.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
+    let states: [Option<([f64; 6], [f64; 6])>; 3] = [
+        None,
+        Some((
+            [0.05, 0.75, 3.2, -0.1, 0.8, 0.3],
+            [0.1, 0.2, -0.3, 0.4, 0.5, -0.6],
+        )),
+        Some((
+            [-0.1, 0.85, 3.05, 0.2, 0.7, -0.2],
+            [-1.0, 0.5, 0.25, -0.75, 1.5, 0.3],
+        )),
+    ];
+    let ours: Vec<serde_json::Value> = states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let json = dir.join(format!("state{i}.json"));
+            let mut cmd = vservo();
+            cmd.args(["model", "--scenario"]).arg(&scenario);
+            if let Some((q, qd)) = s {
+                cmd.args(["--q", &list(q), "--qd", &list(qd)]);
+            }
+            let out = cmd.arg("--json").arg(&json).bounded_output().unwrap();
+            assert_success(&out);
+            report(&json)
+        })
+        .collect();
+    // The start is the scenario's q0 (deg), at rest.
+    let q0: Vec<f64> = [0.0f64, 45.0, 180.0, 0.0, 45.0, 0.0]
+        .iter()
+        .map(|d| d.to_radians())
+        .collect();
+    assert_eq!(flat(&ours[0]["q"]), q0);
+    assert_eq!(flat(&ours[0]["qd"]), vec![0.0; 6]);
+    assert_eq!(ours[0]["n"], 6);
+    assert_eq!(ours[0]["visible"], serde_json::json!([true, true, true]));
+    let input: Vec<serde_json::Value> = ours
+        .iter()
+        .map(|o| serde_json::json!({"q": o["q"], "qd": o["qd"]}))
+        .collect();
+    let states_file = dir.join("states.json");
+    std::fs::write(&states_file, serde_json::to_string(&input).unwrap()).unwrap();
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/e2e/py/eye_reference.py");
+    let out = std::process::Command::new(&py)
+        .arg(script)
+        .arg(&scenario)
+        .arg(&states_file)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let theirs: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(theirs.len(), ours.len());
+    for (i, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+        for key in [
+            "m",
+            "c",
+            "g",
+            "flange_pose",
+            "camera_pose",
+            "features",
+            "j_r",
+            "j_t",
+        ] {
+            let (x, y) = (flat(&a[key]), flat(&b[key]));
+            assert_eq!(x.len(), y.len(), "{key} at state {i}");
+            let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            let worst = x
+                .iter()
+                .zip(&y)
+                .fold(0.0f64, |m, (u, v)| m.max((u - v).abs() / scale));
+            eprintln!("state {i} {key}: largest difference {worst:.2e} of the largest entry");
+            for (u, v) in x.iter().zip(&y) {
+                assert!(
+                    (u - v).abs() <= 1e-10 * scale,
+                    "{key} at state {i}: {u} against the toolbox's {v}"
+                );
+            }
+        }
+    }
+    // Four points: f = 8 rows against 6 joints.
+    let (four, stdout) = json_of(&dir, "four.json", &["model", "--scenario", "puma560-4pt"]);
+    assert_eq!(flat(&four["j_r"]).len(), 8 * 6);
+    assert_eq!(flat(&four["j_t"]).len(), 8 * 12);
+    assert!(stdout.contains("f > n"));
+    // The paper's planar scenario: the two-link arm and its planar camera.
+    let (paper, _) = json_of(&dir, "paper.json", &["model", "--scenario", "paper"]);
+    assert_eq!(paper["n"], 2);
+    assert_eq!(flat(&paper["j_r"]).len(), 4 * 2);
+    assert_eq!(flat(&paper["j_t"]).len(), 4 * 4);
+    // Theorem 2 in six dimensions: three points certify, and the start lies
+    // between R1 and R2; four points are refused by Assumption 3.
+    let (c, _) = json_of(
+        &dir,
+        "cert3.json",
+        &["certify", "--scenario", "puma560-3pt"],
+    );
+    assert_eq!(c["certified"], true, "{c}");
+    assert_eq!((c["f"].as_u64(), c["n"].as_u64()), (Some(6), Some(6)));
+    let (r1, r2, psi0) = (
+        c["r1"].as_f64().unwrap(),
+        c["r2"].as_f64().unwrap(),
+        c["psi0"].as_f64().unwrap(),
+    );
+    assert!(r1 < psi0 && psi0 < r2, "{r1} {psi0} {r2}");
+    let (c, _) = json_of(
+        &dir,
+        "cert4.json",
+        &["certify", "--scenario", "puma560-4pt"],
+    );
+    assert_eq!(c["certified"], false);
+    assert!(c["r1"].is_null() && c["r2"].is_null());
+    let why = c["failed"].to_string();
+    assert!(
+        why.contains("Assumption 3") && why.contains("f = 8"),
+        "{why}"
+    );
+    // The loop refuses a serial arm by name, before anything runs.
+    for args in [
+        &["sim", "--scenario", "puma560-3pt"][..],
+        &["run", "--scenario", "puma560-4pt"][..],
+    ] {
+        let out = vservo().args(args).bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("arm.links") && err.contains("vservo model"),
+            "{err}"
+        );
+    }
+    let out = vservo()
+        .args(["model", "--scenario", "puma560-3pt", "--points", "0,0,1"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
 }

@@ -1,0 +1,476 @@
+//! The scenario keys of a serial arm (SPEC §9): `[[arm.links]]`, a DH
+//! table with each link's inertial parameters, `arm.base`, the hand–eye
+//! transform `camera.hand_eye`, the target's points `target.points` and
+//! pose `target.pose`, and the SLAVE's start `slave.q0_deg`.
+//!
+//! A scenario without `[[arm.links]]` is the paper's planar two-link
+//! experiment and none of these keys may be set in it. Poses are written
+//! `[x, y, z, roll, pitch, yaw]`: metres, then degrees about the fixed x, y
+//! and z axes, R = Rz(yaw) Ry(pitch) Rx(roll).
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+
+use crate::Scenario;
+use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
+use crate::link_config::{JointName, LinkConfig};
+use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
+
+/// Fewest points a serial-arm scenario's target has.
+pub const MIN_POINTS: usize = 2;
+
+/// `[x, y, z, roll, pitch, yaw]` (m, deg) as an isometry.
+pub fn pose(p: &[f64; 6]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_euler_angles(p[3].to_radians(), p[4].to_radians(), p[5].to_radians()),
+    )
+}
+
+impl LinkConfig {
+    fn dh(&self) -> DhLink {
+        let [ixx, iyy, izz, ixy, iyz, ixz] = self.inertia;
+        let (kind, offset) = match self.joint {
+            JointName::Revolute => (JointKind::Revolute, self.offset.to_radians()),
+            JointName::Prismatic => (JointKind::Prismatic, self.offset),
+        };
+        DhLink {
+            kind,
+            a: self.a,
+            alpha: self.alpha_deg.to_radians(),
+            d: self.d,
+            offset,
+            mass: self.mass,
+            com: Vector3::from(self.com),
+            inertia: Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
+            friction: self.friction,
+            armature: self.armature,
+        }
+    }
+}
+
+fn err(key: String, message: String) -> Result<(), (String, String)> {
+    Err((key, message))
+}
+
+fn finite_within(v: &[f64], limit: f64) -> bool {
+    v.iter().all(|x| x.is_finite() && x.abs() <= limit)
+}
+
+impl Scenario {
+    /// Whether the scenario's arm is a serial arm from a DH table
+    /// (`[[arm.links]]`) rather than the paper's planar two-link arm.
+    pub fn is_serial(&self) -> bool {
+        !self.arm.links.is_empty()
+    }
+
+    /// The serial arm of `[[arm.links]]`, gravity `arm.gravity` along the
+    /// world's −z; None for a planar scenario.
+    pub fn serial_arm(&self) -> Option<SerialArm> {
+        let links = self.arm.links.iter().map(LinkConfig::dh).collect();
+        SerialArm::new(
+            links,
+            pose(&self.arm.base.unwrap_or_default()),
+            Vector3::new(0.0, 0.0, -self.arm.gravity),
+        )
+    }
+
+    /// Each joint's torque limit (N m; 0: none), link by link.
+    pub fn serial_torque_limits(&self) -> JointVector {
+        let mut u = JointVector::zeros();
+        for (i, l) in self.arm.links.iter().enumerate() {
+            u[i] = if l.torque_limit > 0.0 {
+                l.torque_limit
+            } else {
+                self.arm.torque_limit
+            };
+        }
+        u
+    }
+
+    /// The eye-in-hand camera of a serial arm: focal length λα px, the
+    /// principal point at the image centre, `camera.hand_eye` from the flange.
+    pub fn eye_camera(&self) -> PinholeCamera {
+        let c = &self.camera;
+        let f = c.focal_length * c.scale;
+        PinholeCamera {
+            fx: f,
+            fy: f,
+            cu: 0.5 * c.width as f64,
+            cv: 0.5 * c.height as f64,
+            width: c.width as f64,
+            height: c.height as f64,
+            hand_eye: pose(&c.hand_eye.unwrap_or_default()),
+        }
+    }
+
+    /// The target's points in the world at the start: `target.points`
+    /// placed by `target.pose`.
+    pub fn target_points_world(&self) -> Vec<Vector3<f64>> {
+        let t = pose(&self.target.pose.unwrap_or_default());
+        self.target
+            .points
+            .iter()
+            .map(|p| t * nalgebra::Point3::from(*p))
+            .map(|p| p.coords)
+            .collect()
+    }
+
+    /// The SLAVE's start of a serial arm, `slave.q0_deg` (rad; m for a
+    /// prismatic joint).
+    pub fn serial_q0(&self) -> JointVector {
+        let mut q = JointVector::zeros();
+        for (i, (v, l)) in self.slave.q0_deg.iter().zip(&self.arm.links).enumerate() {
+            q[i] = match l.joint {
+                JointName::Revolute => v.to_radians(),
+                JointName::Prismatic => *v,
+            };
+        }
+        q
+    }
+
+    /// The keys of a serial arm: set together or not at all, each in range,
+    /// M positive definite at the start and every point in view there.
+    pub(crate) fn validate_serial(&self) -> Result<(), (String, String)> {
+        if !self.is_serial() {
+            let set = [
+                ("arm.base", self.arm.base.is_some()),
+                ("camera.hand_eye", self.camera.hand_eye.is_some()),
+                ("target.points", !self.target.points.is_empty()),
+                ("target.pose", self.target.pose.is_some()),
+                ("target.pose_final", self.target.pose_final.is_some()),
+                (
+                    "target.desired_camera",
+                    self.target.desired_camera.is_some(),
+                ),
+                ("slave.q0_deg", !self.slave.q0_deg.is_empty()),
+            ];
+            if let Some((k, _)) = set.iter().find(|(_, s)| *s) {
+                return err(
+                    k.to_string(),
+                    "applies to a serial arm only: give the arm as a DH table, [[arm.links]]"
+                        .into(),
+                );
+            }
+            return Ok(());
+        }
+        let n = self.arm.links.len();
+        if n > MAX_JOINTS {
+            return err(
+                "arm.links".into(),
+                format!("expected 1 to {MAX_JOINTS} links, got {n}"),
+            );
+        }
+        for (i, l) in self.arm.links.iter().enumerate() {
+            let k = |f: &str| format!("arm.links[{i}].{f}");
+            for (f, v, limit) in [
+                ("a", l.a, 100.0),
+                ("d", l.d, 100.0),
+                ("alpha_deg", l.alpha_deg, 720.0),
+                ("offset", l.offset, 720.0),
+            ] {
+                if !finite_within(&[v], limit) {
+                    return err(
+                        k(f),
+                        format!("expected a finite value within ±{limit}, got {v}"),
+                    );
+                }
+            }
+            for (f, v) in [
+                ("mass", l.mass),
+                ("armature", l.armature),
+                ("friction", l.friction),
+                ("torque_limit", l.torque_limit),
+            ] {
+                if !(v.is_finite() && (0.0..=1e4).contains(&v)) {
+                    return err(k(f), format!("expected a value from 0 to 10000, got {v}"));
+                }
+            }
+            if !finite_within(&l.com, 100.0) {
+                return err(
+                    k("com"),
+                    format!("expected finite coordinates within ±100 m, got {:?}", l.com),
+                );
+            }
+            let inertia = l.dh().inertia;
+            let eig = inertia.symmetric_eigenvalues();
+            if !finite_within(&l.inertia, 1e4) || eig.iter().any(|e| *e < -1e-12) {
+                return err(
+                    k("inertia"),
+                    format!(
+                        "expected a positive semi-definite tensor [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] in kg m², got {:?} (principal moments {:?})",
+                        l.inertia,
+                        eig.as_slice()
+                    ),
+                );
+            }
+        }
+        for (k, p) in [
+            ("arm.base", self.arm.base),
+            ("camera.hand_eye", self.camera.hand_eye),
+            ("target.pose", self.target.pose),
+            ("target.pose_final", self.target.pose_final),
+            ("target.desired_camera", self.target.desired_camera),
+        ] {
+            if let Some(p) = p
+                && !(finite_within(&p[..3], 100.0) && finite_within(&p[3..], 720.0))
+            {
+                return err(
+                    k.into(),
+                    format!(
+                        "expected [x, y, z] within ±100 m and [roll, pitch, yaw] within ±720°, got {p:?}"
+                    ),
+                );
+            }
+        }
+        let np = self.target.points.len();
+        if !(MIN_POINTS..=MAX_POINTS).contains(&np) {
+            return err(
+                "target.points".into(),
+                format!(
+                    "a serial arm's target has {MIN_POINTS} to {MAX_POINTS} points [x, y, z] (m, target frame), got {np}"
+                ),
+            );
+        }
+        if let Some(p) = self
+            .target
+            .points
+            .iter()
+            .find(|p| !finite_within(*p, 100.0))
+        {
+            return err(
+                "target.points".into(),
+                format!("expected finite coordinates within ±100 m, got {p:?}"),
+            );
+        }
+        if self.slave.q0_deg.len() != n || !finite_within(&self.slave.q0_deg, 720.0) {
+            return err(
+                "slave.q0_deg".into(),
+                format!(
+                    "expected {n} finite joint values within ±720 (deg; m for a prismatic joint), one per link, got {:?}",
+                    self.slave.q0_deg
+                ),
+            );
+        }
+        let arm = self.serial_arm().expect("1 to 7 links");
+        let q0 = self.serial_q0();
+        if arm.mass_matrix(&q0).cholesky().is_none() {
+            return err(
+                "arm.links".into(),
+                "the mass matrix at slave.q0_deg is not positive definite: every joint needs mass, inertia or armature beyond it".into(),
+            );
+        }
+        let view = self
+            .eye_camera()
+            .view(&arm, &q0, &self.target_points_world());
+        if let Some(i) = (0..np).find(|i| !view.visible[*i]) {
+            return err(
+                "target.points".into(),
+                format!(
+                    "point {i} is not in the camera's view at slave.q0_deg (depth {:.3} m, image ({:.1}, {:.1}) px in {} × {})",
+                    view.depth[i],
+                    view.features[2 * i],
+                    view.features[2 * i + 1],
+                    self.camera.width,
+                    self.camera.height
+                ),
+            );
+        }
+        let (want, seen) = self.desired_view();
+        if let Some(i) = (0..np).find(|i| !seen[*i]) {
+            return err(
+                "target.desired_camera".into(),
+                format!(
+                    "point {i} is not in the camera's view from the desired pose (image ({:.1}, {:.1}) px in {} × {})",
+                    want[2 * i],
+                    want[2 * i + 1],
+                    self.camera.width,
+                    self.camera.height
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// The target frame's pose in the world at time `t` and its points'
+    /// world positions, velocities and accelerations (exact derivatives of
+    /// the quintic blend).
+    pub fn target_motion_at(&self, t: f64) -> PointsMotion {
+        let p0 = pose(&self.target.pose.unwrap_or_default());
+        let p1 = self.target.pose_final.map_or(p0, |p| pose(&p));
+        let tm = self.master.maneuver_time;
+        let (s, sd, sdd) = crate::quintic(t / tm);
+        let (sd, sdd) = (sd / tm, sdd / (tm * tm));
+        let shift = p1.translation.vector - p0.translation.vector;
+        // The rotation from start to end about one axis, in the start frame.
+        let w = (p0.rotation.inverse() * p1.rotation).scaled_axis();
+        let rot = p0.rotation * UnitQuaternion::from_scaled_axis(w * s);
+        let frame =
+            Isometry3::from_parts(Translation3::from(p0.translation.vector + shift * s), rot);
+        let mut m = PointsMotion {
+            frame,
+            count: self.target.points.len().min(MAX_POINTS),
+            p: [Vector3::zeros(); MAX_POINTS],
+            pd: [Vector3::zeros(); MAX_POINTS],
+            pdd: [Vector3::zeros(); MAX_POINTS],
+        };
+        for (i, local) in self.target.points.iter().take(MAX_POINTS).enumerate() {
+            let l = Vector3::from(*local);
+            // p = c(s) + R0 exp(s ŵ) l: dp/ds = Δc + R (w × l), d²p/ds² = R (w × (w × l)).
+            let dp = shift + rot * w.cross(&l);
+            let ddp = rot * w.cross(&w.cross(&l));
+            m.p[i] = frame.translation.vector + rot * l;
+            m.pd[i] = dp * sd;
+            m.pdd[i] = dp * sdd + ddp * (sd * sd);
+        }
+        m
+    }
+
+    /// The camera's desired pose in the target frame: `target.desired_camera`,
+    /// or where it is at the start.
+    pub fn desired_camera_in_target(&self) -> Isometry3<f64> {
+        match self.target.desired_camera {
+            Some(p) => pose(&p),
+            None => {
+                let arm = self.serial_arm().expect("a serial scenario");
+                let cam = arm.flange(&self.serial_q0()) * self.eye_camera().hand_eye;
+                self.target_motion_at(0.0).frame.inverse() * cam
+            }
+        }
+    }
+
+    /// ξ_d, the image of the points from the desired pose (u, v per point,
+    /// px), and whether each point is seen there.
+    pub fn desired_view(&self) -> (Vec<f64>, Vec<bool>) {
+        let cam = self.eye_camera();
+        let d = self.desired_camera_in_target().inverse();
+        let mut f = Vec::new();
+        let mut seen = Vec::new();
+        for p in &self.target.points {
+            let c = d * nalgebra::Point3::from(*p);
+            let (u, v) = (cam.fx * c.x / c.z + cam.cu, cam.fy * c.y / c.z + cam.cv);
+            f.extend([u, v]);
+            seen.push(c.z > 0.0 && (0.0..cam.width).contains(&u) && (0.0..cam.height).contains(&v));
+        }
+        (f, seen)
+    }
+
+    /// The nominal SLAVE joints at time `t`: the camera at its desired pose
+    /// relative to the moving target, by inverse kinematics from `seed`
+    /// (the previous sample's); None where the arm cannot reach it.
+    pub fn nominal_q(&self, t: f64, seed: &JointVector) -> Option<JointVector> {
+        let arm = self.serial_arm()?;
+        let goal = self.target_motion_at(t).frame * self.desired_camera_in_target();
+        arm.inverse_kinematics(&goal, &self.eye_camera().hand_eye, seed)
+    }
+}
+
+/// The target's points at one instant (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointsMotion {
+    /// The target frame's pose.
+    pub frame: Isometry3<f64>,
+    /// Number of points.
+    pub count: usize,
+    /// Positions (m).
+    pub p: [Vector3<f64>; MAX_POINTS],
+    /// Velocities (m/s).
+    pub pd: [Vector3<f64>; MAX_POINTS],
+    /// Accelerations (m/s²).
+    pub pdd: [Vector3<f64>; MAX_POINTS],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_puma_scenarios_carry_corkes_puma() {
+        let want = SerialArm::puma560();
+        for name in ["puma560-3pt", "puma560-4pt"] {
+            let sc = Scenario::load(name).unwrap();
+            let arm = sc.serial_arm().unwrap();
+            assert_eq!(arm.n(), 6);
+            for (a, b) in arm.links().iter().zip(want.links()) {
+                // α is written in degrees: ±90° is π/2 to within an ulp.
+                assert!((a.alpha - b.alpha).abs() < 1e-15, "{name}");
+                let (mut a, mut b) = (*a, *b);
+                a.alpha = 0.0;
+                b.alpha = 0.0;
+                assert_eq!(a, b, "{name}");
+            }
+            assert_eq!(arm.base, want.base);
+            assert_eq!(arm.gravity, want.gravity);
+        }
+    }
+
+    #[test]
+    fn the_target_moves_with_its_exact_derivatives() {
+        let mut sc = Scenario::load("puma560-3pt").unwrap();
+        sc.target.pose_final = Some([1.05, 0.1, 0.5, 10.0, -20.0, 30.0]);
+        let h = 1e-5;
+        for t in [0.7, 2.5, 5.0, 8.9] {
+            let (a, m, b) = (
+                sc.target_motion_at(t - h),
+                sc.target_motion_at(t),
+                sc.target_motion_at(t + h),
+            );
+            for i in 0..m.count {
+                let v = (b.p[i] - a.p[i]) / (2.0 * h);
+                let acc = (b.pd[i] - a.pd[i]) / (2.0 * h);
+                assert!((v - m.pd[i]).norm() < 1e-8, "{t}: {v} vs {}", m.pd[i]);
+                assert!((acc - m.pdd[i]).norm() < 1e-7, "{t}: {acc} vs {}", m.pdd[i]);
+            }
+        }
+        let end = sc.target_motion_at(sc.master.maneuver_time);
+        let want = pose(&sc.target.pose_final.unwrap());
+        assert!((end.frame.translation.vector - want.translation.vector).norm() < 1e-12);
+        assert!((end.frame.rotation.inverse() * want.rotation).angle() < 1e-12);
+    }
+
+    #[test]
+    fn the_nominal_path_holds_the_desired_view() {
+        let sc = Scenario::load("puma560-3pt").unwrap();
+        let arm = sc.serial_arm().unwrap();
+        let (want, _) = sc.desired_view();
+        let mut q = sc.serial_q0();
+        for k in 0..=10 {
+            let t = k as f64 * sc.master.maneuver_time / 10.0;
+            q = sc.nominal_q(t, &q).unwrap();
+            let pts = sc.target_motion_at(t);
+            let v = sc.eye_camera().view(&arm, &q, &pts.p[..pts.count]);
+            for (a, b) in v.features.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-6, "t = {t}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn serial_keys_are_refused_on_the_planar_arm() {
+        let e = Scenario::parse("[camera]\nhand_eye = [0, 0, 0, 0, 0, 0]\n", "x.toml").unwrap_err();
+        assert_eq!(e.key, "camera.hand_eye");
+        assert!(e.message.contains("[[arm.links]]"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_link_is_named() {
+        let base = Scenario::load("puma560-3pt").unwrap().to_toml();
+        for (from, to, key) in [
+            ("mass = 17.4", "mass = -1.0", "arm.links[1].mass"),
+            ("q0_deg = [", "q0_deg = [1.0, ", "slave.q0_deg"),
+        ] {
+            assert!(base.contains(from), "{from}");
+            let src = base.replacen(from, to, 1);
+            let e = Scenario::parse(&src, "y.toml").unwrap_err();
+            assert_eq!(e.key, key, "{e}");
+        }
+    }
+
+    #[test]
+    fn a_point_out_of_view_is_refused() {
+        let mut sc = Scenario::load("puma560-3pt").unwrap();
+        sc.target.points[2] = [0.0, 0.0, -50.0];
+        let (key, msg) = sc.validate().unwrap_err();
+        assert_eq!(key, "target.points");
+        assert!(msg.contains("point 2"), "{msg}");
+    }
+}
