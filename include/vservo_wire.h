@@ -10,7 +10,28 @@
 /**
  * Protocol version, stamped into every [`Hello`] and checked by the supervisor.
  */
-#define PROTOCOL_VERSION 5
+#define PROTOCOL_VERSION 6
+
+/**
+ * Most joints an arm on the wire has (a 7-axis arm): joint-space arrays
+ * have this size, the first `joints` entries used.
+ */
+#define MAX_JOINTS 7
+
+/**
+ * Most target points: feature arrays hold two entries (u, v) per point.
+ */
+#define MAX_POINTS 8
+
+/**
+ * Most features, two per point.
+ */
+#define MAX_FEATURES (2 * MAX_POINTS)
+
+/**
+ * Most entries of the target's Π: three world coordinates per point.
+ */
+#define MAX_PI (3 * MAX_POINTS)
 
 /**
  * Widest image the wire carries (px): frames are sized per run from the
@@ -105,17 +126,17 @@ typedef struct PlantState {
    */
   uint64_t tick_ns;
   /**
-   * Joint angles q (rad).
+   * Joint positions q (rad; m for a prismatic joint), the first `joints` used.
    */
-  double q[2];
+  double q[MAX_JOINTS];
   /**
    * Joint rates q̇ (rad/s).
    */
-  double qd[2];
+  double qd[MAX_JOINTS];
   /**
    * Torque applied over the step that ended here (N·m).
    */
-  double applied_torque[2];
+  double applied_torque[MAX_JOINTS];
   /**
    * Monotonic time the plant received Torque k − 1 (ns; 0 if it never
    * came): with `t_pub_ns` of step k − 1 it gives the loop latency.
@@ -133,6 +154,14 @@ typedef struct PlantState {
    * Torques the plant rejected so far (non-finite; the previous one was held).
    */
   uint64_t rejected_torques;
+  /**
+   * Number of joints n (the used entries of `q`, `qd`, `applied_torque`).
+   */
+  uint32_t joints;
+  /**
+   * Reserved, zero.
+   */
+  uint32_t reserved;
 } PlantState;
 
 /**
@@ -148,45 +177,62 @@ typedef struct GroundTruth {
    */
   uint64_t t_pub_ns;
   /**
-   * MASTER joint angles (rad).
+   * MASTER joint angles (rad), the first `master_joints` used.
    */
-  double master_q[2];
+  double master_q[MAX_JOINTS];
   /**
    * MASTER joint rates (rad/s).
    */
-  double master_qd[2];
+  double master_qd[MAX_JOINTS];
   /**
-   * MASTER tip p_M (m).
+   * MASTER tip p_M (m; world x, y, z, z = 0 on the planar arm).
    */
-  double master_tip[2];
+  double master_tip[3];
   /**
    * ṗ_M (m/s).
    */
-  double master_tip_dot[2];
+  double master_tip_dot[3];
   /**
    * p̈_M (m/s²).
    */
-  double master_tip_ddot[2];
+  double master_tip_ddot[3];
   /**
-   * Target points Π = (P+x, P+y, P−x, P−y) (m).
+   * Target points Π, the first `pi_len` used: (P+x, P+y, P−x, P−y) on
+   * the planar arm, each point's world (x, y, z) on a serial one (m).
    */
-  double pi[4];
+  double pi[MAX_PI];
   /**
    * Π̇ (m/s).
    */
-  double pi_dot[4];
+  double pi_dot[MAX_PI];
   /**
    * Π̈ (m/s²).
    */
-  double pi_ddot[4];
+  double pi_ddot[MAX_PI];
   /**
-   * SLAVE tip p_S (m), for the tip error.
+   * SLAVE tip p_S (m; x, y, z), for the tip error.
    */
-  double slave_tip[2];
+  double slave_tip[3];
   /**
    * 1 when frame k was dropped at the camera → vision boundary (fault injection).
    */
   uint64_t frame_dropped;
+  /**
+   * Number of entries of Π used (4 on the planar arm, 3 per point otherwise).
+   */
+  uint32_t pi_len;
+  /**
+   * Number of target points.
+   */
+  uint32_t points;
+  /**
+   * Number of MASTER joints (0 when the target moves on a pose trajectory).
+   */
+  uint32_t master_joints;
+  /**
+   * Reserved, zero.
+   */
+  uint32_t reserved;
 } GroundTruth;
 
 /**
@@ -251,22 +297,31 @@ typedef struct Features {
    */
   uint64_t t_vision_ns;
   /**
-   * Image coordinates (x+, y+, x−, y−) of the two points (px, paper frame:
-   * x = u − c_u, y = v − c_v).
+   * Image coordinates of the points, two per point, the first
+   * 2 × `count` used: (x+, y+, x−, y−) on the planar arm (px, paper
+   * frame: x = u − c_u, y = v − c_v).
    */
-  double points[4];
+  double points[MAX_FEATURES];
   /**
    * Estimated depth |Ẑ| from the imaged segment length (m).
    */
   double depth;
   /**
-   * 1 when both points were found fully inside the image.
+   * 1 when every point was found fully inside the image.
    */
   uint32_t valid;
   /**
-   * Number of blobs seen (2 when valid).
+   * Number of blobs seen (`count` when valid).
    */
   uint32_t blobs;
+  /**
+   * Number of points the features are of.
+   */
+  uint32_t count;
+  /**
+   * Reserved, zero.
+   */
+  uint32_t reserved;
 } Features;
 
 /**
@@ -290,9 +345,9 @@ typedef struct Torque {
    */
   uint64_t t_ctrl_ns;
   /**
-   * Torques τ (N·m), after saturation.
+   * Torques τ (N·m), after saturation, the first `joints` used.
    */
-  double tau[2];
+  double tau[MAX_JOINTS];
   /**
    * 1 when saturation clipped a component.
    */
@@ -302,6 +357,14 @@ typedef struct Torque {
    * previous torque was repeated.
    */
   uint32_t held;
+  /**
+   * Number of joints n.
+   */
+  uint32_t joints;
+  /**
+   * Reserved, zero.
+   */
+  uint32_t reserved;
 } Torque;
 
 /**

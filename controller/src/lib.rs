@@ -22,7 +22,7 @@ use nalgebra::{SVector, Vector2};
 use vservo_model::linalg::RateFilter;
 use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
-use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
+use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head, padded};
 
 /// The controller core.
 pub struct Controller {
@@ -156,14 +156,15 @@ impl Controller {
         t_ctrl_ns: u64,
         out: &mut Torque,
     ) {
-        let q = Vector2::from(state.q);
-        let qd = Vector2::from(state.qd);
+        let q = Vector2::from(head::<2, 7>(&state.q));
+        let qd = Vector2::from(head::<2, 7>(&state.qd));
+        let points = head::<4, 16>(&features.points);
         let usable = features.valid != 0
-            && features.points.iter().all(|v| v.is_finite())
+            && points.iter().all(|v| v.is_finite())
             && features.depth.is_finite()
             && features.depth > 0.0;
         if usable {
-            self.last_valid = Some((features.points, features.depth));
+            self.last_valid = Some((points, features.depth));
         }
         if !usable && self.gap == GapPolicy::Predict {
             self.predict_over_gap(&q, &qd);
@@ -196,9 +197,10 @@ impl Controller {
             step: state.step,
             t_pub_ns: state.t_pub_ns,
             t_ctrl_ns,
-            tau,
+            tau: padded(&tau),
             saturated,
             held,
+            joints: 2,
             ..Torque::default()
         };
     }
@@ -259,9 +261,10 @@ impl Controller {
     ) -> Visual<F> {
         let pts = SVector::<f64, 4>::from(points);
         let (pi_dot, pi_ddot) = match (self.source, truth) {
-            (TargetMotionSource::Oracle, Some(t)) => {
-                (TargetPoints::from(t.pi_dot), TargetPoints::from(t.pi_ddot))
-            }
+            (TargetMotionSource::Oracle, Some(t)) => (
+                TargetPoints::from(head::<4, 24>(&t.pi_dot)),
+                TargetPoints::from(head::<4, 24>(&t.pi_ddot)),
+            ),
             _ => {
                 let e = self.estimator.estimate();
                 (e.pi_dot, e.pi_ddot)

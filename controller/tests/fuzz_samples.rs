@@ -6,7 +6,7 @@
 use proptest::prelude::*;
 use vservo_controller::Controller;
 use vservo_model::{Law, Scenario};
-use vservo_shm_types::{Features, PlantState, Torque};
+use vservo_shm_types::{Features, PlantState, Torque, padded};
 
 fn value() -> impl Strategy<Value = f64> {
     prop_oneof![
@@ -34,8 +34,8 @@ proptest! {
         let mut c = Controller::new(&sc, Some(Law::ALL[law]));
         let lim = sc.arm.torque_limit;
         for (k, (q0, q1, qd0, qd1, points, depth, valid)) in steps.into_iter().enumerate() {
-            let state = PlantState { step: k as u64, q: [q0, q1], qd: [qd0, qd1], ..Default::default() };
-            let features = Features { step: k as u64, points, depth, valid: valid as u32, ..Default::default() };
+            let state = PlantState { step: k as u64, q: padded(&[q0, q1]), qd: padded(&[qd0, qd1]), joints: 2, ..Default::default() };
+            let features = Features { step: k as u64, points: padded(&points), depth, valid: valid as u32, count: 2, ..Default::default() };
             let mut out = Torque::default();
             c.step(&state, &features, None, 0, &mut out);
             prop_assert!(out.tau.iter().all(|t| t.is_finite() && t.abs() <= lim), "{:?}", out.tau);

@@ -20,7 +20,7 @@ import time
 import numpy as np
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
 ROLE_VISION = 2
 HELLO_READY, HELLO_ALIVE, HELLO_EXIT = 1, 2, 3
 CMD_START, CMD_STOP = 1, 3
@@ -55,15 +55,18 @@ class Features(ctypes.Structure):
         ("t_pub_ns", u64),
         ("t_frame_rx_ns", u64),
         ("t_vision_ns", u64),
-        ("points", f64 * 4),
+        # Two entries per point, for up to 8 points: this stage fills 4.
+        ("points", f64 * 16),
         ("depth", f64),
         ("valid", u32),
         ("blobs", u32),
+        ("count", u32),
+        ("reserved", u32),
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "vservo::Features::v1"
+        return "vservo::Features::v2"
 
 
 class Command(ctypes.Structure):
@@ -239,7 +242,7 @@ def main() -> int:
         # A test of the supervisor's layout check: Features declared with
         # `valid` and `blobs` swapped, as a mistaken port of the header would.
         class Swapped(ctypes.Structure):
-            _fields_ = Features._fields_[:-2] + [("blobs", u32), ("valid", u32)]
+            _fields_ = Features._fields_[:-4] + [("blobs", u32), ("valid", u32)] + Features._fields_[-2:]
         LAYOUT[3] = fingerprint(Swapped)
 
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
@@ -323,7 +326,7 @@ def main() -> int:
             rx = now_ns()
             h = sample.user_header().contents
             px = sample.payload()
-            f = Features(step=h.step, t_pub_ns=h.t_pub_ns, t_frame_rx_ns=rx)
+            f = Features(step=h.step, t_pub_ns=h.t_pub_ns, t_frame_rx_ns=rx, count=2)
             img = buf = None
             stale = last_capture is not None and h.step > last_capture[0] and h.capture_step <= last_capture[1]
             if not h.dropped and not stale and px.len() >= h.width * h.height:
@@ -335,7 +338,7 @@ def main() -> int:
                 if found is not None:
                     cu, cv = (h.width - 1) / 2.0, (h.height - 1) / 2.0
                     (ua, va, ia), (ub, vb, ib) = found
-                    f.points[:] = [ua - cu, va - cv, ub - cu, vb - cv]
+                    f.points[:4] = [ua - cu, va - cv, ub - cu, vb - cv]
                     length = float(np.hypot(ua - ub, va - vb))
                     f.depth = a.alpha_lambda * a.segment_length / length if length > 0 else float("inf")
                     f.valid = int(ia and ib and np.isfinite(f.depth))

@@ -13,7 +13,7 @@ use vservo_model::{
     ArmParams, ArmState, Camera, JointMotion, MasterTrajectory, Scenario, Target, TargetMotion,
     rk4_step,
 };
-use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState};
+use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState, head, padded};
 
 pub use render::{RenderParams, Renderer, SplitMix64};
 
@@ -89,10 +89,10 @@ impl Plant {
         let mut p = Self::new(sc);
         p.step = st.step;
         p.state = ArmState {
-            q: Vector2::from(st.q),
-            qd: Vector2::from(st.qd),
+            q: Vector2::from(head::<2, 7>(&st.q)),
+            qd: Vector2::from(head::<2, 7>(&st.qd)),
         };
-        p.applied = Vector2::from(st.applied_torque);
+        p.applied = Vector2::from(head::<2, 7>(&st.applied_torque));
         p.rejected_torques = st.rejected_torques;
         p.hold = st.hold != 0;
         p.torque_rx_ns = st.torque_rx_ns;
@@ -141,28 +141,34 @@ impl Plant {
             t_pub_ns,
             sim_time: self.step as f64 * self.dt,
             tick_ns: 0,
-            q: s.q.into(),
-            qd: s.qd.into(),
-            applied_torque: self.applied.into(),
+            q: padded(s.q.as_slice()),
+            qd: padded(s.qd.as_slice()),
+            applied_torque: padded(self.applied.as_slice()),
             torque_rx_ns: self.torque_rx_ns,
             hold: self.hold as u32,
             last: (self.step >= self.steps) as u32,
             rejected_torques: self.rejected_torques,
+            joints: 2,
+            reserved: 0,
         };
         let m = &self.motion;
         *truth = GroundTruth {
             step: self.step,
             t_pub_ns,
-            master_q: self.master.q.into(),
-            master_qd: self.master.qd.into(),
-            master_tip: m.tip.into(),
-            master_tip_dot: m.tip_dot.into(),
-            master_tip_ddot: m.tip_ddot.into(),
-            pi: m.pi.into(),
-            pi_dot: m.pi_dot.into(),
-            pi_ddot: m.pi_ddot.into(),
-            slave_tip: self.arm.tip(&s.q).into(),
+            master_q: padded(self.master.q.as_slice()),
+            master_qd: padded(self.master.qd.as_slice()),
+            master_tip: padded(m.tip.as_slice()),
+            master_tip_dot: padded(m.tip_dot.as_slice()),
+            master_tip_ddot: padded(m.tip_ddot.as_slice()),
+            pi: padded(m.pi.as_slice()),
+            pi_dot: padded(m.pi_dot.as_slice()),
+            pi_ddot: padded(m.pi_ddot.as_slice()),
+            slave_tip: padded(self.arm.tip(&s.q).as_slice()),
             frame_dropped: self.frame_dropped as u64,
+            pi_len: 4,
+            points: 2,
+            master_joints: 2,
+            reserved: 0,
         };
     }
 
@@ -238,7 +244,7 @@ impl Plant {
     /// (saturated at the actuator limit; ignored while holding).
     /// `torque_rx_ns` (when that torque arrived) is only stamped into the
     /// next [`PlantState`] for latency accounting.
-    pub fn advance(&mut self, torque: &[f64; 2], torque_rx_ns: u64) {
+    pub fn advance(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS], torque_rx_ns: u64) {
         self.torque_rx_ns = torque_rx_ns;
         let u = if self.hold {
             -self.hold_damping * self.state.qd

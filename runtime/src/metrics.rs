@@ -2,7 +2,7 @@
 //! feature errors at every step, saturations, held torques.
 
 use nalgebra::{SVector, Vector2};
-use vservo_shm_types::{Features, GroundTruth, Torque};
+use vservo_shm_types::{Features, GroundTruth, Torque, head};
 
 /// Running statistics of one error signal.
 #[derive(Debug, Clone, Copy, Default)]
@@ -94,16 +94,18 @@ impl Metrics {
 
     /// Tip error of one step (m).
     pub fn tip_error(truth: &GroundTruth) -> f64 {
-        (Vector2::from(truth.slave_tip) - Vector2::from(truth.master_tip)).norm()
+        (Vector2::from(head::<2, 3>(&truth.slave_tip))
+            - Vector2::from(head::<2, 3>(&truth.master_tip)))
+        .norm()
     }
 
     /// Feature error of one step (px), or `None` for invalid features.
     pub fn feature_error(&self, feat: &Features) -> Option<f64> {
         // Invalid or non-finite features are rejected, and counted as invalid.
-        if feat.valid == 0 || !feat.points.iter().all(|v| v.is_finite()) {
+        let p = head::<4, 16>(&feat.points);
+        if feat.valid == 0 || !p.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let p = feat.points;
         let xi = if self.set_centroid {
             SVector::<f64, 4>::new(0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]), 0.0, 0.0)
         } else {

@@ -1,7 +1,7 @@
 //! Per-step time series (for plots) and the trajectory digest that shows two
 //! runs agree to the bit.
 
-use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
+use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head};
 
 use crate::metrics::Metrics;
 
@@ -108,11 +108,14 @@ impl Trace {
             .push(metrics.feature_error(feat).unwrap_or(f64::NAN));
         self.psi.push(f64::NAN);
         self.balls.push([f64::NAN; 2]);
-        self.q.push(s.q);
-        self.tau.push(torque.tau);
+        self.q.push(head::<2, 7>(&s.q));
+        self.tau.push(head::<2, 7>(&torque.tau));
         let valid = feat.valid != 0;
-        self.points
-            .push(if valid { feat.points } else { [f64::NAN; 4] });
+        self.points.push(if valid {
+            head::<4, 16>(&feat.points)
+        } else {
+            [f64::NAN; 4]
+        });
         self.depth.push(if valid { feat.depth } else { f64::NAN });
     }
 }

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
-use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus};
+use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus, head};
 
 use crate::certificate::{
     Balls, Certificate, Extremes, Inputs, Region, Unbounded, at_pose, balls, psi_norm, region,
@@ -470,12 +470,13 @@ impl Monitor {
                 FeatureSet::Centroid => self.widen::<2>(t, st, truth),
             }
         }
-        let valid = feat.valid != 0 && feat.points.iter().all(|v| v.is_finite());
+        let points = head::<4, 16>(&feat.points);
+        let valid = feat.valid != 0 && points.iter().all(|v| v.is_finite());
         let mut psi = f64::NAN;
         let mut ferr = f64::NAN;
         if valid {
             self.last_valid_step = Some(st.step);
-            let xi = self.set.from_points(&SVector::from(feat.points));
+            let xi = self.set.from_points(&SVector::from(points));
             let err_dot = -self.rate.update(&xi);
             self.noise.update(st.step, &xi);
             let f = self.set.len();
@@ -587,15 +588,15 @@ impl Monitor {
         let Some(env) = self.envelope.as_mut() else {
             return;
         };
-        let q = Vector2::from(st.q);
+        let q = Vector2::from(head::<2, 7>(&st.q));
         if !q.iter().all(|v| v.is_finite()) {
             return;
         }
         let a = at_pose::<F>(
             &self.model,
             &q,
-            &TargetPoints::from(truth.pi),
-            &TargetPoints::from(truth.pi_ddot),
+            &TargetPoints::from(head::<4, 24>(&truth.pi)),
+            &TargetPoints::from(head::<4, 24>(&truth.pi_ddot)),
         );
         let e = &mut env.extremes;
         let (lo, hi) = (1.0 - WIDEN_MARGIN, 1.0 + WIDEN_MARGIN);
@@ -652,15 +653,15 @@ impl Monitor {
         err_dot: &SVector<f64, 4>,
         b: &Bounds,
     ) {
-        let q = Vector2::from(st.q);
-        let qd = Vector2::from(st.qd);
-        let pi = TargetPoints::from(truth.pi);
-        let pid = TargetPoints::from(truth.pi_dot);
-        let pidd = TargetPoints::from(truth.pi_ddot);
+        let q = Vector2::from(head::<2, 7>(&st.q));
+        let qd = Vector2::from(head::<2, 7>(&st.qd));
+        let pi = TargetPoints::from(head::<4, 24>(&truth.pi));
+        let pid = TargetPoints::from(head::<4, 24>(&truth.pi_dot));
+        let pidd = TargetPoints::from(head::<4, 24>(&truth.pi_ddot));
         // Assumption 3 on the Jacobian the controller uses (measured ξ, Ẑ).
         let k_hat = self.alpha_lambda / feat.depth;
         let jm = ImageJacobian::<F>::from_points(
-            &SVector::from(feat.points),
+            &SVector::from(head::<4, 16>(&feat.points)),
             k_hat,
             q[0] + q[1],
             &self.model.arm.jacobian(&q),
@@ -818,12 +819,12 @@ mod tests {
         m.q = q;
         let tm = sc.target().motion(&m);
         let st = PlantState {
-            q: [q[0], q[1]],
+            q: vservo_shm_types::padded(&[q[0], q[1]]),
             ..Default::default()
         };
         let mut truth = GroundTruth::default();
-        truth.pi.copy_from_slice(tm.pi.as_slice());
-        truth.pi_ddot.copy_from_slice(tm.pi_ddot.as_slice());
+        truth.pi[..4].copy_from_slice(tm.pi.as_slice());
+        truth.pi_ddot[..4].copy_from_slice(tm.pi_ddot.as_slice());
         (st, truth, Features::default())
     }
 

@@ -12,7 +12,27 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 5;
+pub const PROTOCOL_VERSION: u32 = 6;
+
+/// Most joints an arm on the wire has (a 7-axis arm): joint-space arrays
+/// have this size, the first `joints` entries used.
+pub const MAX_JOINTS: usize = 7;
+/// Most target points: feature arrays hold two entries (u, v) per point.
+pub const MAX_POINTS: usize = 8;
+/// Most features, two per point.
+pub const MAX_FEATURES: usize = 2 * MAX_POINTS;
+/// Most entries of the target's Π: three world coordinates per point.
+pub const MAX_PI: usize = 3 * MAX_POINTS;
+
+/// The first `N` entries of `a`: the used part of a padded array.
+pub fn head<const N: usize, const M: usize>(a: &[f64; M]) -> [f64; N] {
+    std::array::from_fn(|i| a[i])
+}
+
+/// `v` padded with zeros to `N` entries (at most `N` are taken).
+pub fn padded<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| v.get(i).copied().unwrap_or(0.0))
+}
 
 /// Widest image the wire carries (px): frames are sized per run from the
 /// scenario's camera, up to 1920 × 1080, 8-bit grey.
@@ -21,11 +41,9 @@ pub const MAX_FRAME_WIDTH: usize = 1920;
 pub const MAX_FRAME_HEIGHT: usize = 1080;
 
 /// Encoder readings of the SLAVE at step k (plant → controller, supervisor).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-#[type_name("vservo::PlantState::v1")]
+#[type_name("vservo::PlantState::v2")]
 pub struct PlantState {
     /// Step number k.
     pub step: u64,
@@ -35,12 +53,12 @@ pub struct PlantState {
     pub sim_time: f64,
     /// Scheduled tick time of step k in realtime mode (ns; 0 in lockstep).
     pub tick_ns: u64,
-    /// Joint angles q (rad).
-    pub q: [f64; 2],
+    /// Joint positions q (rad; m for a prismatic joint), the first `joints` used.
+    pub q: [f64; MAX_JOINTS],
     /// Joint rates q̇ (rad/s).
-    pub qd: [f64; 2],
+    pub qd: [f64; MAX_JOINTS],
     /// Torque applied over the step that ended here (N·m).
-    pub applied_torque: [f64; 2],
+    pub applied_torque: [f64; MAX_JOINTS],
     /// Monotonic time the plant received Torque k − 1 (ns; 0 if it never
     /// came): with `t_pub_ns` of step k − 1 it gives the loop latency.
     pub torque_rx_ns: u64,
@@ -50,39 +68,96 @@ pub struct PlantState {
     pub last: u32,
     /// Torques the plant rejected so far (non-finite; the previous one was held).
     pub rejected_torques: u64,
+    /// Number of joints n (the used entries of `q`, `qd`, `applied_torque`).
+    pub joints: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
 }
 
 /// MASTER and target ground truth at step k: for logging and `oracle` only.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-#[type_name("vservo::GroundTruth::v1")]
+#[type_name("vservo::GroundTruth::v2")]
 pub struct GroundTruth {
     /// Step number k.
     pub step: u64,
     /// Monotonic time the plant published step k (ns).
     pub t_pub_ns: u64,
-    /// MASTER joint angles (rad).
-    pub master_q: [f64; 2],
+    /// MASTER joint angles (rad), the first `master_joints` used.
+    pub master_q: [f64; MAX_JOINTS],
     /// MASTER joint rates (rad/s).
-    pub master_qd: [f64; 2],
-    /// MASTER tip p_M (m).
-    pub master_tip: [f64; 2],
+    pub master_qd: [f64; MAX_JOINTS],
+    /// MASTER tip p_M (m; world x, y, z, z = 0 on the planar arm).
+    pub master_tip: [f64; 3],
     /// ṗ_M (m/s).
-    pub master_tip_dot: [f64; 2],
+    pub master_tip_dot: [f64; 3],
     /// p̈_M (m/s²).
-    pub master_tip_ddot: [f64; 2],
-    /// Target points Π = (P+x, P+y, P−x, P−y) (m).
-    pub pi: [f64; 4],
+    pub master_tip_ddot: [f64; 3],
+    /// Target points Π, the first `pi_len` used: (P+x, P+y, P−x, P−y) on
+    /// the planar arm, each point's world (x, y, z) on a serial one (m).
+    pub pi: [f64; MAX_PI],
     /// Π̇ (m/s).
-    pub pi_dot: [f64; 4],
+    pub pi_dot: [f64; MAX_PI],
     /// Π̈ (m/s²).
-    pub pi_ddot: [f64; 4],
-    /// SLAVE tip p_S (m), for the tip error.
-    pub slave_tip: [f64; 2],
+    pub pi_ddot: [f64; MAX_PI],
+    /// SLAVE tip p_S (m; x, y, z), for the tip error.
+    pub slave_tip: [f64; 3],
     /// 1 when frame k was dropped at the camera → vision boundary (fault injection).
     pub frame_dropped: u64,
+    /// Number of entries of Π used (4 on the planar arm, 3 per point otherwise).
+    pub pi_len: u32,
+    /// Number of target points.
+    pub points: u32,
+    /// Number of MASTER joints (0 when the target moves on a pose trajectory).
+    pub master_joints: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+impl Default for PlantState {
+    /// All zero, of the two-link arm (`joints` = 2).
+    fn default() -> Self {
+        Self {
+            joints: 2,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+}
+
+impl PlantState {
+    /// The joint count n, at most [`MAX_JOINTS`].
+    pub fn n(&self) -> usize {
+        (self.joints as usize).min(MAX_JOINTS)
+    }
+}
+
+impl Default for GroundTruth {
+    /// All zero, of the two-link arm (Π of 4 entries, 2 points).
+    fn default() -> Self {
+        Self {
+            pi_len: 4,
+            points: 2,
+            master_joints: 2,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+}
+
+impl GroundTruth {
+    /// The MASTER's joint count, at most [`MAX_JOINTS`].
+    pub fn master_n(&self) -> usize {
+        (self.master_joints as usize).min(MAX_JOINTS)
+    }
+
+    /// The used length of Π, at most [`MAX_PI`].
+    pub fn pi_n(&self) -> usize {
+        (self.pi_len as usize).min(MAX_PI)
+    }
+
+    /// The used length of the tip vectors: 2 on the planar arm (Π of 4), 3 otherwise.
+    pub fn tip_n(&self) -> usize {
+        if self.pi_len == 4 { 2 } else { 3 }
+    }
 }
 
 /// The header of the camera image of step k (plant → vision). The frame
@@ -194,11 +269,9 @@ impl FrameBuf {
 }
 
 /// Image features of step k (vision → controller, supervisor).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-#[type_name("vservo::Features::v1")]
+#[type_name("vservo::Features::v2")]
 pub struct Features {
     /// Step number k of the frame they were extracted from.
     pub step: u64,
@@ -208,23 +281,43 @@ pub struct Features {
     pub t_frame_rx_ns: u64,
     /// Monotonic time vision published them (ns).
     pub t_vision_ns: u64,
-    /// Image coordinates (x+, y+, x−, y−) of the two points (px, paper frame:
-    /// x = u − c_u, y = v − c_v).
-    pub points: [f64; 4],
+    /// Image coordinates of the points, two per point, the first
+    /// 2 × `count` used: (x+, y+, x−, y−) on the planar arm (px, paper
+    /// frame: x = u − c_u, y = v − c_v).
+    pub points: [f64; MAX_FEATURES],
     /// Estimated depth |Ẑ| from the imaged segment length (m).
     pub depth: f64,
-    /// 1 when both points were found fully inside the image.
+    /// 1 when every point was found fully inside the image.
     pub valid: u32,
-    /// Number of blobs seen (2 when valid).
+    /// Number of blobs seen (`count` when valid).
     pub blobs: u32,
+    /// Number of points the features are of.
+    pub count: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+impl Default for Features {
+    /// All zero, of two points.
+    fn default() -> Self {
+        Self {
+            count: 2,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+}
+
+impl Features {
+    /// The used length of `points` (two per point), at most [`MAX_FEATURES`].
+    pub fn n(&self) -> usize {
+        (2 * self.count as usize).min(MAX_FEATURES)
+    }
 }
 
 /// Joint torque command for step k (controller → plant, supervisor).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-#[type_name("vservo::Torque::v1")]
+#[type_name("vservo::Torque::v2")]
 pub struct Torque {
     /// Step number k it answers.
     pub step: u64,
@@ -234,13 +327,34 @@ pub struct Torque {
     pub t_features_rx_ns: u64,
     /// Monotonic time the controller published it (ns).
     pub t_ctrl_ns: u64,
-    /// Torques τ (N·m), after saturation.
-    pub tau: [f64; 2],
+    /// Torques τ (N·m), after saturation, the first `joints` used.
+    pub tau: [f64; MAX_JOINTS],
     /// 1 when saturation clipped a component.
     pub saturated: u32,
     /// 1 when the inputs were unusable (invalid or non-finite) and the
     /// previous torque was repeated.
     pub held: u32,
+    /// Number of joints n.
+    pub joints: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+impl Default for Torque {
+    /// All zero, of the two-link arm (`joints` = 2).
+    fn default() -> Self {
+        Self {
+            joints: 2,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+}
+
+impl Torque {
+    /// The joint count n, at most [`MAX_JOINTS`].
+    pub fn n(&self) -> usize {
+        (self.joints as usize).min(MAX_JOINTS)
+    }
 }
 
 /// Supervisor commands (supervisor → stages).
@@ -380,12 +494,13 @@ pub const SAMPLE_LAYOUTS: [(&str, &[FieldLayout]); 8] = [
     (
         "PlantState",
         fields!(PlantState: step, t_pub_ns, sim_time, tick_ns, q, qd,
-        applied_torque, torque_rx_ns, hold, last, rejected_torques),
+        applied_torque, torque_rx_ns, hold, last, rejected_torques, joints, reserved),
     ),
     (
         "GroundTruth",
         fields!(GroundTruth: step, t_pub_ns, master_q, master_qd, master_tip,
-        master_tip_dot, master_tip_ddot, pi, pi_dot, pi_ddot, slave_tip, frame_dropped),
+        master_tip_dot, master_tip_ddot, pi, pi_dot, pi_ddot, slave_tip, frame_dropped,
+        pi_len, points, master_joints, reserved),
     ),
     (
         "FrameHeader",
@@ -395,12 +510,12 @@ pub const SAMPLE_LAYOUTS: [(&str, &[FieldLayout]); 8] = [
     (
         "Features",
         fields!(Features: step, t_pub_ns, t_frame_rx_ns, t_vision_ns, points,
-        depth, valid, blobs),
+        depth, valid, blobs, count, reserved),
     ),
     (
         "Torque",
         fields!(Torque: step, t_pub_ns, t_features_rx_ns, t_ctrl_ns, tau, saturated,
-        held),
+        held, joints, reserved),
     ),
     ("Command", fields!(Command: seq, kind, reason)),
     (
@@ -556,11 +671,14 @@ mod tests {
 
     #[test]
     fn sizes_and_alignments_are_the_contract() {
-        assert_eq!(size_of::<PlantState>(), 104);
-        assert_eq!(size_of::<GroundTruth>(), 16 + 8 * (2 * 5 + 4 * 3 + 2) + 8);
+        assert_eq!(size_of::<PlantState>(), 32 + 3 * 7 * 8 + 32);
+        assert_eq!(
+            size_of::<GroundTruth>(),
+            16 + 8 * (2 * 7 + 3 * 3 + 3 * 24 + 3) + 8 + 16
+        );
         assert_eq!(size_of::<FrameHeader>(), 40);
-        assert_eq!(size_of::<Features>(), 80);
-        assert_eq!(size_of::<Torque>(), 56);
+        assert_eq!(size_of::<Features>(), 32 + 16 * 8 + 8 + 16);
+        assert_eq!(size_of::<Torque>(), 32 + 7 * 8 + 16);
         assert_eq!(size_of::<Command>(), 16);
         assert_eq!(size_of::<SupervisorStatus>(), 64);
         assert_eq!(size_of::<Hello>(), 48 + 4 * 8 + 8 * 8 + 8);
@@ -605,8 +723,9 @@ mod tests {
     fn a_state_survives_its_hex_form_to_the_bit() {
         let st = PlantState {
             step: 1234,
-            q: [0.1 + 0.2, -1.0 / 3.0],
-            qd: [f64::MIN_POSITIVE, -0.0],
+            q: padded(&[0.1 + 0.2, -1.0 / 3.0]),
+            qd: padded(&[f64::MIN_POSITIVE, -0.0]),
+            joints: 2,
             hold: 1,
             ..Default::default()
         };

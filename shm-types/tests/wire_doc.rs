@@ -72,7 +72,9 @@ fn rust_layout() -> Tables {
                 torque_rx_ns,
                 hold,
                 last,
-                rejected_torques
+                rejected_torques,
+                joints,
+                reserved
             ),
         ),
         (
@@ -90,7 +92,11 @@ fn rust_layout() -> Tables {
                 pi_dot,
                 pi_ddot,
                 slave_tip,
-                frame_dropped
+                frame_dropped,
+                pi_len,
+                points,
+                master_joints,
+                reserved
             ),
         ),
         (
@@ -117,7 +123,9 @@ fn rust_layout() -> Tables {
                 points,
                 depth,
                 valid,
-                blobs
+                blobs,
+                count,
+                reserved
             ),
         ),
         (
@@ -130,7 +138,9 @@ fn rust_layout() -> Tables {
                 t_ctrl_ns,
                 tau,
                 saturated,
-                held
+                held,
+                joints,
+                reserved
             ),
         ),
         ("Command", layout!(Command, seq, kind, reason)),

@@ -70,14 +70,21 @@ fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
 
+/// A recorded array, padded with zeros to the wire's size (a null entry,
+/// a number that was not finite, is NaN).
 fn arr<const N: usize>(v: &Value) -> [f64; N] {
-    let mut out = [f64::NAN; N];
+    let mut out = [0.0; N];
     if let Some(a) = v.as_array() {
         for (o, x) in out.iter_mut().zip(a) {
             *o = f(x);
         }
     }
     out
+}
+
+/// The length of a recorded array.
+fn len(v: &Value) -> u32 {
+    v.as_array().map_or(0, |a| a.len() as u32)
 }
 
 fn u(v: &Value) -> u64 {
@@ -97,6 +104,8 @@ fn state_of(v: &Value) -> PlantState {
         hold: u(&v["hold"]) as u32,
         last: u(&v["last"]) as u32,
         rejected_torques: u(&v["rejected_torques"]),
+        joints: len(&v["q"]),
+        reserved: 0,
     }
 }
 
@@ -114,6 +123,10 @@ fn truth_of(v: &Value) -> GroundTruth {
         pi_ddot: arr(&v["pi_ddot"]),
         slave_tip: arr(&v["slave_tip"]),
         frame_dropped: u(&v["frame_dropped"]),
+        pi_len: len(&v["pi"]),
+        points: len(&v["pi"]) / if len(&v["pi"]) == 4 { 2 } else { 3 },
+        master_joints: len(&v["master_q"]),
+        reserved: 0,
     }
 }
 
@@ -127,6 +140,8 @@ fn features_of(v: &Value) -> Features {
         depth: f(&v["depth"]),
         valid: u(&v["valid"]) as u32,
         blobs: u(&v["blobs"]) as u32,
+        count: len(&v["points"]) / 2,
+        reserved: 0,
     }
 }
 
@@ -139,6 +154,8 @@ fn torque_of(v: &Value) -> Torque {
         tau: arr(&v["tau"]),
         saturated: u(&v["saturated"]) as u32,
         held: u(&v["held"]) as u32,
+        joints: len(&v["tau"]),
+        reserved: 0,
     }
 }
 

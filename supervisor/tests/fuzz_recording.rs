@@ -20,7 +20,7 @@ fn recording() -> Vec<u8> {
         }));
         r.push(Record::Torque(vservo_shm_types::Torque {
             step: k,
-            tau: [0.5, -0.5],
+            tau: vservo_shm_types::padded(&[0.5, -0.5]),
             ..Default::default()
         }));
     }

@@ -158,7 +158,7 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     ];
     let says = [
         "lays out Features (expected step at 0 (8 bytes)",
-        "valid at 72 (4 bytes), blobs at 76 (4 bytes)",
+        "valid at 168 (4 bytes), blobs at 172 (4 bytes)",
     ];
     refused(&mut vision, &inst, &run_args, &says);
 }

@@ -51,15 +51,16 @@ impl Vision {
         truth: &vservo_shm_types::GroundTruth,
         out: &mut Features,
     ) {
-        let q = nalgebra::Vector2::from(state.q);
-        let pi = vservo_model::TargetPoints::from(truth.pi);
+        let q = nalgebra::Vector2::from(vservo_shm_types::head::<2, 7>(&state.q));
+        let pi = vservo_model::TargetPoints::from(vservo_shm_types::head::<4, 24>(&truth.pi));
         *out = Features {
             step: state.step,
             t_pub_ns: state.t_pub_ns,
-            points: model.points(&q, &pi).into(),
+            points: vservo_shm_types::padded(model.points(&q, &pi).as_slice()),
             depth: model.camera.plane_distance,
             valid: 1,
             blobs: 2,
+            count: 2,
             ..Features::default()
         };
     }
@@ -75,6 +76,7 @@ impl Vision {
             step: frame.step,
             t_pub_ns: frame.t_pub_ns,
             t_vision_ns,
+            count: 2,
             ..Features::default()
         };
         if frame.dropped != 0 {
@@ -104,7 +106,7 @@ impl Vision {
         out.blobs = ex.blobs;
         if let Some([a, b]) = ex.dots {
             let (cu, cv) = self.principal;
-            out.points = [a.u - cu, a.v - cv, b.u - cu, b.v - cv];
+            out.points = vservo_shm_types::padded(&[a.u - cu, a.v - cv, b.u - cu, b.v - cv]);
             let len = (a.u - b.u).hypot(a.v - b.v);
             out.depth = self.alpha_lambda * self.segment_length / len;
             out.valid = (a.inside && b.inside && out.depth.is_finite()) as u32;

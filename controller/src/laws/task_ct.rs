@@ -5,6 +5,7 @@
 use nalgebra::{Matrix2, SMatrix, Vector2};
 use vservo_model::linalg::damped_pinv;
 use vservo_model::{ArmParams, Law, Scenario};
+use vservo_shm_types::head;
 
 use crate::law::{ControlLaw, LawInput};
 
@@ -35,9 +36,9 @@ impl ControlLaw for TaskCt {
         let t = x.truth?;
         let (a, q, qd) = (&self.arm, &x.q, &x.qd);
         let jp: Matrix2<f64> = a.jacobian(q);
-        let pd = Vector2::from(t.master_tip);
-        let pd_dot = Vector2::from(t.master_tip_dot);
-        let pd_ddot = Vector2::from(t.master_tip_ddot);
+        let pd = Vector2::from(head::<2, 3>(&t.master_tip));
+        let pd_dot = Vector2::from(head::<2, 3>(&t.master_tip_dot));
+        let pd_ddot = Vector2::from(head::<2, 3>(&t.master_tip_ddot));
         let g = x.gains;
         let acc = pd_ddot + g.kd * (pd_dot - jp * qd) + g.kp * (pd - a.tip(q))
             - a.jacobian_dot(q, qd) * qd;

@@ -15,7 +15,7 @@ use vservo_model::Scenario;
 use vservo_model::scenario::Hop;
 use vservo_plant::Plant;
 use vservo_shm_types::{
-    GroundTruth, HELLO_EXIT, PlantState, ROLE_PLANT, ServiceNames, Torque, monotonic_ns,
+    GroundTruth, HELLO_EXIT, MAX_JOINTS, PlantState, ROLE_PLANT, ServiceNames, Torque, monotonic_ns,
 };
 
 use crate::Mode;
@@ -109,7 +109,9 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     // plant resumes).
     let k0 = plant.step();
     let mut t0 = monotonic_ns() + 2 * period_ns;
-    let mut tau = opts.resume.map_or([0.0f64; 2], |st| st.applied_torque);
+    let mut tau = opts
+        .resume
+        .map_or([0.0f64; MAX_JOINTS], |st| st.applied_torque);
     let mut next = Some(frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)));
     loop {
         let k = plant.step();
@@ -319,7 +321,7 @@ fn wait_torque_until(
 
 /// The supervisor is gone: engage the damping brake and integrate 50 ms of it
 /// so the arm is slowed before the process leaves.
-fn brake(plant: &mut Plant, tau: [f64; 2]) {
+fn brake(plant: &mut Plant, tau: [f64; MAX_JOINTS]) {
     plant.engage_hold();
     for _ in 0..50 {
         plant.advance(&tau, 0);

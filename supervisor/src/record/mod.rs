@@ -23,6 +23,9 @@ use vservo_shm_types::{
 };
 
 /// One thing to record.
+// Records travel by value in batches that are allocated once and reused:
+// boxing the larger samples would allocate on every step.
+#[allow(clippy::large_enum_variant)]
 pub enum Record {
     /// PlantState sample.
     State(PlantState),
@@ -96,9 +99,9 @@ impl Record {
                         t_pub_ns: s.t_pub_ns,
                         sim_time: s.sim_time,
                         tick_ns: s.tick_ns,
-                        q: s.q,
-                        qd: s.qd,
-                        applied_torque: s.applied_torque,
+                        q: &s.q[..s.n()],
+                        qd: &s.qd[..s.n()],
+                        applied_torque: &s.applied_torque[..s.n()],
                         torque_rx_ns: s.torque_rx_ns,
                         hold: s.hold,
                         last: s.last,
@@ -113,15 +116,15 @@ impl Record {
                     &Truth {
                         step: g.step,
                         t_pub_ns: g.t_pub_ns,
-                        master_q: g.master_q,
-                        master_qd: g.master_qd,
-                        master_tip: g.master_tip,
-                        master_tip_dot: g.master_tip_dot,
-                        master_tip_ddot: g.master_tip_ddot,
-                        pi: g.pi,
-                        pi_dot: g.pi_dot,
-                        pi_ddot: g.pi_ddot,
-                        slave_tip: g.slave_tip,
+                        master_q: &g.master_q[..g.master_n()],
+                        master_qd: &g.master_qd[..g.master_n()],
+                        master_tip: &g.master_tip[..g.tip_n()],
+                        master_tip_dot: &g.master_tip_dot[..g.tip_n()],
+                        master_tip_ddot: &g.master_tip_ddot[..g.tip_n()],
+                        pi: &g.pi[..g.pi_n()],
+                        pi_dot: &g.pi_dot[..g.pi_n()],
+                        pi_ddot: &g.pi_ddot[..g.pi_n()],
+                        slave_tip: &g.slave_tip[..g.tip_n()],
                         frame_dropped: g.frame_dropped,
                         tip_error_m: ((g.slave_tip[0] - g.master_tip[0]).powi(2)
                             + (g.slave_tip[1] - g.master_tip[1]).powi(2))
@@ -138,7 +141,7 @@ impl Record {
                         t_pub_ns: f.t_pub_ns,
                         t_frame_rx_ns: f.t_frame_rx_ns,
                         t_vision_ns: f.t_vision_ns,
-                        points: f.points,
+                        points: &f.points[..f.n()],
                         depth: f.depth,
                         valid: f.valid,
                         blobs: f.blobs,
@@ -154,7 +157,7 @@ impl Record {
                         t_pub_ns: t.t_pub_ns,
                         t_features_rx_ns: t.t_features_rx_ns,
                         t_ctrl_ns: t.t_ctrl_ns,
-                        tau: t.tau,
+                        tau: &t.tau[..t.n()],
                         saturated: t.saturated,
                         held: t.held,
                     },
@@ -243,14 +246,14 @@ mod json {
     use serde::Serialize;
 
     #[derive(Serialize)]
-    pub struct State {
+    pub struct State<'a> {
         pub step: u64,
         pub t_pub_ns: u64,
         pub sim_time: f64,
         pub tick_ns: u64,
-        pub q: [f64; 2],
-        pub qd: [f64; 2],
-        pub applied_torque: [f64; 2],
+        pub q: &'a [f64],
+        pub qd: &'a [f64],
+        pub applied_torque: &'a [f64],
         pub torque_rx_ns: u64,
         pub hold: u32,
         pub last: u32,
@@ -258,41 +261,41 @@ mod json {
     }
 
     #[derive(Serialize)]
-    pub struct Truth {
+    pub struct Truth<'a> {
         pub step: u64,
         pub t_pub_ns: u64,
-        pub master_q: [f64; 2],
-        pub master_qd: [f64; 2],
-        pub master_tip: [f64; 2],
-        pub master_tip_dot: [f64; 2],
-        pub master_tip_ddot: [f64; 2],
-        pub pi: [f64; 4],
-        pub pi_dot: [f64; 4],
-        pub pi_ddot: [f64; 4],
-        pub slave_tip: [f64; 2],
+        pub master_q: &'a [f64],
+        pub master_qd: &'a [f64],
+        pub master_tip: &'a [f64],
+        pub master_tip_dot: &'a [f64],
+        pub master_tip_ddot: &'a [f64],
+        pub pi: &'a [f64],
+        pub pi_dot: &'a [f64],
+        pub pi_ddot: &'a [f64],
+        pub slave_tip: &'a [f64],
         pub frame_dropped: u64,
         pub tip_error_m: f64,
     }
 
     #[derive(Serialize)]
-    pub struct Feat {
+    pub struct Feat<'a> {
         pub step: u64,
         pub t_pub_ns: u64,
         pub t_frame_rx_ns: u64,
         pub t_vision_ns: u64,
-        pub points: [f64; 4],
+        pub points: &'a [f64],
         pub depth: f64,
         pub valid: u32,
         pub blobs: u32,
     }
 
     #[derive(Serialize)]
-    pub struct Tau {
+    pub struct Tau<'a> {
         pub step: u64,
         pub t_pub_ns: u64,
         pub t_features_rx_ns: u64,
         pub t_ctrl_ns: u64,
-        pub tau: [f64; 2],
+        pub tau: &'a [f64],
         pub saturated: u32,
         pub held: u32,
     }

@@ -11,7 +11,7 @@ use foxglove::messages::{
 };
 use vservo_model::FeatureSet;
 use vservo_model::Scenario;
-use vservo_shm_types::{Features, GroundTruth, PlantState};
+use vservo_shm_types::{Features, GroundTruth, PlantState, head};
 
 /// What the derived channels need of the scenario and the run.
 #[derive(Debug, Clone)]
@@ -373,7 +373,7 @@ pub fn scene(ctx: &RecordContext, ts: Timestamp, st: &PlantState, gt: &GroundTru
     let slave = arm_entity(
         ts,
         "slave",
-        st.q,
+        head::<2, 7>(&st.q),
         ctx.lengths,
         0.0,
         color(0.2, 0.5, 1.0, 1.0),
@@ -381,7 +381,7 @@ pub fn scene(ctx: &RecordContext, ts: Timestamp, st: &PlantState, gt: &GroundTru
     let master = arm_entity(
         ts,
         "master",
-        gt.master_q,
+        head::<2, 7>(&gt.master_q),
         ctx.lengths,
         h,
         color(1.0, 0.6, 0.1, 1.0),

@@ -608,7 +608,7 @@ impl Derived {
                 let torque = self.torques.get(k);
                 let missed = torque.is_none();
                 self.misses += missed as u64;
-                let tau = torque.map_or([f64::NAN; 2], |t| t.tau);
+                let tau = torque.map_or([f64::NAN; 2], |t| vservo_shm_types::head::<2, 7>(&t.tau));
                 let row = super::json::Plot {
                     step: k,
                     t: k as f64 * self.ctx.dt,
@@ -662,7 +662,8 @@ impl Derived {
             self.features.get(k.wrapping_sub(2)).unwrap_or_default(),
         ];
         if f.valid != 0 {
-            self.trail.push_back(f.points);
+            self.trail
+                .push_back(vservo_shm_types::head::<4, 16>(&f.points));
             if self.trail.len() > TRAIL {
                 self.trail.pop_front();
             }
