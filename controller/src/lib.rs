@@ -6,13 +6,16 @@
 //! [`Controller`] is a plain struct with no IPC: it pairs Features k with
 //! PlantState k, keeps the target-motion estimate ([`target`]) and the
 //! feature rate, bridges feature gaps, calls the law and saturates its torque.
-//! The `controller` process of `vservo-runtime` wraps it.
+//! The `controller` process of `vservo-runtime` wraps it. A serial arm's
+//! laws are in [`serial`].
 
 pub mod law;
 
 pub mod target;
 
 pub mod laws;
+
+pub mod serial;
 
 pub use law::{ControlLaw, Gains, LawInput, Visual};
 pub use laws::AnyLaw;
@@ -41,6 +44,8 @@ pub struct Controller {
     last_valid: Option<([f64; 4], f64)>,
     last_tau: [f64; 2],
     gap: GapPolicy,
+    /// A serial arm's controller: when set, it computes every torque.
+    serial: Option<serial::SerialController>,
 }
 
 /// What the controller used, for the run report.
@@ -132,6 +137,7 @@ impl Controller {
             last_valid: None,
             last_tau: [0.0; 2],
             gap: c.gap_policy,
+            serial: serial::SerialController::new(sc, law.unwrap_or(c.law)),
         }
     }
 
@@ -142,7 +148,12 @@ impl Controller {
 
     /// What this controller uses, for reports.
     pub fn info(&self) -> ControllerInfo {
-        ControllerInfo::new(&self.law, self.set, self.rate, self.source)
+        let mut i = ControllerInfo::new(&self.law, self.set, self.rate, self.source);
+        if let Some(s) = &self.serial {
+            i.target_motion = "none";
+            i.needs_truth = s.reads_truth();
+        }
+        i
     }
 
     /// Computes Torque k from Features k and PlantState k. `truth` is read
@@ -156,6 +167,10 @@ impl Controller {
         t_ctrl_ns: u64,
         out: &mut Torque,
     ) {
+        if let Some(s) = self.serial.as_mut() {
+            s.step(state, features, truth, t_ctrl_ns, out);
+            return;
+        }
         let q = Vector2::from(head::<2, 7>(&state.q));
         let qd = Vector2::from(head::<2, 7>(&state.qd));
         let points = head::<4, 16>(&features.points);

@@ -62,15 +62,7 @@ impl PinholeCamera {
         let camera_pose = arm.flange(q) * self.hand_eye;
         let world_to_cam = camera_pose.inverse();
         let r_cw = world_to_cam.rotation.to_rotation_matrix();
-        // The camera's twist per joint velocity, in the camera frame.
-        let jw = arm.jacobian(q, &self.hand_eye);
-        let mut twist = SMatrix::<f64, 6, MAX_JOINTS>::zeros();
-        for j in 0..arm.n() {
-            let v = r_cw * Vector3::new(jw[(0, j)], jw[(1, j)], jw[(2, j)]);
-            let w = r_cw * Vector3::new(jw[(3, j)], jw[(4, j)], jw[(5, j)]);
-            twist.fixed_view_mut::<3, 1>(0, j).copy_from(&v);
-            twist.fixed_view_mut::<3, 1>(3, j).copy_from(&w);
-        }
+        let twist = self.twist(arm, q, &r_cw);
         let mut view = View {
             camera_pose,
             features: Features::zeros(),
@@ -91,22 +83,7 @@ impl PinholeCamera {
             view.features[2 * i] = u;
             view.features[2 * i + 1] = v;
             view.visible[i] = (0.0..self.width).contains(&u) && (0.0..self.height).contains(&v);
-            // The interaction matrix of a static point, in pixels.
-            let l = SMatrix::<f64, 2, 6>::new(
-                -self.fx / z,
-                0.0,
-                self.fx * x / z,
-                self.fx * x * y,
-                -self.fx * (1.0 + x * x),
-                self.fx * y,
-                0.0,
-                -self.fy / z,
-                self.fy * y / z,
-                self.fy * (1.0 + y * y),
-                -self.fy * x * y,
-                -self.fy * x,
-            );
-            let rows = l * twist;
+            let rows = self.interaction(x, y, z) * twist;
             view.j_r
                 .fixed_view_mut::<2, MAX_JOINTS>(2 * i, 0)
                 .copy_from(&rows);
@@ -123,6 +100,71 @@ impl PinholeCamera {
             view.j_t[i] = d * r_cw.matrix();
         }
         view
+    }
+}
+
+impl PinholeCamera {
+    /// J_R as a controller evaluates it: from measured features (u, v per
+    /// point, px) and a depth per point (m), with the arm at `q` — the
+    /// interaction matrix of each point times the camera's twist per joint
+    /// rate. At the true features and depths it is [`View::j_r`].
+    pub fn jacobian_at(
+        &self,
+        arm: &SerialArm,
+        q: &JointVector,
+        features: &[f64],
+        depths: &[f64],
+    ) -> ImageJacobianR {
+        let camera_pose = arm.flange(q) * self.hand_eye;
+        let r_cw = camera_pose.inverse().rotation.to_rotation_matrix();
+        let twist = self.twist(arm, q, &r_cw);
+        let mut j_r = ImageJacobianR::zeros();
+        for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
+            let x = (features[2 * i] - self.cu) / self.fx;
+            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            let rows = self.interaction(x, y, *z) * twist;
+            j_r.fixed_view_mut::<2, MAX_JOINTS>(2 * i, 0)
+                .copy_from(&rows);
+        }
+        j_r
+    }
+
+    /// The camera's twist (v, ω) per joint velocity, in the camera frame
+    /// (`r_cw` rotates world vectors into it).
+    fn twist(
+        &self,
+        arm: &SerialArm,
+        q: &JointVector,
+        r_cw: &nalgebra::Rotation3<f64>,
+    ) -> SMatrix<f64, 6, MAX_JOINTS> {
+        let jw = arm.jacobian(q, &self.hand_eye);
+        let mut twist = SMatrix::<f64, 6, MAX_JOINTS>::zeros();
+        for j in 0..arm.n() {
+            let v = r_cw * Vector3::new(jw[(0, j)], jw[(1, j)], jw[(2, j)]);
+            let w = r_cw * Vector3::new(jw[(3, j)], jw[(4, j)], jw[(5, j)]);
+            twist.fixed_view_mut::<3, 1>(0, j).copy_from(&v);
+            twist.fixed_view_mut::<3, 1>(3, j).copy_from(&w);
+        }
+        twist
+    }
+
+    /// The interaction matrix of a static point at normalised (x, y) and
+    /// depth z, in pixels per (v, ω) of the camera in its own frame.
+    fn interaction(&self, x: f64, y: f64, z: f64) -> SMatrix<f64, 2, 6> {
+        SMatrix::<f64, 2, 6>::new(
+            -self.fx / z,
+            0.0,
+            self.fx * x / z,
+            self.fx * x * y,
+            -self.fx * (1.0 + x * x),
+            self.fx * y,
+            0.0,
+            -self.fy / z,
+            self.fy * y / z,
+            self.fy * (1.0 + y * y),
+            -self.fy * x * y,
+            -self.fy * x,
+        )
     }
 }
 
@@ -207,5 +249,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_controller_s_jacobian_at_the_true_features_is_the_view_s() {
+        let (arm, cam, q, pts) = setup();
+        let v = cam.view(&arm, &q, &pts);
+        let n = pts.len();
+        let j = cam.jacobian_at(&arm, &q, &v.features.as_slice()[..2 * n], &v.depth[..n]);
+        assert!(
+            (j - v.j_r).norm() < 1e-9 * v.j_r.norm(),
+            "{}",
+            (j - v.j_r).norm()
+        );
     }
 }

@@ -87,6 +87,31 @@ impl Law {
     }
 }
 
+/// The depth a serial arm's controller puts into J_R.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DepthSource {
+    /// Each point's depth at the desired view (ViSP's DESIRED interaction matrix).
+    #[default]
+    Desired,
+    /// The true depth from the ground truth (analysis only; reports say so).
+    Oracle,
+}
+
+impl DepthSource {
+    /// Report name.
+    pub fn name(self) -> &'static str {
+        match self {
+            DepthSource::Desired => "desired",
+            DepthSource::Oracle => "oracle",
+        }
+    }
+
+    fn is_default(&self) -> bool {
+        *self == DepthSource::Desired
+    }
+}
+
 /// Where Π̇ and Π̈ come from for the laws that need them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -381,6 +406,9 @@ pub struct ControllerConfig {
     pub estimator_meas_sigma: f64,
     /// What to do over a gap in the features.
     pub gap_policy: GapPolicy,
+    /// A serial arm's depth for J_R: `desired` or `oracle`.
+    #[serde(skip_serializing_if = "DepthSource::is_default")]
+    pub depth: DepthSource,
 }
 
 impl Default for ControllerConfig {
@@ -408,6 +436,7 @@ impl Default for ControllerConfig {
             estimator_jerk_psd: 1.0,
             estimator_meas_sigma: 2e-5,
             gap_policy: GapPolicy::Hold,
+            depth: DepthSource::Desired,
         }
     }
 }

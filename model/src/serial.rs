@@ -319,6 +319,26 @@ impl SerialArm {
         self.mass_matrix(q).cholesky().map(|c| c.solve(&rhs))
     }
 
+    /// One RK4 step of length `dt` from (`q`, `qd`) with the joint forces
+    /// `u` held over it; None when M is singular on the way.
+    pub fn rk4_step(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        u: &JointVector,
+        dt: f64,
+    ) -> Option<(JointVector, JointVector)> {
+        let f = |q: &JointVector, qd: &JointVector| Some((*qd, self.forward_dynamics(q, qd, u)?));
+        let (k1q, k1v) = f(q, qd)?;
+        let (k2q, k2v) = f(&(q + 0.5 * dt * k1q), &(qd + 0.5 * dt * k1v))?;
+        let (k3q, k3v) = f(&(q + 0.5 * dt * k2q), &(qd + 0.5 * dt * k2v))?;
+        let (k4q, k4v) = f(&(q + dt * k3q), &(qd + dt * k3v))?;
+        Some((
+            q + dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q),
+            qd + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+        ))
+    }
+
     /// The paper's planar two-link arm as a DH table: z out of the plane,
     /// gravity along −y, each link's centre of mass `lc` from its joint.
     pub fn planar_two_link(p: &ArmParams) -> Self {

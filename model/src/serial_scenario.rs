@@ -15,6 +15,13 @@ use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use crate::link_config::{JointName, LinkConfig};
 use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
 
+/// The laws built for a serial arm (`vservo_controller::serial`).
+pub const SERIAL_LAWS: [crate::Law; 3] = [
+    crate::Law::Simplified,
+    crate::Law::Ibvs,
+    crate::Law::KellyPd,
+];
+
 /// Fewest points a serial-arm scenario's target has.
 pub const MIN_POINTS: usize = 2;
 
@@ -143,6 +150,10 @@ impl Scenario {
                     self.target.desired_camera.is_some(),
                 ),
                 ("slave.q0_deg", !self.slave.q0_deg.is_empty()),
+                (
+                    "controller.depth",
+                    self.controller.depth != crate::scenario::DepthSource::Desired,
+                ),
             ];
             if let Some((k, _)) = set.iter().find(|(_, s)| *s) {
                 return err(

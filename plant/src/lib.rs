@@ -5,6 +5,7 @@
 //! and the `plant` process of `vservo-runtime` wraps it.
 
 mod render;
+mod serial;
 
 use std::mem::MaybeUninit;
 
@@ -37,6 +38,9 @@ pub struct Plant {
     rejected_torques: u64,
     master: JointMotion,
     motion: TargetMotion,
+    /// A serial arm from the scenario's DH table: when set, it is the SLAVE
+    /// and the target, and the planar fields above are not used.
+    serial: Option<serial::SerialBody>,
 }
 
 impl Plant {
@@ -78,6 +82,7 @@ impl Plant {
             rejected_torques: 0,
             motion: target.motion(&master),
             master,
+            serial: serial::SerialBody::new(sc),
         }
     }
 
@@ -98,6 +103,10 @@ impl Plant {
         p.torque_rx_ns = st.torque_rx_ns;
         p.master = p.trajectory.at(p.step as f64 * p.dt);
         p.motion = p.target.motion(&p.master);
+        let t = p.step as f64 * p.dt;
+        if let Some(b) = p.serial.as_mut() {
+            b.resume(st, t);
+        }
         p.renderer.skip_frames(p.step);
         p
     }
@@ -170,6 +179,16 @@ impl Plant {
             master_joints: 2,
             reserved: 0,
         };
+        if let Some(b) = &self.serial {
+            b.sense(state);
+            *truth = GroundTruth {
+                step: self.step,
+                t_pub_ns,
+                frame_dropped: self.frame_dropped as u64,
+                ..GroundTruth::default()
+            };
+            b.truth(truth);
+        }
     }
 
     /// Renders the camera image of the current step in place into `frame`:
@@ -203,6 +222,11 @@ impl Plant {
     /// Draws the target as seen from the current state into a prepared frame.
     pub fn draw_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>) {
         self.frame_dropped = false;
+        if let Some(b) = &self.serial {
+            let (dots, n) = b.dots();
+            self.renderer.draw(frame, self.step, t_pub_ns, &dots[..n]);
+            return;
+        }
         let tip = self.arm.tip(&self.state.q);
         let phi = self.state.q[0] + self.state.q[1];
         let (cu, cv) = self.camera.principal_point();
@@ -246,6 +270,10 @@ impl Plant {
     /// next [`PlantState`] for latency accounting.
     pub fn advance(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS], torque_rx_ns: u64) {
         self.torque_rx_ns = torque_rx_ns;
+        if self.serial.is_some() {
+            self.advance_serial(torque);
+            return;
+        }
         let u = if self.hold {
             -self.hold_damping * self.state.qd
         } else {
@@ -269,6 +297,29 @@ impl Plant {
         self.step += 1;
         self.master = self.trajectory.at(self.step as f64 * self.dt);
         self.motion = self.target.motion(&self.master);
+    }
+}
+
+impl Plant {
+    /// [`Plant::advance`] for a serial arm: the same saturation, rejection
+    /// and hold rules, per joint.
+    fn advance_serial(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS]) {
+        let Some(b) = self.serial.as_mut() else {
+            return;
+        };
+        let u = if self.hold {
+            b.brake(self.hold_damping)
+        } else {
+            let t = b.saturate(torque);
+            if t.iter().all(|v| v.is_finite()) {
+                t
+            } else {
+                self.rejected_torques += 1;
+                b.applied
+            }
+        };
+        self.step += 1;
+        b.advance(&u, self.dt, self.step as f64 * self.dt);
     }
 }
 

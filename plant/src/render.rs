@@ -276,7 +276,7 @@ impl Renderer {
     }
 
     /// Draws the dots into a prepared frame and stamps it.
-    pub fn draw(&mut self, frame: FrameMut<'_>, step: u64, t_pub_ns: u64, dots: &[(f64, f64); 2]) {
+    pub fn draw(&mut self, frame: FrameMut<'_>, step: u64, t_pub_ns: u64, dots: &[(f64, f64)]) {
         frame.header.step = step;
         frame.header.capture_step = step;
         frame.header.t_pub_ns = t_pub_ns;

@@ -6,7 +6,9 @@
 use std::time::Instant;
 
 use vservo_controller::{Controller, ControllerInfo};
+use vservo_model::eye_in_hand::PinholeCamera;
 use vservo_model::scenario::{Hop, VisionMode};
+use vservo_model::serial::SerialArm;
 use vservo_model::{ImageModel, Law, Scenario};
 use vservo_plant::Plant;
 use vservo_safety::{Certificate, Monitor};
@@ -83,6 +85,8 @@ pub struct InProcess {
     torque: Torque,
     done: bool,
     ideal: Option<ImageModel>,
+    /// `ideal` vision of a serial arm: its camera and arm.
+    ideal_serial: Option<(PinholeCamera, SerialArm)>,
 }
 
 impl InProcess {
@@ -113,10 +117,14 @@ impl InProcess {
             features: Features::default(),
             torque: Torque::default(),
             done: false,
-            ideal: (sc.vision.mode == VisionMode::Ideal).then(|| ImageModel {
+            ideal: (sc.vision.mode == VisionMode::Ideal && !sc.is_serial()).then(|| ImageModel {
                 arm: sc.arm(),
                 camera: sc.camera(),
             }),
+            ideal_serial: sc
+                .serial_arm()
+                .filter(|_| sc.vision.mode == VisionMode::Ideal)
+                .map(|a| (sc.eye_camera(), a)),
         }
     }
 
@@ -136,13 +144,18 @@ impl InProcess {
         let t_pub = monotonic_ns();
         // Render first, as the plant process does: the frame (and whether it
         // was dropped) belongs to the state sensed at the same instant.
-        let frame: Option<Frame<'_>> = match &self.ideal {
-            Some(model) => {
+        let frame: Option<Frame<'_>> = match (&self.ideal, &self.ideal_serial) {
+            (Some(model), _) => {
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
                 Vision::ideal(model, &self.state, &self.truth, &mut self.features);
                 None
             }
-            None => {
+            (None, Some((cam, arm))) => {
+                self.plant.sense(t_pub, &mut self.state, &mut self.truth);
+                Vision::ideal_serial(cam, arm, &self.state, &self.truth, &mut self.features);
+                None
+            }
+            (None, None) => {
                 self.plant.prepare_frame_buf(self.frame.frame_mut());
                 self.hops
                     .camera

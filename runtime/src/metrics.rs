@@ -66,6 +66,8 @@ pub struct Metrics {
     xi_d: SVector<f64, 4>,
     f: usize,
     set_centroid: bool,
+    /// A serial arm's ξ_d (u, v per point), when the run is of one.
+    serial_xi_d: Option<[f64; vservo_shm_types::MAX_FEATURES]>,
 }
 
 impl Metrics {
@@ -89,11 +91,27 @@ impl Metrics {
             xi_d,
             f,
             set_centroid: f == 2,
+            serial_xi_d: None,
         }
+    }
+
+    /// Empty metrics of a serial arm's run: ξ_d of `xi_d.len()` features
+    /// (u, v per point), the tip error the camera's position error.
+    pub fn serial(xi_d: &[f64], steady_from: f64, dt: f64) -> Self {
+        let mut m = Self::new(SVector::zeros(), xi_d.len(), steady_from, dt);
+        m.set_centroid = false;
+        m.serial_xi_d = Some(vservo_shm_types::padded(xi_d));
+        m
     }
 
     /// Tip error of one step (m).
     pub fn tip_error(truth: &GroundTruth) -> f64 {
+        if truth.tip_n() == 3 {
+            let d: f64 = (0..3)
+                .map(|i| (truth.slave_tip[i] - truth.master_tip[i]).powi(2))
+                .sum();
+            return d.sqrt();
+        }
         (Vector2::from(head::<2, 3>(&truth.slave_tip))
             - Vector2::from(head::<2, 3>(&truth.master_tip)))
         .norm()
@@ -101,6 +119,14 @@ impl Metrics {
 
     /// Feature error of one step (px), or `None` for invalid features.
     pub fn feature_error(&self, feat: &Features) -> Option<f64> {
+        if let Some(xi_d) = &self.serial_xi_d {
+            let p = &feat.points[..self.f];
+            if feat.valid == 0 || !p.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            let e: f64 = p.iter().zip(xi_d).map(|(a, b)| (b - a).powi(2)).sum();
+            return Some(e.sqrt());
+        }
         // Invalid or non-finite features are rejected, and counted as invalid.
         let p = head::<4, 16>(&feat.points);
         if feat.valid == 0 || !p.iter().all(|v| v.is_finite()) {

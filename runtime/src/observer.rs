@@ -29,13 +29,21 @@ impl Observer {
     /// per-step series, `monitor` computes the certificate and watches it.
     pub fn new(sc: &Scenario, law: Law, keep_trace: bool, monitor: bool) -> Self {
         let feature_set = sc.feature_set();
-        Self {
-            metrics: Metrics::new(
+        let metrics = if sc.is_serial() {
+            Metrics::serial(&sc.desired_view().0, 1.0, sc.dt())
+        } else {
+            Metrics::new(
                 vservo_controller::desired_features(sc),
                 feature_set.len(),
                 1.0,
                 sc.dt(),
-            ),
+            )
+        };
+        // The online monitor is the two-link arm's; a serial arm's run is
+        // not monitored yet (its certificate is `vservo certify`'s).
+        let monitor = monitor && !sc.is_serial();
+        Self {
+            metrics,
             digest: Digest::default(),
             trace: keep_trace.then(|| Trace::with_capacity(sc.steps() as usize + 1)),
             monitor: monitor.then(|| {

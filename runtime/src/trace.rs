@@ -18,15 +18,13 @@ impl Default for Digest {
 impl Digest {
     /// Folds in one step.
     pub fn add(&mut self, s: &PlantState, t: &Torque) {
-        let words = [
-            s.step,
-            s.q[0].to_bits(),
-            s.q[1].to_bits(),
-            s.qd[0].to_bits(),
-            s.qd[1].to_bits(),
-            t.tau[0].to_bits(),
-            t.tau[1].to_bits(),
-        ];
+        // step, q, q̇, τ of the arm's n joints (for the two-link arm the
+        // same seven words as before the wire carried any arm).
+        let n = s.n();
+        let words = std::iter::once(s.step)
+            .chain(s.q[..n].iter().map(|v| v.to_bits()))
+            .chain(s.qd[..n].iter().map(|v| v.to_bits()))
+            .chain(t.tau[..n].iter().map(|v| v.to_bits()));
         for w in words {
             for b in w.to_le_bytes() {
                 self.0 ^= b as u64;

@@ -38,6 +38,9 @@ fn in_process_steps_do_not_allocate() {
         ("paper", Law::Simplified),
         ("certified", Law::Simplified),
         ("paper", Law::TaskCt),
+        ("puma560-3pt", Law::Simplified),
+        ("puma560-3pt", Law::Ibvs),
+        ("puma560-3pt", Law::KellyPd),
     ] {
         let sc = Scenario::load(name).unwrap();
         let mut lp = InProcess::new(&sc, Some(law), true, true);

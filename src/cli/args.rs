@@ -180,11 +180,49 @@ pub fn load_scenario(name: &str, maneuver_time: Option<f64>) -> Result<Scenario>
 fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
     if sc.is_serial() {
         return Err(BadInput(format!(
-            "scenario {name}: arm.links: a serial arm from a DH table ({} joints) is read by \
-             `vservo model --scenario {name}` and `vservo certify` only; the loop and its laws \
-             run the planar two-link arm (paper, certified) in this version",
+            "scenario {name}: arm.links: a serial arm from a DH table ({} joints) runs in \
+             `vservo sim` (ideal vision; laws simplified, ibvs, kelly-pd), `vservo model` and \
+             `vservo certify`; the four-process loop, sweeps and recordings run the planar \
+             two-link arm in this version (pixel vision of N points is not built yet)",
             sc.arm.links.len()
         ))
+        .into());
+    }
+    Ok(())
+}
+
+/// What `vservo sim` runs of a serial arm, checked before it starts: the
+/// `ideal` vision and the laws built for it, without a recording or a plot.
+pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, record: bool, plot: bool) -> Result<()> {
+    if !sc.is_serial() {
+        return Ok(());
+    }
+    if sc.vision.mode != vservo_model::scenario::VisionMode::Ideal {
+        return Err(BadInput(
+            "vision.mode: a serial arm runs with \"ideal\" vision (the exact image of its points); \
+             pixel vision of N points is not built yet"
+                .into(),
+        )
+        .into());
+    }
+    let law = law.unwrap_or(sc.controller.law);
+    if !vservo_model::serial_scenario::SERIAL_LAWS.contains(&law) {
+        let names: Vec<&str> = vservo_model::serial_scenario::SERIAL_LAWS
+            .iter()
+            .map(|l| l.name())
+            .collect();
+        return Err(BadInput(format!(
+            "--law: {} is not built for a serial arm yet; expected one of {}",
+            law.name(),
+            names.join(", ")
+        ))
+        .into());
+    }
+    if record || plot {
+        return Err(BadInput(
+            "--record and --plot draw the planar two-link arm; a serial arm's run has neither yet"
+                .into(),
+        )
         .into());
     }
     Ok(())

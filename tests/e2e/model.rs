@@ -301,16 +301,17 @@ fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
         why.contains("Assumption 3") && why.contains("f = 8"),
         "{why}"
     );
-    // The loop refuses a serial arm by name, before anything runs.
+    // The four-process loop and the sweep refuse a serial arm by name,
+    // before anything runs.
     for args in [
-        &["sim", "--scenario", "puma560-3pt"][..],
         &["run", "--scenario", "puma560-4pt"][..],
+        &["sweep", "--scenario", "puma560-3pt"][..],
     ] {
         let out = vservo().args(args).bounded_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(
-            err.contains("arm.links") && err.contains("vservo model"),
+            err.contains("arm.links") && err.contains("vservo sim"),
             "{err}"
         );
     }
@@ -319,4 +320,63 @@ fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
         .bounded_output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn the_puma_servos_on_three_points_in_one_process() {
+    let dir = scratch("puma-sim");
+    let a = report_of(&dir, "a.json", &["sim", "--scenario", "puma560-3pt"]);
+    assert_eq!(a["law"], "simplified");
+    assert_eq!(a["steps"], 12000, "{a}");
+    // The start is 3.7 mm off the desired view; law (5) takes the camera
+    // there and holds it on the moving target.
+    let tip = &a["tip_error_mm"];
+    assert!(tip["max"].as_f64().unwrap() > 3.0, "{tip}");
+    assert!(tip["steady_max"].as_f64().unwrap() < 0.1, "{tip}");
+    assert!(
+        a["feature_error_px"]["final"].as_f64().unwrap() < 0.01,
+        "{a}"
+    );
+    // The same run again gives the same bits.
+    let b = report_of(&dir, "b.json", &["sim", "--scenario", "puma560-3pt"]);
+    assert_eq!(a["trajectory_digest"], b["trajectory_digest"]);
+    // Kinematic IBVS without feed-forward lags the moving target.
+    let ibvs = report_of(
+        &dir,
+        "ibvs.json",
+        &["sim", "--scenario", "puma560-3pt", "--law", "ibvs"],
+    );
+    assert!(
+        ibvs["tip_error_mm"]["steady_max"].as_f64().unwrap()
+            > 10.0 * tip["steady_max"].as_f64().unwrap()
+    );
+    // What is not built is refused before anything runs.
+    for (args, says) in [
+        (
+            &["sim", "--scenario", "puma560-3pt", "--law", "full"][..],
+            "--law: full",
+        ),
+        (
+            &["sim", "--scenario", "puma560-3pt", "--plot", "x.svg"][..],
+            "--record and --plot",
+        ),
+    ] {
+        let out = vservo().args(args).bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+}
+
+/// Runs `vservo ARGS --report FILE` in `dir` and reads the report back.
+fn report_of(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
+    let json = dir.join(name);
+    let out = vservo()
+        .args(args)
+        .arg("--report")
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    report(&json)
 }

@@ -65,6 +65,36 @@ impl Vision {
         };
     }
 
+    /// `ideal` vision of a serial arm: each point's exact image (u, v) from
+    /// the true joints and point positions, valid when every point is seen.
+    pub fn ideal_serial(
+        camera: &vservo_model::eye_in_hand::PinholeCamera,
+        arm: &vservo_model::serial::SerialArm,
+        state: &vservo_shm_types::PlantState,
+        truth: &vservo_shm_types::GroundTruth,
+        out: &mut Features,
+    ) {
+        let n = state.n();
+        let mut q = vservo_model::serial::JointVector::zeros();
+        q.as_mut_slice()[..n].copy_from_slice(&state.q[..n]);
+        let np = (truth.points as usize).min(vservo_shm_types::MAX_POINTS);
+        let mut pts = [nalgebra::Vector3::zeros(); vservo_shm_types::MAX_POINTS];
+        for (i, p) in pts.iter_mut().enumerate().take(np) {
+            *p = nalgebra::Vector3::new(truth.pi[3 * i], truth.pi[3 * i + 1], truth.pi[3 * i + 2]);
+        }
+        let v = camera.view(arm, &q, &pts[..np]);
+        *out = Features {
+            step: state.step,
+            t_pub_ns: state.t_pub_ns,
+            points: vservo_shm_types::padded(&v.features.as_slice()[..2 * np]),
+            depth: v.depth[..np].iter().sum::<f64>() / np.max(1) as f64,
+            valid: v.visible[..np].iter().all(|s| *s) as u32,
+            blobs: np as u32,
+            count: np as u32,
+            ..Features::default()
+        };
+    }
+
     /// Extracts the features of one frame into `out`. A dropped frame, or a
     /// new step that repeats a capture already seen (a stuck camera), gives
     /// invalid features: a stale image is not a new measurement. The same
