@@ -160,6 +160,17 @@ impl Plant {
             joints: 2,
             reserved: 0,
         };
+        if let Some(b) = &self.serial {
+            b.sense(state);
+            *truth = GroundTruth {
+                step: self.step,
+                t_pub_ns,
+                frame_dropped: self.frame_dropped as u64,
+                ..GroundTruth::default()
+            };
+            b.truth(truth);
+            return;
+        }
         let m = &self.motion;
         *truth = GroundTruth {
             step: self.step,
@@ -179,16 +190,6 @@ impl Plant {
             master_joints: 2,
             reserved: 0,
         };
-        if let Some(b) = &self.serial {
-            b.sense(state);
-            *truth = GroundTruth {
-                step: self.step,
-                t_pub_ns,
-                frame_dropped: self.frame_dropped as u64,
-                ..GroundTruth::default()
-            };
-            b.truth(truth);
-        }
     }
 
     /// Renders the camera image of the current step in place into `frame`:

@@ -90,13 +90,17 @@ impl SerialBody {
 
     /// Where each point is imaged (pixel coordinates), and how many there are.
     pub(crate) fn dots(&self) -> ([(f64, f64); MAX_POINTS], usize) {
+        // The projection alone: the renderer needs no image Jacobian.
         let m = &self.motion;
-        let v = self.camera.view(&self.arm, &self.q, &m.p[..m.count]);
+        let c = &self.camera;
+        let to_cam = (self.arm.flange(&self.q) * c.hand_eye).inverse();
         let mut dots = [(f64::NAN, f64::NAN); MAX_POINTS];
-        for (i, d) in dots.iter_mut().enumerate().take(m.count) {
+        for (d, p) in dots.iter_mut().zip(&m.p[..m.count]) {
+            let pc = to_cam * nalgebra::Point3::from(*p);
             // A point behind the camera is not drawn.
-            if v.depth[i] > 0.0 {
-                *d = (v.features[2 * i], v.features[2 * i + 1]);
+            if pc.z > 0.0 {
+                let (x, y) = (pc.x / pc.z, pc.y / pc.z);
+                *d = (c.fx * x + c.cu, c.fy * y + c.cv);
             }
         }
         (dots, m.count)
