@@ -285,29 +285,47 @@ fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
 }
 
 fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
-    pingpong_ports(frame, rounds, &[])
+    pingpong_ports(frame, rounds, &[], "")
 }
 
 /// The same ping-pong over Zenoh: this process is the router on a free
-/// loopback port, the echo a client connected to it.
+/// loopback port, the echo a client connected to it. A ping-pong whose
+/// echo stops answering (seen once in a few runs on this host, with the
+/// camera-sized message, after earlier Zenoh sessions of this process) is
+/// tried again with a fresh session, port and echo, up to three times; the
+/// JSON says how many it took and why the others failed.
 fn pingpong_zenoh(frame: bool, rounds: u64) -> Result<Value> {
-    let ep = vservo_ipc::free_loopback_endpoint()?;
-    vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
-    let before = vservo_ipc::transport();
-    vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
-    let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep]);
-    vservo_ipc::close_zenoh();
-    vservo_ipc::set_transport(before);
-    let mut v = r?;
-    v["transport"] = json!("zenoh tcp loopback, router and client");
-    Ok(v)
+    let mut failed = Vec::new();
+    for attempt in 0..3 {
+        let ep = vservo_ipc::free_loopback_endpoint()?;
+        vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
+        let before = vservo_ipc::transport();
+        vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
+        let tag = format!("z{attempt}");
+        let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep], &tag);
+        vservo_ipc::close_zenoh();
+        vservo_ipc::set_transport(before);
+        match r {
+            Ok(mut v) => {
+                v["transport"] = json!("zenoh tcp loopback, router and client");
+                v["attempts"] = json!(attempt + 1);
+                v["failed_attempts"] = json!(failed);
+                return Ok(v);
+            }
+            Err(e) => failed.push(e.to_string()),
+        }
+    }
+    Err(anyhow!(
+        "the Zenoh ping-pong failed three times: {}",
+        failed.join("; ")
+    ))
 }
 
 /// The ping-pong through this process's ports (`Outbox` / `Inbox`) on its
 /// transport, the echo started with `echo_args`.
-fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str]) -> Result<Value> {
+fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Result<Value> {
     let instance = format!(
-        "bench{}{}",
+        "bench{}{}{tag}",
         std::process::id(),
         if frame { "f" } else { "s" }
     );
@@ -343,15 +361,27 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str]) -> Result<Value>
                     Ok(())
                 };
                 if handshake {
+                    // One hello per 100 ms: every one sent after the echo
+                    // subscribed comes back, and a backlog of camera-sized
+                    // hellos would congest both links.
                     'up: loop {
                         $send(&tx, HELLO_SEQ)?;
-                        rx.wait(Duration::from_millis(10))?;
+                        rx.wait(Duration::from_millis(100))?;
                         while let Some(seq) = $next(&rx)? {
                             if seq == HELLO_SEQ {
                                 break 'up;
                             }
                         }
                         up(t0)?;
+                    }
+                    // The hellos still on their way are drained before the
+                    // first timed round: until 200 ms pass without one, at
+                    // most 2 s.
+                    let t_drain = Instant::now();
+                    while t_drain.elapsed() < Duration::from_secs(2)
+                        && rx.wait(Duration::from_millis(200))?
+                    {
+                        while $next(&rx)?.is_some() {}
                     }
                 } else {
                     while !rx.wait(Duration::from_millis(100))? {
@@ -381,7 +411,9 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str]) -> Result<Value>
                             }
                             if t_round.elapsed() > Duration::from_secs(10) {
                                 return Err(anyhow!(
-                                    "no answer from the echo at round {i} for 10 s"
+                                    "no answer from the echo at round {i} for 10 s ({} ping-pong over {})",
+                                    if frame { "frame" } else { "small" },
+                                    vservo_ipc::transport().name()
                                 ));
                             }
                             $send(&tx, i)?;

@@ -60,6 +60,9 @@ pub struct ControllerInfo {
     pub target_motion: &'static str,
     /// Whether the controller reads ground truth at all.
     pub needs_truth: bool,
+    /// A serial arm's depth source (`desired`, `pose`, `oracle`); None for
+    /// the planar arm, whose depth comes from the segment's image length.
+    pub depth: Option<&'static str>,
 }
 
 impl ControllerInfo {
@@ -92,6 +95,7 @@ impl ControllerInfo {
             feature_set: set,
             target_motion,
             needs_truth: target_motion == "oracle",
+            depth: None,
         }
     }
 }
@@ -150,8 +154,9 @@ impl Controller {
     pub fn info(&self) -> ControllerInfo {
         let mut i = ControllerInfo::new(&self.law, self.set, self.rate, self.source);
         if let Some(s) = &self.serial {
-            i.target_motion = "none";
+            i.target_motion = s.target_motion();
             i.needs_truth = s.reads_truth();
+            i.depth = Some(s.depth_name());
         }
         i
     }

@@ -1,7 +1,9 @@
 //! The target's world motion (Π, Π̇, Π̈) estimated from features plus encoder
-//! kinematics: each target point is back-projected into the MASTER plane with
-//! the SLAVE's forward kinematics and the estimated depth, then smoothed by a
-//! constant-acceleration Kalman filter (white jerk) per coordinate.
+//! kinematics: each target point is back-projected (into the MASTER plane
+//! for the planar arm, into the world for a serial arm's camera) with the
+//! SLAVE's forward kinematics and the estimated depth, then smoothed by a
+//! constant-acceleration Kalman filter (white jerk) per coordinate
+//! ([`CaKalman`]).
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use vservo_model::{ArmParams, Camera, TargetPoints};
@@ -17,23 +19,29 @@ pub struct TargetEstimate {
     pub pi_ddot: TargetPoints,
 }
 
-/// Constant-acceleration Kalman filter over the four coordinates of Π. They
-/// share one covariance: same model, same measurement times, same noise.
+/// Most coordinates a [`CaKalman`] filters: three per point of a serial
+/// arm's target.
+pub const MAX_COORDS: usize = 3 * vservo_model::eye_in_hand::MAX_POINTS;
+
+/// Constant-acceleration Kalman filter (white jerk) over `n` coordinates
+/// that share one covariance: same model, same measurement times, same
+/// noise.
 #[derive(Debug, Clone)]
-pub struct TargetEstimator {
-    arm: ArmParams,
+pub struct CaKalman {
     f: Matrix3<f64>,
     q: Matrix3<f64>,
     r: f64,
     p: Matrix3<f64>,
-    x: [Vector3<f64>; 4],
+    x: [Vector3<f64>; MAX_COORDS],
+    n: usize,
     started: bool,
 }
 
-impl TargetEstimator {
-    /// `jerk_psd` (m²/s⁵) is the white-jerk spectral density, `meas_sigma`
-    /// (m) the back-projection noise, `dt` (s) the frame period.
-    pub fn new(arm: ArmParams, dt: f64, jerk_psd: f64, meas_sigma: f64) -> Self {
+impl CaKalman {
+    /// `n` coordinates (at most [`MAX_COORDS`]); `jerk_psd` (m²/s⁵) is the
+    /// white-jerk spectral density, `meas_sigma` (m) the measurement noise,
+    /// `dt` (s) the frame period.
+    pub fn new(n: usize, dt: f64, jerk_psd: f64, meas_sigma: f64) -> Self {
         let f = Matrix3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
         let (d2, d3, d4, d5) = (dt * dt, dt.powi(3), dt.powi(4), dt.powi(5));
         let q = jerk_psd
@@ -49,13 +57,71 @@ impl TargetEstimator {
                 dt,
             );
         Self {
-            arm,
             f,
             q,
             r: meas_sigma * meas_sigma,
             p: Matrix3::zeros(),
-            x: [Vector3::zeros(); 4],
+            x: [Vector3::zeros(); MAX_COORDS],
+            n: n.min(MAX_COORDS),
             started: false,
+        }
+    }
+
+    /// Propagates one frame period without a measurement.
+    pub fn predict(&mut self) {
+        if !self.started {
+            return;
+        }
+        for x in &mut self.x[..self.n] {
+            *x = self.f * *x;
+        }
+        self.p = self.f * self.p * self.f.transpose() + self.q;
+    }
+
+    /// Predicts one frame period, then corrects with the measured
+    /// coordinates (the first `n` of `measured`).
+    pub fn update(&mut self, measured: &[f64]) {
+        if !self.started {
+            for (x, m) in self.x[..self.n].iter_mut().zip(measured) {
+                *x = Vector3::new(*m, 0.0, 0.0);
+            }
+            // Unknown rate and acceleration: a wide prior that the first
+            // few frames overwrite.
+            self.p = Matrix3::from_diagonal(&Vector3::new(self.r, 1.0, 100.0));
+            self.started = true;
+            return;
+        }
+        self.predict();
+        let s = self.p[(0, 0)] + self.r;
+        let k = self.p.column(0) / s;
+        for (x, m) in self.x[..self.n].iter_mut().zip(measured) {
+            let innov = m - x[0];
+            *x += k * innov;
+        }
+        self.p -= k * self.p.row(0);
+        self.p = 0.5 * (self.p + self.p.transpose());
+    }
+
+    /// Coordinate i's (value, rate, acceleration).
+    pub fn coordinate(&self, i: usize) -> Vector3<f64> {
+        self.x[i]
+    }
+}
+
+/// The target estimator of the planar arm: Π's four coordinates.
+#[derive(Debug, Clone)]
+pub struct TargetEstimator {
+    arm: ArmParams,
+    filter: CaKalman,
+}
+
+impl TargetEstimator {
+    /// `jerk_psd` (m²/s⁵) is the white-jerk spectral density, `meas_sigma`
+    /// (m) the back-projection noise, `dt` (s) the frame period.
+    pub fn new(arm: ArmParams, dt: f64, jerk_psd: f64, meas_sigma: f64) -> Self {
+        Self {
+            arm,
+            filter: CaKalman::new(4, dt, jerk_psd, meas_sigma),
         }
     }
 
@@ -71,45 +137,22 @@ impl TargetEstimator {
 
     /// Propagates one frame period without a measurement (a dropped or invalid frame).
     pub fn predict(&mut self) {
-        if !self.started {
-            return;
-        }
-        for x in &mut self.x {
-            *x = self.f * *x;
-        }
-        self.p = self.f * self.p * self.f.transpose() + self.q;
+        self.filter.predict();
     }
 
     /// Predicts one frame period, then corrects with the measured Π.
     pub fn update(&mut self, measured: &TargetPoints) {
-        if !self.started {
-            for (i, x) in self.x.iter_mut().enumerate() {
-                *x = Vector3::new(measured[i], 0.0, 0.0);
-            }
-            // Unknown rate and acceleration: a wide prior that the first
-            // few frames overwrite.
-            self.p = Matrix3::from_diagonal(&Vector3::new(self.r, 1.0, 100.0));
-            self.started = true;
-            return;
-        }
-        self.predict();
-        let s = self.p[(0, 0)] + self.r;
-        let k = self.p.column(0) / s;
-        for (i, x) in self.x.iter_mut().enumerate() {
-            let innov = measured[i] - x[0];
-            *x += k * innov;
-        }
-        self.p -= k * self.p.row(0);
-        self.p = 0.5 * (self.p + self.p.transpose());
+        self.filter.update(measured.as_slice());
     }
 
     /// The current estimate.
     pub fn estimate(&self) -> TargetEstimate {
         let mut e = TargetEstimate::default();
         for i in 0..4 {
-            e.pi[i] = self.x[i][0];
-            e.pi_dot[i] = self.x[i][1];
-            e.pi_ddot[i] = self.x[i][2];
+            let x = self.filter.coordinate(i);
+            e.pi[i] = x[0];
+            e.pi_dot[i] = x[1];
+            e.pi_ddot[i] = x[2];
         }
         e
     }

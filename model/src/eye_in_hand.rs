@@ -89,15 +89,7 @@ impl PinholeCamera {
                 .copy_from(&rows);
             // A moving point: ∂(u, v)/∂(X, Y, Z) in the camera frame,
             // rotated from the world's.
-            let d = Matrix2x3::new(
-                self.fx / z,
-                0.0,
-                -self.fx * x / z,
-                0.0,
-                self.fy / z,
-                -self.fy * y / z,
-            );
-            view.j_t[i] = d * r_cw.matrix();
+            view.j_t[i] = self.point_rate(x, y, z) * r_cw.matrix();
         }
         view
     }
@@ -129,6 +121,100 @@ impl PinholeCamera {
         j_r
     }
 
+    /// J_T as a controller evaluates it: for each point, its features per
+    /// its world velocity, from the measured features, a depth per point
+    /// and the arm at `q`. At the true features and depths it is
+    /// [`View::j_t`].
+    pub fn jacobian_t_at(
+        &self,
+        arm: &SerialArm,
+        q: &JointVector,
+        features: &[f64],
+        depths: &[f64],
+    ) -> [Matrix2x3<f64>; MAX_POINTS] {
+        let r_cw = (arm.flange(q) * self.hand_eye)
+            .inverse()
+            .rotation
+            .to_rotation_matrix();
+        let mut j_t = [Matrix2x3::zeros(); MAX_POINTS];
+        for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
+            let x = (features[2 * i] - self.cu) / self.fx;
+            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            j_t[i] = self.point_rate(x, y, *z) * r_cw.matrix();
+        }
+        j_t
+    }
+
+    /// The world points seen at `features` (u, v per point, px) at the
+    /// given depths, with the arm at `q`: what a controller infers of the
+    /// target from one image.
+    pub fn back_project(
+        &self,
+        arm: &SerialArm,
+        q: &JointVector,
+        features: &[f64],
+        depths: &[f64],
+    ) -> [Vector3<f64>; MAX_POINTS] {
+        let cam = arm.flange(q) * self.hand_eye;
+        let mut p = [Vector3::zeros(); MAX_POINTS];
+        for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
+            let x = (features[2 * i] - self.cu) / self.fx;
+            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            p[i] = (cam * nalgebra::Point3::new(x * z, y * z, *z)).coords;
+        }
+        p
+    }
+
+    /// The camera's pose in the target's frame that images the target's
+    /// `points` (target frame) at the measured `features` (u, v per point,
+    /// px): Gauss–Newton on the reprojection error from `seed` (the last
+    /// fit, or the desired pose), each step the camera twist the
+    /// interaction matrix gives, at most 20 of them. None when a point
+    /// falls behind the camera or the steps do not settle (then the caller
+    /// keeps its last fit).
+    pub fn fit_pose(
+        &self,
+        points: &[Vector3<f64>],
+        features: &[f64],
+        seed: &Isometry3<f64>,
+    ) -> Option<Isometry3<f64>> {
+        let mut t = *seed;
+        for _ in 0..20 {
+            let to_cam = t.inverse();
+            let mut a = SMatrix::<f64, 6, 6>::zeros();
+            let mut b = SVector::<f64, 6>::zeros();
+            for (i, p) in points.iter().take(MAX_POINTS).enumerate() {
+                let pc = to_cam * nalgebra::Point3::from(*p);
+                if pc.z <= 0.0 {
+                    return None;
+                }
+                let (x, y) = (pc.x / pc.z, pc.y / pc.z);
+                let e = nalgebra::Vector2::new(
+                    features[2 * i] - (self.fx * x + self.cu),
+                    features[2 * i + 1] - (self.fy * y + self.cv),
+                );
+                let l = self.interaction(x, y, pc.z);
+                a += l.transpose() * l;
+                b += l.transpose() * e;
+            }
+            let step = a.cholesky()?.solve(&b);
+            if !step.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            // The twist is the camera's, in its own frame.
+            t *= Isometry3::new(
+                Vector3::new(step[0], step[1], step[2]),
+                Vector3::new(step[3], step[4], step[5]),
+            );
+            if step.norm() < 1e-12 {
+                return Some(t);
+            }
+        }
+        // Twenty steps that still move by more than rounding: accepted when
+        // the last was already tiny (a noisy image's fixed point).
+        Some(t)
+    }
+
     /// The camera's twist (v, ω) per joint velocity, in the camera frame
     /// (`r_cw` rotates world vectors into it).
     fn twist(
@@ -146,6 +232,19 @@ impl PinholeCamera {
             twist.fixed_view_mut::<3, 1>(3, j).copy_from(&w);
         }
         twist
+    }
+
+    /// ∂(u, v)/∂(X, Y, Z) of a point at normalised (x, y) and depth z, in
+    /// the camera frame.
+    fn point_rate(&self, x: f64, y: f64, z: f64) -> Matrix2x3<f64> {
+        Matrix2x3::new(
+            self.fx / z,
+            0.0,
+            -self.fx * x / z,
+            0.0,
+            self.fy / z,
+            -self.fy * y / z,
+        )
     }
 
     /// The interaction matrix of a static point at normalised (x, y) and
@@ -262,5 +361,60 @@ mod tests {
             "{}",
             (j - v.j_r).norm()
         );
+    }
+
+    #[test]
+    fn j_t_and_back_projection_at_the_true_features_are_the_view_s() {
+        let (arm, cam, q, pts) = setup();
+        let v = cam.view(&arm, &q, &pts);
+        let n = pts.len();
+        let f = &v.features.as_slice()[..2 * n];
+        let jt = cam.jacobian_t_at(&arm, &q, f, &v.depth[..n]);
+        let back = cam.back_project(&arm, &q, f, &v.depth[..n]);
+        for i in 0..n {
+            assert!(
+                (jt[i] - v.j_t[i]).norm() < 1e-9 * v.j_t[i].norm(),
+                "J_T {i}"
+            );
+            assert!((back[i] - pts[i]).norm() < 1e-12, "point {i}: {}", back[i]);
+        }
+    }
+
+    #[test]
+    fn the_pose_fit_recovers_the_camera_from_three_points() {
+        let cam = PinholeCamera {
+            fx: 800.0,
+            fy: 800.0,
+            cu: 320.0,
+            cv: 240.0,
+            width: 640.0,
+            height: 480.0,
+            hand_eye: Isometry3::identity(),
+        };
+        let pts = [
+            Vector3::new(0.0, -0.1, -0.06),
+            Vector3::new(0.0, 0.1, -0.06),
+            Vector3::new(0.0, 0.0, 0.09),
+        ];
+        // The camera 0.45 m in front of the target plane, facing it.
+        let desired = Isometry3::from_parts(
+            Translation3::new(-0.45, 0.0, 0.0),
+            UnitQuaternion::from_euler_angles(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+        );
+        let truth = desired
+            * Isometry3::from_parts(
+                Translation3::new(0.012, -0.008, 0.02),
+                UnitQuaternion::from_euler_angles(0.02, -0.03, 0.05),
+            );
+        let to_cam = truth.inverse();
+        let mut f = Vec::new();
+        for p in &pts {
+            let c = to_cam * nalgebra::Point3::from(*p);
+            f.extend([800.0 * c.x / c.z + 320.0, 800.0 * c.y / c.z + 240.0]);
+        }
+        let fit = cam.fit_pose(&pts, &f, &desired).expect("a fit");
+        let dt = (fit.translation.vector - truth.translation.vector).norm();
+        let dr = fit.rotation.angle_to(&truth.rotation);
+        assert!(dt < 1e-9 && dr < 1e-9, "off by {dt} m, {dr} rad");
     }
 }

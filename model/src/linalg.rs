@@ -2,18 +2,18 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector};
 
-/// First-order filtered difference of the features (zero-padded to four):
-/// ξ̇ ← α ξ̇ + (1 − α)(ξ_k − ξ_{k−1})/dt with α = τ/(τ + dt). The controller
-/// and the monitor both estimate ξ̃̇ with it.
+/// First-order filtered difference of the features (zero-padded to four,
+/// or to `N`): ξ̇ ← α ξ̇ + (1 − α)(ξ_k − ξ_{k−1})/dt with α = τ/(τ + dt).
+/// The controller and the monitor both estimate ξ̃̇ with it.
 #[derive(Debug, Clone, Copy)]
-pub struct RateFilter {
+pub struct RateFilter<const N: usize = 4> {
     alpha: f64,
     dt: f64,
-    prev: Option<SVector<f64, 4>>,
-    rate: SVector<f64, 4>,
+    prev: Option<SVector<f64, N>>,
+    rate: SVector<f64, N>,
 }
 
-impl RateFilter {
+impl<const N: usize> RateFilter<N> {
     /// A filter with time constant `tau` (s) at step `dt` (s), at rest.
     pub fn new(tau: f64, dt: f64) -> Self {
         Self {
@@ -25,7 +25,7 @@ impl RateFilter {
     }
 
     /// Takes the features of a new step and returns the filtered rate.
-    pub fn update(&mut self, xi: &SVector<f64, 4>) -> SVector<f64, 4> {
+    pub fn update(&mut self, xi: &SVector<f64, N>) -> SVector<f64, N> {
         if let Some(prev) = self.prev {
             let raw = (xi - prev) / self.dt;
             self.rate = self.alpha * self.rate + (1.0 - self.alpha) * raw;
@@ -35,7 +35,7 @@ impl RateFilter {
     }
 
     /// The rate as of the last update.
-    pub fn rate(&self) -> SVector<f64, 4> {
+    pub fn rate(&self) -> SVector<f64, N> {
         self.rate
     }
 }

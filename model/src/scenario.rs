@@ -96,6 +96,9 @@ pub enum DepthSource {
     Desired,
     /// The true depth from the ground truth (analysis only; reports say so).
     Oracle,
+    /// The depth of the camera pose fitted to the measured points and the
+    /// known target geometry (Gauss–Newton, seeded by the last fit).
+    Pose,
 }
 
 impl DepthSource {
@@ -104,6 +107,7 @@ impl DepthSource {
         match self {
             DepthSource::Desired => "desired",
             DepthSource::Oracle => "oracle",
+            DepthSource::Pose => "pose",
         }
     }
 
@@ -406,7 +410,7 @@ pub struct ControllerConfig {
     pub estimator_meas_sigma: f64,
     /// What to do over a gap in the features.
     pub gap_policy: GapPolicy,
-    /// A serial arm's depth for J_R: `desired` or `oracle`.
+    /// A serial arm's depth for J_R: `desired`, `pose` or `oracle`.
     #[serde(skip_serializing_if = "DepthSource::is_default")]
     pub depth: DepthSource,
 }

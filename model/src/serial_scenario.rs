@@ -16,7 +16,9 @@ use crate::link_config::{JointName, LinkConfig};
 use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
 
 /// The laws built for a serial arm (`vservo_controller::serial`).
-pub const SERIAL_LAWS: [crate::Law; 3] = [
+pub const SERIAL_LAWS: [crate::Law; 5] = [
+    crate::Law::Full,
+    crate::Law::Accel,
     crate::Law::Simplified,
     crate::Law::Ibvs,
     crate::Law::KellyPd,
@@ -347,6 +349,23 @@ impl Scenario {
                 self.target_motion_at(0.0).frame.inverse() * cam
             }
         }
+    }
+
+    /// Where the camera images each point at the start (pixel
+    /// coordinates): the SLAVE at `slave.q0_deg`, the target at
+    /// `target.pose`. What vision orders its dots by when it first finds
+    /// them.
+    pub fn start_view(&self) -> Vec<(f64, f64)> {
+        let Some(arm) = self.serial_arm() else {
+            return Vec::new();
+        };
+        let m = self.target_motion_at(0.0);
+        let v = self
+            .eye_camera()
+            .view(&arm, &self.serial_q0(), &m.p[..m.count]);
+        (0..m.count)
+            .map(|i| (v.features[2 * i], v.features[2 * i + 1]))
+            .collect()
     }
 
     /// ξ_d, the image of the points from the desired pose (u, v per point,

@@ -1,4 +1,4 @@
-//! The camera renderer: two anti-aliased discs on a uniform background, with
+//! The camera renderer: anti-aliased discs (two, or a serial arm's N) on a uniform background, with
 //! optional Gaussian blur and pixel noise, written in place into a frame.
 //!
 //! Coverage is the exact area of the disc inside each pixel square, integrated
@@ -63,7 +63,7 @@ pub struct Renderer {
 const DRAWN_SLOTS: usize = 8;
 
 /// Most patches drawn into one frame between two preparations.
-const MAX_DIRTY: usize = 4;
+const MAX_DIRTY: usize = 16;
 
 /// A frame buffer whose bytes are the background except in `dirty`.
 #[derive(Debug, Clone, Copy, Default)]
@@ -128,7 +128,7 @@ impl Renderer {
         mut frame: FrameMut<'_>,
         step: u64,
         t_pub_ns: u64,
-        dots: &[(f64, f64); 2],
+        dots: &[(f64, f64)],
     ) {
         self.prepare(frame.reborrow());
         self.draw(frame, step, t_pub_ns, dots);

@@ -39,9 +39,6 @@ impl Observer {
                 sc.dt(),
             )
         };
-        // The online monitor is the two-link arm's; a serial arm's run is
-        // not monitored yet (its certificate is `vservo certify`'s).
-        let monitor = monitor && !sc.is_serial();
         Self {
             metrics,
             digest: Digest::default(),

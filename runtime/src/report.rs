@@ -24,6 +24,9 @@ pub struct Header {
     pub target_motion: String,
     /// `pixels` or `ideal`.
     pub vision: String,
+    /// A serial arm's depth source for J_R (`desired`, `pose`, `oracle`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth: Option<String>,
     /// `inprocess`, `lockstep` or `realtime`.
     pub mode: String,
     /// Maneuver time T (s).

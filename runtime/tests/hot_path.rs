@@ -38,6 +38,8 @@ fn in_process_steps_do_not_allocate() {
         ("paper", Law::Simplified),
         ("certified", Law::Simplified),
         ("paper", Law::TaskCt),
+        ("puma560-3pt", Law::Full),
+        ("puma560-3pt", Law::Accel),
         ("puma560-3pt", Law::Simplified),
         ("puma560-3pt", Law::Ibvs),
         ("puma560-3pt", Law::KellyPd),

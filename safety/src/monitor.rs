@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
-use vservo_shm_types::{Features, GroundTruth, PlantState, SupervisorStatus, head};
+use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, PlantState, SupervisorStatus, head};
 
 use crate::certificate::{
     Balls, Certificate, Extremes, Inputs, Region, Unbounded, at_pose, balls, psi_norm, region,
@@ -236,8 +236,22 @@ pub struct Verdict {
     pub hold_now: bool,
 }
 
+/// Features of a serial arm, zero-padded.
+type SerialXi = SVector<f64, MAX_FEATURES>;
+
+/// What the monitor keeps of a serial arm's run: its f features and their
+/// filtered rate. Its bounds are the certificate's along the nominal path,
+/// not widened, and the assumption checks are the two-link arm's only.
+#[derive(Debug, Clone, Copy)]
+struct SerialWatch {
+    f: usize,
+    xi_d: SerialXi,
+    rate: RateFilter<MAX_FEATURES>,
+}
+
 /// The monitor.
 pub struct Monitor {
+    serial: Option<SerialWatch>,
     law: Law,
     guarantee: Guarantee,
     bounds: Option<Bounds>,
@@ -322,7 +336,16 @@ impl Monitor {
         let set = sc.feature_set();
         let dt = sc.dt();
         let tau = sc.controller.rate_filter_tau;
+        let serial = sc.is_serial().then(|| {
+            let (want, _) = sc.desired_view();
+            SerialWatch {
+                f: want.len().min(MAX_FEATURES),
+                xi_d: SerialXi::from_iterator(vservo_shm_types::padded::<MAX_FEATURES>(&want)),
+                rate: RateFilter::new(tau, dt),
+            }
+        });
         Self {
+            serial,
             law,
             guarantee,
             bounds,
@@ -464,6 +487,22 @@ impl Monitor {
         truth: &GroundTruth,
         feat: &Features,
     ) -> Verdict {
+        if let Some(w) = self.serial.as_mut() {
+            let pts = &feat.points[..w.f];
+            let valid = feat.valid != 0 && pts.iter().all(|v| v.is_finite());
+            let (mut psi, mut ferr) = (f64::NAN, f64::NAN);
+            if valid {
+                self.last_valid_step = Some(st.step);
+                let xi = SerialXi::from_iterator(vservo_shm_types::padded::<MAX_FEATURES>(pts));
+                let err_dot = -w.rate.update(&xi);
+                let err = w.xi_d - xi;
+                ferr = err.norm();
+                if let Some(b) = self.bounds {
+                    psi = psi_norm::<MAX_FEATURES>(&b.p_o, self.beta, &err, &err_dot);
+                }
+            }
+            return self.judge(t, st, truth, valid, psi, ferr);
+        }
         if self.envelope.is_some() && self.lost.is_none() {
             match self.set {
                 FeatureSet::Points => self.widen::<4>(t, st, truth),
@@ -502,7 +541,20 @@ impl Monitor {
                 }
             }
         }
-        // The state machine.
+        self.judge(t, st, truth, valid, psi, ferr)
+    }
+
+    /// The state machine on this step's ‖ψ‖ (NaN without bounds) and raw
+    /// feature error, and the status sample.
+    fn judge(
+        &mut self,
+        t: f64,
+        st: &PlantState,
+        truth: &GroundTruth,
+        valid: bool,
+        psi: f64,
+        ferr: f64,
+    ) -> Verdict {
         let stale_for = self.last_valid_step.map_or(st.step + 1, |s| st.step - s);
         let mut r1_in_force = f64::NAN;
         if let Some(b) = self.bounds {
@@ -562,9 +614,13 @@ impl Monitor {
                 b.r2,
             )
         });
-        let tip = ((truth.slave_tip[0] - truth.master_tip[0]).powi(2)
-            + (truth.slave_tip[1] - truth.master_tip[1]).powi(2))
-        .sqrt();
+        let mut tip = (truth.slave_tip[0] - truth.master_tip[0]).powi(2)
+            + (truth.slave_tip[1] - truth.master_tip[1]).powi(2);
+        // A serial arm's tip error is the camera's, in three dimensions.
+        if self.serial.is_some() {
+            tip += (truth.slave_tip[2] - truth.master_tip[2]).powi(2);
+        }
+        let tip = tip.sqrt();
         Verdict {
             status: SupervisorStatus {
                 step: st.step,
@@ -736,7 +792,11 @@ impl Monitor {
                 "chi_m": e.chi_m, "nu": e.nu,
             });
             json!({
-                "note": "the certificate's extremes are taken along the nominal trajectory; when the run's own pose lies beyond them they are widened to it (plus 1 %) and R1, R2 and P_o recomputed",
+                "note": if self.serial.is_some() {
+                    "the certificate's extremes are taken along the nominal trajectory; a serial arm's run is held against them as they are (they are not widened to the run's pose in this version)"
+                } else {
+                    "the certificate's extremes are taken along the nominal trajectory; when the run's own pose lies beyond them they are widened to it (plus 1 %) and R1, R2 and P_o recomputed"
+                },
                 "nominal": ex(&env.nominal),
                 "widened_to": ex(&env.extremes),
                 "widenings": self.widened,

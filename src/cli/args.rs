@@ -55,14 +55,13 @@ pub struct ScenarioArgs {
 }
 
 impl ScenarioArgs {
-    /// Loads the scenario with every override applied.
+    /// Loads the scenario with every override applied, a serial arm
+    /// included (what it runs of one is checked by [`check_serial`]).
     pub fn load(&self) -> Result<Scenario> {
-        let sc = self.load_any()?;
-        refuse_serial(&sc, &self.scenario)?;
-        Ok(sc)
+        self.load_any()
     }
 
-    /// [`ScenarioArgs::load`], a serial arm included (what `certify` reads).
+    /// [`ScenarioArgs::load`].
     pub fn load_any(&self) -> Result<Scenario> {
         let mut sc = load_scenario_any(&self.scenario, self.maneuver_time)?;
         if let Some(p) = self.drop_frames {
@@ -181,9 +180,8 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
     if sc.is_serial() {
         return Err(BadInput(format!(
             "scenario {name}: arm.links: a serial arm from a DH table ({} joints) runs in \
-             `vservo sim` (ideal vision; laws simplified, ibvs, kelly-pd), `vservo model` and \
-             `vservo certify`; the four-process loop, sweeps and recordings run the planar \
-             two-link arm in this version (pixel vision of N points is not built yet)",
+             `vservo sim`, `vservo run`, `vservo sweep`, `vservo model` and `vservo certify`; \
+             recordings and their replay are of the planar two-link arm in this version",
             sc.arm.links.len()
         ))
         .into());
@@ -192,20 +190,32 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
 }
 
 /// What `vservo sim` runs of a serial arm, checked before it starts: the
-/// `ideal` vision and the laws built for it, without a recording or a plot.
+/// laws built for it, without a recording or a plot.
 pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, record: bool, plot: bool) -> Result<()> {
+    check_serial(sc, &[law.unwrap_or(sc.controller.law)], record, plot)
+}
+
+/// What `sim`, `run` and `sweep` run of a serial arm, checked before
+/// anything starts: the laws built for it (`laws`), and no recording or
+/// trajectory plot (`record`, `plot`), which draw the planar arm.
+pub fn check_serial(sc: &Scenario, laws: &[Law], record: bool, plot: bool) -> Result<()> {
     if !sc.is_serial() {
         return Ok(());
     }
-    if sc.vision.mode != vservo_model::scenario::VisionMode::Ideal {
+    for &law in laws {
+        check_serial_law(law)?;
+    }
+    if record || plot {
         return Err(BadInput(
-            "vision.mode: a serial arm runs with \"ideal\" vision (the exact image of its points); \
-             pixel vision of N points is not built yet"
+            "--record and --plot draw the planar two-link arm; a serial arm's run has neither yet"
                 .into(),
         )
         .into());
     }
-    let law = law.unwrap_or(sc.controller.law);
+    Ok(())
+}
+
+fn check_serial_law(law: Law) -> Result<()> {
     if !vservo_model::serial_scenario::SERIAL_LAWS.contains(&law) {
         let names: Vec<&str> = vservo_model::serial_scenario::SERIAL_LAWS
             .iter()
@@ -216,13 +226,6 @@ pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, record: bool, plot: boo
             law.name(),
             names.join(", ")
         ))
-        .into());
-    }
-    if record || plot {
-        return Err(BadInput(
-            "--record and --plot draw the planar two-link arm; a serial arm's run has neither yet"
-                .into(),
-        )
         .into());
     }
     Ok(())

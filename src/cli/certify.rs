@@ -33,7 +33,7 @@ pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
     let mut verdict = certify_verdict(&c, g, law);
     if sc.is_serial() {
         verdict = format!(
-            "{verdict} (in a run: the loop runs the two-link arm only in this version, so no run holds this arm yet)"
+            "{verdict} (in a run of a serial arm the extremes are held as certified, not widened to the run's pose)"
         );
     }
     println!("  law {}: {verdict}", law.name());

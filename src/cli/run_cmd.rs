@@ -114,9 +114,13 @@ pub struct RunArgs {
 /// Runs `vservo run`.
 pub fn run(a: RunArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load()?;
-    if let Some(l) = &a.scenario.law {
-        parse_law(l)?;
-    }
+    let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
+    super::args::check_serial(
+        &sc,
+        &[law.unwrap_or(sc.controller.law)],
+        a.record.is_some() || a.foxglove.is_some(),
+        a.plot.is_some(),
+    )?;
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }

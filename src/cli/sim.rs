@@ -84,6 +84,7 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
                 VisionMode::Ideal => "ideal",
             }
             .into(),
+            depth: info.depth.map(Into::into),
             mode: "inprocess".into(),
             maneuver_time_s: sc.master.maneuver_time,
             gap_policy: sc.controller.gap_policy.name().into(),

@@ -430,12 +430,13 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
     if !a.merge.is_empty() {
         return sweep_merge(&a);
     }
-    let sc = load_scenario(&a.scenario, None)?;
+    let sc = super::args::load_scenario_any(&a.scenario, None)?;
     let laws = a
         .laws
         .iter()
         .map(|l| parse_law(l))
         .collect::<Result<Vec<_>>>()?;
+    super::args::check_serial(&sc, &laws, false, false)?;
     for &t in &a.times {
         if !(t.is_finite() && t > 0.0) {
             return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());

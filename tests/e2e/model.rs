@@ -301,20 +301,6 @@ fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
         why.contains("Assumption 3") && why.contains("f = 8"),
         "{why}"
     );
-    // The four-process loop and the sweep refuse a serial arm by name,
-    // before anything runs.
-    for args in [
-        &["run", "--scenario", "puma560-4pt"][..],
-        &["sweep", "--scenario", "puma560-3pt"][..],
-    ] {
-        let out = vservo().args(args).bounded_output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{err}");
-        assert!(
-            err.contains("arm.links") && err.contains("vservo sim"),
-            "{err}"
-        );
-    }
     let out = vservo()
         .args(["model", "--scenario", "puma560-3pt", "--points", "0,0,1"])
         .bounded_output()
@@ -353,8 +339,8 @@ fn the_puma_servos_on_three_points_in_one_process() {
     // What is not built is refused before anything runs.
     for (args, says) in [
         (
-            &["sim", "--scenario", "puma560-3pt", "--law", "full"][..],
-            "--law: full",
+            &["sim", "--scenario", "puma560-3pt", "--law", "task-ct"][..],
+            "--law: task-ct",
         ),
         (
             &["sim", "--scenario", "puma560-3pt", "--plot", "x.svg"][..],

@@ -3,6 +3,11 @@
 //! The first frame (and any frame after the dots were lost) is scanned whole;
 //! afterwards each dot is searched in a window around its predicted position
 //! (last position plus last motion), so a step touches a few hundred pixels.
+//! Two dots (the planar target) or up to [`MAX_DOTS`] (a serial arm's
+//! points): at acquisition the blobs are given the points' order either by
+//! the two-dot rule (larger column first) or, for N points, by the
+//! assignment nearest to a reference view (the last track, else the view
+//! the scenario starts in).
 
 /// Extraction parameters.
 #[derive(Debug, Clone, Copy)]
@@ -27,16 +32,55 @@ pub struct Dot {
     pub inside: bool,
 }
 
+/// Most dots one extractor follows.
+pub const MAX_DOTS: usize = 8;
+
+const NO_DOT: Dot = Dot {
+    u: 0.0,
+    v: 0.0,
+    inside: false,
+};
+
 /// Result of one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Extraction {
-    /// The two dots, ordered (+ first), when exactly two were found.
+    /// The two dots, ordered (+ first), when a two-dot extractor found
+    /// exactly two (None for an N-dot extractor: see [`Extraction::all`]).
     pub dots: Option<[Dot; 2]>,
     /// Blobs seen.
     pub blobs: u32,
+    /// Every dot in the points' order when exactly as many were found as
+    /// the extractor follows (the first `found` entries).
+    pub all: [Dot; MAX_DOTS],
+    /// How many of `all` are set: the extractor's count, or 0.
+    pub found: usize,
 }
 
-const MAX_BLOBS: usize = 8;
+impl Extraction {
+    fn none(blobs: u32) -> Self {
+        Self {
+            dots: None,
+            blobs,
+            all: [NO_DOT; MAX_DOTS],
+            found: 0,
+        }
+    }
+
+    fn of(dots: &[Dot]) -> Self {
+        let mut all = [NO_DOT; MAX_DOTS];
+        all[..dots.len()].copy_from_slice(dots);
+        Self {
+            dots: (dots.len() == 2).then(|| [dots[0], dots[1]]),
+            blobs: dots.len() as u32,
+            all,
+            found: dots.len(),
+        }
+    }
+}
+
+/// Blobs one whole-frame scan keeps apart (more is reported as overflow):
+/// eight for two dots, as before, twice the dots for more.
+const MAX_BLOBS: usize = 2 * MAX_DOTS;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Blob {
@@ -51,18 +95,45 @@ struct Blob {
 #[derive(Debug, Clone)]
 pub struct Extractor {
     p: ExtractParams,
-    track: Option<[(f64, f64); 2]>,
-    motion: [(f64, f64); 2],
+    count: usize,
+    /// Where N dots are expected when nothing is tracked (None: the two-dot
+    /// ordering rule).
+    reference: Option<[(f64, f64); MAX_DOTS]>,
+    track: Option<[(f64, f64); MAX_DOTS]>,
+    motion: [(f64, f64); MAX_DOTS],
 }
 
 impl Extractor {
-    /// A fresh extractor (first frame scanned whole).
+    /// A fresh two-dot extractor (first frame scanned whole).
     pub fn new(p: ExtractParams) -> Self {
         Self {
             p,
+            count: 2,
+            reference: None,
             track: None,
-            motion: [(0.0, 0.0); 2],
+            motion: [(0.0, 0.0); MAX_DOTS],
         }
+    }
+
+    /// An extractor of `reference.len()` dots (2 to [`MAX_DOTS`]; more are
+    /// ignored), ordered at acquisition as the points nearest to
+    /// `reference` (pixel coordinates, the view expected at the start).
+    pub fn with_reference(p: ExtractParams, reference: &[(f64, f64)]) -> Self {
+        let count = reference.len().clamp(1, MAX_DOTS);
+        let mut r = [(0.0, 0.0); MAX_DOTS];
+        r[..count].copy_from_slice(&reference[..count]);
+        Self {
+            p,
+            count,
+            reference: Some(r),
+            track: None,
+            motion: [(0.0, 0.0); MAX_DOTS],
+        }
+    }
+
+    /// How many dots it follows.
+    pub fn count(&self) -> usize {
+        self.count
     }
 
     /// Forgets the track, so the next frame is scanned whole.
@@ -70,7 +141,7 @@ impl Extractor {
         self.track = None;
     }
 
-    /// Extracts the two dots from a `width` × `height` frame.
+    /// Extracts the dots from a `width` × `height` frame.
     pub fn extract(&mut self, px: &[u8], width: usize, height: usize) -> Extraction {
         let bg = estimate_background(px, width, height);
         let thr = (bg + self.p.threshold as f64).min(254.0) as u8;
@@ -78,25 +149,24 @@ impl Extractor {
             .track
             .and_then(|prev| self.track_dots(px, width, height, bg, thr, &prev));
         let result = match tracked {
-            Some(dots) => Extraction {
-                dots: Some(dots),
-                blobs: 2,
-            },
+            Some(dots) => Extraction::of(&dots[..self.count]),
             None => self.acquire(px, width, height, bg, thr),
         };
-        match result.dots {
-            Some(d) => {
-                let now = [(d[0].u, d[0].v), (d[1].u, d[1].v)];
-                if let Some(prev) = self.track {
-                    for i in 0..2 {
-                        self.motion[i] = (now[i].0 - prev[i].0, now[i].1 - prev[i].1);
-                    }
-                } else {
-                    self.motion = [(0.0, 0.0); 2];
-                }
-                self.track = Some(now);
+        if result.found == self.count {
+            let mut now = [(0.0, 0.0); MAX_DOTS];
+            for (n, d) in now.iter_mut().zip(&result.all[..self.count]) {
+                *n = (d.u, d.v);
             }
-            None => self.track = None,
+            if let Some(prev) = self.track {
+                for i in 0..self.count {
+                    self.motion[i] = (now[i].0 - prev[i].0, now[i].1 - prev[i].1);
+                }
+            } else {
+                self.motion = [(0.0, 0.0); MAX_DOTS];
+            }
+            self.track = Some(now);
+        } else {
+            self.track = None;
         }
         result
     }
@@ -108,14 +178,10 @@ impl Extractor {
         height: usize,
         bg: f64,
         thr: u8,
-        prev: &[(f64, f64); 2],
-    ) -> Option<[Dot; 2]> {
-        let mut out = [Dot {
-            u: 0.0,
-            v: 0.0,
-            inside: false,
-        }; 2];
-        for i in 0..2 {
+        prev: &[(f64, f64); MAX_DOTS],
+    ) -> Option<[Dot; MAX_DOTS]> {
+        let mut out = [NO_DOT; MAX_DOTS];
+        for i in 0..self.count {
             let pu = prev[i].0 + self.motion[i].0;
             let pv = prev[i].1 + self.motion[i].1;
             let w = self.p.window as f64;
@@ -133,12 +199,21 @@ impl Extractor {
             }
             out[i] = self.centroid(px, width, height, bg, &blob);
         }
-        let d = (out[0].u - out[1].u).hypot(out[0].v - out[1].v);
-        (d > 2.0 * self.p.radius + 2.0).then_some(out)
+        // Two windows on one dot are a lost track, not two dots.
+        let apart = 2.0 * self.p.radius + 2.0;
+        for i in 0..self.count {
+            for j in i + 1..self.count {
+                if (out[i].u - out[j].u).hypot(out[i].v - out[j].v) <= apart {
+                    return None;
+                }
+            }
+        }
+        Some(out)
     }
 
     fn acquire(&self, px: &[u8], width: usize, height: usize, bg: f64, thr: u8) -> Extraction {
         let mut blobs = [Blob::default(); MAX_BLOBS];
+        let cap = if self.count <= 2 { 8 } else { MAX_BLOBS };
         let mut n = 0usize;
         let mut overflow = false;
         const CHUNK: usize = 64;
@@ -166,7 +241,7 @@ impl Extractor {
                                 bl.v1 = bl.v1.max(v);
                                 bl.peak = bl.peak.max(b);
                             }
-                            None if n < MAX_BLOBS => {
+                            None if n < cap => {
                                 blobs[n] = Blob {
                                     u0: uu,
                                     u1: uu,
@@ -205,25 +280,30 @@ impl Extractor {
             }
             i += 1;
         }
-        if n != 2 || overflow {
-            return Extraction {
-                dots: None,
-                blobs: if overflow {
-                    MAX_BLOBS as u32 + 1
-                } else {
-                    n as u32
-                },
-            };
+        if n != self.count || overflow {
+            return Extraction::none(if overflow { cap as u32 + 1 } else { n as u32 });
         }
-        let a = self.centroid(px, width, height, bg, &blobs[0]);
-        let b = self.centroid(px, width, height, bg, &blobs[1]);
-        // On (re)acquisition "+" is the dot with the larger column (then the
-        // larger row): at the paper's start it is the one imaged at x = +60 px.
-        let plus_first = (a.u, a.v) >= (b.u, b.v);
-        Extraction {
-            dots: Some(if plus_first { [a, b] } else { [b, a] }),
-            blobs: 2,
+        let mut found = [NO_DOT; MAX_DOTS];
+        for (d, b) in found.iter_mut().zip(&blobs[..n]) {
+            *d = self.centroid(px, width, height, bg, b);
         }
+        let Some(reference) = self.reference else {
+            let (a, b) = (found[0], found[1]);
+            // On (re)acquisition "+" is the dot with the larger column (then
+            // the larger row): at the paper's start it is the one imaged at
+            // x = +60 px.
+            let plus_first = (a.u, a.v) >= (b.u, b.v);
+            return Extraction::of(&if plus_first { [a, b] } else { [b, a] });
+        };
+        // After a loss the last track is the better guess of where each
+        // point is; at the start it is the scenario's view.
+        let near = self.track.unwrap_or(reference);
+        let order = nearest_assignment(&found[..n], &near[..n]);
+        let mut ordered = [NO_DOT; MAX_DOTS];
+        for (i, &k) in order[..n].iter().enumerate() {
+            ordered[i] = found[k];
+        }
+        Extraction::of(&ordered[..n])
     }
 
     /// Intensity-weighted centroid over the blob's box grown by the disc's
@@ -264,6 +344,48 @@ impl Extractor {
             inside,
         }
     }
+}
+
+/// The blob for each point (`order[i]` is point i's blob) that minimises
+/// the summed squared distances to `near`: every permutation is tried,
+/// in place (8! at most, and only at acquisition).
+fn nearest_assignment(found: &[Dot], near: &[(f64, f64)]) -> [usize; MAX_DOTS] {
+    let n = found.len();
+    let mut perm = [0usize; MAX_DOTS];
+    for (i, p) in perm.iter_mut().enumerate() {
+        *p = i;
+    }
+    let cost = |p: &[usize; MAX_DOTS]| -> f64 {
+        (0..n)
+            .map(|i| {
+                let d = found[p[i]];
+                (d.u - near[i].0).powi(2) + (d.v - near[i].1).powi(2)
+            })
+            .sum()
+    };
+    let mut best = (cost(&perm), perm);
+    // Heap's algorithm, iterative.
+    let mut c = [0usize; MAX_DOTS];
+    let mut i = 1;
+    while i < n {
+        if c[i] < i {
+            if i % 2 == 0 {
+                perm.swap(0, i);
+            } else {
+                perm.swap(c[i], i);
+            }
+            let k = cost(&perm);
+            if k < best.0 {
+                best = (k, perm);
+            }
+            c[i] += 1;
+            i = 1;
+        } else {
+            c[i] = 0;
+            i += 1;
+        }
+    }
+    best.1
 }
 
 fn clamp_range(lo: f64, hi: f64, len: usize) -> Option<(usize, usize)> {

@@ -1,13 +1,16 @@
-//! The vision stage: finds the two target dots in the camera frame and
+//! The vision stage: finds the target's dots in the camera frame and
 //! publishes their sub-pixel image coordinates, the depth estimate and a
-//! validity flag.
+//! validity flag. Two dots for the planar arm (image coordinates about the
+//! principal point, depth from their distance); N for a serial arm (pixel
+//! coordinates u, v as the eye-in-hand camera's model has them, no depth:
+//! its controller takes depth from `controller.depth`).
 //!
 //! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
 //! (`vservo-runtime`'s `stage::vision`).
 
 mod extract;
 
-pub use extract::{Dot, ExtractParams, Extraction, Extractor};
+pub use extract::{Dot, ExtractParams, Extraction, Extractor, MAX_DOTS};
 
 use vservo_model::Scenario;
 use vservo_shm_types::{Features, Frame};
@@ -23,18 +26,27 @@ pub struct Vision {
     principal: (f64, f64),
     alpha_lambda: f64,
     segment_length: f64,
+    /// A serial arm's N points (pixel coordinates out, no depth).
+    serial: bool,
 }
 
 impl Vision {
     /// A vision core for the scenario's camera and target.
     pub fn new(sc: &Scenario) -> Self {
         let cam = sc.camera();
+        let p = ExtractParams {
+            threshold: sc.vision.threshold,
+            window: sc.vision.track_window,
+            radius: sc.camera.dot_radius,
+        };
+        let serial = sc.is_serial();
         Self {
-            extractor: Extractor::new(ExtractParams {
-                threshold: sc.vision.threshold,
-                window: sc.vision.track_window,
-                radius: sc.camera.dot_radius,
-            }),
+            extractor: if serial {
+                Extractor::with_reference(p, &sc.start_view())
+            } else {
+                Extractor::new(p)
+            },
+            serial,
             last: None,
             last_out: Features::default(),
             principal: cam.principal_point(),
@@ -106,7 +118,7 @@ impl Vision {
             step: frame.step,
             t_pub_ns: frame.t_pub_ns,
             t_vision_ns,
-            count: 2,
+            count: self.extractor.count() as u32,
             ..Features::default()
         };
         if frame.dropped != 0 {
@@ -134,7 +146,15 @@ impl Vision {
         };
         let ex = self.extractor.extract(px, w, h);
         out.blobs = ex.blobs;
-        if let Some([a, b]) = ex.dots {
+        if self.serial {
+            let dots = &ex.all[..ex.found];
+            for (i, d) in dots.iter().enumerate() {
+                out.points[2 * i] = d.u;
+                out.points[2 * i + 1] = d.v;
+            }
+            out.valid =
+                (ex.found == self.extractor.count() && dots.iter().all(|d| d.inside)) as u32;
+        } else if let Some([a, b]) = ex.dots {
             let (cu, cv) = self.principal;
             out.points = vservo_shm_types::padded(&[a.u - cu, a.v - cv, b.u - cu, b.v - cv]);
             let len = (a.u - b.u).hypot(a.v - b.v);

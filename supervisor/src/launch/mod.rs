@@ -348,6 +348,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
             feature_set: info.feature_set.name().into(),
             target_motion: info.target_motion.into(),
             vision: "pixels".into(),
+            depth: info.depth.map(Into::into),
             mode: opts.mode.name().into(),
             maneuver_time_s: sc.master.maneuver_time,
             gap_policy: sc.controller.gap_policy.name().into(),
