@@ -5,11 +5,14 @@ mcap, foxglove-schemas-protobuf): every message of every channel decodes;
 every foxglove.* protobuf message parses with Foxglove's published message
 class and re-encodes to the same bytes (no field outside the schema); the
 JSON RawImage has the fields of foxglove.RawImage with a consistent size;
-the overlay's circles sit on the features of the same step; the camera
-frame of /tf is the forward kinematics of the recorded q; exactly every
-Nth image; in lockstep the log time spans the simulated duration.
+every JSON array is as long as its channel's schema says; the overlay's
+circles sit on the features of the same step, one per point; the camera
+frame of /tf is the forward kinematics of the recorded q (a serial arm's:
+every link frame present, the camera where the plant's ground truth puts
+it); exactly every Nth image; in lockstep the log time spans the
+simulated duration.
 
-Usage: check-recording.py FILE.mcap --every N --scale S [--lockstep]
+Usage: check-recording.py FILE.mcap --every N --scale S [--lockstep] [--serial]
 Prints one JSON line with the counts; exits 1 naming the first failure."""
 
 import argparse
@@ -41,9 +44,13 @@ def main():
     ap.add_argument("--every", type=int, default=20)
     ap.add_argument("--scale", type=int, default=2)
     ap.add_argument("--lockstep", action="store_true")
+    # A serial arm's recording: features are pixels (u, v), and the camera
+    # frame is checked against the plant's own camera position.
+    ap.add_argument("--serial", action="store_true")
     a = ap.parse_args()
     counts, times = {}, []
-    features, states, images, annotations, transforms = {}, {}, {}, [], []
+    features, states, truths, images, annotations, transforms = {}, {}, {}, {}, [], []
+    arrays_checked = 0
     with open(a.file, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -60,6 +67,15 @@ def main():
                     v = json.loads(msg.data)
                 except ValueError as e:
                     fail(f"{t}: not JSON ({e})")
+                # Every array as long as its JSON schema says.
+                props = json.loads(schema.data).get("properties", {})
+                for k, p in props.items():
+                    if p.get("type") == "array" and "maxItems" in p:
+                        if not p["minItems"] <= len(v[k]) <= p["maxItems"]:
+                            fail(f"{t}: {k} has {len(v[k])} entries, its schema {p['minItems']}..{p['maxItems']}")
+                        arrays_checked += 1
+                if t == "/vservo/plant/truth":
+                    truths.setdefault(v["step"], v)
                 if t == "/vservo/vision/features":
                     features[v["step"]] = v
                 elif t == "/vservo/plant/state":
@@ -105,16 +121,32 @@ def main():
         f = features[step]
         if f["valid"] != 1:
             continue
+        if len(m.circles) != len(f["points"]) // 2:
+            fail(f"step {step}: {len(m.circles)} circles for {len(f['points']) // 2} points")
         for i, c in enumerate(m.circles):
             x, y = f["points"][2 * i], f["points"][2 * i + 1]
-            ex, ey = (319.5 + x + 0.5) / a.scale, (239.5 + y + 0.5) / a.scale
+            if a.serial:
+                ex, ey = (x + 0.5) / a.scale, (y + 0.5) / a.scale
+            else:
+                ex, ey = (319.5 + x + 0.5) / a.scale, (239.5 + y + 0.5) / a.scale
             if abs(c.position.x - ex) > 1e-9 or abs(c.position.y - ey) > 1e-9:
                 fail(f"step {step}: circle {i} at ({c.position.x}, {c.position.y}), feature at ({ex}, {ey})")
             circles += 1
     for log_time, m in transforms:
         step = (log_time - t0) // dt_ns
-        q1, q2 = states[step]["q"]
         by = {tf.child_frame_id: tf for tf in m.transforms}
+        if a.serial:
+            # Each frame in the world; the camera where the plant says it is.
+            n = len(states[step]["q"])
+            for child in ["slave_base"] + [f"slave_link{i}" for i in range(1, n + 1)] + ["slave_camera", "target"]:
+                if child not in by or by[child].parent_frame_id != "world":
+                    fail(f"step {step}: no frame {child} in the world")
+            tr = by["slave_camera"].translation
+            cam = truths[step]["slave_tip"]
+            if max(abs(tr.x - cam[0]), abs(tr.y - cam[1]), abs(tr.z - cam[2])) > 1e-12:
+                fail(f"step {step}: camera frame at ({tr.x}, {tr.y}, {tr.z}), the plant's camera at {cam}")
+            continue
+        q1, q2 = states[step]["q"]
         x = y = th = 0.0
         for child in ("slave_link1", "slave_link2", "slave_camera"):
             tf = by[child]
@@ -129,6 +161,7 @@ def main():
     print(json.dumps({
         "messages": sum(counts.values()), "channels": len(counts), "images": n_img,
         "annotations": len(annotations), "circles_checked": circles, "transforms": len(transforms),
+        "arrays_checked": arrays_checked,
         "steps": steps, "span_s": (max(times) - t0) / 1e9, "scenario": sc.get("scenario"),
         "chunks": len(summary.chunk_indexes) if summary else None,
     }))

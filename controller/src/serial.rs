@@ -2,8 +2,12 @@
 //! J_R (f × n) and J_T (f × 3 N_p) evaluated from the measured features, a
 //! depth per point and the encoders, with the controller's model of the arm
 //! (M, c, g by Newton–Euler). Laws `full` (2), `accel` (4), `simplified`
-//! (5), `ibvs` and `kelly-pd`; `task-ct` is refused when the scenario is
-//! loaded.
+//! (5), `ibvs`, `kelly-pd`, and `task-ct`: computed torque in the camera's
+//! full 6-D pose task space, its reference (the desired camera pose on the
+//! moving target, with its velocity and acceleration) known exactly from
+//! the target's trajectory, through kinematics whose link lengths are off
+//! by `controller.task_ct_length_error` — the calibration a visual servo
+//! does without.
 //!
 //! Depth (`controller.depth`): `desired`, each point's depth at the desired
 //! view (ViSP's DESIRED interaction matrix); `pose`, the depth of the
@@ -67,6 +71,18 @@ pub struct SerialController {
     source: TargetMotionSource,
     feature_rate: FeatureRate,
     estimator: CaKalman,
+    task: Option<TaskSpace>,
+}
+
+/// What `task-ct` works with.
+struct TaskSpace {
+    /// The kinematics it believes (lengths off by the calibration error).
+    kin: SerialArm,
+    /// The scenario: the target's pose trajectory, known exactly.
+    scenario: Scenario,
+    /// The camera's desired pose in the target frame.
+    desired: nalgebra::Isometry3<f64>,
+    damping: f64,
 }
 
 /// Π, Π̇, Π̈ of a serial arm's target points as the controller has them.
@@ -86,6 +102,7 @@ impl SerialController {
     /// planar scenario.
     pub fn new(sc: &Scenario, law: Law) -> Option<Self> {
         let arm = sc.serial_arm()?;
+        let arm_for_task = arm.clone();
         let c = &sc.controller;
         let camera = sc.eye_camera();
         let (want, _) = sc.desired_view();
@@ -132,6 +149,12 @@ impl SerialController {
                 c.estimator_jerk_psd,
                 c.estimator_meas_sigma,
             ),
+            task: (law == Law::TaskCt).then(|| TaskSpace {
+                kin: arm_for_task.with_lengths_scaled(1.0 + c.task_ct_length_error),
+                scenario: sc.clone(),
+                desired: sc.desired_camera_in_target(),
+                damping: c.task_ct_damping,
+            }),
         })
     }
 
@@ -143,7 +166,10 @@ impl SerialController {
 
     /// Where Π̇, Π̈ come from, for the report.
     pub fn target_motion(&self) -> &'static str {
-        if self.uses_target_motion() {
+        if self.task.is_some() {
+            // Its reference is the target's trajectory itself.
+            "oracle"
+        } else if self.uses_target_motion() {
             self.source.name()
         } else {
             "none"
@@ -269,8 +295,12 @@ impl SerialController {
                 _ => self.estimator.predict(),
             }
         }
-        let raw = match (usable, self.last_valid) {
-            (true, Some(xi)) => self.law_torque(&q, &qd, &xi, truth),
+        let raw = match (usable, self.last_valid, &self.task) {
+            // Task space does not look at the image.
+            (_, _, Some(task)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
+                self.task_torque(task, &q, &qd, state.step as f64 * self.dt)
+            }
+            (true, Some(xi), None) => self.law_torque(&q, &qd, &xi, truth),
             _ => None,
         };
         let (tau, saturated, held) = match raw {
@@ -383,6 +413,54 @@ impl SerialController {
             }
             _ => None,
         }
+    }
+
+    /// `task-ct`: u = M J# (a_d + K_D ė + K_P e − J̇ q̇) + c + g on the
+    /// camera's pose (position, and the axis-angle of R_d Rᵀ), J the
+    /// geometric Jacobian of the camera frame in the world.
+    fn task_torque(
+        &self,
+        task: &TaskSpace,
+        q: &JointVector,
+        qd: &JointVector,
+        t: f64,
+    ) -> Option<JointVector> {
+        let m = task.scenario.target_motion_at(t);
+        let he = &self.camera.hand_eye;
+        let goal = m.frame * task.desired;
+        // The desired camera rides on the target frame.
+        let r = goal.translation.vector - m.frame.translation.vector;
+        let v_d = m.velocity + m.omega.cross(&r);
+        let a_d = m.acceleration + m.alpha.cross(&r) + m.omega.cross(&m.omega.cross(&r));
+        let pose = task.kin.flange(q) * he;
+        let e_p = goal.translation.vector - pose.translation.vector;
+        let e_o = (goal.rotation * pose.rotation.inverse()).scaled_axis();
+        let j = task.kin.jacobian(q, he);
+        let twist = j * qd;
+        let (v, w) = (twist.fixed_rows::<3>(0), twist.fixed_rows::<3>(3));
+        // J̇ q̇ by a central difference of J along q̇.
+        let jd_qd = (task.kin.jacobian(&(q + qd * JDOT_H), he)
+            - task.kin.jacobian(&(q - qd * JDOT_H), he))
+            * qd
+            / (2.0 * JDOT_H);
+        let g = self.gains;
+        let mut a = nalgebra::Vector6::zeros();
+        a.fixed_rows_mut::<3>(0)
+            .copy_from(&(a_d + (v_d - v) * g.kd + e_p * g.kp));
+        a.fixed_rows_mut::<3>(3)
+            .copy_from(&(m.alpha + (m.omega - w) * g.kd + e_o * g.kp));
+        a -= jd_qd;
+        // J# a = Jᵀ (J Jᵀ + ς² I)⁻¹ a over the arm's n columns.
+        let mut jjt = j * j.transpose();
+        for i in 0..6 {
+            jjt[(i, i)] += task.damping * task.damping;
+        }
+        let acc: JointVector = j.transpose() * jjt.cholesky()?.solve(&a);
+        let mut u = self.arm.mass_matrix(q) * acc + self.arm.bias_torque(q, qd);
+        for i in self.n..u.nrows() {
+            u[i] = 0.0;
+        }
+        Some(u)
     }
 
     /// Π, Π̇, Π̈ from the estimator or the ground truth.

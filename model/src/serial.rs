@@ -101,6 +101,25 @@ impl SerialArm {
         })
     }
 
+    /// The same arm with every link length a and offset d scaled by
+    /// `factor` (a kinematic calibration error; the inertia is kept).
+    pub fn with_lengths_scaled(&self, factor: f64) -> Self {
+        let links = self
+            .links
+            .iter()
+            .map(|l| DhLink {
+                a: l.a * factor,
+                d: l.d * factor,
+                ..*l
+            })
+            .collect();
+        Self {
+            links,
+            base: self.base,
+            gravity: self.gravity,
+        }
+    }
+
     /// Number of joints.
     pub fn n(&self) -> usize {
         self.links.len()

@@ -16,12 +16,13 @@ use crate::link_config::{JointName, LinkConfig};
 use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
 
 /// The laws built for a serial arm (`vservo_controller::serial`).
-pub const SERIAL_LAWS: [crate::Law; 5] = [
+pub const SERIAL_LAWS: [crate::Law; 6] = [
     crate::Law::Full,
     crate::Law::Accel,
     crate::Law::Simplified,
     crate::Law::Ibvs,
     crate::Law::KellyPd,
+    crate::Law::TaskCt,
 ];
 
 /// Fewest points a serial-arm scenario's target has.
@@ -325,6 +326,11 @@ impl Scenario {
             p: [Vector3::zeros(); MAX_POINTS],
             pd: [Vector3::zeros(); MAX_POINTS],
             pdd: [Vector3::zeros(); MAX_POINTS],
+            velocity: shift * sd,
+            acceleration: shift * sdd,
+            // R = R0 exp(s ŵ): ω = R w ṡ, and α = R w s̈ (ŵ w = 0).
+            omega: rot * w * sd,
+            alpha: rot * w * sdd,
         };
         for (i, local) in self.target.points.iter().take(MAX_POINTS).enumerate() {
             let l = Vector3::from(*local);
@@ -407,6 +413,14 @@ pub struct PointsMotion {
     pub pd: [Vector3<f64>; MAX_POINTS],
     /// Accelerations (m/s²).
     pub pdd: [Vector3<f64>; MAX_POINTS],
+    /// The target frame's origin velocity (m/s, world).
+    pub velocity: Vector3<f64>,
+    /// Its origin acceleration (m/s², world).
+    pub acceleration: Vector3<f64>,
+    /// Its angular velocity (rad/s, world).
+    pub omega: Vector3<f64>,
+    /// Its angular acceleration (rad/s², world).
+    pub alpha: Vector3<f64>,
 }
 
 #[cfg(test)]
@@ -450,6 +464,15 @@ mod tests {
                 assert!((v - m.pd[i]).norm() < 1e-8, "{t}: {v} vs {}", m.pd[i]);
                 assert!((acc - m.pdd[i]).norm() < 1e-7, "{t}: {acc} vs {}", m.pdd[i]);
             }
+            // The frame's own rates.
+            let v = (b.frame.translation.vector - a.frame.translation.vector) / (2.0 * h);
+            assert!((v - m.velocity).norm() < 1e-8);
+            let acc = (b.velocity - a.velocity) / (2.0 * h);
+            assert!((acc - m.acceleration).norm() < 1e-7);
+            let w = (b.frame.rotation * a.frame.rotation.inverse()).scaled_axis() / (2.0 * h);
+            assert!((w - m.omega).norm() < 1e-8, "{t}: ω {w} vs {}", m.omega);
+            let al = (b.omega - a.omega) / (2.0 * h);
+            assert!((al - m.alpha).norm() < 1e-7, "{t}: α {al} vs {}", m.alpha);
         }
         let end = sc.target_motion_at(sc.master.maneuver_time);
         let want = pose(&sc.target.pose_final.unwrap());

@@ -43,6 +43,7 @@ fn in_process_steps_do_not_allocate() {
         ("puma560-3pt", Law::Simplified),
         ("puma560-3pt", Law::Ibvs),
         ("puma560-3pt", Law::KellyPd),
+        ("puma560-3pt", Law::TaskCt),
     ] {
         let sc = Scenario::load(name).unwrap();
         let mut lp = InProcess::new(&sc, Some(law), true, true);

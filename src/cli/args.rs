@@ -180,8 +180,7 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
     if sc.is_serial() {
         return Err(BadInput(format!(
             "scenario {name}: arm.links: a serial arm from a DH table ({} joints) runs in \
-             `vservo sim`, `vservo run`, `vservo sweep`, `vservo model` and `vservo certify`; \
-             recordings and their replay are of the planar two-link arm in this version",
+             `vservo sim`, `vservo run`, `vservo sweep`, `vservo model` and `vservo certify`",
             sc.arm.links.len()
         ))
         .into());
@@ -190,24 +189,25 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
 }
 
 /// What `vservo sim` runs of a serial arm, checked before it starts: the
-/// laws built for it, without a recording or a plot.
-pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, record: bool, plot: bool) -> Result<()> {
-    check_serial(sc, &[law.unwrap_or(sc.controller.law)], record, plot)
+/// laws built for it, without a trajectory plot.
+pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, plot: bool) -> Result<()> {
+    check_serial(sc, &[law.unwrap_or(sc.controller.law)], plot)
 }
 
 /// What `sim`, `run` and `sweep` run of a serial arm, checked before
-/// anything starts: the laws built for it (`laws`), and no recording or
-/// trajectory plot (`record`, `plot`), which draw the planar arm.
-pub fn check_serial(sc: &Scenario, laws: &[Law], record: bool, plot: bool) -> Result<()> {
+/// anything starts: the laws built for it (`laws`), and no trajectory plot
+/// (`plot`), which draws the planar arm's joints and image.
+pub fn check_serial(sc: &Scenario, laws: &[Law], plot: bool) -> Result<()> {
     if !sc.is_serial() {
         return Ok(());
     }
     for &law in laws {
         check_serial_law(law)?;
     }
-    if record || plot {
+    if plot {
         return Err(BadInput(
-            "--record and --plot draw the planar two-link arm; a serial arm's run has neither yet"
+            "--plot draws the planar two-link arm's run; a serial arm's run has no plot yet \
+             (its recording, --record, opens in Foxglove)"
                 .into(),
         )
         .into());

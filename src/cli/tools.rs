@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use serde_json::json;
 
-use super::args::{load_scenario, parse_law, write_json};
+use super::args::{parse_law, write_json};
 use super::error::{BadInput, Failure};
 use crate::{bench, sweep as grid};
 use vservo_runtime::exit::{EXIT_FAILURE, EXIT_OK};
@@ -379,7 +379,7 @@ pub fn replay(a: ReplayArgs) -> Result<i32, Failure> {
     let scenario = a
         .scenario
         .as_deref()
-        .map(|s| load_scenario(s, None))
+        .map(|s| super::args::load_scenario_any(s, None))
         .transpose()?;
     let out = vservo_supervisor::replay::replay(
         &a.file,
@@ -436,7 +436,7 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
         .iter()
         .map(|l| parse_law(l))
         .collect::<Result<Vec<_>>>()?;
-    super::args::check_serial(&sc, &laws, false, false)?;
+    super::args::check_serial(&sc, &laws, false)?;
     for &t in &a.times {
         if !(t.is_finite() && t > 0.0) {
             return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());

@@ -291,7 +291,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
     let mut observer = Observer::new(&sc, law, false, true);
     let mut first: Option<Difference> = None;
     let (mut torques, mut statuses, mut skipped) = (0u64, 0u64, 0u64);
-    let (mut max_dtau, mut sum_dtau2) = (0.0f64, 0.0f64);
+    let (mut max_dtau, mut sum_dtau2, mut entries) = (0.0f64, 0.0f64, 0u64);
     for (&k, s) in &steps {
         let (Some(state), Some(features)) = (s.state, s.features) else {
             skipped += 1;
@@ -309,14 +309,16 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
         fault.inject(tau.step, &mut tau);
         if let Some(rec) = s.torque {
             torques += 1;
-            for i in 0..2 {
+            let n = state.n();
+            entries += n as u64;
+            for i in 0..n {
                 let d = (tau.tau[i] - rec.tau[i]).abs();
                 if d.is_finite() {
                     max_dtau = max_dtau.max(d);
                     sum_dtau2 += d * d;
                 }
             }
-            let equal = (0..2).all(|i| same(tau.tau[i], rec.tau[i]))
+            let equal = (0..n).all(|i| same(tau.tau[i], rec.tau[i]))
                 && tau.saturated == rec.saturated
                 && tau.held == rec.held;
             if !equal && first.is_none() {
@@ -373,7 +375,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
         "torques_compared": torques,
         "statuses_compared": statuses,
         "torque_max_abs_diff": max_dtau,
-        "torque_rms_diff": if torques > 0 { (sum_dtau2 / (2 * torques) as f64).sqrt() } else { 0.0 },
+        "torque_rms_diff": if torques > 0 { (sum_dtau2 / entries.max(1) as f64).sqrt() } else { 0.0 },
         "matched": first.is_none(),
         "first_difference": first.as_ref().map(|d| json!({
             "step": d.step, "what": d.what, "recorded": d.recorded, "replayed": d.replayed})),

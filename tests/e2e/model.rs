@@ -336,22 +336,6 @@ fn the_puma_servos_on_three_points_in_one_process() {
         ibvs["tip_error_mm"]["steady_max"].as_f64().unwrap()
             > 10.0 * tip["steady_max"].as_f64().unwrap()
     );
-    // What is not built is refused before anything runs.
-    for (args, says) in [
-        (
-            &["sim", "--scenario", "puma560-3pt", "--law", "task-ct"][..],
-            "--law: task-ct",
-        ),
-        (
-            &["sim", "--scenario", "puma560-3pt", "--plot", "x.svg"][..],
-            "--record and --plot",
-        ),
-    ] {
-        let out = vservo().args(args).bounded_output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{err}");
-        assert!(err.contains(says), "{err}");
-    }
 }
 
 /// Runs `vservo ARGS --report FILE` in `dir` and reads the report back.

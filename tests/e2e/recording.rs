@@ -206,7 +206,8 @@ fn replay(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
 #[test]
 fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() {
     let dir = scratch("replay");
-    for sc in ["paper", "certified"] {
+    // A serial arm's recording replays the same: six torques a step.
+    for sc in ["paper", "certified", "puma560-3pt"] {
         let rec = dir.join(format!("{sc}.mcap"));
         let (code, _, err) = run_vservo(
             &dir,
@@ -324,11 +325,32 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
         .bounded_output()
         .unwrap();
     assert!(out.status.success());
-    for (rec, every, scale) in [(&run_rec, "20", "2"), (&sim_rec, "10", "1")] {
+    // A serial arm's recording: six joints, three points in pixels, the
+    // Puma's link frames.
+    let puma_rec = dir.join("puma.mcap");
+    let (code, _, err) = run_vservo(
+        &dir,
+        "rec-python-puma",
+        &[
+            "--scenario",
+            "puma560-3pt",
+            "--maneuver-time",
+            "2",
+            "--record",
+            puma_rec.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    for (rec, every, scale, serial) in [
+        (&run_rec, "20", "2", false),
+        (&sim_rec, "10", "1", false),
+        (&puma_rec, "20", "2", true),
+    ] {
         let out = std::process::Command::new(&py)
             .arg(script)
             .arg(rec)
             .args(["--every", every, "--scale", scale, "--lockstep"])
+            .args(serial.then_some("--serial"))
             .bounded_output()
             .unwrap();
         let text = String::from_utf8_lossy(&out.stdout);

@@ -43,35 +43,50 @@ fn the_puma_servos_in_four_processes_as_in_one_inside_the_certified_balls() {
     );
 }
 
+/// Runs `vservo sweep ARGS --json` and reads its rows back.
+fn sweep(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
+    let json = dir.join("sweep.json");
+    let out = vservo()
+        .arg("sweep")
+        .args(args)
+        .arg("--json")
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    report(&json)
+}
+
+/// The steady tip error (mm) of the first row that `pick` takes.
+fn steady(v: &serde_json::Value, pick: impl Fn(&serde_json::Value) -> bool) -> f64 {
+    v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| pick(r))
+        .unwrap_or_else(|| panic!("no such row in {v}"))["tip_error_steady_max_mm"]
+        .as_f64()
+        .unwrap()
+}
+
 #[test]
 fn the_puma_sweep_puts_law_2_well_below_law_5_whose_error_grows_as_one_over_t_squared() {
     let dir = scratch("puma-sweep");
-    let json = dir.join("sweep.json");
-    let out = vservo()
-        .args([
-            "sweep",
+    let v = sweep(
+        &dir,
+        &[
             "--scenario",
             "puma560-3pt",
             "--laws",
             "full,simplified,ibvs",
             "--times",
             "3,1.5",
-            "--json",
-        ])
-        .arg(&json)
-        .bounded_output()
-        .unwrap();
-    assert_success(&out);
-    let v = report(&json);
-    let steady = |law: &str, t: f64| -> f64 {
-        v["rows"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["law"] == law && r["maneuver_time_s"].as_f64() == Some(t))
-            .unwrap_or_else(|| panic!("no row {law} T = {t}"))["tip_error_steady_max_mm"]
-            .as_f64()
-            .unwrap()
+        ],
+    );
+    let steady = |law: &str, t: f64| {
+        steady(&v, |r| {
+            r["law"] == law && r["maneuver_time_s"].as_f64() == Some(t)
+        })
     };
     // The start offset dominates the max; the tracking error is the steady one.
     for t in [3.0, 1.5] {
@@ -90,37 +105,52 @@ fn the_puma_sweep_puts_law_2_well_below_law_5_whose_error_grows_as_one_over_t_sq
 }
 
 #[test]
+fn task_space_computed_torque_tracks_exactly_with_exact_kinematics_and_not_with_a_calibration_error()
+ {
+    let dir = scratch("puma-task-ct");
+    let v = sweep(
+        &dir,
+        &[
+            "--scenario",
+            "puma560-3pt",
+            "--laws",
+            "task-ct",
+            "--times",
+            "10",
+            "--vary",
+            "controller.task_ct_length_error=0,0.1",
+        ],
+    );
+    let steady = |err: f64| {
+        steady(&v, |r| {
+            r["controller.task_ct_length_error"].as_f64() == Some(err)
+        })
+    };
+    // Its reference is exact: with the true kinematics the camera rides
+    // on its desired pose; links 10 % long put it centimetres off.
+    assert!(steady(0.0) < 0.01, "exact kinematics: {} mm", steady(0.0));
+    assert!(steady(0.1) > 10.0, "10 % length error: {} mm", steady(0.1));
+    assert_eq!(v["rows"][0]["target_motion"], "oracle");
+}
+
+#[test]
 fn what_a_serial_arm_does_not_run_is_refused_before_anything_starts() {
     let dir = scratch("puma-refuse");
-    let rec = dir.join("r.mcap");
+    let plot = dir.join("p.svg");
     for (args, says) in [
-        (
-            vec!["run", "--scenario", "puma560-3pt", "--law", "task-ct"],
-            "--law: task-ct",
-        ),
-        (
-            vec![
-                "sweep",
-                "--scenario",
-                "puma560-3pt",
-                "--laws",
-                "full,task-ct",
-            ],
-            "--law: task-ct",
-        ),
         (
             vec![
                 "run",
                 "--scenario",
                 "puma560-3pt",
-                "--record",
-                rec.to_str().unwrap(),
+                "--plot",
+                plot.to_str().unwrap(),
             ],
-            "--record and --plot",
+            "--plot draws",
         ),
         (
             vec!["sim", "--scenario", "puma560-3pt", "--plot", "x.svg"],
-            "--record and --plot",
+            "--plot draws",
         ),
     ] {
         let out = vservo().args(&args).bounded_output().unwrap();
@@ -128,5 +158,5 @@ fn what_a_serial_arm_does_not_run_is_refused_before_anything_starts() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(says), "{args:?}: {err}");
     }
-    assert!(!rec.exists());
+    assert!(!plot.exists());
 }

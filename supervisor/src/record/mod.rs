@@ -126,9 +126,10 @@ impl Record {
                         pi_ddot: &g.pi_ddot[..g.pi_n()],
                         slave_tip: &g.slave_tip[..g.tip_n()],
                         frame_dropped: g.frame_dropped,
-                        tip_error_m: ((g.slave_tip[0] - g.master_tip[0]).powi(2)
-                            + (g.slave_tip[1] - g.master_tip[1]).powi(2))
-                        .sqrt(),
+                        tip_error_m: (0..g.tip_n())
+                            .map(|i| (g.slave_tip[i] - g.master_tip[i]).powi(2))
+                            .fold(0.0, |a, b| a + b)
+                            .sqrt(),
                     },
                 ),
             ),
@@ -341,7 +342,7 @@ mod json {
     }
 
     #[derive(Serialize)]
-    pub struct Plot {
+    pub struct Plot<'a> {
         pub step: u64,
         pub t: f64,
         pub psi: f64,
@@ -349,7 +350,7 @@ mod json {
         pub r2: f64,
         pub tip_error_mm: f64,
         pub feature_error_px: f64,
-        pub tau: [f64; 2],
+        pub tau: &'a [f64],
         pub deadline_missed: u32,
         pub deadline_misses: u64,
         pub state: &'static str,

@@ -2,7 +2,9 @@
 //! features over the camera image (`foxglove.ImageAnnotations`), both arms,
 //! the camera frustum and the target in 3-D (`foxglove.FrameTransforms`,
 //! `foxglove.SceneUpdate`), and one plot-ready row per step. Built on the
-//! writer's thread, never on the loop's.
+//! writer's thread, never on the loop's. A serial arm (SPEC §9) is drawn
+//! from its DH model: every link frame, the camera, its frustum, the
+//! target's frame and points and the camera's desired pose.
 
 use foxglove::messages::{
     CircleAnnotation, Color, FrameTransform, FrameTransforms, ImageAnnotations, KeyValuePair,
@@ -11,7 +13,51 @@ use foxglove::messages::{
 };
 use vservo_model::FeatureSet;
 use vservo_model::Scenario;
-use vservo_shm_types::{Features, GroundTruth, PlantState, head};
+use vservo_model::eye_in_hand::PinholeCamera;
+use vservo_model::serial::{JointVector, SerialArm};
+use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, PlantState, head};
+
+/// The used lengths of the recorded arrays: the JSON schemas give each
+/// exactly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    /// Joints of the SLAVE (q, q̇, torques).
+    pub joints: usize,
+    /// Joints of the MASTER (0: the target moves along a pose trajectory).
+    pub master_joints: usize,
+    /// Entries of a tip vector (2 planar, 3 in space).
+    pub tip: usize,
+    /// Entries of Π.
+    pub pi: usize,
+    /// Features (two per point).
+    pub features: usize,
+}
+
+impl Default for Dims {
+    /// The planar two-link arm's.
+    fn default() -> Self {
+        Self {
+            joints: 2,
+            master_joints: 2,
+            tip: 2,
+            pi: 4,
+            features: 4,
+        }
+    }
+}
+
+/// What the 3-D scene of a serial arm is drawn from.
+#[derive(Debug, Clone)]
+pub struct SerialGeometry {
+    /// The SLAVE's model.
+    pub arm: SerialArm,
+    /// Its camera.
+    pub camera: PinholeCamera,
+    /// The scenario (the target's pose trajectory, the desired view).
+    pub scenario: Scenario,
+    /// How far the drawn frustum reaches (m): the mean desired depth.
+    pub frustum_depth: f64,
+}
 
 /// What the derived channels need of the scenario and the run.
 #[derive(Debug, Clone)]
@@ -33,9 +79,17 @@ pub struct RecordContext {
     pub width: u32,
     /// Full image size (px).
     pub height: u32,
-    /// Desired image points in the paper's frame (x+, y+, x−, y−); for the
+    /// Desired image points in the features' own frame (the paper's
+    /// (x+, y+, x−, y−), or a serial arm's pixel u, v per point); for the
     /// centroid feature set both are the desired centroid.
-    pub desired: [f64; 4],
+    pub desired: [f64; MAX_FEATURES],
+    /// Subtracted from a feature to put it in the paper's image frame: 0
+    /// for the planar arm, the principal point for a serial arm's pixels.
+    pub offset: (f64, f64),
+    /// The recorded arrays' lengths.
+    pub dims: Dims,
+    /// A serial arm's geometry, for the 3-D scene.
+    pub serial: Option<SerialGeometry>,
     /// Half-size of vision's tracking windows (px).
     pub track_window: f64,
     /// Record the 3-D scene every this many steps.
@@ -58,17 +112,52 @@ impl RecordContext {
         let set = sc.feature_set();
         let half = sc.target.segment_length / 2.0;
         let d = set.desired(k, half);
-        let desired = match set {
+        let mut desired = vservo_shm_types::padded(&match set {
             FeatureSet::Points => [d[0], d[1], d[2], d[3]],
             FeatureSet::Centroid => [d[0], d[1], d[0], d[1]],
-        };
+        });
+        let mut principal = cam.principal_point();
+        let mut offset = (0.0, 0.0);
+        let mut dims = Dims::default();
+        let serial = sc.serial_arm().map(|arm| {
+            let camera = sc.eye_camera();
+            let (want, _) = sc.desired_view();
+            desired = vservo_shm_types::padded(&want);
+            principal = (camera.cu, camera.cv);
+            offset = principal;
+            let np = sc.target.points.len();
+            dims = Dims {
+                joints: arm.n(),
+                master_joints: 0,
+                tip: 3,
+                pi: 3 * np,
+                features: 2 * np,
+            };
+            let to_cam = sc.desired_camera_in_target().inverse();
+            let frustum_depth = sc
+                .target
+                .points
+                .iter()
+                .map(|p| (to_cam * nalgebra::Point3::from(*p)).z)
+                .sum::<f64>()
+                / np.max(1) as f64;
+            SerialGeometry {
+                arm,
+                camera,
+                scenario: sc.clone(),
+                frustum_depth,
+            }
+        });
         Self {
             dt: sc.dt(),
             sim_clock,
             lengths: sc.arm.lengths,
             plane_distance: sc.camera.plane_distance,
             k,
-            principal: cam.principal_point(),
+            principal,
+            offset,
+            dims,
+            serial,
             width: sc.camera.width as u32,
             height: sc.camera.height as u32,
             desired,
@@ -89,6 +178,16 @@ impl RecordContext {
             x: (self.principal.0 + x + 0.5) / s,
             y: (self.principal.1 + y + 0.5) / s,
         }
+    }
+
+    /// [`RecordContext::to_image`] of a feature in its own frame.
+    fn feature(&self, u: f64, v: f64, scale: u32) -> Point2 {
+        self.to_image(u - self.offset.0, v - self.offset.1, scale)
+    }
+
+    /// Points the features stand for.
+    fn points(&self) -> usize {
+        self.dims.features / 2
     }
 }
 
@@ -120,33 +219,38 @@ pub fn annotations(
     scale: u32,
     f: &Features,
     prev: &[Features; 2],
-    trail: &[[f64; 4]],
+    trail: &[[f64; MAX_FEATURES]],
 ) -> ImageAnnotations {
+    let np = ctx.points();
     let s = scale.max(1) as f64;
     let valid = f.valid != 0;
     let mut circles = Vec::new();
     let mut points = Vec::new();
     let mut texts = Vec::new();
     if valid {
-        for i in 0..2 {
+        for i in 0..np {
             circles.push(CircleAnnotation {
                 timestamp: Some(ts),
-                position: Some(ctx.to_image(f.points[2 * i], f.points[2 * i + 1], scale)),
+                position: Some(ctx.feature(f.points[2 * i], f.points[2 * i + 1], scale)),
                 diameter: 12.0 / s,
                 thickness: 2.0,
                 fill_color: color(0.0, 0.0, 0.0, 0.0),
                 outline_color: rgb(MEASURED),
                 metadata: vec![KeyValuePair {
                     key: "point".into(),
-                    value: if i == 0 { "+" } else { "-" }.into(),
+                    value: match (ctx.serial.is_some(), i) {
+                        (true, _) => (i + 1).to_string(),
+                        (false, 0) => "+".into(),
+                        (false, _) => "-".into(),
+                    },
                 }],
             });
         }
     }
     let arm = 6.0 / s;
     let mut cross = Vec::new();
-    for i in 0..2 {
-        let c = ctx.to_image(ctx.desired[2 * i], ctx.desired[2 * i + 1], scale);
+    for i in 0..np {
+        let c = ctx.feature(ctx.desired[2 * i], ctx.desired[2 * i + 1], scale);
         cross.extend([
             Point2 {
                 x: c.x - arm,
@@ -176,12 +280,12 @@ pub fn annotations(
     });
     if prev.iter().all(|p| p.valid != 0) {
         let w = ctx.track_window;
-        for i in 0..2 {
+        for i in 0..np {
             let (x, y) = (2 * i, 2 * i + 1);
             let cx = 2.0 * prev[0].points[x] - prev[1].points[x];
             let cy = 2.0 * prev[0].points[y] - prev[1].points[y];
             let corners = [(-w, -w), (w, -w), (w, w), (-w, w)]
-                .map(|(dx, dy)| ctx.to_image(cx + dx, cy + dy, scale));
+                .map(|(dx, dy)| ctx.feature(cx + dx, cy + dy, scale));
             points.push(PointsAnnotation {
                 timestamp: Some(ts),
                 r#type: points_annotation::Type::LineLoop as i32,
@@ -192,11 +296,11 @@ pub fn annotations(
             });
         }
     }
-    for i in 0..2 {
+    for i in 0..np {
         let line: Vec<Point2> = trail
             .iter()
             .filter(|p| p[0].is_finite())
-            .map(|p| ctx.to_image(p[2 * i], p[2 * i + 1], scale))
+            .map(|p| ctx.feature(p[2 * i], p[2 * i + 1], scale))
             .collect();
         if line.len() >= 2 {
             points.push(PointsAnnotation {
@@ -210,7 +314,9 @@ pub fn annotations(
         }
     }
     let err = if valid {
-        let e: f64 = (0..4).map(|j| (f.points[j] - ctx.desired[j]).powi(2)).sum();
+        let e: f64 = (0..2 * np)
+            .map(|j| (f.points[j] - ctx.desired[j]).powi(2))
+            .sum();
         format!("‖ξ − ξd‖ = {:.2} px  (step {})", e.sqrt(), f.step)
     } else {
         format!("no measurement  (step {})", f.step)
@@ -273,6 +379,9 @@ pub fn transforms(
     st: &PlantState,
     gt: &GroundTruth,
 ) -> FrameTransforms {
+    if let Some(g) = &ctx.serial {
+        return serial_transforms(g, ctx.dt, ts, st);
+    }
     let [l1, l2] = ctx.lengths;
     let h = ctx.plane_distance;
     let half_x = Quaternion {
@@ -369,6 +478,9 @@ fn arm_entity(
 /// Both arms, the target's points and the camera's view of the MASTER's
 /// plane, in the world frame.
 pub fn scene(ctx: &RecordContext, ts: Timestamp, st: &PlantState, gt: &GroundTruth) -> SceneUpdate {
+    if let Some(g) = &ctx.serial {
+        return serial_scene(g, ts, st, gt);
+    }
     let h = ctx.plane_distance;
     let slave = arm_entity(
         ts,
@@ -420,12 +532,22 @@ pub fn scene(ctx: &RecordContext, ts: Timestamp, st: &PlantState, gt: &GroundTru
         corner(-0.5, hh - 0.5),
     ];
     let origin = p3(tip.0, tip.1, 0.0);
+    let frustum = frustum_entity(ts, origin, &corners);
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![slave, master, target, frustum],
+    }
+}
+
+/// The camera's frustum: lines from its centre to the image's corners
+/// where they are drawn, and around them.
+fn frustum_entity(ts: Timestamp, origin: Point3, corners: &[Point3; 4]) -> SceneEntity {
     let mut seg = Vec::new();
     for i in 0..4 {
         seg.extend([origin, corners[i]]);
         seg.extend([corners[i], corners[(i + 1) % 4]]);
     }
-    let frustum = SceneEntity {
+    SceneEntity {
         timestamp: Some(ts),
         frame_id: "world".into(),
         id: "camera_frustum".into(),
@@ -437,9 +559,147 @@ pub fn scene(ctx: &RecordContext, ts: Timestamp, st: &PlantState, gt: &GroundTru
             ..Default::default()
         }],
         ..Default::default()
+    }
+}
+
+fn pose_of(i: &nalgebra::Isometry3<f64>) -> (Option<Vector3>, Quaternion) {
+    let t = i.translation.vector;
+    let q = i.rotation;
+    (
+        v3(t.x, t.y, t.z),
+        Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
+    )
+}
+
+fn joints_of(st: &PlantState) -> JointVector {
+    let mut q = JointVector::zeros();
+    let n = st.n();
+    q.as_mut_slice()[..n].copy_from_slice(&st.q[..n]);
+    q
+}
+
+/// A serial arm's frame tree, each frame given in the world: slave_base,
+/// slave_link1 … slave_link{n} (the DH frames), slave_camera, the target's
+/// frame and the camera's desired pose relative to it.
+fn serial_transforms(
+    g: &SerialGeometry,
+    dt: f64,
+    ts: Timestamp,
+    st: &PlantState,
+) -> FrameTransforms {
+    let q = joints_of(st);
+    let frames = g.arm.frames(&q);
+    let n = g.arm.n();
+    let mut out = Vec::with_capacity(n + 4);
+    for (i, f) in frames.iter().enumerate().take(n + 1) {
+        let (t, r) = pose_of(f);
+        let name = if i == 0 {
+            "slave_base".to_string()
+        } else {
+            format!("slave_link{i}")
+        };
+        out.push(tf(ts, "world", &name, t, r));
+    }
+    let (t, r) = pose_of(&(frames[n] * g.camera.hand_eye));
+    out.push(tf(ts, "world", "slave_camera", t, r));
+    let target = g.scenario.target_motion_at(st.step as f64 * dt).frame;
+    let (t, r) = pose_of(&target);
+    out.push(tf(ts, "world", "target", t, r));
+    let (t, r) = pose_of(&g.scenario.desired_camera_in_target());
+    out.push(tf(ts, "target", "desired_camera", t, r));
+    FrameTransforms { transforms: out }
+}
+
+/// A serial arm, its camera's frustum, the target's points and where the
+/// camera should be, in the world frame.
+fn serial_scene(
+    g: &SerialGeometry,
+    ts: Timestamp,
+    st: &PlantState,
+    gt: &GroundTruth,
+) -> SceneUpdate {
+    let q = joints_of(st);
+    let frames = g.arm.frames(&q);
+    let n = g.arm.n();
+    let cam = frames[n] * g.camera.hand_eye;
+    let mut joints: Vec<Point3> = frames
+        .iter()
+        .take(n + 1)
+        .map(|f| p3(f.translation.x, f.translation.y, f.translation.z))
+        .collect();
+    joints.push(p3(cam.translation.x, cam.translation.y, cam.translation.z));
+    let blue = color(0.2, 0.5, 1.0, 1.0);
+    let ball = |p: &Point3, size: f64, c: Option<Color>| SpherePrimitive {
+        pose: Some(Pose {
+            position: v3(p.x, p.y, p.z),
+            orientation: Some(about_z(0.0)),
+        }),
+        size: v3(size, size, size),
+        color: c,
     };
+    let slave = SceneEntity {
+        timestamp: Some(ts),
+        frame_id: "world".into(),
+        id: "slave".into(),
+        lines: vec![LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            thickness: 0.02,
+            points: joints.clone(),
+            color: blue,
+            ..Default::default()
+        }],
+        spheres: joints.iter().map(|p| ball(p, 0.04, blue)).collect(),
+        ..Default::default()
+    };
+    let np = gt.pi_n() / 3;
+    let red = color(1.0, 0.1, 0.1, 1.0);
+    let target = SceneEntity {
+        timestamp: Some(ts),
+        frame_id: "world".into(),
+        id: "target".into(),
+        spheres: (0..np)
+            .map(|i| {
+                ball(
+                    &p3(gt.pi[3 * i], gt.pi[3 * i + 1], gt.pi[3 * i + 2]),
+                    0.02,
+                    red,
+                )
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let desired = SceneEntity {
+        timestamp: Some(ts),
+        frame_id: "world".into(),
+        id: "desired_camera".into(),
+        spheres: vec![ball(
+            &p3(gt.master_tip[0], gt.master_tip[1], gt.master_tip[2]),
+            0.03,
+            color(1.0, 0.6, 0.1, 1.0),
+        )],
+        ..Default::default()
+    };
+    // The image's corners at the desired depth, seen from the camera.
+    let (c, d) = (&g.camera, g.frustum_depth);
+    let corner = |u: f64, v: f64| {
+        let p = cam * nalgebra::Point3::new((u - c.cu) / c.fx * d, (v - c.cv) / c.fy * d, d);
+        p3(p.x, p.y, p.z)
+    };
+    let corners = [
+        corner(0.0, 0.0),
+        corner(c.width, 0.0),
+        corner(c.width, c.height),
+        corner(0.0, c.height),
+    ];
+    let origin = p3(cam.translation.x, cam.translation.y, cam.translation.z);
+    let frustum = frustum_entity(ts, origin, &corners);
     SceneUpdate {
         deletions: Vec::new(),
-        entities: vec![slave, master, target, frustum],
+        entities: vec![slave, target, desired, frustum],
     }
 }

@@ -43,7 +43,7 @@ fn arr(n: usize) -> Value {
     json!({"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n})
 }
 
-fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
+fn schemas(d: &super::scene::Dims) -> Vec<(&'static str, &'static str, Vec<u8>)> {
     let stamp = json!({"type": "object", "properties": {"sec": int(), "nsec": int()}});
     vec![
         (
@@ -52,8 +52,8 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             schema(
                 "vservo.PlantState",
                 json!({
-            "step": int(), "t_pub_ns": int(), "sim_time": num(), "tick_ns": int(), "q": arr(2), "qd": arr(2),
-            "applied_torque": arr(2), "torque_rx_ns": int(), "hold": int(), "last": int(),
+            "step": int(), "t_pub_ns": int(), "sim_time": num(), "tick_ns": int(), "q": arr(d.joints), "qd": arr(d.joints),
+            "applied_torque": arr(d.joints), "torque_rx_ns": int(), "hold": int(), "last": int(),
             "rejected_torques": int()}),
             ),
         ),
@@ -63,9 +63,9 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             schema(
                 "vservo.GroundTruth",
                 json!({
-            "step": int(), "t_pub_ns": int(), "master_q": arr(2), "master_qd": arr(2), "master_tip": arr(2),
-            "master_tip_dot": arr(2), "master_tip_ddot": arr(2), "pi": arr(4), "pi_dot": arr(4),
-            "pi_ddot": arr(4), "slave_tip": arr(2), "frame_dropped": int(), "tip_error_m": num()}),
+            "step": int(), "t_pub_ns": int(), "master_q": arr(d.master_joints), "master_qd": arr(d.master_joints), "master_tip": arr(d.tip),
+            "master_tip_dot": arr(d.tip), "master_tip_ddot": arr(d.tip), "pi": arr(d.pi), "pi_dot": arr(d.pi),
+            "pi_ddot": arr(d.pi), "slave_tip": arr(d.tip), "frame_dropped": int(), "tip_error_m": num()}),
             ),
         ),
         (
@@ -74,7 +74,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             schema(
                 "vservo.Features",
                 json!({
-            "step": int(), "t_pub_ns": int(), "t_frame_rx_ns": int(), "t_vision_ns": int(), "points": arr(4),
+            "step": int(), "t_pub_ns": int(), "t_frame_rx_ns": int(), "t_vision_ns": int(), "points": arr(d.features),
             "depth": num(), "valid": int(), "blobs": int()}),
             ),
         ),
@@ -84,7 +84,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             schema(
                 "vservo.Torque",
                 json!({
-            "step": int(), "t_pub_ns": int(), "t_features_rx_ns": int(), "t_ctrl_ns": int(), "tau": arr(2),
+            "step": int(), "t_pub_ns": int(), "t_features_rx_ns": int(), "t_ctrl_ns": int(), "tau": arr(d.joints),
             "saturated": int(), "held": int()}),
             ),
         ),
@@ -136,7 +136,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
                 "vservo.Plot",
                 json!({
             "step": int(), "t": num(), "psi": num(), "r1": num(), "r2": num(), "tip_error_mm": num(),
-            "feature_error_px": num(), "tau": arr(2), "deadline_missed": int(), "deadline_misses": int(),
+            "feature_error_px": num(), "tau": arr(d.joints), "deadline_missed": int(), "deadline_misses": int(),
             "state": {"type": "string"}}),
             ),
         ),
@@ -200,7 +200,7 @@ struct Derived {
     torques: Ring<Torque>,
     /// Recorded images whose features have not arrived: (step, stamp).
     pending: Vec<(u64, u64)>,
-    trail: std::collections::VecDeque<[f64; 4]>,
+    trail: std::collections::VecDeque<[f64; vservo_shm_types::MAX_FEATURES]>,
     misses: u64,
 }
 
@@ -254,7 +254,7 @@ struct Live {
 }
 
 impl Live {
-    fn start(addr: std::net::SocketAddr) -> Result<Self> {
+    fn start(addr: std::net::SocketAddr, dims: &super::scene::Dims) -> Result<Self> {
         let ctx = foxglove::Context::new();
         let server = foxglove::WebSocketServer::new()
             .name("vservo")
@@ -268,7 +268,7 @@ impl Live {
             server.port()
         );
         let mut channels = BTreeMap::new();
-        for (key, name, data) in schemas() {
+        for (key, name, data) in schemas(dims) {
             let topic = TOPICS.iter().find(|(k, _)| *k == key).expect("topic").1;
             let ch = foxglove::ChannelBuilder::new(topic)
                 .context(&ctx)
@@ -399,7 +399,8 @@ pub(super) fn write_loop(
     };
     let mut w = opts.create(sink)?;
     let mut ids = BTreeMap::new();
-    for (key, name, data) in schemas() {
+    let dims = ctx.as_ref().map(|c| c.dims).unwrap_or_default();
+    for (key, name, data) in schemas(&dims) {
         let sid = w.add_schema(name, "jsonschema", &data)?;
         let topic = TOPICS
             .iter()
@@ -440,7 +441,7 @@ pub(super) fn write_loop(
     });
     let off = time_offset_ns();
     let live = match derived.as_ref().and_then(|d| d.ctx.live) {
-        Some(addr) => Some(Live::start(addr)?),
+        Some(addr) => Some(Live::start(addr, &dims)?),
         None => None,
     };
     let mut wr = Writer {
@@ -608,7 +609,7 @@ impl Derived {
                 let torque = self.torques.get(k);
                 let missed = torque.is_none();
                 self.misses += missed as u64;
-                let tau = torque.map_or([f64::NAN; 2], |t| vservo_shm_types::head::<2, 7>(&t.tau));
+                let tau = torque.map_or([f64::NAN; vservo_shm_types::MAX_JOINTS], |t| t.tau);
                 let row = super::json::Plot {
                     step: k,
                     t: k as f64 * self.ctx.dt,
@@ -617,7 +618,7 @@ impl Derived {
                     r2: s.r2,
                     tip_error_mm: s.tip_error * 1e3,
                     feature_error_px: s.feature_error,
-                    tau,
+                    tau: &tau[..self.ctx.dims.joints],
                     deadline_missed: missed as u32,
                     deadline_misses: self.misses,
                     state: super::state_name(s.state),
@@ -662,13 +663,13 @@ impl Derived {
             self.features.get(k.wrapping_sub(2)).unwrap_or_default(),
         ];
         if f.valid != 0 {
-            self.trail
-                .push_back(vservo_shm_types::head::<4, 16>(&f.points));
+            self.trail.push_back(f.points);
             if self.trail.len() > TRAIL {
                 self.trail.pop_front();
             }
         }
-        let trail: Vec<[f64; 4]> = self.trail.iter().copied().collect();
+        let trail: Vec<[f64; vservo_shm_types::MAX_FEATURES]> =
+            self.trail.iter().copied().collect();
         let a = scene::annotations(&self.ctx, scene::stamp(ts), self.scale, &f, &prev, &trail);
         out.put_proto("annotations", ts, ts, &a)
     }
