@@ -257,10 +257,15 @@ pub fn trace(p: &Path, sc: &Scenario, law: &str, tr: &vservo_runtime::trace::Tra
 }
 
 /// The condition number of the image Jacobian J_R the controller uses
-/// (measured ξ, estimated depth), at each step with valid features.
+/// (measured ξ, estimated depth), at each step with valid features. A
+/// serial arm's J_R (f × n) is evaluated at its desired depths, as
+/// `controller.depth = "desired"` does.
 fn condition_numbers(sc: &Scenario, tr: &vservo_runtime::trace::Trace) -> Vec<(f64, f64)> {
     use vservo_model::FeatureSet;
     use vservo_model::linalg::singular_values_2;
+    if let Some(arm) = sc.serial_arm() {
+        return serial_condition_numbers(sc, &arm, tr);
+    }
     let (arm, al) = (sc.arm(), sc.camera().alpha_lambda());
     let set = sc.feature_set();
     tr.t.iter()
@@ -268,9 +273,9 @@ fn condition_numbers(sc: &Scenario, tr: &vservo_runtime::trace::Trace) -> Vec<(f
         .zip(tr.points.iter().zip(&tr.depth))
         .filter(|(_, (p, z))| p[0].is_finite() && z.is_finite() && **z > 0.0)
         .map(|((&t, q), (p, &z))| {
-            let q = nalgebra::Vector2::from(*q);
+            let q = nalgebra::Vector2::new(q[0], q[1]);
             let jp = arm.jacobian(&q);
-            let pts = nalgebra::SVector::<f64, 4>::from(*p);
+            let pts = nalgebra::SVector::<f64, 4>::new(p[0], p[1], p[2], p[3]);
             let (lo, hi) = match set {
                 FeatureSet::Points => singular_values_2(
                     &vservo_model::ImageJacobian::<4>::from_points(&pts, al / z, q[0] + q[1], &jp)
@@ -281,6 +286,37 @@ fn condition_numbers(sc: &Scenario, tr: &vservo_runtime::trace::Trace) -> Vec<(f
                         .jr,
                 ),
             };
+            (t, if lo > 0.0 { hi / lo } else { f64::INFINITY })
+        })
+        .collect()
+}
+
+fn serial_condition_numbers(
+    sc: &Scenario,
+    arm: &vservo_model::serial::SerialArm,
+    tr: &vservo_runtime::trace::Trace,
+) -> Vec<(f64, f64)> {
+    let cam = sc.eye_camera();
+    let to_cam = sc.desired_camera_in_target().inverse();
+    let depths: Vec<f64> = sc
+        .target
+        .points
+        .iter()
+        .map(|p| (to_cam * nalgebra::Point3::from(*p)).z)
+        .collect();
+    let (n, f) = (arm.n(), tr.features);
+    tr.t.iter()
+        .zip(&tr.q)
+        .zip(&tr.points)
+        .filter(|(_, p)| p[0].is_finite())
+        .map(|((&t, q), p)| {
+            let q = vservo_model::serial::JointVector::from_column_slice(q);
+            let jr = cam.jacobian_at(arm, &q, &p[..f], &depths);
+            let j = nalgebra::DMatrix::from_fn(f, n, |r, c| jr[(r, c)]);
+            let sv = j.singular_values();
+            let (lo, hi) = sv
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
             (t, if lo > 0.0 { hi / lo } else { f64::INFINITY })
         })
         .collect()
@@ -297,7 +333,12 @@ where
         tr.t.first().copied().unwrap_or(0.0),
         tr.t.last().copied().unwrap_or(1.0).max(1e-9),
     );
-    let finite = tr.tau.iter().flatten().copied().filter(|v| v.is_finite());
+    let finite = tr
+        .tau
+        .iter()
+        .flat_map(|u| u[..tr.joints].iter())
+        .copied()
+        .filter(|v| v.is_finite());
     let (lo, hi) = finite.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let pad = ((hi - lo) * 0.05).max(1e-6);
     let mut chart = ChartBuilder::on(area)
@@ -310,7 +351,7 @@ where
         .x_desc("t (s)")
         .y_desc("joint torque (N·m)")
         .draw()?;
-    for j in 0..2 {
+    for j in 0..tr.joints {
         let color = palette(j);
         let data: Vec<(f64, f64)> =
             tr.t.iter()
@@ -340,14 +381,25 @@ fn draw_image_plane<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let (cu, cv) = sc.camera().principal_point();
     let (w, h) = (sc.camera.width as f64, sc.camera.height as f64);
-    let k = sc.camera().k();
-    let d = sc.feature_set().desired(k, sc.target.segment_length / 2.0);
-    let desired: Vec<(f64, f64)> = match sc.feature_set() {
-        vservo_model::FeatureSet::Points => vec![(cu + d[0], cv + d[1]), (cu + d[2], cv + d[3])],
-        vservo_model::FeatureSet::Centroid => vec![(cu + d[0], cv + d[1])],
+    // A serial arm's features are pixels already; the planar arm's are
+    // about the principal point.
+    let ((cu, cv), desired): ((f64, f64), Vec<(f64, f64)>) = if sc.is_serial() {
+        let (d, _) = sc.desired_view();
+        ((0.0, 0.0), d.chunks(2).map(|p| (p[0], p[1])).collect())
+    } else {
+        let (cu, cv) = sc.camera().principal_point();
+        let k = sc.camera().k();
+        let d = sc.feature_set().desired(k, sc.target.segment_length / 2.0);
+        let desired = match sc.feature_set() {
+            vservo_model::FeatureSet::Points => {
+                vec![(cu + d[0], cv + d[1]), (cu + d[2], cv + d[3])]
+            }
+            vservo_model::FeatureSet::Centroid => vec![(cu + d[0], cv + d[1])],
+        };
+        ((cu, cv), desired)
     };
+    let points = tr.features / 2;
     let mut chart = ChartBuilder::on(area)
         .caption(
             "image plane: measured points (○ start, □ end), desired (×)",
@@ -363,7 +415,7 @@ where
         .x_desc("u (px)")
         .y_desc("v (px)")
         .draw()?;
-    for i in 0..2 {
+    for i in 0..points {
         let color = palette(i);
         let path: Vec<(f64, f64)> = tr
             .points
@@ -374,7 +426,11 @@ where
         if let (Some(&s), Some(&e)) = (path.first(), path.last()) {
             chart
                 .draw_series(LineSeries::new(path, color.stroke_width(2)))?
-                .label(if i == 0 { "point +" } else { "point −" })
+                .label(match (sc.is_serial(), i) {
+                    (true, _) => format!("point {}", i + 1),
+                    (false, 0) => "point +".to_string(),
+                    (false, _) => "point −".to_string(),
+                })
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                 });

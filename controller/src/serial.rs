@@ -492,22 +492,8 @@ impl SerialController {
     /// model's J along the motion, applied to it.
     fn jdot_times(&self, q: &JointVector, qd: &JointVector, m: &PointsEstimate) -> Xi {
         let np = self.f / 2;
-        let at = |sign: f64| {
-            let qs = q + qd * (sign * JDOT_H);
-            let mut pts = [Vector3::zeros(); MAX_POINTS];
-            for ((p, x), xd) in pts.iter_mut().zip(&m.p).zip(&m.pd).take(np) {
-                *p = x + xd * (sign * JDOT_H);
-            }
-            let v = self.camera.view(&self.arm, &qs, &pts[..np]);
-            let mut w: Xi = v.j_r * qd;
-            for i in 0..np {
-                let r = v.j_t[i] * m.pd[i];
-                w[2 * i] += r[0];
-                w[2 * i + 1] += r[1];
-            }
-            w
-        };
-        (at(1.0) - at(-1.0)) / (2.0 * JDOT_H)
+        self.camera
+            .jacobian_dot_times(&self.arm, q, qd, &m.p[..np], &m.pd[..np], JDOT_H)
     }
 }
 

@@ -234,6 +234,38 @@ impl PinholeCamera {
         twist
     }
 
+    /// J̇_R q̇ + J̇_T Π̇ = d/dt (J) · (q̇, Π̇) with the arm at `q`, the points
+    /// at `points` moving at `rates`: the central difference of the
+    /// analytic J along the motion over ±`h` seconds, applied to it (SPEC
+    /// §9). Law (2) subtracts it; the monitor bounds it (Assumption 4).
+    pub fn jacobian_dot_times(
+        &self,
+        arm: &SerialArm,
+        q: &JointVector,
+        qd: &JointVector,
+        points: &[Vector3<f64>],
+        rates: &[Vector3<f64>],
+        h: f64,
+    ) -> Features {
+        let np = points.len().min(rates.len()).min(MAX_POINTS);
+        let at = |sign: f64| {
+            let qs = q + qd * (sign * h);
+            let mut pts = [Vector3::zeros(); MAX_POINTS];
+            for ((p, x), xd) in pts.iter_mut().zip(points).zip(rates).take(np) {
+                *p = x + xd * (sign * h);
+            }
+            let v = self.view(arm, &qs, &pts[..np]);
+            let mut w: Features = v.j_r * qd;
+            for i in 0..np {
+                let r = v.j_t[i] * rates[i];
+                w[2 * i] += r[0];
+                w[2 * i + 1] += r[1];
+            }
+            w
+        };
+        (at(1.0) - at(-1.0)) / (2.0 * h)
+    }
+
     /// ∂(u, v)/∂(X, Y, Z) of a point at normalised (x, y) and depth z, in
     /// the camera frame.
     fn point_rate(&self, x: f64, y: f64, z: f64) -> Matrix2x3<f64> {

@@ -1,7 +1,7 @@
 //! Per-step time series (for plots) and the trajectory digest that shows two
 //! runs agree to the bit.
 
-use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head};
+use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, MAX_JOINTS, PlantState, Torque};
 
 use crate::metrics::Metrics;
 
@@ -53,13 +53,18 @@ pub struct Trace {
     /// R1 and R2 in force at each step (they move when the monitor widens
     /// the extremes; NaN without a certificate).
     pub balls: Vec<[f64; 2]>,
-    /// Joint angles (rad).
-    pub q: Vec<[f64; 2]>,
-    /// Torques (N·m).
-    pub tau: Vec<[f64; 2]>,
-    /// Measured image points (x+, y+, x−, y−; px, paper frame; NaN when
-    /// invalid).
-    pub points: Vec<[f64; 4]>,
+    /// Joint angles (rad; the first [`Trace::joints`] are used).
+    pub q: Vec<[f64; MAX_JOINTS]>,
+    /// Torques (N·m; the first [`Trace::joints`] are used).
+    pub tau: Vec<[f64; MAX_JOINTS]>,
+    /// Measured image points (the planar (x+, y+, x−, y−) in the paper's
+    /// frame, or a serial arm's u, v per point in pixels; the first
+    /// [`Trace::features`] are used; NaN when invalid).
+    pub points: Vec<[f64; MAX_FEATURES]>,
+    /// Joints of the arm.
+    pub joints: usize,
+    /// Features per step.
+    pub features: usize,
     /// Estimated depth |Ẑ| (m).
     pub depth: Vec<f64>,
 }
@@ -77,6 +82,8 @@ impl Trace {
             tau: Vec::with_capacity(n),
             points: Vec::with_capacity(n),
             depth: Vec::with_capacity(n),
+            joints: 0,
+            features: 0,
         }
     }
 
@@ -106,13 +113,15 @@ impl Trace {
             .push(metrics.feature_error(feat).unwrap_or(f64::NAN));
         self.psi.push(f64::NAN);
         self.balls.push([f64::NAN; 2]);
-        self.q.push(head::<2, 7>(&s.q));
-        self.tau.push(head::<2, 7>(&torque.tau));
+        self.joints = s.n();
+        self.features = feat.n();
+        self.q.push(s.q);
+        self.tau.push(torque.tau);
         let valid = feat.valid != 0;
         self.points.push(if valid {
-            head::<4, 16>(&feat.points)
+            feat.points
         } else {
-            [f64::NAN; 4]
+            [f64::NAN; MAX_FEATURES]
         });
         self.depth.push(if valid { feat.depth } else { f64::NAN });
     }

@@ -7,8 +7,10 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use serde_json::{Value, json};
+use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
+use vservo_model::serial::{JointMatrix, JointVector, SerialArm};
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, PlantState, SupervisorStatus, head};
 
@@ -213,7 +215,7 @@ impl Widening {
 const EXTREME_NAMES: [&str; 5] = ["sigma_rm", "sigma_m", "sigma_tm", "chi_m", "nu"];
 
 /// Counts of online assumption violations.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Violations {
     /// ‖Δ‖ > γ (Assumption 3).
     pub a3: u64,
@@ -225,6 +227,92 @@ pub struct Violations {
     pub a5: u64,
     /// Steps checked.
     pub checked: u64,
+}
+
+impl Violations {
+    fn add(&mut self, o: Violations) {
+        self.a3 += o.a3;
+        self.a4_as_written += o.a4_as_written;
+        self.a4_state += o.a4_state;
+        self.a5 += o.a5;
+        self.checked += o.checked;
+    }
+}
+
+/// Assumptions 3–5 at one step of a serial arm, as the two-link arm's are
+/// checked: Δ = I − J_R J_R# on the Jacobian the controller evaluates
+/// (measured ξ, the desired depths), d1 = −(J̇_R q̇ + J̇_T Π̇) and d2 = −J_T Π̈
+/// on the true motion. No allocation: fixed-size, padded, the padding cut
+/// out of Δ.
+fn check_serial_assumptions(
+    w: &SerialWatch,
+    st: &PlantState,
+    truth: &GroundTruth,
+    xi: &SerialXi,
+    err_dot: &SerialXi,
+    b: &Bounds,
+    varsigma: f64,
+) -> Violations {
+    let mut v = Violations::default();
+    let n = w.arm.n();
+    let np = w.f / 2;
+    let mut q = JointVector::zeros();
+    let mut qd = JointVector::zeros();
+    q.as_mut_slice()[..n].copy_from_slice(&st.q[..n]);
+    qd.as_mut_slice()[..n].copy_from_slice(&st.qd[..n]);
+    if !q.iter().chain(qd.iter()).all(|x| x.is_finite()) {
+        return v;
+    }
+    let jm = w
+        .camera
+        .jacobian_at(&w.arm, &q, &xi.as_slice()[..w.f], &w.depth_d[..np]);
+    let mut a: JointMatrix = jm.transpose() * jm;
+    for i in 0..a.nrows() {
+        a[(i, i)] += if i < n { varsigma * varsigma } else { 1.0 };
+    }
+    if let Some(c) = a.cholesky() {
+        let mut delta =
+            SMatrix::<f64, MAX_FEATURES, MAX_FEATURES>::identity() - jm * c.solve(&jm.transpose());
+        for i in w.f..MAX_FEATURES {
+            delta[(i, i)] = 0.0;
+        }
+        if spectral_norm(&delta) > b.gamma * (1.0 + 1e-9) {
+            v.a3 += 1;
+        }
+    }
+    let mut p = [nalgebra::Vector3::zeros(); MAX_POINTS];
+    let mut pd = p;
+    let mut pdd = p;
+    for i in 0..np {
+        for k in 0..3 {
+            p[i][k] = truth.pi[3 * i + k];
+            pd[i][k] = truth.pi_dot[3 * i + k];
+            pdd[i][k] = truth.pi_ddot[3 * i + k];
+        }
+    }
+    let view = w.camera.view(&w.arm, &q, &p[..np]);
+    let d1 = -w
+        .camera
+        .jacobian_dot_times(&w.arm, &q, &qd, &p[..np], &pd[..np], JDOT_H);
+    let mut d2 = SerialXi::zeros();
+    for i in 0..np {
+        let r = view.j_t[i] * pdd[i];
+        d2[2 * i] = -r[0];
+        d2[2 * i + 1] = -r[1];
+    }
+    let rate_sq = err_dot.norm_squared();
+    if d1.norm() > b.nu * rate_sq / (b.sigma_m * b.sigma_m) {
+        v.a4_as_written += 1;
+    }
+    let motion_sq = qd.norm_squared() + pd[..np].iter().map(|x| x.norm_squared()).sum::<f64>();
+    if d1.norm() > b.nu * motion_sq * (1.0 + 1e-9) {
+        v.a4_state += 1;
+    }
+    if d2.norm() > b.sigma_tm * b.chi_m * (1.0 + 1e-9) {
+        v.a5 += 1;
+    }
+    v.checked += 1;
+    v
 }
 
 /// What the loop must do after a monitor step.
@@ -240,14 +328,22 @@ pub struct Verdict {
 type SerialXi = SVector<f64, MAX_FEATURES>;
 
 /// What the monitor keeps of a serial arm's run: its f features and their
-/// filtered rate. Its bounds are the certificate's along the nominal path,
-/// not widened, and the assumption checks are the two-link arm's only.
-#[derive(Debug, Clone, Copy)]
+/// filtered rate, and the arm and camera for the assumption checks. Its
+/// bounds are the certificate's along the nominal path, not widened.
+#[derive(Debug, Clone)]
 struct SerialWatch {
     f: usize,
     xi_d: SerialXi,
     rate: RateFilter<MAX_FEATURES>,
+    arm: SerialArm,
+    camera: PinholeCamera,
+    /// Each point's depth at the desired view: J_R as the controller
+    /// evaluates it with `controller.depth = "desired"`.
+    depth_d: [f64; MAX_POINTS],
 }
+
+/// The time step of the central difference for J̇ (s), as the controller's.
+const JDOT_H: f64 = 1e-4;
 
 /// The monitor.
 pub struct Monitor {
@@ -336,12 +432,20 @@ impl Monitor {
         let set = sc.feature_set();
         let dt = sc.dt();
         let tau = sc.controller.rate_filter_tau;
-        let serial = sc.is_serial().then(|| {
+        let serial = sc.serial_arm().map(|arm| {
             let (want, _) = sc.desired_view();
+            let to_cam = sc.desired_camera_in_target().inverse();
+            let mut depth_d = [0.0; MAX_POINTS];
+            for (d, p) in depth_d.iter_mut().zip(&sc.target.points) {
+                *d = (to_cam * nalgebra::Point3::from(*p)).z;
+            }
             SerialWatch {
                 f: want.len().min(MAX_FEATURES),
                 xi_d: SerialXi::from_iterator(vservo_shm_types::padded::<MAX_FEATURES>(&want)),
                 rate: RateFilter::new(tau, dt),
+                arm,
+                camera: sc.eye_camera(),
+                depth_d,
             }
         });
         Self {
@@ -499,6 +603,9 @@ impl Monitor {
                 ferr = err.norm();
                 if let Some(b) = self.bounds {
                     psi = psi_norm::<MAX_FEATURES>(&b.p_o, self.beta, &err, &err_dot);
+                    let v =
+                        check_serial_assumptions(w, st, truth, &xi, &err_dot, &b, self.varsigma);
+                    self.violations.add(v);
                 }
             }
             return self.judge(t, st, truth, valid, psi, ferr);

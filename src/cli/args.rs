@@ -188,29 +188,14 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
     Ok(())
 }
 
-/// What `vservo sim` runs of a serial arm, checked before it starts: the
-/// laws built for it, without a trajectory plot.
-pub fn check_serial_sim(sc: &Scenario, law: Option<Law>, plot: bool) -> Result<()> {
-    check_serial(sc, &[law.unwrap_or(sc.controller.law)], plot)
-}
-
 /// What `sim`, `run` and `sweep` run of a serial arm, checked before
-/// anything starts: the laws built for it (`laws`), and no trajectory plot
-/// (`plot`), which draws the planar arm's joints and image.
-pub fn check_serial(sc: &Scenario, laws: &[Law], plot: bool) -> Result<()> {
+/// anything starts: the laws built for it.
+pub fn check_serial(sc: &Scenario, laws: &[Law]) -> Result<()> {
     if !sc.is_serial() {
         return Ok(());
     }
     for &law in laws {
         check_serial_law(law)?;
-    }
-    if plot {
-        return Err(BadInput(
-            "--plot draws the planar two-link arm's run; a serial arm's run has no plot yet \
-             (its recording, --record, opens in Foxglove)"
-                .into(),
-        )
-        .into());
     }
     Ok(())
 }

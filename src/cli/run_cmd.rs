@@ -115,7 +115,7 @@ pub struct RunArgs {
 pub fn run(a: RunArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load()?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)], a.plot.is_some())?;
+    super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }

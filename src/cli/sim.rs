@@ -40,7 +40,7 @@ pub struct SimArgs {
 pub fn run(a: SimArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load_any()?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    super::args::check_serial_sim(&sc, law, a.plot.is_some())?;
+    super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
     let mut recorder = match &a.record {
         Some(p) => Some(start_recorder(p, &sc, &a)?),
         None => None,

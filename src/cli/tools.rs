@@ -436,7 +436,7 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
         .iter()
         .map(|l| parse_law(l))
         .collect::<Result<Vec<_>>>()?;
-    super::args::check_serial(&sc, &laws, false)?;
+    super::args::check_serial(&sc, &laws)?;
     for &t in &a.times {
         if !(t.is_finite() && t > 0.0) {
             return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());

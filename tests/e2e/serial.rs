@@ -33,6 +33,12 @@ fn the_puma_servos_in_four_processes_as_in_one_inside_the_certified_balls() {
     assert!(psi["final"].as_f64().unwrap() < r1, "{psi}");
     assert_eq!(psi["left_r2"], false, "{psi}");
     assert_eq!(run["monitor"]["watches"], "lyapunov-ball");
+    // Assumptions 4 (the state bound) and 5 hold on the Puma's true motion
+    // at every step they were checked.
+    let v = &run["monitor"]["violations"];
+    assert_eq!(v["checked_steps"], 12001, "{v}");
+    assert_eq!(v["assumption4_state_bound"], 0, "{v}");
+    assert_eq!(v["assumption5"], 0, "{v}");
     assert_eq!(run["monitor"]["final_state"], "ok", "{}", run["monitor"]);
     // Law (5) holds the camera within a tenth of a millimetre of its
     // desired pose on a target that moves 0.27 m in 10 s (0.044 mm measured).
@@ -134,29 +140,28 @@ fn task_space_computed_torque_tracks_exactly_with_exact_kinematics_and_not_with_
 }
 
 #[test]
-fn what_a_serial_arm_does_not_run_is_refused_before_anything_starts() {
-    let dir = scratch("puma-refuse");
-    let plot = dir.join("p.svg");
-    for (args, says) in [
-        (
-            vec![
-                "run",
-                "--scenario",
-                "puma560-3pt",
-                "--plot",
-                plot.to_str().unwrap(),
-            ],
-            "--plot draws",
-        ),
-        (
-            vec!["sim", "--scenario", "puma560-3pt", "--plot", "x.svg"],
-            "--plot draws",
-        ),
-    ] {
-        let out = vservo().args(&args).bounded_output().unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
+fn a_serial_arm_s_plot_has_its_joints_points_and_balls() {
+    let dir = scratch("puma-plot");
+    let (svg, png) = (dir.join("p.svg"), dir.join("p.png"));
+    for (p, mode) in [(&svg, "sim"), (&png, "run")] {
+        let mut cmd = vservo();
+        // At T = 10 s, where the certificate gives R1 and R2.
+        cmd.args([mode, "--scenario", "puma560-3pt"])
+            .arg("--plot")
+            .arg(p);
+        if mode == "run" {
+            cmd.args(["--instance", &crate::support::instance("pumaplot")]);
+        }
+        let out = cmd.bounded_output().unwrap();
+        assert_success(&out);
     }
-    assert!(!plot.exists());
+    let text = std::fs::read_to_string(&svg).unwrap();
+    // Six joint torques, three points on the image plane, ‖ψ‖ against R1
+    // and R2, and J_R's condition.
+    for s in ["τ6", "point 3", "R1", "R2", "cond(J_R)", "image plane"] {
+        assert!(text.contains(s), "no {s} in the plot");
+    }
+    assert!(!text.contains("τ7") && !text.contains("point 4"));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
 }
