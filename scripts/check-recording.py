@@ -164,6 +164,7 @@ def main():
         "arrays_checked": arrays_checked,
         "steps": steps, "span_s": (max(times) - t0) / 1e9, "scenario": sc.get("scenario"),
         "chunks": len(summary.chunk_indexes) if summary else None,
+        "compression": sorted({c.compression for c in summary.chunk_indexes}) if summary else None,
     }))
 
 

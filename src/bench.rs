@@ -78,6 +78,7 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         record: None,
         live: None,
         images: ImageOptions { every: 0, scale: 1 },
+        compression: Default::default(),
         ready_timeout: Duration::from_secs(30),
         timer_slack_ns: 1,
         keep_trace: false,
@@ -868,6 +869,12 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let recorded = launch::run(&sc, &rec_opts)?;
     let rec_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&rec_path);
+    // Once more with uncompressed chunks: the writer's cheapest setting.
+    rec_opts.instance = format!("bench{pid}n");
+    rec_opts.compression = vservo_supervisor::record::Compression::None;
+    let plain = launch::run(&sc, &rec_opts)?;
+    let plain_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&rec_path);
     // The same four processes over Unix sockets, frames written whole.
     let uds = launch::run(
         &sc,
@@ -979,6 +986,13 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "ratio_to_unrecorded": recorded.report.header.steps_per_s / ice_sps,
             "bytes": rec_bytes,
             "dropped": recorded.report.recording.as_ref().map_or(0, |r| r.dropped),
+            "compression": "lz4",
+        },
+        "recording_uncompressed": {
+            "steps_per_s": plain.report.header.steps_per_s,
+            "ratio_to_unrecorded": plain.report.header.steps_per_s / ice_sps,
+            "bytes": plain_bytes,
+            "dropped": plain.report.recording.as_ref().map_or(0, |r| r.dropped),
         },
         "uds": {
             "steps_per_s": uds.report.header.steps_per_s,
@@ -1073,6 +1087,12 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
         "  the same, recorded (run --record)",
         f("/recording/steps_per_s"),
         f("/recording/ratio_to_unrecorded")
+    );
+    t += &format!(
+        "{:<44} {:>12.0}   ({:.2} of unrecorded)\n",
+        "  recorded, uncompressed chunks",
+        f("/recording_uncompressed/steps_per_s"),
+        f("/recording_uncompressed/ratio_to_unrecorded")
     );
     t += &format!(
         "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",

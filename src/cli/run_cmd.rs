@@ -44,6 +44,10 @@ pub struct RunArgs {
     /// Downsample recorded frames by this factor per side.
     #[arg(long, default_value_t = 2)]
     pub record_image_scale: u32,
+    /// How the recording's chunks are compressed: lz4, zstd (smaller,
+    /// slower to write) or none (fastest to write, largest).
+    #[arg(long, default_value = "lz4", value_name = "KIND")]
+    pub record_compression: String,
     /// How long each stage may take to report ready (s).
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub ready_timeout: f64,
@@ -244,6 +248,7 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
             every: a.record_image_every,
             scale: a.record_image_scale.max(1),
         },
+        compression: compression(&a.record_compression)?,
         ready_timeout: Duration::from_secs_f64(a.ready_timeout),
         timer_slack_ns: a.timer_slack_ns,
         keep_trace: a.plot.is_some(),
@@ -299,4 +304,14 @@ fn stage_args(_a: &RunArgs) -> Result<[Vec<String>; 3], Failure> {
         extra[i].extend(args.split_whitespace().map(String::from));
     }
     Ok(extra)
+}
+
+/// `--record-compression`, or a message naming the flag and what it takes.
+pub(super) fn compression(s: &str) -> Result<record::Compression, BadInput> {
+    record::Compression::parse(s).ok_or_else(|| {
+        BadInput(format!(
+            "--record-compression: expected {}, got `{s}`",
+            record::Compression::NAMES
+        ))
+    })
 }

@@ -34,11 +34,16 @@ pub struct SimArgs {
     /// Downsample recorded frames by this factor per side.
     #[arg(long, default_value_t = 2)]
     pub record_image_scale: u32,
+    /// How the recording's chunks are compressed: lz4, zstd (smaller,
+    /// slower to write) or none (fastest to write, largest).
+    #[arg(long, default_value = "lz4", value_name = "KIND")]
+    pub record_compression: String,
 }
 
 /// Runs `vservo sim`.
 pub fn run(a: SimArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load_any()?;
+    super::run_cmd::compression(&a.record_compression)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
     super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
     let mut recorder = match &a.record {
@@ -140,7 +145,8 @@ fn start_recorder(
     if let Some(l) = &a.scenario.law {
         meta.insert("law".into(), l.clone());
     }
-    let ctx = record::RecordContext::new(sc, true, images.every);
+    let mut ctx = record::RecordContext::new(sc, true, images.every);
+    ctx.compression = super::run_cmd::compression(&a.record_compression)?;
     record::Recorder::start_with(p, images, meta, Some(ctx), true)
 }
 

@@ -56,6 +56,9 @@ fn bench_quick_writes_the_contract_keys() {
     );
     assert!(v["hardware_floor"]["rtt_ns"]["p50"].as_f64().unwrap() > 0.0);
     assert!(v["recording"]["steps_per_s"].as_f64().unwrap() > 0.0);
+    // Uncompressed, the same records take more bytes.
+    let bytes = |k: &str| v[k]["bytes"].as_u64().unwrap();
+    assert!(bytes("recording_uncompressed") > bytes("recording"), "{v}");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
     assert!(text.contains("hardware floor"));

@@ -281,6 +281,14 @@ fn hostile_inputs_exit_2_naming_the_field() {
         (&["run", "--instance", "../../x"], "--instance"),
         (&["run", "--instance", ""], "--instance"),
         (&["run", "--instance", "ü"], "--instance"),
+        (
+            &["run", "--record-compression", "zip"],
+            "--record-compression",
+        ),
+        (
+            &["sim", "--record-compression", "gzip"],
+            "--record-compression",
+        ),
     ];
     for (args, key) in flags {
         let out = vservo().args(*args).bounded_output().unwrap();

@@ -245,7 +245,8 @@ fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() 
             "{out}"
         );
     }
-    // The in-process loop records the same way, and replays the same.
+    // The in-process loop records the same way, and replays the same,
+    // here with uncompressed chunks.
     let rec = dir.join("sim.mcap");
     let out = vservo()
         .args([
@@ -254,6 +255,8 @@ fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() 
             "certified",
             "--maneuver-time",
             "2",
+            "--record-compression",
+            "none",
             "--record",
         ])
         .arg(&rec)
@@ -319,6 +322,9 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
             "10",
             "--record-image-scale",
             "1",
+            // Zstandard chunks: the independent reader decodes them too.
+            "--record-compression",
+            "zstd",
             "--record",
         ])
         .arg(&sim_rec)
@@ -341,10 +347,10 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
         ],
     );
     assert_eq!(code, 0, "{err}");
-    for (rec, every, scale, serial) in [
-        (&run_rec, "20", "2", false),
-        (&sim_rec, "10", "1", false),
-        (&puma_rec, "20", "2", true),
+    for (rec, every, scale, serial, compression) in [
+        (&run_rec, "20", "2", false, "lz4"),
+        (&sim_rec, "10", "1", false, "zstd"),
+        (&puma_rec, "20", "2", true, "lz4"),
     ] {
         let out = std::process::Command::new(&py)
             .arg(script)
@@ -364,6 +370,7 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
         assert_eq!(v["images"], v["annotations"], "{v}");
         assert!(v["circles_checked"].as_u64().unwrap() > 300, "{v}");
         assert_eq!(v["span_s"], 4.0, "{v}");
+        assert_eq!(v["compression"], serde_json::json!([compression]), "{v}");
     }
 }
 

@@ -257,6 +257,7 @@ fn start_recorder(sc: &Scenario, opts: &RunOptions) -> Result<Option<Recorder>> 
         ctx.writer_cpu = Some(cpu_of(ROLE_PLANT));
     }
     ctx.live = opts.live;
+    ctx.compression = opts.compression;
     Ok(Some(Recorder::start_with(
         &p,
         opts.images,

@@ -7,7 +7,7 @@ use std::time::Duration;
 use vservo_runtime::Mode;
 use vservo_shm_types::ROLE_PLANT;
 
-use crate::record::ImageOptions;
+use crate::record::{Compression, ImageOptions};
 
 /// Everything `vservo run` was asked for.
 #[derive(Debug, Clone)]
@@ -24,6 +24,8 @@ pub struct RunOptions {
     pub live: Option<std::net::SocketAddr>,
     /// Image recording.
     pub images: ImageOptions,
+    /// How the recording's chunks are compressed.
+    pub compression: Compression,
     /// How long a stage may take to report ready.
     pub ready_timeout: Duration,
     /// Timer slack the stages request in realtime mode (ns).

@@ -363,11 +363,12 @@ pub struct Image {
     pub step: u64,
     /// Plant publish time (ns).
     pub t_pub_ns: u64,
-    /// Width of the camera's frame (px); the writer downsamples it.
+    /// Width of the recorded image (px): the camera's, downsampled.
     pub width: u32,
-    /// Height of the camera's frame (px).
+    /// Height of the recorded image (px).
     pub height: u32,
-    /// Pixels at full size, row-major; returned to the pool after writing.
+    /// Pixels of the recorded image, row-major; returned to the pool after
+    /// writing.
     pub data: Vec<u8>,
 }
 
@@ -378,6 +379,51 @@ pub struct ImageOptions {
     pub every: u64,
     /// Downsampling factor per side (1: full size).
     pub scale: u32,
+}
+
+/// How the recording's chunks are compressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Compression {
+    /// LZ4: the default; every MCAP reader opens it.
+    #[default]
+    Lz4,
+    /// Zstandard: about half the size of LZ4, for about a third more of
+    /// the writer's time.
+    Zstd,
+    /// None: the cheapest to write, about eight times the size of LZ4.
+    None,
+}
+
+impl Compression {
+    /// The names `--record-compression` takes.
+    pub const NAMES: &'static str = "lz4, zstd or none";
+
+    /// Parses `lz4`, `zstd` or `none`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "lz4" => Some(Self::Lz4),
+            "zstd" => Some(Self::Zstd),
+            "none" => Some(Self::None),
+            _ => None,
+        }
+    }
+
+    /// Its name, as parsed.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lz4 => "lz4",
+            Self::Zstd => "zstd",
+            Self::None => "none",
+        }
+    }
+
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+            Self::Zstd => Some(mcap::Compression::Zstd),
+            Self::None => None,
+        }
+    }
 }
 
 /// Records per batch handed to the writer.
@@ -545,6 +591,11 @@ impl Recorder {
         {
             return;
         }
+        // A frame shorter than its header says is not an image.
+        if pixels.len() < frame.width as usize * frame.height as usize {
+            self.dropped += 1;
+            return;
+        }
         self.last_image_step = Some(frame.step);
         let buf = if self.lossless {
             // The buffers may be waiting in the unsent batch: send it first.
@@ -561,15 +612,20 @@ impl Recorder {
             self.dropped += 1;
             return;
         };
-        // Copied whole: the writer's thread downsamples it, off the loop's CPU.
-        let n = frame.width as usize * frame.height as usize;
-        buf.clear();
-        buf.extend_from_slice(&pixels[..n.min(pixels.len())]);
+        // Downsampled straight out of shared memory: the frame is read once,
+        // and only the small image is written and handed on.
+        let (width, height) = write::downsample(
+            pixels,
+            frame.width,
+            frame.height,
+            self.images.scale,
+            &mut buf,
+        );
         self.push(Record::Image(Image {
             step: frame.step,
             t_pub_ns: frame.t_pub_ns,
-            width: frame.width,
-            height: frame.height,
+            width,
+            height,
             data: buf,
         }));
     }

@@ -102,6 +102,8 @@ pub struct RecordContext {
     /// Serve the channels live over the Foxglove WebSocket protocol here
     /// (port 0: any free port; the address taken is printed).
     pub live: Option<std::net::SocketAddr>,
+    /// How the chunks are compressed.
+    pub compression: super::Compression,
 }
 
 impl RecordContext {
@@ -165,6 +167,7 @@ impl RecordContext {
             pose_every: if image_every > 0 { image_every } else { 20 },
             writer_cpu: None,
             live: None,
+            compression: super::Compression::default(),
         }
     }
 
