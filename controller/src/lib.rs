@@ -202,27 +202,14 @@ impl Controller {
             FeatureSet::Points => self.law_torque::<4>(&q, &qd, points, k_hat, usable, truth),
             FeatureSet::Centroid => self.law_torque::<2>(&q, &qd, points, k_hat, usable, truth),
         };
-        let (tau, saturated, held) = match raw {
-            Some(u) if u.iter().all(|v| v.is_finite()) => {
-                let lim = self.torque_limit;
-                let t = [u[0].clamp(-lim, lim), u[1].clamp(-lim, lim)];
-                let sat = (t[0] != u[0] || t[1] != u[1]) as u32;
-                (t, sat, 0)
-            }
-            // Unusable inputs never become torque: repeat the last command.
-            _ => (self.last_tau, 0, 1),
-        };
-        self.last_tau = tau;
-        *out = Torque {
-            step: state.step,
-            t_pub_ns: state.t_pub_ns,
+        let lim = [self.torque_limit; 2];
+        *out = command(
+            raw.as_ref().map(|u| u.as_slice()),
+            &lim,
+            &mut self.last_tau,
+            state,
             t_ctrl_ns,
-            tau: padded(&tau),
-            saturated,
-            held,
-            joints: 2,
-            ..Torque::default()
-        };
+        );
     }
 
     /// Propagates the held features over a gap with the model
@@ -316,5 +303,42 @@ impl Controller {
             pi_dot,
             pi_ddot,
         }
+    }
+}
+
+/// The Torque sample for a law's output `raw` (None: the law gave none):
+/// each joint clamped to its limit (≤ 0: none), `saturated` when any was.
+/// Unusable inputs never become torque: an output that is missing or not
+/// finite repeats `last`, the previous command, and is marked `held`.
+/// The one rule for every arm; `last` becomes what is sent.
+fn command(
+    raw: Option<&[f64]>,
+    limits: &[f64],
+    last: &mut [f64],
+    state: &PlantState,
+    t_ctrl_ns: u64,
+) -> Torque {
+    let n = last.len();
+    let (saturated, held) = match raw {
+        Some(u) if u[..n].iter().all(|v| v.is_finite()) => {
+            let mut sat = false;
+            for ((t, &u), &lim) in last.iter_mut().zip(u).zip(limits) {
+                let lim = if lim > 0.0 { lim } else { f64::INFINITY };
+                *t = u.clamp(-lim, lim);
+                sat |= *t != u;
+            }
+            (sat as u32, 0)
+        }
+        _ => (0, 1),
+    };
+    Torque {
+        step: state.step,
+        t_pub_ns: state.t_pub_ns,
+        t_ctrl_ns,
+        tau: padded(last),
+        saturated,
+        held,
+        joints: n as u32,
+        ..Torque::default()
     }
 }

@@ -274,11 +274,14 @@ impl SerialController {
                 self.refit(&xi);
             }
         }
-        if self.uses_target_motion() && self.source == TargetMotionSource::Estimator {
+        let estimating = self.uses_target_motion() && self.source == TargetMotionSource::Estimator;
+        // Each point's depth, evaluated once a step for the estimator and J_R.
+        let depths =
+            (usable && (estimating || self.task.is_none())).then(|| self.depths(&q, truth));
+        if estimating {
             // The estimator sees only fresh measurements; over a gap it predicts.
-            match (usable, self.last_valid) {
-                (true, Some(xi)) => {
-                    let depths = self.depths(&q, truth);
+            match (self.last_valid, &depths) {
+                (Some(xi), Some(depths)) => {
                     let np = self.f / 2;
                     let pts = self.camera.back_project(
                         &self.arm,
@@ -300,38 +303,18 @@ impl SerialController {
             (_, _, Some(task)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
                 self.task_torque(task, &q, &qd, state.step as f64 * self.dt)
             }
-            (true, Some(xi), None) => self.law_torque(&q, &qd, &xi, truth),
+            (true, Some(xi), None) => depths
+                .as_ref()
+                .and_then(|d| self.law_torque(&q, &qd, &xi, d, truth)),
             _ => None,
         };
-        let (tau, saturated, held) = match raw {
-            Some(u) if u.iter().all(|v| v.is_finite()) => {
-                let mut t = u;
-                let mut sat = 0;
-                for i in 0..n {
-                    let lim = if self.limits[i] > 0.0 {
-                        self.limits[i]
-                    } else {
-                        f64::INFINITY
-                    };
-                    t[i] = u[i].clamp(-lim, lim);
-                    sat |= (t[i] != u[i]) as u32;
-                }
-                (t, sat, 0)
-            }
-            // Unusable inputs never become torque: repeat the last command.
-            _ => (self.last_tau, 0, 1),
-        };
-        self.last_tau = tau;
-        *out = Torque {
-            step: state.step,
-            t_pub_ns: state.t_pub_ns,
+        *out = super::command(
+            raw.as_ref().map(|u| u.as_slice()),
+            &self.limits.as_slice()[..n],
+            &mut self.last_tau.as_mut_slice()[..n],
+            state,
             t_ctrl_ns,
-            tau: padded(&tau.as_slice()[..n]),
-            saturated,
-            held,
-            joints: n as u32,
-            ..Torque::default()
-        };
+        );
     }
 
     fn law_torque(
@@ -339,9 +322,9 @@ impl SerialController {
         q: &JointVector,
         qd: &JointVector,
         xi: &Xi,
+        depths: &[f64; MAX_POINTS],
         truth: Option<&GroundTruth>,
     ) -> Option<JointVector> {
-        let depths = self.depths(q, truth);
         let np = self.f / 2;
         let jr = self
             .camera
