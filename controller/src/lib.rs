@@ -3,11 +3,12 @@
 //! `kelly-pd` and `ibvs`, one file each under `laws/` behind the
 //! [`ControlLaw`] trait.
 //!
-//! [`Controller`] is a plain struct with no IPC: it pairs Features k with
-//! PlantState k, keeps the target-motion estimate ([`target`]) and the
-//! feature rate, bridges feature gaps, calls the law and saturates its torque.
-//! The `controller` process of `vservo-runtime` wraps it. A serial arm's
-//! laws are in [`serial`].
+//! [`Controller`] is plain data with no IPC, one core per kind of arm: it
+//! pairs Features k with PlantState k, keeps the target-motion estimate
+//! ([`target`]) and the feature rate, bridges feature gaps, calls the law
+//! and saturates its torque by the one rule both arms share. The
+//! `controller` process of `vservo-runtime` wraps it. The two-link arm's
+//! core is [`PlanarController`], a serial arm's is in [`serial`].
 
 pub mod law;
 
@@ -27,8 +28,67 @@ use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head, padded};
 
-/// The controller core.
-pub struct Controller {
+/// The controller core of a scenario's arm.
+// Built once per process and never moved on the hot path: the larger
+// variant costs nothing that a box would save.
+#[allow(clippy::large_enum_variant)]
+pub enum Controller {
+    /// The two-link planar arm of the paper.
+    Planar(PlanarController),
+    /// A serial arm from a DH table.
+    Serial {
+        /// Its laws.
+        core: serial::SerialController,
+        /// What it uses, for reports.
+        info: ControllerInfo,
+    },
+}
+
+impl Controller {
+    /// A controller for the scenario's arm, with its law overridden by `law`
+    /// if given.
+    pub fn new(sc: &Scenario, law: Option<Law>) -> Self {
+        let law_or = law.unwrap_or(sc.controller.law);
+        match serial::SerialController::new(sc, law_or) {
+            Some(core) => {
+                let mut info = ControllerInfo::of(sc, law_or);
+                info.target_motion = core.target_motion();
+                info.needs_truth = core.reads_truth();
+                info.depth = Some(core.depth_name());
+                Controller::Serial { core, info }
+            }
+            None => Controller::Planar(PlanarController::new(sc, law)),
+        }
+    }
+
+    /// What this controller uses, for reports.
+    pub fn info(&self) -> ControllerInfo {
+        match self {
+            Controller::Planar(c) => c.info(),
+            Controller::Serial { info, .. } => *info,
+        }
+    }
+
+    /// Computes Torque k from Features k and PlantState k. `truth` is read
+    /// only by `oracle` target motion, `oracle` depth and the laws that read
+    /// ground truth (`task-ct`: its reference is the MASTER's, known exactly).
+    pub fn step(
+        &mut self,
+        state: &PlantState,
+        features: &Features,
+        truth: Option<&GroundTruth>,
+        t_ctrl_ns: u64,
+        out: &mut Torque,
+    ) {
+        match self {
+            Controller::Planar(c) => c.step(state, features, truth, t_ctrl_ns, out),
+            Controller::Serial { core, .. } => core.step(state, features, truth, t_ctrl_ns, out),
+        }
+    }
+}
+
+/// The two-link planar arm's controller core.
+pub struct PlanarController {
     law: AnyLaw,
     set: FeatureSet,
     gains: Gains,
@@ -44,8 +104,6 @@ pub struct Controller {
     last_valid: Option<([f64; 4], f64)>,
     last_tau: [f64; 2],
     gap: GapPolicy,
-    /// A serial arm's controller: when set, it computes every torque.
-    serial: Option<serial::SerialController>,
 }
 
 /// What the controller used, for the run report.
@@ -109,7 +167,7 @@ pub fn desired_features(sc: &Scenario) -> SVector<f64, 4> {
     )
 }
 
-impl Controller {
+impl PlanarController {
     /// A controller for the scenario, with its law overridden by `law` if given.
     pub fn new(sc: &Scenario, law: Option<Law>) -> Self {
         let c = &sc.controller;
@@ -141,7 +199,6 @@ impl Controller {
             last_valid: None,
             last_tau: [0.0; 2],
             gap: c.gap_policy,
-            serial: serial::SerialController::new(sc, law.unwrap_or(c.law)),
         }
     }
 
@@ -152,13 +209,7 @@ impl Controller {
 
     /// What this controller uses, for reports.
     pub fn info(&self) -> ControllerInfo {
-        let mut i = ControllerInfo::new(&self.law, self.set, self.rate, self.source);
-        if let Some(s) = &self.serial {
-            i.target_motion = s.target_motion();
-            i.needs_truth = s.reads_truth();
-            i.depth = Some(s.depth_name());
-        }
-        i
+        ControllerInfo::new(&self.law, self.set, self.rate, self.source)
     }
 
     /// Computes Torque k from Features k and PlantState k. `truth` is read
@@ -172,10 +223,6 @@ impl Controller {
         t_ctrl_ns: u64,
         out: &mut Torque,
     ) {
-        if let Some(s) = self.serial.as_mut() {
-            s.step(state, features, truth, t_ctrl_ns, out);
-            return;
-        }
         let q = Vector2::from(head::<2, 7>(&state.q));
         let qd = Vector2::from(head::<2, 7>(&state.qd));
         let points = head::<4, 16>(&features.points);

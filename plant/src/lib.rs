@@ -2,14 +2,16 @@
 //! moves the MASTER along its trajectory and renders the camera image.
 //!
 //! [`Plant`] is a plain struct with no IPC: `vservo sim` calls it directly,
-//! and the `plant` process of `vservo-runtime` wraps it.
+//! and the `plant` process of `vservo-runtime` wraps it. Its clock, safe
+//! hold, torque rule and renderer serve every arm; the arm itself is the
+//! two-link one of the paper or a serial arm from a DH table.
 
 mod render;
 mod serial;
 
 use std::mem::MaybeUninit;
 
-use nalgebra::Vector2;
+use nalgebra::{SVector, Vector2};
 use vservo_model::{
     ArmParams, ArmState, Camera, JointMotion, MasterTrajectory, Scenario, Target, TargetMotion,
     rk4_step,
@@ -18,37 +20,143 @@ use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState, he
 
 pub use render::{RenderParams, Renderer, SplitMix64};
 
-/// The plant core.
+/// The plant core: the clock, the hold and the camera's renderer, shared by
+/// every arm, around the arm itself ([`Body`]).
 pub struct Plant {
+    renderer: Renderer,
+    dt: f64,
+    steps: u64,
+    hold_damping: f64,
+    step: u64,
+    hold: bool,
+    torque_rx_ns: u64,
+    frame_dropped: bool,
+    rejected_torques: u64,
+    body: Body,
+}
+
+/// The SLAVE, the target it watches and its camera.
+// One plant per process, built once and never moved on the hot path.
+#[allow(clippy::large_enum_variant)]
+enum Body {
+    /// The paper's two-link arm under the MASTER's segment.
+    Planar(PlanarBody),
+    /// A serial arm from the scenario's DH table and its target's points.
+    Serial(serial::SerialBody),
+}
+
+/// The two-link planar SLAVE and the MASTER that carries the target.
+struct PlanarBody {
     arm: ArmParams,
     camera: Camera,
     trajectory: MasterTrajectory,
     target: Target,
-    renderer: Renderer,
-    dt: f64,
-    steps: u64,
     torque_limit: f64,
-    hold_damping: f64,
     state: ArmState,
-    step: u64,
-    hold: bool,
     applied: Vector2<f64>,
-    torque_rx_ns: u64,
-    frame_dropped: bool,
-    rejected_torques: u64,
     master: JointMotion,
     motion: TargetMotion,
-    /// A serial arm from the scenario's DH table: when set, it is the SLAVE
-    /// and the target, and the planar fields above are not used.
-    serial: Option<serial::SerialBody>,
+}
+
+impl PlanarBody {
+    fn new(sc: &Scenario) -> Self {
+        let trajectory = sc.master_trajectory();
+        let target = sc.target();
+        let master = trajectory.at(0.0);
+        Self {
+            arm: sc.arm(),
+            camera: sc.camera(),
+            torque_limit: sc.arm.torque_limit,
+            state: ArmState {
+                q: sc.slave_q0(),
+                qd: Vector2::from(sc.slave.initial_velocity),
+            },
+            applied: Vector2::zeros(),
+            motion: target.motion(&master),
+            master,
+            trajectory,
+            target,
+        }
+    }
+
+    /// Goes on from a published state, the MASTER where it is at `t`.
+    fn resume(&mut self, st: &PlantState, t: f64) {
+        self.state = ArmState {
+            q: Vector2::from(head::<2, 7>(&st.q)),
+            qd: Vector2::from(head::<2, 7>(&st.qd)),
+        };
+        self.applied = Vector2::from(head::<2, 7>(&st.applied_torque));
+        self.move_master(t);
+    }
+
+    fn move_master(&mut self, t: f64) {
+        self.master = self.trajectory.at(t);
+        self.motion = self.target.motion(&self.master);
+    }
+
+    fn truth(&self, gt: &mut GroundTruth) {
+        let m = &self.motion;
+        gt.master_q = padded(self.master.q.as_slice());
+        gt.master_qd = padded(self.master.qd.as_slice());
+        gt.master_tip = padded(m.tip.as_slice());
+        gt.master_tip_dot = padded(m.tip_dot.as_slice());
+        gt.master_tip_ddot = padded(m.tip_ddot.as_slice());
+        gt.pi = padded(m.pi.as_slice());
+        gt.pi_dot = padded(m.pi_dot.as_slice());
+        gt.pi_ddot = padded(m.pi_ddot.as_slice());
+        gt.slave_tip = padded(self.arm.tip(&self.state.q).as_slice());
+        gt.pi_len = 4;
+        gt.points = 2;
+        gt.master_joints = 2;
+    }
+
+    /// Where the segment's two endpoints are imaged (pixel coordinates).
+    fn dots(&self) -> [(f64, f64); 2] {
+        let tip = self.arm.tip(&self.state.q);
+        let phi = self.state.q[0] + self.state.q[1];
+        let (cu, cv) = self.camera.principal_point();
+        let pi = &self.motion.pi;
+        let a = self.camera.project(&tip, phi, &Vector2::new(pi[0], pi[1]));
+        let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
+        [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])]
+    }
+
+    fn saturate(&self, torque: &[f64; vservo_shm_types::MAX_JOINTS]) -> Vector2<f64> {
+        let lim = if self.torque_limit > 0.0 {
+            self.torque_limit
+        } else {
+            f64::INFINITY
+        };
+        Vector2::new(torque[0].clamp(-lim, lim), torque[1].clamp(-lim, lim))
+    }
+}
+
+/// The torque that reaches the motors: the safe hold's damping brake, or
+/// the command saturated at the limits. A non-finite command never reaches
+/// them: the torque applied before is held and the rejection counted. The
+/// one rule for every arm.
+fn motor_torque<const D: usize>(
+    hold: bool,
+    brake: impl FnOnce() -> SVector<f64, D>,
+    saturated: impl FnOnce() -> SVector<f64, D>,
+    applied: SVector<f64, D>,
+    rejected: &mut u64,
+) -> SVector<f64, D> {
+    if hold {
+        return brake();
+    }
+    let t = saturated();
+    if t.iter().all(|v| v.is_finite()) {
+        t
+    } else {
+        *rejected += 1;
+        applied
+    }
 }
 
 impl Plant {
     /// A plant at step 0 of the scenario.
     pub fn new(sc: &Scenario) -> Self {
-        let trajectory = sc.master_trajectory();
-        let target = sc.target();
-        let master = trajectory.at(0.0);
         let c = &sc.camera;
         let renderer = Renderer::new(RenderParams {
             width: c.width,
@@ -61,28 +169,19 @@ impl Plant {
             seed: c.noise_seed,
         });
         Self {
-            arm: sc.arm(),
-            camera: sc.camera(),
-            trajectory,
-            target,
             renderer,
             dt: sc.dt(),
             steps: sc.steps(),
-            torque_limit: sc.arm.torque_limit,
             hold_damping: sc.supervisor.hold_damping,
-            state: ArmState {
-                q: sc.slave_q0(),
-                qd: Vector2::from(sc.slave.initial_velocity),
-            },
             step: 0,
             hold: false,
-            applied: Vector2::zeros(),
             torque_rx_ns: 0,
             frame_dropped: false,
             rejected_torques: 0,
-            motion: target.motion(&master),
-            master,
-            serial: serial::SerialBody::new(sc),
+            body: match serial::SerialBody::new(sc) {
+                Some(b) => Body::Serial(b),
+                None => Body::Planar(PlanarBody::new(sc)),
+            },
         }
     }
 
@@ -93,19 +192,13 @@ impl Plant {
     pub fn resume(sc: &Scenario, st: &PlantState) -> Self {
         let mut p = Self::new(sc);
         p.step = st.step;
-        p.state = ArmState {
-            q: Vector2::from(head::<2, 7>(&st.q)),
-            qd: Vector2::from(head::<2, 7>(&st.qd)),
-        };
-        p.applied = Vector2::from(head::<2, 7>(&st.applied_torque));
         p.rejected_torques = st.rejected_torques;
         p.hold = st.hold != 0;
         p.torque_rx_ns = st.torque_rx_ns;
-        p.master = p.trajectory.at(p.step as f64 * p.dt);
-        p.motion = p.target.motion(&p.master);
         let t = p.step as f64 * p.dt;
-        if let Some(b) = p.serial.as_mut() {
-            b.resume(st, t);
+        match &mut p.body {
+            Body::Planar(b) => b.resume(st, t),
+            Body::Serial(b) => b.resume(st, t),
         }
         p.renderer.skip_frames(p.step);
         p
@@ -119,11 +212,6 @@ impl Plant {
     /// Number of integration steps in the run; the last sample is step `steps()`.
     pub fn steps(&self) -> u64 {
         self.steps
-    }
-
-    /// SLAVE state at the current step.
-    pub fn state(&self) -> &ArmState {
-        &self.state
     }
 
     /// Whether the safe hold is engaged.
@@ -144,52 +232,36 @@ impl Plant {
 
     /// Writes the encoder sample and the ground truth of the current step.
     pub fn sense(&self, t_pub_ns: u64, state: &mut PlantState, truth: &mut GroundTruth) {
-        let s = &self.state;
         *state = PlantState {
             step: self.step,
             t_pub_ns,
             sim_time: self.step as f64 * self.dt,
             tick_ns: 0,
-            q: padded(s.q.as_slice()),
-            qd: padded(s.qd.as_slice()),
-            applied_torque: padded(self.applied.as_slice()),
             torque_rx_ns: self.torque_rx_ns,
             hold: self.hold as u32,
             last: (self.step >= self.steps) as u32,
             rejected_torques: self.rejected_torques,
-            joints: 2,
-            reserved: 0,
+            ..PlantState::default()
         };
-        if let Some(b) = &self.serial {
-            b.sense(state);
-            *truth = GroundTruth {
-                step: self.step,
-                t_pub_ns,
-                frame_dropped: self.frame_dropped as u64,
-                ..GroundTruth::default()
-            };
-            b.truth(truth);
-            return;
-        }
-        let m = &self.motion;
         *truth = GroundTruth {
             step: self.step,
             t_pub_ns,
-            master_q: padded(self.master.q.as_slice()),
-            master_qd: padded(self.master.qd.as_slice()),
-            master_tip: padded(m.tip.as_slice()),
-            master_tip_dot: padded(m.tip_dot.as_slice()),
-            master_tip_ddot: padded(m.tip_ddot.as_slice()),
-            pi: padded(m.pi.as_slice()),
-            pi_dot: padded(m.pi_dot.as_slice()),
-            pi_ddot: padded(m.pi_ddot.as_slice()),
-            slave_tip: padded(self.arm.tip(&s.q).as_slice()),
             frame_dropped: self.frame_dropped as u64,
-            pi_len: 4,
-            points: 2,
-            master_joints: 2,
-            reserved: 0,
+            ..GroundTruth::default()
         };
+        match &self.body {
+            Body::Planar(b) => {
+                state.q = padded(b.state.q.as_slice());
+                state.qd = padded(b.state.qd.as_slice());
+                state.applied_torque = padded(b.applied.as_slice());
+                state.joints = 2;
+                b.truth(truth);
+            }
+            Body::Serial(b) => {
+                b.sense(state);
+                b.truth(truth);
+            }
+        }
     }
 
     /// Renders the camera image of the current step in place into `frame`:
@@ -223,19 +295,16 @@ impl Plant {
     /// Draws the target as seen from the current state into a prepared frame.
     pub fn draw_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>) {
         self.frame_dropped = false;
-        if let Some(b) = &self.serial {
-            let (dots, n) = b.dots();
-            self.renderer.draw(frame, self.step, t_pub_ns, &dots[..n]);
-            return;
+        match &self.body {
+            Body::Planar(b) => {
+                let dots = b.dots();
+                self.renderer.draw(frame, self.step, t_pub_ns, &dots);
+            }
+            Body::Serial(b) => {
+                let (dots, n) = b.dots();
+                self.renderer.draw(frame, self.step, t_pub_ns, &dots[..n]);
+            }
         }
-        let tip = self.arm.tip(&self.state.q);
-        let phi = self.state.q[0] + self.state.q[1];
-        let (cu, cv) = self.camera.principal_point();
-        let pi = &self.motion.pi;
-        let a = self.camera.project(&tip, phi, &Vector2::new(pi[0], pi[1]));
-        let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
-        let dots = [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])];
-        self.renderer.draw(frame, self.step, t_pub_ns, &dots);
     }
 
     /// Marks the frame of the current step dropped at the camera → vision
@@ -271,56 +340,34 @@ impl Plant {
     /// next [`PlantState`] for latency accounting.
     pub fn advance(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS], torque_rx_ns: u64) {
         self.torque_rx_ns = torque_rx_ns;
-        if self.serial.is_some() {
-            self.advance_serial(torque);
-            return;
+        let (hold, damping) = (self.hold, self.hold_damping);
+        let rejected = &mut self.rejected_torques;
+        self.step += 1;
+        let t_next = self.step as f64 * self.dt;
+        match &mut self.body {
+            Body::Planar(b) => {
+                let u = motor_torque(
+                    hold,
+                    || -damping * b.state.qd,
+                    || b.saturate(torque),
+                    b.applied,
+                    rejected,
+                );
+                b.state = rk4_step(&b.arm, &b.state, &u, self.dt);
+                b.applied = u;
+                b.move_master(t_next);
+            }
+            Body::Serial(b) => {
+                let u = motor_torque(
+                    hold,
+                    || b.brake(damping),
+                    || b.saturate(torque),
+                    b.applied,
+                    rejected,
+                );
+                b.advance(&u, self.dt, t_next);
+            }
         }
-        let u = if self.hold {
-            -self.hold_damping * self.state.qd
-        } else {
-            let lim = if self.torque_limit > 0.0 {
-                self.torque_limit
-            } else {
-                f64::INFINITY
-            };
-            let t = Vector2::new(torque[0].clamp(-lim, lim), torque[1].clamp(-lim, lim));
-            if t.iter().all(|v| v.is_finite()) {
-                t
-            } else {
-                // A non-finite torque never reaches the motors: the
-                // previous one is held and the rejection counted.
-                self.rejected_torques += 1;
-                self.applied
-            }
-        };
-        self.state = rk4_step(&self.arm, &self.state, &u, self.dt);
-        self.applied = u;
-        self.step += 1;
-        self.master = self.trajectory.at(self.step as f64 * self.dt);
-        self.motion = self.target.motion(&self.master);
-    }
-}
-
-impl Plant {
-    /// [`Plant::advance`] for a serial arm: the same saturation, rejection
-    /// and hold rules, per joint.
-    fn advance_serial(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS]) {
-        let Some(b) = self.serial.as_mut() else {
-            return;
-        };
-        let u = if self.hold {
-            b.brake(self.hold_damping)
-        } else {
-            let t = b.saturate(torque);
-            if t.iter().all(|v| v.is_finite()) {
-                t
-            } else {
-                self.rejected_torques += 1;
-                b.applied
-            }
-        };
-        self.step += 1;
-        b.advance(&u, self.dt, self.step as f64 * self.dt);
     }
 }
 
