@@ -285,27 +285,66 @@ fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
         .context("spawning the echo process")
 }
 
+/// The ping side of one Zenoh ping-pong, in this process: a router on a
+/// free loopback port, its echo a client.
+pub fn zenoh_ping_once(frame: bool, rounds: u64, tag: &str) -> Result<Value> {
+    let ep = vservo_ipc::free_loopback_endpoint()?;
+    vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
+    vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
+    let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep], tag);
+    vservo_ipc::close_zenoh();
+    r
+}
+
+/// [`zenoh_ping_once`] in a child process, bounded: the child's own rounds
+/// give up after 10 silent seconds, and the child is killed after 120 s.
+fn zenoh_ping_child(frame: bool, rounds: u64, tag: &str) -> Result<Value> {
+    let mut child = Command::new(std::env::current_exe()?)
+        .arg("bench-echo")
+        .args(["--zenoh-ping", if frame { "--frame" } else { "--small" }])
+        .args(["--rounds", &rounds.to_string(), "--tag", tag])
+        .args(["--parent", &std::process::id().to_string()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("spawning the Zenoh ping process")?;
+    let mut out = String::new();
+    if let Some(mut s) = child.stdout.take() {
+        // The child prints one line and leaves; its rounds are bounded.
+        let reader = std::thread::spawn(move || {
+            let mut t = String::new();
+            let _ = std::io::Read::read_to_string(&mut s, &mut t);
+            t
+        });
+        reap(&mut child, Duration::from_secs(120));
+        out = reader.join().unwrap_or_default();
+    } else {
+        reap(&mut child, Duration::from_secs(120));
+    }
+    let v: Value = serde_json::from_str(out.trim())
+        .map_err(|_| anyhow!("the Zenoh ping process gave no result"))?;
+    match v.get("error").and_then(Value::as_str) {
+        Some(e) => Err(anyhow!("{e}")),
+        None => Ok(v),
+    }
+}
+
 fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
     pingpong_ports(frame, rounds, &[], "")
 }
 
-/// The same ping-pong over Zenoh: this process is the router on a free
-/// loopback port, the echo a client connected to it. A ping-pong whose
-/// echo stops answering (seen once in a few runs on this host, with the
-/// camera-sized message, after earlier Zenoh sessions of this process) is
-/// tried again with a fresh session, port and echo, up to three times; the
-/// JSON says how many it took and why the others failed.
+/// The same ping-pong over Zenoh: a ping process of its own is the router
+/// on a free loopback port, the echo a client connected to it. The ping
+/// side runs outside this process because its echo stopped answering, for
+/// good, in about one bench run in ten on this host, when this process had
+/// opened and closed Zenoh sessions before (the lockstep loop, the small
+/// ping-pong); a fresh session in the same process did not recover. A
+/// ping-pong that still fails is tried again, up to three times; the JSON
+/// says how many it took and why the others failed.
 fn pingpong_zenoh(frame: bool, rounds: u64) -> Result<Value> {
     let mut failed = Vec::new();
     for attempt in 0..3 {
-        let ep = vservo_ipc::free_loopback_endpoint()?;
-        vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
-        let before = vservo_ipc::transport();
-        vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
-        let tag = format!("z{attempt}");
-        let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep], &tag);
-        vservo_ipc::close_zenoh();
-        vservo_ipc::set_transport(before);
+        let r = zenoh_ping_child(frame, rounds, &format!("z{attempt}"));
         match r {
             Ok(mut v) => {
                 v["transport"] = json!("zenoh tcp loopback, router and client");

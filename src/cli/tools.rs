@@ -97,6 +97,16 @@ pub struct BenchEchoArgs {
     /// CPU to pin to (with --floor).
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// Be the ping side of a Zenoh ping-pong in a process of its own, and
+    /// print its JSON (with --frame or --small, --rounds, --tag).
+    #[arg(long)]
+    pub zenoh_ping: bool,
+    /// Rounds of the Zenoh ping side.
+    #[arg(long, default_value_t = 1000)]
+    pub rounds: u64,
+    /// Tag of the Zenoh ping side's instance.
+    #[arg(long, default_value = "z")]
+    pub tag: String,
 }
 
 /// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
@@ -344,6 +354,19 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
     if let Some(p) = &a.floor {
         bench::echo_floor(p, a.cpu, a.parent)?;
         return Ok(EXIT_OK);
+    }
+    if a.zenoh_ping {
+        // The ping side's error goes to its parent as JSON, with its exit.
+        return Ok(match bench::zenoh_ping_once(a.frame, a.rounds, &a.tag) {
+            Ok(v) => {
+                println!("{v}");
+                EXIT_OK
+            }
+            Err(e) => {
+                println!("{}", json!({"error": format!("{e:#}")}));
+                1
+            }
+        });
     }
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
