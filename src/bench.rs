@@ -336,7 +336,7 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
 /// The same ping-pong over Zenoh: a ping process of its own is the router
 /// on a free loopback port, the echo a client connected to it. The ping
 /// side runs outside this process because its echo stopped answering, for
-/// good, in about one bench run in ten on this host, when this process had
+/// good, in one bench run in eight on this host, when this process had
 /// opened and closed Zenoh sessions before (the lockstep loop, the small
 /// ping-pong); a fresh session in the same process did not recover. A
 /// ping-pong that still fails is tried again, up to three times; the JSON
@@ -906,6 +906,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         scale: 2,
     };
     let recorded = launch::run(&sc, &rec_opts)?;
+    let rec_compression = rec_opts.compression.name();
     let rec_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&rec_path);
     // Once more with uncompressed chunks: the writer's cheapest setting.
@@ -1025,7 +1026,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "ratio_to_unrecorded": recorded.report.header.steps_per_s / ice_sps,
             "bytes": rec_bytes,
             "dropped": recorded.report.recording.as_ref().map_or(0, |r| r.dropped),
-            "compression": "lz4",
+            "compression": rec_compression,
         },
         "recording_uncompressed": {
             "steps_per_s": plain.report.header.steps_per_s,

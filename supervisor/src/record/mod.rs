@@ -387,8 +387,7 @@ pub enum Compression {
     /// LZ4: the default; every MCAP reader opens it.
     #[default]
     Lz4,
-    /// Zstandard: about half the size of LZ4, for about a third more of
-    /// the writer's time.
+    /// Zstandard: about 0.6 of LZ4's size, and slower to write.
     Zstd,
     /// None: the cheapest to write, about eight times the size of LZ4.
     None,
