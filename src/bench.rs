@@ -885,6 +885,23 @@ pub fn soak(
     Ok((v, t))
 }
 
+/// One recorded lockstep run of `sc` as `opts` asks (its file measured and
+/// removed): its row of the bench JSON, against `unrecorded` steps/s.
+fn recorded_row(sc: &Scenario, opts: &RunOptions, unrecorded: f64) -> Result<Value> {
+    let run = launch::run(sc, opts)?;
+    let path = opts.record.as_deref().expect("a recorded run");
+    let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(path);
+    let sps = run.report.header.steps_per_s;
+    Ok(json!({
+        "steps_per_s": sps,
+        "ratio_to_unrecorded": sps / unrecorded,
+        "bytes": bytes,
+        "dropped": run.report.recording.as_ref().map_or(0, |r| r.dropped),
+        "compression": opts.compression.name(),
+    }))
+}
+
 /// Runs the whole benchmark; returns the JSON and the printed table.
 pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let t_loop = if opts.quick { 2.0 } else { 8.0 };
@@ -900,21 +917,17 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     // The same loop recorded (every 20th frame, half size), as `run --record`.
     let rec_path = std::env::temp_dir().join(format!("vservo-bench-{pid}.mcap"));
     let mut rec_opts = run_opts(Mode::Lockstep, format!("bench{pid}m"));
-    rec_opts.record = Some(rec_path.clone());
+    rec_opts.record = Some(rec_path);
     rec_opts.images = ImageOptions {
         every: 20,
         scale: 2,
     };
-    let recorded = launch::run(&sc, &rec_opts)?;
-    let rec_compression = rec_opts.compression.name();
-    let rec_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
-    let _ = std::fs::remove_file(&rec_path);
+    let unrecorded_sps = lock.report.header.steps_per_s;
+    let recorded = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
     // Once more with uncompressed chunks: the writer's cheapest setting.
     rec_opts.instance = format!("bench{pid}n");
     rec_opts.compression = vservo_supervisor::record::Compression::None;
-    let plain = launch::run(&sc, &rec_opts)?;
-    let plain_bytes = std::fs::metadata(&rec_path).map(|m| m.len()).unwrap_or(0);
-    let _ = std::fs::remove_file(&rec_path);
+    let uncompressed = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
     // The same four processes over Unix sockets, frames written whole.
     let uds = launch::run(
         &sc,
@@ -1021,19 +1034,8 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "trajectory_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
             "hop_p50_sum_us": hop_sum,
         },
-        "recording": {
-            "steps_per_s": recorded.report.header.steps_per_s,
-            "ratio_to_unrecorded": recorded.report.header.steps_per_s / ice_sps,
-            "bytes": rec_bytes,
-            "dropped": recorded.report.recording.as_ref().map_or(0, |r| r.dropped),
-            "compression": rec_compression,
-        },
-        "recording_uncompressed": {
-            "steps_per_s": plain.report.header.steps_per_s,
-            "ratio_to_unrecorded": plain.report.header.steps_per_s / ice_sps,
-            "bytes": plain_bytes,
-            "dropped": plain.report.recording.as_ref().map_or(0, |r| r.dropped),
-        },
+        "recording": recorded,
+        "recording_uncompressed": uncompressed,
         "uds": {
             "steps_per_s": uds.report.header.steps_per_s,
             "latency_us": uds.report.latency_us,
