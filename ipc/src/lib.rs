@@ -8,6 +8,7 @@
 //! Every process opens its services through [`Outbox`] and [`Inbox`], so the
 //! service settings — which iceoryx2 checks on open — are the same everywhere.
 
+pub mod access;
 pub mod copied;
 pub mod frame;
 pub mod link;
@@ -93,6 +94,7 @@ pub fn node(name: &str) -> Result<Node<Svc>> {
         .try_into()
         .map_err(|e| anyhow!("node name {name}: {e:?}"))?;
     NodeBuilder::new()
+        .config(access::config())
         .name(&name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
@@ -127,7 +129,7 @@ pub fn remove_uds_folders(instance: &str) {
 pub fn count_nodes() -> Result<(u64, u64)> {
     set_log_level(LogLevel::Error);
     let (mut alive, mut dead) = (0, 0);
-    Node::<Svc>::list(Config::global_config(), |state| {
+    Node::<Svc>::list(access::config(), |state| {
         match state {
             NodeState::Alive(_) => alive += 1,
             NodeState::Dead(_) => dead += 1,

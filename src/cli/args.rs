@@ -138,6 +138,10 @@ pub struct StageArgs {
     /// passes the last one it saw when it restarts a dead plant).
     #[arg(long, value_name = "HEX")]
     pub resume: Option<String>,
+    /// The run's `--ipc-group`: what this stage creates is open to that
+    /// group too (a name or a gid).
+    #[arg(long, value_name = "GROUP")]
+    pub ipc_group: Option<String>,
     /// Transport of the run: iceoryx2, uds or zenoh.
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,

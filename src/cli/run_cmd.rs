@@ -78,6 +78,12 @@ pub struct RunArgs {
     /// --mode and scenario, e.g. `vservo vision --instance I`.
     #[arg(long, value_name = "ROLE")]
     pub external: Vec<String>,
+    /// Open the run's shared memory, files and sockets to this group (a
+    /// name or a gid) as well as to their owner, never to others, so that a
+    /// stage under an account of its own in that group can join (give the
+    /// stage the same flag). iceoryx2's folder is then /tmp/iceoryx2.gid<G>/.
+    #[arg(long, value_name = "GROUP")]
+    pub ipc_group: Option<String>,
     /// Transport between the processes: iceoryx2 (zero-copy shared memory),
     /// uds (Unix stream sockets, every sample copied whole; the baseline) or
     /// zenoh (stages on other hosts; needs a build with `--features zenoh`).
@@ -124,6 +130,9 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }
     let opts = run_options(&a, &sc)?;
+    if let Some(g) = &a.ipc_group {
+        vservo_ipc::access::share_with_group(g).map_err(BadInput)?;
+    }
     let out = launch::run(&sc, &opts)?;
     let json = to_json(&out.report);
     summary::print(&json);

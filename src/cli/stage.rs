@@ -15,6 +15,9 @@ use vservo_runtime::exit::EXIT_OK;
 
 fn start(a: &StageArgs) -> Result<Scenario> {
     super::args::check_instance(&a.instance)?;
+    if let Some(g) = &a.ipc_group {
+        vservo_ipc::access::share_with_group(g).map_err(super::error::BadInput)?;
+    }
     if let Some(c) = a.cpu
         && !vservo_ipc::pin_to_cpu(c)
     {

@@ -227,3 +227,124 @@ fn an_external_plant_must_run_the_runs_scenario() {
     let says = ["stage controller", "another scenario"];
     refused(&mut controller, &inst, &run_args, &says);
 }
+
+/// `--ipc-group` (issue 14, part 5): the supervisor and its own stages
+/// under one account, an external vision under another, both in one group
+/// and neither root. They run the loop as one account would, the run's
+/// segments and sockets are the group's and nobody else's, and the last
+/// one out removes them all, whoever made them.
+#[test]
+fn a_stage_under_another_account_joins_through_the_shared_group() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    use std::os::unix::process::CommandExt;
+    if !nix::unistd::geteuid().is_root() {
+        eprintln!("skipped: switching accounts needs root, and this test runs as another user");
+        return;
+    }
+    // Numeric ids: no account or group needs to exist for the kernel.
+    const GID: u32 = 47300;
+    const SUPERVISOR_UID: u32 = 47301;
+    const STAGE_UID: u32 = 47302;
+    const OUTSIDER_UID: u32 = 47303;
+    let shm = std::path::PathBuf::from(format!("/dev/shm/iceoryx2.gid{GID}"));
+    let root = std::path::PathBuf::from(format!("/tmp/iceoryx2.gid{GID}"));
+    let _ = std::fs::remove_dir_all(&shm);
+    let _ = std::fs::remove_dir_all(&root);
+    let dir = scratch("ipc-group");
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let gid = GID.to_string();
+    let args = ["--scenario", "paper", "--maneuver-time", "1"];
+    let want = sim_digest(&dir, "ipc-group", &args);
+
+    let inst = instance("ipc-group");
+    let rep = dir.join("r.json");
+    let mut run = vservo();
+    run.arg("run")
+        .args(args)
+        .args([
+            "--external",
+            "vision",
+            "--ipc-group",
+            &gid,
+            "--instance",
+            &inst,
+        ])
+        .arg("--report")
+        .arg(&rep)
+        .uid(SUPERVISOR_UID)
+        .gid(GID)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut run = run.spawn().expect("starting the run");
+    let mut vision = vservo()
+        .args(["vision", "--instance", &inst, "--ipc-group", &gid])
+        .args(args)
+        .uid(STAGE_UID)
+        .gid(GID)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("starting vision under another account");
+    let status = wait_bounded(&mut run);
+    let vision_status = wait_bounded(&mut vision);
+    let mut err = String::new();
+    use std::io::Read;
+    let _ = run.stderr.take().unwrap().read_to_string(&mut err);
+    assert_eq!(status.code(), Some(0), "{err}");
+    assert!(
+        vision_status.success(),
+        "the other account's vision left cleanly"
+    );
+    let v = report(&rep);
+    assert_eq!(v["trajectory_digest"], want, "the run equals sim");
+    let p = process(&v, "vision");
+    assert_eq!(
+        (&p["external"], &p["pid"]),
+        (&true.into(), &vision.id().into())
+    );
+
+    // The group's folders: its own, set-group-ID, nothing for others.
+    for d in [&shm, &root] {
+        let md = std::fs::metadata(d).unwrap();
+        assert_eq!(
+            (md.gid(), md.mode() & 0o7777),
+            (GID, 0o2770),
+            "{}",
+            d.display()
+        );
+    }
+    // Every segment is gone, also those the other account made and this
+    // one left last (in the sticky /dev/shm only their owner could remove
+    // them).
+    let left: Vec<_> = std::fs::read_dir(&shm)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.ends_with("global_mgmt"))
+        .collect();
+    assert!(left.is_empty(), "segments left behind: {left:?}");
+
+    // An account outside the group is refused before it touches anything.
+    let out = vservo()
+        .args(["vision", "--instance", &inst, "--ipc-group", &gid])
+        .args(args)
+        .uid(OUTSIDER_UID)
+        .gid(OUTSIDER_UID)
+        .bounded_output()
+        .unwrap();
+    let says = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{says}");
+    assert!(says.contains("is not a member of group 47300"), "{says}");
+    let out = vservo()
+        .args(["run", "--ipc-group", "no-such-group-here"])
+        .bounded_output()
+        .unwrap();
+    let says = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{says}");
+    assert!(
+        says.contains("--ipc-group: no group named `no-such-group-here`"),
+        "{says}"
+    );
+    let _ = std::fs::remove_dir_all(&shm);
+    let _ = std::fs::remove_dir_all(&root);
+}

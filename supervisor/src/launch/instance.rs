@@ -28,10 +28,27 @@ pub struct InstanceLock {
     _lock: Flock<File>,
 }
 
+/// The lock of `instance`. A run shared with a group (`--ipc-group`) has
+/// services of its own, under the group's iceoryx2 folder, so its
+/// instances are locked there, where every member of the group can.
 fn lock_path(instance: &str) -> PathBuf {
-    std::env::temp_dir()
-        .join("vservo-instances")
+    let dir = match vservo_ipc::access::shared_group() {
+        Some(g) => vservo_ipc::access::group_root(g),
+        None => std::env::temp_dir(),
+    };
+    dir.join("vservo-instances")
         .join(format!("{instance}.lock"))
+}
+
+/// In a shared run, what this process creates for the lock is the group's
+/// to open as well.
+fn share(path: &std::path::Path, mode: u32) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    if vservo_ipc::access::shared_group().is_some()
+        && std::fs::metadata(path).is_ok_and(|m| m.uid() == nix::unistd::geteuid().as_raw())
+    {
+        let _ = std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode));
+    }
 }
 
 /// Claims `instance` for this process, or says who holds it.
@@ -39,6 +56,7 @@ pub fn claim(instance: &str) -> Result<InstanceLock> {
     let path = lock_path(instance);
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        share(dir, 0o2770);
     }
     let file = OpenOptions::new()
         .read(true)
@@ -47,6 +65,7 @@ pub fn claim(instance: &str) -> Result<InstanceLock> {
         .truncate(false)
         .open(&path)
         .with_context(|| format!("opening {}", path.display()))?;
+    share(&path, 0o660);
     match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
         Ok(mut lock) => {
             lock.set_len(0)?;

@@ -231,6 +231,9 @@ pub fn spawn_with(
     if let Some(l) = &opts.law {
         cmd.args(["--law", l]);
     }
+    if let Some(g) = vservo_ipc::access::shared_group() {
+        cmd.args(["--ipc-group", &g.to_string()]);
+    }
     if opts.pin {
         cmd.args(["--cpu", &cpu_of(role).to_string()]);
     }

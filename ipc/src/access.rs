@@ -1,0 +1,128 @@
+//! Who may open a run's shared memory, files and sockets. By default
+//! iceoryx2 makes all of them owner-only, so every process of a run must
+//! be the same user. `--ipc-group G` opens them to group G as well (never
+//! to others), for a stage that runs under an account of its own, such as
+//! a camera driver.
+//!
+//! iceoryx2 0.10 has no such setting, so the workspace builds iceoryx2's
+//! POSIX layer with one addition (`vendor/iceoryx2-bb-posix`): while a
+//! group is shared, every mode it passes to the OS gives the group the
+//! owner's bits, and every file or segment it creates is handed to the
+//! group. The sockets and node files live under a root folder of the
+//! group's own, and the segments in a folder of the group's own in
+//! `/dev/shm`; both are set-group-ID, so that what is created there belongs
+//! to the group too.
+
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use iceoryx2::prelude::{Config, Path as IoxPath, SemanticString};
+use nix::unistd::{Gid, Group, chown, getegid, geteuid, getgroups};
+
+/// The group and iceoryx2 configuration of this process, once chosen.
+static SHARED: OnceLock<(u32, Config)> = OnceLock::new();
+
+/// The iceoryx2 root folder of a run shared with group `gid`.
+pub fn group_root(gid: u32) -> PathBuf {
+    PathBuf::from(format!("/tmp/iceoryx2.gid{gid}"))
+}
+
+/// The folder of the shared-memory segments of a run shared with group
+/// `gid`: `/dev/shm` is sticky, so only a segment's owner could remove it
+/// there, and the last process to leave a segment, which removes it, is
+/// often another user.
+pub fn group_shm_dir(gid: u32) -> PathBuf {
+    use std::os::unix::ffi::OsStringExt;
+    let c = iceoryx2_bb_posix::permission::group_shm_dir(gid);
+    PathBuf::from(std::ffi::OsString::from_vec(c.into_bytes()))
+}
+
+/// Resolves `spec` (a group name or a numeric gid) and checks that this
+/// process may hand files to it; the message names the flag otherwise.
+pub fn resolve_group(spec: &str) -> Result<u32, String> {
+    let gid = match spec.parse::<u32>() {
+        Ok(g) => g,
+        Err(_) => match Group::from_name(spec) {
+            Ok(Some(g)) => g.gid.as_raw(),
+            Ok(None) => {
+                return Err(format!(
+                    "--ipc-group: no group named `{spec}` (expected a group name or a numeric gid)"
+                ));
+            }
+            Err(e) => return Err(format!("--ipc-group {spec}: looking the group up: {e}")),
+        },
+    };
+    let member = geteuid().is_root()
+        || getegid().as_raw() == gid
+        || getgroups().is_ok_and(|gs| gs.contains(&Gid::from_raw(gid)));
+    if !member {
+        return Err(format!(
+            "--ipc-group {spec}: this process (uid {}) is not a member of group {gid}",
+            geteuid()
+        ));
+    }
+    Ok(gid)
+}
+
+/// Opens everything this process creates over iceoryx2 from now on to
+/// group `spec` (see the module's text). Call it before the first node;
+/// the message names the flag or the folder that is in the way.
+pub fn share_with_group(spec: &str) -> Result<u32, String> {
+    let gid = resolve_group(spec)?;
+    let root = group_root(gid);
+    prepare_dir(&root, gid)?;
+    prepare_dir(&group_shm_dir(gid), gid)?;
+    let mut config = Config::default();
+    let mut text = root.to_string_lossy().into_owned();
+    text.push('/');
+    let path = IoxPath::new(text.as_bytes())
+        .map_err(|e| format!("--ipc-group: root folder {text}: {e:?}"))?;
+    config.global.set_root_path(&path);
+    iceoryx2_bb_posix::permission::share_with_group(gid);
+    let _ = SHARED.set((gid, config));
+    Ok(gid)
+}
+
+/// The group set by [`share_with_group`], if any.
+pub fn shared_group() -> Option<u32> {
+    SHARED.get().map(|(g, _)| *g)
+}
+
+/// The iceoryx2 configuration every node of this process uses.
+pub fn config() -> &'static Config {
+    match SHARED.get() {
+        Some((_, c)) => c,
+        None => Config::global_config(),
+    }
+}
+
+/// Creates one of the group's folders (rwx for owner and group,
+/// set-group-ID so that what is made in it is the group's), or checks the
+/// one there.
+fn prepare_dir(root: &std::path::Path, gid: u32) -> Result<(), String> {
+    const MODE: u32 = 0o2770;
+    let err = |what: &str, e: &dyn std::fmt::Display| {
+        format!("--ipc-group: {what} {}: {e}", root.display())
+    };
+    match std::fs::create_dir(root) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(err("creating", &e)),
+    }
+    let md = std::fs::metadata(root).map_err(|e| err("reading", &e))?;
+    if md.uid() == geteuid().as_raw() {
+        chown(root, None, Some(Gid::from_raw(gid))).map_err(|e| err("handing to the group", &e))?;
+        std::fs::set_permissions(root, std::fs::Permissions::from_mode(MODE))
+            .map_err(|e| err("setting the mode of", &e))?;
+    } else if md.gid() != gid || md.mode() & MODE != MODE {
+        return Err(format!(
+            "--ipc-group: {} belongs to uid {} and group {} with mode {:o}; expected group {gid} and mode {MODE:o}",
+            root.display(),
+            md.uid(),
+            md.gid(),
+            md.mode() & 0o7777
+        ));
+    }
+    Ok(())
+}
