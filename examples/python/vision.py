@@ -253,11 +253,12 @@ def main() -> int:
         b = node.service_builder(name(s)).publish_subscribe(payload)
         if header is not None:
             b = b.user_header(header)
-        # The settings the run created its services with (docs/wire.md).
+        # The settings the run created its services with (docs/wire.md):
+        # frame services have room for fewer subscribers than the others.
         return (
             b.max_publishers(4)
-            .max_subscribers(6)
-            .max_nodes(12)
+            .max_subscribers(6 if header is not None else 12)
+            .max_nodes(16)
             .subscriber_max_buffer_size(depth)
             .subscriber_max_borrowed_samples(2)
             .history_size(0)
@@ -270,8 +271,8 @@ def main() -> int:
             node.service_builder(name(s))
             .event()
             .max_notifiers(6)
-            .max_listeners(6)
-            .max_nodes(12)
+            .max_listeners(12)
+            .max_nodes(16)
             .open_or_create()
         )
 

@@ -18,7 +18,9 @@ use vservo_shm_types::{Frame, FrameBuf, FrameHeader, FrameMut};
 use crate::copied::CopyOut;
 use crate::port::{Inbox, Received, notifier, open_copied_out, retry_for, service_name};
 use crate::transport::transport;
-use crate::{Depth, FRAME_DEPTH, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc};
+use crate::{
+    Depth, FRAME_DEPTH, FRAME_MAX_SUBSCRIBERS, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, Svc,
+};
 
 const HEADER: usize = std::mem::size_of::<FrameHeader>();
 
@@ -32,7 +34,7 @@ fn frame_service(
         .publish_subscribe::<[u8]>()
         .user_header::<FrameHeader>()
         .max_publishers(MAX_PUBLISHERS)
-        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_subscribers(FRAME_MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(if lossless {
             LOSSLESS_DEPTH
@@ -77,7 +79,7 @@ impl Inbox<[u8], FrameHeader> {
                 FRAME_DEPTH
             })
             .create()
-            .map_err(|e| anyhow!("subscriber on {name}: {e:?}"))?;
+            .map_err(|e| crate::port::subscriber_error(name, e))?;
         Self::over_shm(node, name, subscriber, listen)
     }
 }

@@ -70,6 +70,23 @@ fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
         .map_err(|e| anyhow!("opening service {name}: {e:?}"))
 }
 
+/// Why a subscriber on `name` could not be made; when the service is full,
+/// says that readers beside the loop hold its slots.
+pub(crate) fn subscriber_error(
+    name: &str,
+    e: iceoryx2::port::subscriber::SubscriberCreateError,
+) -> anyhow::Error {
+    use iceoryx2::port::subscriber::SubscriberCreateError as E;
+    match e {
+        E::ExceedsMaxSupportedSubscribers => anyhow!(
+            "subscriber on {name}: every subscriber slot of the service is taken \
+             (ExceedsMaxSupportedSubscribers); readers beside the loop hold more than \
+             the slots left to them (docs/wire.md, service settings)"
+        ),
+        e => anyhow!("subscriber on {name}: {e:?}"),
+    }
+}
+
 /// The notifier that wakes the subscribers of service `name`.
 pub(crate) fn notifier(node: &Node<Svc>, name: &str) -> Result<Notifier<Svc>> {
     event_service(node, name)?
@@ -403,7 +420,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
             .subscriber_builder()
             .buffer_size(depth::<T>(d))
             .create()
-            .map_err(|e| anyhow!("subscriber on {name}: {e:?}"))?;
+            .map_err(|e| subscriber_error(name, e))?;
         Self::over_shm(node, name, subscriber, listen)
     }
 

@@ -348,3 +348,68 @@ fn a_stage_under_another_account_joins_through_the_shared_group() {
     let _ = std::fs::remove_dir_all(&shm);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// Readers beside the loop (issue 14): as many as docs/wire.md leaves to
+/// them on every service, there before the run starts, do not keep a
+/// stage from starting, and the run is the one `sim` computes. Two more on
+/// `plant/state` take the controller's slot: the run fails, naming the
+/// full service.
+#[test]
+fn readers_within_the_slots_left_to_them_never_keep_a_stage_from_starting() {
+    use std::any::Any;
+    use vservo_ipc::{Depth, Inbox};
+    use vservo_shm_types::{
+        Command, Features, GroundTruth, Hello, PlantState, ServiceNames, SupervisorStatus, Torque,
+    };
+    let dir = scratch("readers");
+    let args = ["--scenario", "paper", "--maneuver-time", "1"];
+    let want = sim_digest(&dir, "readers", &args);
+    let names = ServiceNames::new(&instance("readers"));
+    let node = vservo_ipc::node("readers").expect("a node for the readers");
+    let mut held: Vec<Box<dyn Any>> = Vec::new();
+    fn readers<T: std::fmt::Debug + vservo_ipc::ZeroCopySend + bytemuck::Pod + 'static>(
+        held: &mut Vec<Box<dyn Any>>,
+        node: &vservo_ipc::IpcNode,
+        name: &str,
+        n: usize,
+    ) {
+        for i in 0..n {
+            let r = Inbox::<T>::open(node, name, Depth::Stage)
+                .unwrap_or_else(|e| panic!("reader {i} on {name}: {e}"));
+            held.push(Box::new(r));
+        }
+    }
+    // The table of docs/wire.md, "Subscriber slots for readers".
+    readers::<PlantState>(&mut held, &node, &names.plant_state, 9);
+    readers::<GroundTruth>(&mut held, &node, &names.ground_truth, 9);
+    readers::<Features>(&mut held, &node, &names.features, 9);
+    readers::<Torque>(&mut held, &node, &names.torque, 9);
+    readers::<Command>(&mut held, &node, &names.command, 6);
+    readers::<SupervisorStatus>(&mut held, &node, &names.status, 12);
+    readers::<Hello>(&mut held, &node, &names.hello, 11);
+    for i in 0..4 {
+        let r = vservo_ipc::FrameInbox::open_frames(
+            &node,
+            &names.camera_frame,
+            Depth::Stage,
+            640 * 480,
+            true,
+        )
+        .unwrap_or_else(|e| panic!("frame reader {i}: {e}"));
+        held.push(Box::new(r));
+    }
+    let (code, v, err) = run_vservo(&dir, "readers", &args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["trajectory_digest"], want, "the readers change nothing");
+
+    // Past the slots left to readers (the supervisor's and the
+    // controller's are the last two of twelve).
+    readers::<PlantState>(&mut held, &node, &names.plant_state, 2);
+    let (code, _, err) = run_vservo(&dir, "readers", &args);
+    assert_ne!(code, 0, "a stage without its slot cannot run");
+    assert!(
+        err.contains("plant/state: every subscriber slot of the service is taken"),
+        "{err}"
+    );
+    drop(held);
+}
