@@ -303,6 +303,20 @@ pub fn parse_transport(s: &str) -> Result<vservo_ipc::Transport, BadInput> {
     Ok(t)
 }
 
+/// `--ipc-group` opens what iceoryx2 creates; the Unix-socket transport's
+/// sockets are not iceoryx2's, so the two do not go together.
+pub fn check_ipc_group(
+    transport: vservo_ipc::Transport,
+    group: Option<&str>,
+) -> Result<(), BadInput> {
+    if group.is_some() && transport == vservo_ipc::Transport::Uds {
+        return Err(BadInput(
+            "--ipc-group: expected --transport iceoryx2 or zenoh (the uds transport's sockets stay owner-only)".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// Checks `--zenoh-connect` / `--zenoh-listen` endpoints: `PROTO/ADDRESS`
 /// with a TCP or UDP locator, and only with `--transport zenoh`.
 pub fn check_zenoh_endpoints(

@@ -233,6 +233,7 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
     }
     let transport = super::args::parse_transport(&a.transport)?;
     super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
+    super::args::check_ipc_group(transport, a.ipc_group.as_deref())?;
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
         law: a.scenario.law.clone(),

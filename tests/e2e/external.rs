@@ -345,6 +345,16 @@ fn a_stage_under_another_account_joins_through_the_shared_group() {
         says.contains("--ipc-group: no group named `no-such-group-here`"),
         "{says}"
     );
+    let out = vservo()
+        .args(["run", "--ipc-group", &gid, "--transport", "uds"])
+        .bounded_output()
+        .unwrap();
+    let says = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{says}");
+    assert!(
+        says.contains("--ipc-group: expected --transport iceoryx2 or zenoh"),
+        "{says}"
+    );
     let _ = std::fs::remove_dir_all(&shm);
     let _ = std::fs::remove_dir_all(&root);
 }
