@@ -71,14 +71,21 @@ pub fn resolve_group(spec: &str) -> Result<u32, String> {
 pub fn share_with_group(spec: &str) -> Result<u32, String> {
     let gid = resolve_group(spec)?;
     let root = group_root(gid);
-    prepare_dir(&root, gid)?;
-    prepare_dir(&group_shm_dir(gid), gid)?;
     let mut config = Config::default();
     let mut text = root.to_string_lossy().into_owned();
     text.push('/');
     let path = IoxPath::new(text.as_bytes())
         .map_err(|e| format!("--ipc-group: root folder {text}: {e:?}"))?;
     config.global.set_root_path(&path);
+    // iceoryx2's own folders in the root are made with it, so that nobody
+    // meets them before they are the group's.
+    let inner = [
+        &config.global.node.directory,
+        &config.global.service.directory,
+    ]
+    .map(|d| String::from_utf8_lossy(d.as_bytes()).into_owned());
+    prepare_dir(&root, gid, &inner)?;
+    prepare_dir(&group_shm_dir(gid), gid, &[])?;
     iceoryx2_bb_posix::permission::share_with_group(gid);
     let _ = SHARED.set((gid, config));
     Ok(gid)
@@ -99,26 +106,55 @@ pub fn config() -> &'static Config {
 
 /// Creates one of the group's folders (rwx for owner and group,
 /// set-group-ID so that what is made in it is the group's), or checks the
-/// one there.
-fn prepare_dir(root: &std::path::Path, gid: u32) -> Result<(), String> {
-    const MODE: u32 = 0o2770;
+/// one there. A new folder is made ready under a name of its own and then
+/// moved into place, so that a process starting at the same time never
+/// sees it half made.
+fn prepare_dir(dir: &std::path::Path, gid: u32, inner: &[String]) -> Result<(), String> {
+    use nix::fcntl::{AT_FDCWD, RenameFlags, renameat2};
     let err = |what: &str, e: &dyn std::fmt::Display| {
-        format!("--ipc-group: {what} {}: {e}", root.display())
+        format!("--ipc-group: {what} {}: {e}", dir.display())
     };
-    match std::fs::create_dir(root) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(e) => return Err(err("creating", &e)),
+    if !dir.exists() {
+        let mut tmp = dir.as_os_str().to_owned();
+        tmp.push(format!(".new{}", std::process::id()));
+        let tmp = PathBuf::from(tmp);
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp).map_err(|e| err("creating", &e))?;
+        let share = |p: &std::path::Path| {
+            chown(p, None, Some(Gid::from_raw(gid)))
+                .map_err(|e| err("handing to the group", &e))
+                .and_then(|()| {
+                    std::fs::set_permissions(p, std::fs::Permissions::from_mode(MODE))
+                        .map_err(|e| err("setting the mode of", &e))
+                })
+        };
+        let made = inner
+            .iter()
+            .try_for_each(|d| {
+                let p = tmp.join(d);
+                std::fs::create_dir(&p).map_err(|e| err("creating", &e))?;
+                share(&p)
+            })
+            .and_then(|()| share(&tmp))
+            .and_then(|()| {
+                match renameat2(AT_FDCWD, &tmp, AT_FDCWD, dir, RenameFlags::RENAME_NOREPLACE) {
+                    Ok(()) | Err(nix::errno::Errno::EEXIST) => Ok(()),
+                    Err(e) => Err(err("moving into place", &e)),
+                }
+            });
+        // Left only when it was not moved into place.
+        let _ = std::fs::remove_dir_all(&tmp);
+        made?;
     }
-    let md = std::fs::metadata(root).map_err(|e| err("reading", &e))?;
-    if md.uid() == geteuid().as_raw() {
-        chown(root, None, Some(Gid::from_raw(gid))).map_err(|e| err("handing to the group", &e))?;
-        std::fs::set_permissions(root, std::fs::Permissions::from_mode(MODE))
+    let md = std::fs::metadata(dir).map_err(|e| err("reading", &e))?;
+    if md.uid() == geteuid().as_raw() && (md.gid() != gid || md.mode() & 0o7777 != MODE) {
+        chown(dir, None, Some(Gid::from_raw(gid))).map_err(|e| err("handing to the group", &e))?;
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(MODE))
             .map_err(|e| err("setting the mode of", &e))?;
-    } else if md.gid() != gid || md.mode() & MODE != MODE {
+    } else if md.gid() != gid || md.mode() & 0o7777 != MODE {
         return Err(format!(
             "--ipc-group: {} belongs to uid {} and group {} with mode {:o}; expected group {gid} and mode {MODE:o}",
-            root.display(),
+            dir.display(),
             md.uid(),
             md.gid(),
             md.mode() & 0o7777
@@ -126,3 +162,6 @@ fn prepare_dir(root: &std::path::Path, gid: u32) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// The mode of the group's folders.
+const MODE: u32 = 0o2770;
