@@ -46,16 +46,16 @@ pub type IpcNode = Node<Svc>;
 /// for readers beside the loop (docs/wire.md has the count per service).
 /// A slot costs a service's publisher room for `max_buffer` samples, which
 /// is little for these samples.
-pub const MAX_SUBSCRIBERS: usize = 12;
+pub(crate) const MAX_SUBSCRIBERS: usize = 12;
 /// Most subscribers of a frame service: vision and a restarted vision, or
 /// the supervisor, and 4 readers. A slot costs its publisher room for
 /// `FRAME_DEPTH + 2` frames (1.8 MB at 640 × 480; 10.4 MB when lossless).
-pub const FRAME_MAX_SUBSCRIBERS: usize = 6;
+pub(crate) const FRAME_MAX_SUBSCRIBERS: usize = 6;
 /// Most publishers (a restarted stage opens a new one before the dead one is cleaned).
-pub const MAX_PUBLISHERS: usize = 4;
+pub(crate) const MAX_PUBLISHERS: usize = 4;
 /// Most nodes per service: the loop's at most 7 (four processes and three
 /// restarted ones) and the readers'.
-pub const MAX_NODES: usize = 16;
+pub(crate) const MAX_NODES: usize = 16;
 
 /// Queue depth a subscriber asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

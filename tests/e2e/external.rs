@@ -324,36 +324,28 @@ fn a_stage_under_another_account_joins_through_the_shared_group() {
         .collect();
     assert!(left.is_empty(), "segments left behind: {left:?}");
 
-    // An account outside the group is refused before it touches anything.
-    let out = vservo()
-        .args(["vision", "--instance", &inst, "--ipc-group", &gid])
-        .args(args)
-        .uid(OUTSIDER_UID)
-        .gid(OUTSIDER_UID)
-        .bounded_output()
-        .unwrap();
-    let says = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{says}");
-    assert!(says.contains("is not a member of group 47300"), "{says}");
-    let out = vservo()
-        .args(["run", "--ipc-group", "no-such-group-here"])
-        .bounded_output()
-        .unwrap();
-    let says = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{says}");
-    assert!(
-        says.contains("--ipc-group: no group named `no-such-group-here`"),
-        "{says}"
+    // Each refused with exit 2 before it touches anything, saying why.
+    let refused = |cmd: &mut std::process::Command, says: &str| {
+        let out = cmd.bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(says), "{err}");
+    };
+    refused(
+        vservo()
+            .args(["vision", "--instance", &inst, "--ipc-group", &gid])
+            .args(args)
+            .uid(OUTSIDER_UID)
+            .gid(OUTSIDER_UID),
+        "is not a member of group 47300",
     );
-    let out = vservo()
-        .args(["run", "--ipc-group", &gid, "--transport", "uds"])
-        .bounded_output()
-        .unwrap();
-    let says = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{says}");
-    assert!(
-        says.contains("--ipc-group: expected --transport iceoryx2 or zenoh"),
-        "{says}"
+    refused(
+        vservo().args(["run", "--ipc-group", "no-such-group-here"]),
+        "--ipc-group: no group named `no-such-group-here`",
+    );
+    refused(
+        vservo().args(["run", "--ipc-group", &gid, "--transport", "uds"]),
+        "--ipc-group: expected --transport iceoryx2 or zenoh",
     );
     let _ = std::fs::remove_dir_all(&shm);
     let _ = std::fs::remove_dir_all(&root);
