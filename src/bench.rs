@@ -69,6 +69,31 @@ fn run_opts(mode: Mode, instance: String) -> RunOptions {
     run_opts_over(mode, instance, vservo_ipc::Transport::Iceoryx2)
 }
 
+/// The stall limit of the bench's runs. A lockstep run has no deadline,
+/// and its pace is the CPU share it gets: beside other work (the test suite
+/// runs the bench beside four Zenoh tests) a Zenoh link has paused a stage
+/// for over 500 ms, and a stall verdict there ended the run early, so its
+/// digest could not match. Lockstep gets 5 s here, as the tests give it; a
+/// hung stage still ends it.
+fn bench_stall(mode: Mode) -> Duration {
+    match mode {
+        Mode::Lockstep => Duration::from_secs(5),
+        _ => Duration::from_millis(500),
+    }
+}
+
+/// How a loop row's run ended: whether every step was handled, and the
+/// first supervisor event if it was not (a digest that does not match
+/// then says why).
+fn ending(r: &vservo_runtime::report::RunReport) -> Value {
+    json!({
+        "completed": r.completed,
+        "steps": r.header.steps,
+        "first_event": if r.completed { Value::Null } else { r.events.first().map_or(Value::Null, |e| json!(e)) },
+        "error": r.error,
+    })
+}
+
 fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport) -> RunOptions {
     RunOptions {
         stage_args: Default::default(),
@@ -84,8 +109,8 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         keep_trace: false,
         pin: vservo_ipc::cpus() >= 2,
         progress_every: None,
-        stall_timeout: Duration::from_millis(500),
-        plant_stall_timeout: Duration::from_millis(500),
+        stall_timeout: bench_stall(mode),
+        plant_stall_timeout: bench_stall(mode),
         transport,
         spin_us: launch::default_spin_us_over(mode, transport),
         zenoh_listen: Vec::new(),
@@ -899,6 +924,7 @@ fn recorded_row(sc: &Scenario, opts: &RunOptions, unrecorded: f64) -> Result<Val
         "bytes": bytes,
         "dropped": run.report.recording.as_ref().map_or(0, |r| r.dropped),
         "compression": opts.compression.name(),
+        "run_end": ending(&run.report),
     }))
 }
 
@@ -1032,6 +1058,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "cpu_s": lock_cpu,
             "spin_us": lock.report.spin_us,
             "trajectory_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
+            "run_end": ending(&lock.report),
             "hop_p50_sum_us": hop_sum,
         },
         "recording": recorded,
@@ -1041,6 +1068,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "latency_us": uds.report.latency_us,
             "hops_us": uds.report.hops_us,
             "trajectory_digest_matches_inprocess": uds.report.header.trajectory_digest == digest,
+            "run_end": ending(&uds.report),
             "iceoryx2_speedup": ice_sps / uds.report.header.steps_per_s,
         },
         "pingpong": {"small": small, "frame": frame},
@@ -1051,6 +1079,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "latency_us": z.report.latency_us,
             "hops_us": z.report.hops_us,
             "trajectory_digest_matches_inprocess": z.report.header.trajectory_digest == digest,
+            "run_end": ending(&z.report),
             "iceoryx2_speedup": ice_sps / z.report.header.steps_per_s,
         })),
         "zenoh_pingpong": zenoh.as_ref().map(|(_, s, f)| json!({"small": s, "frame": f})),
@@ -1075,6 +1104,25 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let mut t = table(&v, shared.is_some(), opts.load);
     if zenoh.is_none() {
         t += &format!("Zenoh: not in this build ({})\n", vservo_ipc::ZENOH_BUILD);
+    }
+    for k in [
+        "iceoryx2",
+        "recording",
+        "recording_uncompressed",
+        "uds",
+        "zenoh",
+    ] {
+        let end = &v[k]["run_end"];
+        if end["completed"] == false {
+            t += &format!(
+                "warning: the {k} loop ended early, at step {} ({}): its figures and digest are not comparable\n",
+                end["steps"],
+                end["first_event"]["kind"]
+                    .as_str()
+                    .or(end["error"].as_str())
+                    .unwrap_or("no event")
+            );
+        }
     }
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
     t += &format!(

@@ -45,8 +45,17 @@ fn bench_quick_writes_the_contract_keys() {
         assert!(v.pointer(p).is_some(), "bench JSON lacks {p}");
     }
     assert!(v["inprocess"]["steps_per_s"].as_f64().unwrap() > 0.0);
-    assert_eq!(v["iceoryx2"]["trajectory_digest_matches_inprocess"], true);
-    assert_eq!(v["uds"]["trajectory_digest_matches_inprocess"], true);
+    // Each loop ran every step, so its digest is comparable, and matched.
+    for k in ["iceoryx2", "uds", "recording", "recording_uncompressed"] {
+        assert_eq!(v[k]["run_end"]["completed"], true, "{k}: {}", v[k]);
+    }
+    for k in ["iceoryx2", "uds"] {
+        assert_eq!(
+            v[k]["trajectory_digest_matches_inprocess"], true,
+            "{k}: {}",
+            v[k]
+        );
+    }
     assert!(v["uds"]["steps_per_s"].as_f64().unwrap() > 0.0);
     // The floor's ping-pong went round every time, and recording was measured.
     assert_eq!(
@@ -70,7 +79,16 @@ fn bench_quick_writes_the_contract_keys() {
             v
         };
         assert_eq!(keys("zenoh"), keys("uds"));
-        assert_eq!(v["zenoh"]["trajectory_digest_matches_inprocess"], true);
+        assert_eq!(
+            v["zenoh"]["run_end"]["completed"], true,
+            "zenoh: {}",
+            v["zenoh"]
+        );
+        assert_eq!(
+            v["zenoh"]["trajectory_digest_matches_inprocess"], true,
+            "zenoh: {}",
+            v["zenoh"]
+        );
         for k in ["small", "frame"] {
             assert!(v["zenoh_pingpong"][k]["rtt_us"]["p50"].as_f64().unwrap() > 0.0);
         }
