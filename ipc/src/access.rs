@@ -146,7 +146,15 @@ fn prepare_dir(dir: &std::path::Path, gid: u32, inner: &[String]) -> Result<(), 
         let _ = std::fs::remove_dir_all(&tmp);
         made?;
     }
-    let md = std::fs::metadata(dir).map_err(|e| err("reading", &e))?;
+    // Not followed: in a world-writable /tmp, a link could point the run's
+    // files anywhere.
+    let md = std::fs::symlink_metadata(dir).map_err(|e| err("reading", &e))?;
+    if !md.is_dir() {
+        return Err(format!(
+            "--ipc-group: {} is not a folder (expected a folder of group {gid} with mode {MODE:o})",
+            dir.display()
+        ));
+    }
     if md.uid() == geteuid().as_raw() && (md.gid() != gid || md.mode() & 0o7777 != MODE) {
         chown(dir, None, Some(Gid::from_raw(gid))).map_err(|e| err("handing to the group", &e))?;
         std::fs::set_permissions(dir, std::fs::Permissions::from_mode(MODE))

@@ -347,6 +347,15 @@ fn a_stage_under_another_account_joins_through_the_shared_group() {
         vservo().args(["run", "--ipc-group", &gid, "--transport", "uds"]),
         "--ipc-group: expected --transport iceoryx2 or zenoh",
     );
+    // A link where a group's folder belongs is not followed.
+    let linked = std::path::PathBuf::from("/tmp/iceoryx2.gid47304");
+    let _ = std::fs::remove_file(&linked);
+    std::os::unix::fs::symlink(&dir, &linked).unwrap();
+    refused(
+        vservo().args(["run", "--ipc-group", "47304"]).args(args),
+        "/tmp/iceoryx2.gid47304 is not a folder",
+    );
+    let _ = std::fs::remove_file(&linked);
     let _ = std::fs::remove_dir_all(&shm);
     let _ = std::fs::remove_dir_all(&root);
 }
