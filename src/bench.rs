@@ -71,10 +71,10 @@ fn run_opts(mode: Mode, instance: String) -> RunOptions {
 
 /// The stall limit of the bench's runs. A lockstep run has no deadline,
 /// and its pace is the CPU share it gets: beside other work (the test suite
-/// runs the bench beside four Zenoh tests) a Zenoh link has paused a stage
-/// for over 500 ms, and a stall verdict there ended the run early, so its
-/// digest could not match. Lockstep gets 5 s here, as the tests give it; a
-/// hung stage still ends it.
+/// runs the bench beside four Zenoh tests) a Zenoh step of about a
+/// millisecond can stretch past 500 ms, and a stall verdict then ends the
+/// run early, so its digest cannot match. Lockstep gets 5 s here, as the
+/// tests give it; a hung stage still ends it.
 fn bench_stall(mode: Mode) -> Duration {
     match mode {
         Mode::Lockstep => Duration::from_secs(5),
