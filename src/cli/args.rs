@@ -303,17 +303,22 @@ pub fn parse_transport(s: &str) -> Result<vservo_ipc::Transport, BadInput> {
     Ok(t)
 }
 
-/// `--ipc-group` opens what iceoryx2 creates; the Unix-socket transport's
+/// `--ipc-group`: from now on, what this process creates over iceoryx2 is
+/// open to `group` too (run and stages alike). The Unix-socket transport's
 /// sockets are not iceoryx2's, so the two do not go together.
-pub fn check_ipc_group(
+pub fn share_with_ipc_group(
     transport: vservo_ipc::Transport,
     group: Option<&str>,
 ) -> Result<(), BadInput> {
-    if group.is_some() && transport == vservo_ipc::Transport::Uds {
+    let Some(g) = group else {
+        return Ok(());
+    };
+    if transport == vservo_ipc::Transport::Uds {
         return Err(BadInput(
             "--ipc-group: expected --transport iceoryx2 or zenoh (the uds transport's sockets stay owner-only)".into(),
         ));
     }
+    vservo_ipc::access::share_with_group(g).map_err(BadInput)?;
     Ok(())
 }
 

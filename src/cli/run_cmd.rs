@@ -130,9 +130,7 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }
     let opts = run_options(&a, &sc)?;
-    if let Some(g) = &a.ipc_group {
-        vservo_ipc::access::share_with_group(g).map_err(BadInput)?;
-    }
+    super::args::share_with_ipc_group(opts.transport, a.ipc_group.as_deref())?;
     let out = launch::run(&sc, &opts)?;
     let json = to_json(&out.report);
     summary::print(&json);
@@ -233,7 +231,6 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
     }
     let transport = super::args::parse_transport(&a.transport)?;
     super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
-    super::args::check_ipc_group(transport, a.ipc_group.as_deref())?;
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
         law: a.scenario.law.clone(),

@@ -34,10 +34,7 @@ fn start(a: &StageArgs) -> Result<Scenario> {
     }
     let transport = super::args::parse_transport(&a.transport)?;
     super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
-    super::args::check_ipc_group(transport, a.ipc_group.as_deref())?;
-    if let Some(g) = &a.ipc_group {
-        vservo_ipc::access::share_with_group(g).map_err(super::error::BadInput)?;
-    }
+    super::args::share_with_ipc_group(transport, a.ipc_group.as_deref())?;
     if transport == vservo_ipc::Transport::Zenoh {
         if a.zenoh_connect.is_empty() && a.zenoh_listen.is_empty() {
             return Err(super::error::BadInput(
