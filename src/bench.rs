@@ -405,7 +405,10 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
         if frame { "--frame" } else { "--small" },
     ];
     args.extend_from_slice(echo_args);
-    let mut child = spawn_echo(&args)?;
+    // Started only once this side's ports are open: the echo announces
+    // itself with one notification, which a listener that does not exist
+    // yet would never see.
+    let mut child: Option<std::process::Child> = None;
     // A copying transport's echo cannot wake this side without a sample:
     // it answers pings of this sequence number until one comes back.
     let handshake = vservo_ipc::transport().wakes_by_data_only();
@@ -415,6 +418,7 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
             ($tx:expr, $rx:expr, $send:expr, $next:expr) => {{
                 let tx = $tx;
                 let rx = $rx;
+                let child = child.insert(spawn_echo(&args)?);
                 // The echo announces itself with a notification once its
                 // ports are open, or, over a copying transport, by
                 // answering a ping.
@@ -515,7 +519,9 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
             )
         }
     })();
-    reap(&mut child, Duration::from_secs(2));
+    if let Some(c) = child.as_mut() {
+        reap(c, Duration::from_secs(2));
+    }
     result?;
     Ok(
         json!({"bytes": if frame { std::mem::size_of::<FrameHeader>() + FRAME_BYTES } else { 64 }, "rtt_us": percentiles_us(&h)}),

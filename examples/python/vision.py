@@ -29,6 +29,18 @@ LAYOUT = []
 u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
 
 
+def vservo_config():
+    """The iceoryx2 configuration of this account's runs (docs/wire.md,
+    "Where a run's files are"): the root folder in the account's own
+    folder, and the account in the segments' prefix."""
+    uid = os.geteuid()
+    root = os.path.join(os.environ.get("TMPDIR") or "/tmp", f"vservo-{uid}", "iceoryx2")
+    c = iox2.config.default()
+    c.global_cfg.root_path = iox2.Path.new(root + "/")
+    c.global_cfg.prefix = iox2.FileName.new(f"iox2u{uid}_")
+    return c
+
+
 class FrameHeader(ctypes.Structure):
     """The camera frame's header (user header of camera/frame)."""
 
@@ -246,7 +258,7 @@ def main() -> int:
         LAYOUT[3] = fingerprint(Swapped)
 
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
+    node = iox2.NodeBuilder.new().config(vservo_config()).create(iox2.ServiceType.Ipc)
     name = lambda s: iox2.ServiceName.new(f"vservo/{a.instance}/{s}")  # noqa: E731
 
     def pubsub(s, payload, header=None, depth=1024):

@@ -23,6 +23,95 @@ use nix::unistd::{Gid, Group, chown, getegid, geteuid, getgroups};
 /// The group and iceoryx2 configuration of this process, once chosen.
 static SHARED: OnceLock<(u32, Config)> = OnceLock::new();
 
+/// This account's own folder and iceoryx2 configuration, once checked.
+static PRIVATE: OnceLock<Result<(PathBuf, Config), UntrustedPath>> = OnceLock::new();
+
+/// A path this process refuses to use: someone else's, a link, or open to
+/// others where only this account may write (exit code 2, naming it).
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{0}")]
+pub struct UntrustedPath(pub String);
+
+/// This account's folder for everything a run makes outside shared
+/// memory: `$TMPDIR/vservo-<uid>/` (`/tmp` unless `TMPDIR` says otherwise),
+/// mode 0700. It holds the instance locks, the run folders, iceoryx2's
+/// node and service files and event sockets, and the Unix-socket
+/// transport's sockets. `/tmp` is anyone's, so a folder of that name that
+/// is not this account's own, a link, or one that others may write is
+/// refused, never used.
+pub fn private_dir() -> Result<&'static std::path::Path, UntrustedPath> {
+    match private() {
+        Ok((d, _)) => Ok(d.as_path()),
+        Err(e) => Err(e.clone()),
+    }
+}
+
+/// The iceoryx2 prefix of this account's segments in `/dev/shm`: the
+/// account is in the name, so another account's default segments (or
+/// its runs) never meet this one's.
+pub fn shm_prefix() -> String {
+    format!("iox2u{}_", geteuid().as_raw())
+}
+
+fn private() -> &'static Result<(PathBuf, Config), UntrustedPath> {
+    PRIVATE.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("vservo-{}", geteuid().as_raw()));
+        make_own_dir(&dir)?;
+        let root = dir.join("iceoryx2");
+        make_own_dir(&root)?;
+        let mut config = Config::default();
+        let mut text = root.to_string_lossy().into_owned();
+        text.push('/');
+        let path = IoxPath::new(text.as_bytes())
+            .map_err(|e| UntrustedPath(format!("iceoryx2 root folder {text}: {e:?}")))?;
+        config.global.set_root_path(&path);
+        let prefix = shm_prefix();
+        config.global.prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes())
+            .map_err(|e| UntrustedPath(format!("iceoryx2 prefix {prefix}: {e:?}")))?;
+        Ok((dir, config))
+    })
+}
+
+/// Makes `dir` (mode 0700) if it is missing, then checks what is there
+/// without following a link: a folder of this account's, which no one
+/// else may write.
+pub fn make_own_dir(dir: &std::path::Path) -> Result<(), UntrustedPath> {
+    use std::os::unix::fs::DirBuilderExt;
+    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => {
+            return Err(UntrustedPath(format!("creating {}: {e}", dir.display())));
+        }
+    }
+    check_own_dir(dir)
+}
+
+/// Checks, without following a link, that `dir` is a folder of this
+/// account's that no one else may write.
+pub fn check_own_dir(dir: &std::path::Path) -> Result<(), UntrustedPath> {
+    let md = std::fs::symlink_metadata(dir)
+        .map_err(|e| UntrustedPath(format!("reading {}: {e}", dir.display())))?;
+    let me = geteuid().as_raw();
+    let what = if md.file_type().is_symlink() {
+        "a link"
+    } else if !md.is_dir() {
+        "not a folder"
+    } else if md.uid() != me {
+        "another account's"
+    } else if md.mode() & 0o022 != 0 {
+        "writable by others"
+    } else {
+        return Ok(());
+    };
+    Err(UntrustedPath(format!(
+        "{} is {what} (owner uid {}, mode {:o}): refused, expected a folder of uid {me} that only it may write; remove it if it is not yours",
+        dir.display(),
+        md.uid(),
+        md.mode() & 0o7777
+    )))
+}
+
 /// The iceoryx2 root folder of a run shared with group `gid`.
 pub fn group_root(gid: u32) -> PathBuf {
     PathBuf::from(format!("/tmp/iceoryx2.gid{gid}"))
@@ -53,6 +142,11 @@ pub fn resolve_group(spec: &str) -> Result<u32, String> {
             Err(e) => return Err(format!("--ipc-group {spec}: looking the group up: {e}")),
         },
     };
+    if gid == u32::MAX {
+        return Err(format!(
+            "--ipc-group {spec}: gid {gid} is (gid_t) -1, which the OS reads as \"leave the group as it is\" (expected a real group)"
+        ));
+    }
     let member = geteuid().is_root()
         || getegid().as_raw() == gid
         || getgroups().is_ok_and(|gs| gs.contains(&Gid::from_raw(gid)));
@@ -96,11 +190,16 @@ pub fn shared_group() -> Option<u32> {
     SHARED.get().map(|(g, _)| *g)
 }
 
-/// The iceoryx2 configuration every node of this process uses.
-pub fn config() -> &'static Config {
+/// The iceoryx2 configuration every node of this process uses: the
+/// group's ([`share_with_group`]), or else this account's own, rooted in
+/// [`private_dir`] with the prefix [`shm_prefix`].
+pub fn config() -> Result<&'static Config, UntrustedPath> {
     match SHARED.get() {
-        Some((_, c)) => c,
-        None => Config::global_config(),
+        Some((_, c)) => Ok(c),
+        None => match private() {
+            Ok((_, c)) => Ok(c),
+            Err(e) => Err(e.clone()),
+        },
     }
 }
 
@@ -173,3 +272,57 @@ fn prepare_dir(dir: &std::path::Path, gid: u32, inner: &[String]) -> Result<(), 
 
 /// The mode of the group's folders.
 const MODE: u32 = 0o2770;
+
+/// Checks the segments in `/dev/shm` that carry this account's prefix
+/// ([`shm_prefix`]) before the first node is made: `/dev/shm` is anyone's,
+/// so another account may have made a segment of that name, truncated or
+/// filled to make iceoryx2 fail or wait. Root removes such a segment (and
+/// says so in the returned list); any other account cannot, so it is an
+/// error naming the segment. A segment of this account's that others may
+/// read or write (made by an older build or a foreign binding) is made
+/// owner-only.
+pub fn check_segments() -> anyhow::Result<Vec<String>> {
+    static CHECKED: OnceLock<Result<Vec<String>, String>> = OnceLock::new();
+    CHECKED
+        .get_or_init(|| {
+            let prefix = shm_prefix();
+            let me = geteuid();
+            let mut removed = Vec::new();
+            let Ok(rd) = std::fs::read_dir("/dev/shm") else {
+                return Ok(removed);
+            };
+            for e in rd.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if !name.starts_with(&prefix) {
+                    continue;
+                }
+                let path = e.path();
+                let Ok(md) = std::fs::symlink_metadata(&path) else {
+                    continue;
+                };
+                let ours = md.uid() == me.as_raw() && md.file_type().is_file();
+                if ours {
+                    if md.mode() & 0o077 != 0 {
+                        let _ = std::fs::set_permissions(
+                            &path,
+                            std::fs::Permissions::from_mode(md.mode() & 0o700),
+                        );
+                    }
+                    continue;
+                }
+                if me.is_root() && std::fs::remove_file(&path).is_ok() {
+                    removed.push(format!("{} (uid {})", path.display(), md.uid()));
+                    continue;
+                }
+                return Err(format!(
+                    "{} carries this account's iceoryx2 prefix but belongs to uid {} (mode {:o}): another account made it, and iceoryx2 would trust it; remove it (as root or as its owner) and start again",
+                    path.display(),
+                    md.uid(),
+                    md.mode() & 0o7777
+                ));
+            }
+            Ok(removed)
+        })
+        .clone()
+        .map_err(|e| anyhow::anyhow!(e))
+}

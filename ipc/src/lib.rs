@@ -103,8 +103,16 @@ pub fn node(name: &str) -> Result<Node<Svc>> {
     let name: NodeName = name
         .try_into()
         .map_err(|e| anyhow!("node name {name}: {e:?}"))?;
+    let config = access::config()?;
+    if access::shared_group().is_none() {
+        for seg in access::check_segments()? {
+            eprintln!(
+                "vservo: warning: removed {seg}: another account's segment under this account's prefix"
+            );
+        }
+    }
     NodeBuilder::new()
-        .config(access::config())
+        .config(config)
         .name(&name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
@@ -139,7 +147,7 @@ pub fn remove_uds_folders(instance: &str) {
 pub fn count_nodes() -> Result<(u64, u64)> {
     set_log_level(LogLevel::Error);
     let (mut alive, mut dead) = (0, 0);
-    Node::<Svc>::list(access::config(), |state| {
+    Node::<Svc>::list(access::config()?, |state| {
         match state {
             NodeState::Alive(_) => alive += 1,
             NodeState::Dead(_) => dead += 1,

@@ -16,42 +16,48 @@ use nix::sys::time::TimeSpec;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_nanosleep};
 use nix::unistd::Pid;
 
-/// Set by the SIGINT and SIGTERM handlers.
-static INTERRUPT: std::sync::OnceLock<[Arc<AtomicBool>; 2]> = std::sync::OnceLock::new();
+/// The signals that stop a run the way SIGTERM does: besides SIGINT and
+/// SIGTERM, SIGHUP (the terminal closed) and SIGUSR1/SIGUSR2, whose default
+/// action would end the process at once, with no report and no hold.
+const STOP_SIGNALS: [i32; 5] = [
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGHUP,
+    signal_hook::consts::SIGUSR1,
+    signal_hook::consts::SIGUSR2,
+];
 
-fn flags() -> &'static [Arc<AtomicBool>; 2] {
-    INTERRUPT.get_or_init(|| [Arc::default(), Arc::default()])
+/// Set by the handlers, one flag per signal of [`STOP_SIGNALS`].
+static INTERRUPT: std::sync::OnceLock<[Arc<AtomicBool>; 5]> = std::sync::OnceLock::new();
+
+fn flags() -> &'static [Arc<AtomicBool>; 5] {
+    INTERRUPT.get_or_init(Default::default)
 }
 
-/// Installs SIGINT and SIGTERM handlers that only set a flag
-/// ([`stop_requested`]); every wait of the loop is bounded, so it sees the
-/// flag within one wait.
+/// Installs handlers for the stop signals (SIGINT, SIGTERM, SIGHUP,
+/// SIGUSR1, SIGUSR2) that only set a flag ([`stop_requested`]); every wait
+/// of the loop is bounded, so it sees the flag within one wait.
 pub fn install_signal_handlers() {
-    for (sig, flag) in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM]
-        .into_iter()
-        .zip(flags())
-    {
+    for (sig, flag) in STOP_SIGNALS.into_iter().zip(flags()) {
         if let Err(e) = signal_hook::flag::register(sig, flag.clone()) {
             eprintln!("vservo: warning: cannot handle signal {sig}: {e}");
         }
     }
 }
 
-/// True once SIGINT or SIGTERM arrived.
+/// True once a stop signal arrived.
 pub fn stop_requested() -> bool {
     flags().iter().any(|f| f.load(Ordering::SeqCst))
 }
 
-/// The signal that requested the stop, if any.
+/// The signal that requested the stop, if any (SIGTERM first when several
+/// came).
 pub fn stop_signal() -> Option<i32> {
-    let [int, term] = flags();
-    if term.load(Ordering::SeqCst) {
-        Some(signal_hook::consts::SIGTERM)
-    } else if int.load(Ordering::SeqCst) {
-        Some(signal_hook::consts::SIGINT)
-    } else {
-        None
-    }
+    STOP_SIGNALS
+        .into_iter()
+        .zip(flags())
+        .find(|(_, f)| f.load(Ordering::SeqCst))
+        .map(|(s, _)| s)
 }
 
 /// Asks the kernel to send SIGTERM to this process when its parent dies, and

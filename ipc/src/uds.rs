@@ -21,16 +21,23 @@ use crate::copied::{CopyIn, CopyOut};
 
 static SEQ: AtomicU64 = AtomicU64::new(0);
 
-/// The folder of a service's subscriber sockets.
-fn service_dir(name: &str) -> PathBuf {
-    std::env::temp_dir()
-        .join("vservo-uds")
-        .join(name.replace('/', "_"))
+/// The folder of a service's subscriber sockets, in this account's own
+/// folder (`/tmp` is anyone's).
+fn service_dir(name: &str) -> Result<PathBuf> {
+    Ok(uds_root()?.join(name.replace('/', "_")))
+}
+
+fn uds_root() -> Result<PathBuf> {
+    let root = crate::access::private_dir()?.join("uds");
+    crate::access::make_own_dir(&root)?;
+    Ok(root)
 }
 
 /// Removes the socket folders of services whose names start with `prefix`.
 pub fn remove_folders(prefix: &str) {
-    let root = std::env::temp_dir().join("vservo-uds");
+    let Ok(root) = uds_root() else {
+        return;
+    };
     let p = prefix.replace('/', "_");
     if let Ok(rd) = std::fs::read_dir(&root) {
         for e in rd.flatten() {
@@ -51,7 +58,7 @@ pub struct UdsOut {
 impl UdsOut {
     /// Opens the service folder.
     pub fn open(name: &str) -> Result<Self> {
-        let dir = service_dir(name);
+        let dir = service_dir(name)?;
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         Ok(Self {
             dir,
@@ -117,7 +124,7 @@ struct Conn {
 impl UdsIn {
     /// Creates this subscriber's socket in the service folder.
     pub fn open(name: &str, size: usize) -> Result<Self> {
-        let dir = service_dir(name);
+        let dir = service_dir(name)?;
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join(format!(
             "sub-{}-{}.sock",

@@ -7,7 +7,9 @@
 //! and by the in-process runner, so one process and four compute the same.
 
 mod arm;
+pub mod bounded;
 mod camera;
+mod exact;
 pub mod eye_in_hand;
 pub mod linalg;
 pub mod link_config;

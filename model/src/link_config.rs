@@ -32,9 +32,11 @@ pub struct LinkConfig {
     /// Mass (kg).
     pub mass: f64,
     /// Centre of mass in the link's frame (m).
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub com: [f64; 3],
     /// Inertia about the centre of mass in the link's frame (kg m²):
     /// I_xx, I_yy, I_zz, I_xy, I_yz, I_xz.
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub inertia: [f64; 6],
     /// Motor inertia reflected through the gears, J_m G² (kg m²), on M's diagonal.
     pub armature: f64,

@@ -181,13 +181,13 @@ pub enum SafetyPolicy {
 #[serde(deny_unknown_fields, default)]
 pub struct ArmConfig {
     /// Link lengths (m).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub lengths: [f64; 2],
     /// Link masses (kg).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub masses: [f64; 2],
     /// Viscous friction (N·m·s/rad).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub friction: [f64; 2],
     /// Gravity along −y of the plane (m/s²).
     pub gravity: f64,
@@ -196,11 +196,13 @@ pub struct ArmConfig {
     /// Pose of a serial arm's base in the world, `[x, y, z, roll, pitch,
     /// yaw]` (m, deg); identity when not given.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
     pub base: Option<[f64; 6]>,
     /// A serial arm as a standard DH table, one entry per joint
     /// (`[[arm.links]]`): when given, the arm is this one and `lengths`,
     /// `masses` and `friction` are not used.
     #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(deserialize_with = "non_empty")]
     pub links: Vec<LinkConfig>,
 }
 
@@ -248,6 +250,7 @@ pub struct CameraConfig {
     /// pitch, yaw]` (m, deg); identity (looking along the flange's z) when
     /// not given.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
     pub hand_eye: Option<[f64; 6]>,
 }
 
@@ -278,22 +281,26 @@ pub struct TargetConfig {
     pub segment_length: f64,
     /// A serial arm's target: its points `[x, y, z]` in the target frame (m).
     #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(deserialize_with = "points")]
     pub points: Vec<[f64; 3]>,
     /// Pose of the target frame in the world at the start, `[x, y, z,
     /// roll, pitch, yaw]` (m, deg); identity when not given.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
     pub pose: Option<[f64; 6]>,
     /// Where the target frame ends, `[x, y, z, roll, pitch, yaw]` (m, deg):
     /// it moves there from `pose` along a quintic blend over
     /// `master.maneuver_time` (straight line, rotation about one axis); it
     /// stays at `pose` when not given.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
     pub pose_final: Option<[f64; 6]>,
     /// The camera's desired pose in the target frame, `[x, y, z, roll,
     /// pitch, yaw]` (m, deg): ξ_d is the image of the points from there,
     /// and the nominal SLAVE motion holds it; when not given, the camera's
     /// pose relative to the target at the start.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
     pub desired_camera: Option<[f64; 6]>,
 }
 
@@ -314,13 +321,13 @@ impl Default for TargetConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct MasterConfig {
     /// q_start (deg).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub q_start_deg: [f64; 2],
     /// q_o (deg).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub q_o_deg: [f64; 2],
     /// q_f (deg).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub q_f_deg: [f64; 2],
     /// Maneuver time T (s).
     pub maneuver_time: f64,
@@ -342,10 +349,10 @@ impl Default for MasterConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SlaveConfig {
     /// Offset of q(0) from q_M(0) (deg).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub initial_offset_deg: [f64; 2],
     /// q̇(0) (rad/s).
-    #[serde(deserialize_with = "pair")]
+    #[serde(deserialize_with = "crate::exact::exact")]
     pub initial_velocity: [f64; 2],
     /// A serial arm's q(0), one value per joint (deg; m for a prismatic joint).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -608,31 +615,32 @@ impl FaultConfig {
     }
 }
 
-/// An array of exactly two numbers: a third element is an error at once,
-/// without reading (or allocating) the rest.
-fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-    use serde::de::{Error, IgnoredAny, SeqAccess, Visitor};
-    struct Pair;
-    impl<'de> Visitor<'de> for Pair {
-        type Value = [f64; 2];
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("an array of exactly 2 numbers")
-        }
-        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; 2], A::Error> {
-            let a = seq
-                .next_element::<f64>()?
-                .ok_or_else(|| A::Error::invalid_length(0, &self))?;
-            let b = seq
-                .next_element::<f64>()?
-                .ok_or_else(|| A::Error::invalid_length(1, &self))?;
-            if seq.next_element::<IgnoredAny>()?.is_some() {
-                return Err(A::Error::invalid_length(3, &self));
-            }
-            Ok([a, b])
-        }
+/// A list that, when given, holds at least one entry (`links = []` is a
+/// mistake, not the planar arm).
+fn non_empty<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Vec<T>, D::Error> {
+    let v = Vec::<T>::deserialize(d)?;
+    if v.is_empty() {
+        return Err(serde::de::Error::invalid_length(0, &"at least one entry"));
     }
-    d.deserialize_seq(Pair)
+    Ok(v)
 }
+
+/// The target's points: at least one, each of exactly 3 numbers.
+fn points<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<[f64; 3]>, D::Error> {
+    let v = crate::exact::vec_exact::<D, 3>(d)?;
+    if v.is_empty() {
+        return Err(serde::de::Error::invalid_length(
+            0,
+            &"at least one point [x, y, z]",
+        ));
+    }
+    Ok(v)
+}
+
+/// The largest gain β of the laws (1/s).
+pub const MAX_BETA: f64 = 1e4;
 
 /// The largest scenario file read: far above any real one, so a huge file
 /// is refused before it is parsed.
@@ -693,22 +701,18 @@ impl Scenario {
         }
         let path = Path::new(name_or_path);
         if path.exists() {
-            let len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-            if len > MAX_SCENARIO_BYTES {
-                return Err(ScenarioError {
+            let src = crate::bounded::read_text_bounded(path, MAX_SCENARIO_BYTES).map_err(|e| {
+                ScenarioError {
                     file: name_or_path.to_string(),
                     line: None,
                     key: "(file)".into(),
-                    message: format!(
-                        "{len} bytes: a scenario file is at most {MAX_SCENARIO_BYTES} bytes"
-                    ),
-                });
-            }
-            let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-                file: name_or_path.to_string(),
-                line: None,
-                key: "(file)".into(),
-                message: format!("cannot read: {e}"),
+                    message: match e {
+                        crate::bounded::BoundedReadError::TooLong(n) => {
+                            format!("a scenario file is at most {n} bytes")
+                        }
+                        e => e.to_string(),
+                    },
+                }
             })?;
             return Self::parse(&src, name_or_path);
         }
@@ -946,9 +950,15 @@ impl Scenario {
                 return err(k, format!("expected a positive value, got {v}"));
             }
         }
-        for (k, v) in [("camera.width", c.width), ("camera.height", c.height)] {
-            if !(16..=4096).contains(&v) {
-                return err(k, format!("expected 16 to 4096 px, got {v}"));
+        for (k, v, max) in [
+            ("camera.width", c.width, crate::MAX_FRAME_WIDTH),
+            ("camera.height", c.height, crate::MAX_FRAME_HEIGHT),
+        ] {
+            if !(16..=max).contains(&v) {
+                return err(
+                    k,
+                    format!("expected 16 to {max} px (the wire frame's limit), got {v}"),
+                );
             }
         }
         if c.dot_level <= c.background {
@@ -960,10 +970,13 @@ impl Scenario {
                 ),
             );
         }
-        if !(c.noise_sigma.is_finite() && c.noise_sigma >= 0.0) {
+        if !(c.noise_sigma.is_finite() && (0.0..=255.0).contains(&c.noise_sigma)) {
             return err(
                 "camera.noise_sigma",
-                format!("expected σ ≥ 0 grey levels, got {}", c.noise_sigma),
+                format!(
+                    "expected 0 ≤ σ ≤ 255 grey levels (an 8-bit image), got {}",
+                    c.noise_sigma
+                ),
             );
         }
         if !(c.blur_sigma.is_finite() && (0.0..=5.0).contains(&c.blur_sigma)) {
@@ -996,8 +1009,13 @@ impl Scenario {
     /// `[controller]` and `[supervisor]`.
     fn validate_controller(&self) -> Result<(), (String, String)> {
         let k = &self.controller;
-        if !finite_pos(k.beta) {
-            return err("controller.beta", format!("expected β > 0, got {}", k.beta));
+        // Far above any gain a 1 kHz loop can follow (β dt = 10 at the
+        // limit); larger ones only overflow the certificate's arithmetic.
+        if !(finite_pos(k.beta) && k.beta <= MAX_BETA) {
+            return err(
+                "controller.beta",
+                format!("expected 0 < β ≤ {MAX_BETA} 1/s, got {}", k.beta),
+            );
         }
         if k.kappa02.is_nan() || k.kappa02 <= 2.0 {
             return err(
@@ -1362,6 +1380,52 @@ mod tests {
             let e = Scenario::parse(src, "z.toml").unwrap_err();
             assert_eq!(e.key, key, "{e}");
             assert!(e.line.is_some(), "{e}");
+        }
+    }
+
+    /// Issue 24, item 12: each of these used to be accepted (an array's
+    /// extra numbers dropped, an empty list taken for "none", a finite but
+    /// absurd value run until the loop failed).
+    #[test]
+    fn extra_elements_empty_lists_and_absurd_values_name_their_key() {
+        for (src, key, says) in [
+            (
+                "[camera]\nhand_eye = [0, 0, 0.1, 0, 0, 0, 1]\n",
+                "camera.hand_eye",
+                "exactly 6",
+            ),
+            (
+                "[target]\npose = [0, 0, 1, 0, 0, 0, 0, 0]\n",
+                "target.pose",
+                "exactly 6",
+            ),
+            (
+                "[target]\npoints = [[0, 0, 0, 0, 0, 0]]\n",
+                "target.points",
+                "exactly 3",
+            ),
+            (
+                "[target]\npoints = []\n",
+                "target.points",
+                "at least one point",
+            ),
+            ("[arm]\nlinks = []\n", "arm.links", "at least one entry"),
+            ("[[arm.links]]\ncom = [0, 0, 0, 1]\n", "com", "exactly 3"),
+            ("[arm]\nlengths = [1, 1, 1]\n", "arm.lengths", "exactly 2"),
+            (
+                "[controller]\nbeta = 1e300\n",
+                "controller.beta",
+                "β ≤ 10000",
+            ),
+            (
+                "[camera]\nnoise_sigma = 1e9\n",
+                "camera.noise_sigma",
+                "≤ 255",
+            ),
+        ] {
+            let e = Scenario::parse(src, "gap.toml").unwrap_err();
+            assert!(e.key.starts_with(key), "{src}: {e}");
+            assert!(e.to_string().contains(says), "{src}: {e}");
         }
     }
 

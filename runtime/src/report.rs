@@ -211,7 +211,7 @@ pub enum Event {
         /// Zenoh's lease: the longest a silent link is still trusted (ms).
         lease_ms: u64,
     },
-    /// SIGINT or SIGTERM.
+    /// A stop signal: SIGINT, SIGTERM, SIGHUP, SIGUSR1 or SIGUSR2.
     Interrupted {
         /// The signal number.
         signal: i32,

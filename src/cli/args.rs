@@ -3,7 +3,7 @@
 //! is started with; and the parsing of names into types, with exit-code-2
 //! messages that name the flag.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde_json::Value;
@@ -259,10 +259,12 @@ pub fn parse_mode(s: &str) -> Result<vservo_runtime::Mode> {
         .ok_or_else(|| BadInput(format!("--mode: expected lockstep or realtime, got `{s}`")).into())
 }
 
-/// Checks an instance name: 1 to 40 of `A–Z a–z 0–9 _ -`, so it is a valid
-/// iceoryx2 service and node name and a plain file name, never a path.
+/// Checks an instance name: 1 to 40 of `A–Z a–z 0–9 _ -`, not starting
+/// with `-`, so it is a valid iceoryx2 service and node name, a plain file
+/// name (never a path), and never read as a flag on a stage's command line.
 pub fn check_instance(name: &str) -> Result<(), BadInput> {
     let ok = (1..=40).contains(&name.len())
+        && !name.starts_with('-')
         && name
             .bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
@@ -270,7 +272,7 @@ pub fn check_instance(name: &str) -> Result<(), BadInput> {
         Ok(())
     } else {
         Err(BadInput(format!(
-            "--instance: expected 1 to 40 characters of A–Z, a–z, 0–9, _ and -, got `{name}`"
+            "--instance: expected 1 to 40 characters of A–Z, a–z, 0–9, _ and -, not starting with -, got `{name}`"
         )))
     }
 }
@@ -345,6 +347,86 @@ pub fn check_zenoh_endpoints(
                 )));
             }
         }
+    }
+    Ok(())
+}
+
+/// [`check_outputs`] for the outputs of `run` and `sim`.
+pub fn check_run_outputs(
+    sc: &ScenarioArgs,
+    record: &Option<PathBuf>,
+    report: &Option<PathBuf>,
+    plot: &Option<PathBuf>,
+) -> Result<(), BadInput> {
+    check_outputs(
+        &sc.scenario,
+        &[
+            ("--record", record.as_deref()),
+            ("--report", report.as_deref()),
+            ("--plot", plot.as_deref()),
+        ],
+    )
+}
+
+/// Checks the output paths before any computation: each one's folder
+/// exists and this process may write there, no two outputs are the same
+/// file, and no output is the scenario file it reads (which `--record
+/// scenario.toml` would otherwise overwrite).
+pub fn check_outputs(scenario: &str, outputs: &[(&str, Option<&Path>)]) -> Result<(), BadInput> {
+    // The file a path names, folders resolved, whether or not it exists.
+    fn resolved(p: &Path) -> Option<PathBuf> {
+        let parent = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    }
+    let mut seen: Vec<(&str, PathBuf)> = Vec::new();
+    let input = Path::new(scenario);
+    if input.is_file()
+        && let Some(r) = resolved(input)
+    {
+        seen.push(("--scenario", r));
+    }
+    for (flag, p) in outputs {
+        let Some(p) = p else { continue };
+        let parent = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        if !parent.is_dir() {
+            return Err(BadInput(format!(
+                "{flag} {}: the folder {} does not exist (expected an existing folder)",
+                p.display(),
+                parent.display()
+            )));
+        }
+        if nix::unistd::access(parent, nix::unistd::AccessFlags::W_OK).is_err() {
+            return Err(BadInput(format!(
+                "{flag} {}: the folder {} is not writable by this process",
+                p.display(),
+                parent.display()
+            )));
+        }
+        if p.is_dir() {
+            return Err(BadInput(format!(
+                "{flag} {}: is a folder (expected a file name)",
+                p.display()
+            )));
+        }
+        let Some(r) = resolved(p) else {
+            return Err(BadInput(format!(
+                "{flag} {}: expected a file name",
+                p.display()
+            )));
+        };
+        if let Some((other, _)) = seen.iter().find(|(_, s)| *s == r) {
+            return Err(BadInput(format!(
+                "{flag} {}: the same file as {other} (expected a file of its own)",
+                p.display()
+            )));
+        }
+        seen.push((flag, r));
     }
     Ok(())
 }

@@ -25,6 +25,9 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
             || error
                 .downcast_ref::<vservo_supervisor::record::NotMcap>()
                 .is_some()
+            || error
+                .downcast_ref::<vservo_ipc::access::UntrustedPath>()
+                .is_some()
         {
             EXIT_BAD_INPUT
         } else {

@@ -124,6 +124,7 @@ pub struct RunArgs {
 /// Runs `vservo run`.
 pub fn run(a: RunArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load()?;
+    super::args::check_run_outputs(&a.scenario, &a.record, &a.report, &a.plot)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
     super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
@@ -260,9 +261,10 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
         timer_slack_ns: a.timer_slack_ns,
         keep_trace: a.plot.is_some(),
         pin: !a.no_pin && vservo_ipc::cpus() >= 2,
-        spin_us: a
-            .spin_us
-            .unwrap_or(launch::default_spin_us_over(mode, transport)),
+        // The default never polls past half the period, whatever the rate.
+        spin_us: a.spin_us.unwrap_or_else(|| {
+            launch::default_spin_us_over(mode, transport).min((sc.dt() * 0.5e6) as u64)
+        }),
         progress_every: a.progress_every,
         rt_priority: if realtime { a.rt_priority } else { 0 },
         restart: match a.restart.as_str() {

@@ -43,6 +43,7 @@ pub struct SimArgs {
 /// Runs `vservo sim`.
 pub fn run(a: SimArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load_any()?;
+    super::args::check_run_outputs(&a.scenario, &a.record, &a.report, &a.plot)?;
     super::run_cmd::compression(&a.record_compression)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
     super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;

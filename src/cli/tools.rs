@@ -229,7 +229,8 @@ fn parse_shard(s: &str) -> Result<(usize, usize), Failure> {
 fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
     let mut parts = Vec::new();
     for f in &a.merge {
-        let text = std::fs::read_to_string(f)
+        // A shard's JSON is some kilobytes a row.
+        let text = vservo_model::bounded::read_text_bounded(f, 256 << 20)
             .map_err(|e| BadInput(format!("--merge: {}: {e}", f.display())))?;
         let v: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| BadInput(format!("--merge: {}: not JSON: {e}", f.display())))?;
@@ -383,15 +384,28 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
 
 /// `vservo nodes`.
 pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
-    let (cleaned, failed) = if a.clean {
-        vservo_ipc::cleanup_dead_nodes_counted(&vservo_ipc::node("vservo-nodes")?)
-    } else {
-        (0, 0)
-    };
+    let (mut cleaned, mut failed, mut leftovers) = (0, 0, (0, 0));
+    if a.clean {
+        // Counted before this command's own node exists: making it
+        // already cleans the dead nodes, which a count after would miss.
+        let before = vservo_ipc::count_nodes()?.1;
+        let node = vservo_ipc::node("vservo-nodes")?;
+        (cleaned, failed) = vservo_ipc::cleanup_dead_nodes_counted(&node);
+        let after = vservo_ipc::count_nodes()?.1;
+        cleaned = cleaned.max(before.saturating_sub(after));
+        leftovers = vservo_supervisor::launch::remove_leftovers();
+    }
     let (alive, dead) = vservo_ipc::count_nodes()?;
     println!(
         "{}",
-        json!({"alive": alive, "dead": dead, "cleaned": cleaned, "failed_cleanups": failed})
+        json!({
+            "alive": alive,
+            "dead": dead,
+            "cleaned": cleaned,
+            "failed_cleanups": failed,
+            "removed_run_folders": leftovers.0,
+            "removed_locks": leftovers.1,
+        })
     );
     Ok(EXIT_OK)
 }
@@ -461,8 +475,12 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
         .collect::<Result<Vec<_>>>()?;
     super::args::check_serial(&sc, &laws)?;
     for &t in &a.times {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(BadInput(format!("--times: expected positive times in s, got {t}")).into());
+        let max = vservo_model::scenario::MAX_DURATION_S;
+        if !(t.is_finite() && t > 0.0 && t <= max) {
+            return Err(BadInput(format!(
+                "--times: expected times in s above 0 and at most {max} (as run and sim take), got {t}"
+            ))
+            .into());
         }
     }
     let vary = a

@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use serde::Deserialize;
 use serde_json::{Value, json};
 use vservo_controller::Controller;
@@ -194,11 +194,12 @@ struct Meta {
 
 /// Reads the recording: its metadata and every step's samples.
 fn read(path: &Path) -> Result<(Meta, BTreeMap<u64, Step>)> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let not_mcap = |why: String| NotMcap {
         path: path.display().to_string(),
         why,
     };
+    let bytes = vservo_model::bounded::read_bounded(path, crate::record::MAX_RECORDING_BYTES)
+        .map_err(|e| not_mcap(e.to_string()))?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(not_mcap("no MCAP magic".into()).into());
     }

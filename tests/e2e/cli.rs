@@ -552,3 +552,77 @@ fn zenoh_without_the_feature_names_the_build_that_has_it() {
         );
     }
 }
+
+/// Output paths are checked before the run (issue 24, item 10): a missing
+/// folder, an output that is the scenario it reads, two outputs on one
+/// file, an output that is a folder, a sweep time past the hour and an
+/// instance that would read as a flag are each exit 2 naming the flag, and
+/// nothing is written.
+#[test]
+fn outputs_and_limits_are_checked_before_anything_runs() {
+    let dir = tmp("outputs");
+    let sc = dir.join("mine.toml");
+    std::fs::write(&sc, "[master]\nmaneuver_time = 1.0\n").unwrap();
+    let before = std::fs::read(&sc).unwrap();
+    let missing = dir.join("no-such-folder").join("r.json");
+    let same = dir.join("same.out");
+    let s = sc.to_str().unwrap();
+    for (cmd, args, says) in [
+        (
+            "sim",
+            vec!["--report", missing.to_str().unwrap()],
+            "does not exist",
+        ),
+        (
+            "run",
+            vec!["--plot", missing.to_str().unwrap()],
+            "does not exist",
+        ),
+        ("sim", vec!["--record", s], "the same file as --scenario"),
+        (
+            "run",
+            vec![
+                "--record",
+                same.to_str().unwrap(),
+                "--report",
+                same.to_str().unwrap(),
+            ],
+            "--report",
+        ),
+        (
+            "sim",
+            vec!["--report", dir.to_str().unwrap()],
+            "is a folder",
+        ),
+    ] {
+        let out = vservo()
+            .arg(cmd)
+            .args(["--scenario", s])
+            .args(&args)
+            .bounded_output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd} {args:?}: {err}");
+        assert!(err.contains(says), "{cmd} {args:?}: {err}");
+    }
+    assert_eq!(
+        std::fs::read(&sc).unwrap(),
+        before,
+        "the scenario is untouched"
+    );
+    assert!(!same.exists(), "nothing was written");
+    for (args, says) in [
+        (
+            &["sweep", "--times", "3601", "--laws", "simplified"][..],
+            "at most 3600",
+        ),
+        (&["sweep", "--times", "1e12"][..], "at most 3600"),
+        (&["run", "--instance=-rf"][..], "not starting with -"),
+        (&["run", "--ipc-group", "4294967295"][..], "(gid_t) -1"),
+    ] {
+        let out = vservo().args(args).bounded_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}

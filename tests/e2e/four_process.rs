@@ -189,9 +189,22 @@ fn realtime_stages_run_at_the_priorities_asked_for() {
     }
 }
 
+/// Ctrl-C, and the signals whose default action would end the supervisor
+/// with no report and no hold (a closed terminal's SIGHUP, SIGUSR1; issue
+/// 24, item 9): each stops the run as SIGTERM does.
 #[test]
 fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
-    let dir = scratch("sigint");
+    for (sig, tag) in [
+        (libc::SIGINT, "sigint"),
+        (libc::SIGHUP, "sighup"),
+        (libc::SIGUSR1, "sigusr1"),
+    ] {
+        interrupted_by(sig, tag);
+    }
+}
+
+fn interrupted_by(sig: i32, tag: &str) {
+    let dir = scratch(tag);
     let rec = dir.join("run.mcap");
     let rep = dir.join("run.json");
     let mut child = vservo()
@@ -206,7 +219,7 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
             "--stall-ms",
             "2000",
         ])
-        .args(["--instance", &instance("sigint"), "--record"])
+        .args(["--instance", &instance(tag), "--record"])
         .arg(&rec)
         .arg("--report")
         .arg(&rep)
@@ -221,16 +234,16 @@ fn ctrl_c_mid_run_leaves_no_process_and_a_readable_recording() {
         .map_while(Result::ok)
         .any(|l| l.contains("step 500 of"));
     assert!(started, "the run never got going");
-    // SAFETY: sending SIGINT to our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    // SAFETY: sending a signal to our own child.
+    unsafe { libc::kill(child.id() as i32, sig) };
     let status = crate::support::wait_bounded(&mut child);
     assert_eq!(
         status.code(),
         Some(1),
-        "an interrupted run is not a completed one"
+        "{tag}: an interrupted run is not a completed one"
     );
     let v = report(&rep);
-    assert_eq!(v["interrupted"], true);
+    assert_eq!(v["interrupted"], true, "{tag}");
     assert_all_exited(&v);
     let out = vservo().arg("inspect").arg(&rec).bounded_output().unwrap();
     assert!(

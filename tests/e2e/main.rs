@@ -15,6 +15,7 @@ mod model;
 mod monitor;
 mod paper_sweep;
 mod recording;
+mod security;
 mod serial;
 mod support;
 #[cfg(feature = "zenoh")]

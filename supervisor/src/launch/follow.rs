@@ -34,7 +34,7 @@ const MAX_RESTARTS: u32 = 3;
 pub struct Ending {
     /// What ended it early, for the report and the exit code.
     pub error: Option<String>,
-    /// SIGINT or SIGTERM.
+    /// A stop signal: SIGINT, SIGTERM, SIGHUP, SIGUSR1 or SIGUSR2.
     pub interrupted: bool,
 }
 

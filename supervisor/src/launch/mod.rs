@@ -15,6 +15,16 @@ mod watchdog;
 
 pub use follow::progress_bar;
 pub use instance::InstanceInUse;
+
+/// Removes what killed runs of this account left outside shared memory:
+/// their run folders and the instance locks nobody holds. Returns (run
+/// folders, locks) removed.
+pub fn remove_leftovers() -> (usize, usize) {
+    let dirs = vservo_ipc::access::private_dir()
+        .map(stages::remove_stale_run_dirs)
+        .unwrap_or(0);
+    (dirs, instance::remove_stale_locks())
+}
 pub use latency::percentiles_us;
 pub use options::{RunOptions, cpu_of, default_spin_us, default_spin_us_over, take_fifo};
 pub use ports::{Commander, Ports};

@@ -256,26 +256,67 @@ pub fn spawn_with(
 /// The run's scenario in the run folder.
 const SCENARIO_FILE: &str = "scenario.toml";
 
-/// The run's private folder (owner only): the validated scenario the stages
-/// load and their stderr files; removed however the run ends (the stderr
-/// tails are copied into any error first).
+/// The run's private folder, `run-<instance>-<pid>` in this account's own
+/// folder ([`vservo_ipc::access::private_dir`]): the validated scenario the
+/// stages load and their stderr files; removed however the run ends (the
+/// stderr tails are copied into any error first).
 pub struct RunDir(pub PathBuf);
 
 impl RunDir {
-    /// Creates it for the instance and writes the scenario into it.
+    /// Creates it for the instance and writes the scenario into it. The
+    /// folders of runs whose supervisor is gone are removed first.
     pub fn create(instance: &str, sc: &vservo_model::Scenario) -> Result<RunDir> {
-        use std::os::unix::fs::DirBuilderExt;
-        let d = std::env::temp_dir().join(format!("vservo-{instance}-{}", std::process::id()));
+        use std::io::Write;
+        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
+        let root = vservo_ipc::access::private_dir()?;
+        remove_stale_run_dirs(root);
+        let d = root.join(format!("run-{instance}-{}", std::process::id()));
+        // Only a run of this pid that died could have left it, and only
+        // this account can write here.
+        let _ = std::fs::remove_dir_all(&d);
         std::fs::DirBuilder::new()
-            .recursive(true)
             .mode(0o700)
             .create(&d)
             .with_context(|| format!("creating {}", d.display()))?;
         let dir = RunDir(d);
         let f = dir.0.join(SCENARIO_FILE);
-        std::fs::write(&f, sc.to_toml()).with_context(|| format!("writing {}", f.display()))?;
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+            .open(&f)
+            .and_then(|mut file| file.write_all(sc.to_toml().as_bytes()))
+            .with_context(|| format!("writing {}", f.display()))?;
         Ok(dir)
     }
+}
+
+/// Removes the run folders in `root` whose supervisor (the pid in the
+/// name) is no longer alive: what a killed run leaves. Returns how many.
+pub fn remove_stale_run_dirs(root: &std::path::Path) -> usize {
+    let Ok(rd) = std::fs::read_dir(root) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix("run-")
+            .and_then(|r| r.rsplit_once('-'))
+            .and_then(|(_, p)| p.parse::<i32>().ok())
+        else {
+            continue;
+        };
+        let alive = matches!(
+            nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None),
+            Ok(()) | Err(nix::errno::Errno::EPERM)
+        );
+        if !alive && std::fs::remove_dir_all(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 impl Drop for RunDir {

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 /// Not an MCAP file (exit code 2: the input is wrong, not the tool).
 #[derive(Debug, thiserror::Error)]
@@ -28,7 +28,7 @@ pub fn inspect(path: &Path) -> Result<String> {
         why,
     };
     let mut file =
-        std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+        vservo_model::bounded::open_regular(path).map_err(|e| not_mcap(e.to_string()))?;
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
     let mut magic = [0u8; 8];
     if file.read_exact(&mut magic).is_err() || magic != mcap::MAGIC {

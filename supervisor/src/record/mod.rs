@@ -9,6 +9,10 @@ pub mod scene;
 mod write;
 
 pub use inspect::{NotMcap, inspect};
+
+/// The largest recording `replay` reads (it holds the whole file in
+/// memory): 4 GiB, some hours of a recorded run at 1 kHz.
+pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
 pub use scene::RecordContext;
 
 use std::collections::BTreeMap;
