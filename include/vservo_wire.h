@@ -71,6 +71,36 @@
 #define CMD_RESYNC 5
 
 /**
+ * [`Command::kind`]: the stage whose pid is [`Command::reason`] is refused
+ * (another scenario, law or layout than the run's, or a second stage of a
+ * role the run has): it leaves at once with exit code 1, saying so.
+ */
+#define CMD_REFUSE 6
+
+/**
+ * [`Command::kind`]: the plant admitted to the run is the process whose pid
+ * is [`Command::reason`]: a stage takes the plant's samples from it alone.
+ */
+#define CMD_ADMIT_PLANT 7
+
+/**
+ * [`Command::kind`]: the vision stage admitted, as [`CMD_ADMIT_PLANT`].
+ */
+#define CMD_ADMIT_VISION 8
+
+/**
+ * [`Command::kind`]: the controller admitted, as [`CMD_ADMIT_PLANT`]: the
+ * plant applies torques from it alone.
+ */
+#define CMD_ADMIT_CONTROLLER 9
+
+/**
+ * [`PlantState::hold`] when the plant engaged the hold itself because
+ * the supervisor's status samples stopped coming (docs/wire.md).
+ */
+#define HOLD_SUPERVISOR_SILENT 2
+
+/**
  * Stage roles, as carried in [`Hello`].
  */
 #define ROLE_PLANT 1
@@ -143,7 +173,8 @@ typedef struct PlantState {
    */
   uint64_t torque_rx_ns;
   /**
-   * 1 while the safe hold (joint damping brake) is engaged.
+   * 1 while the safe hold (joint damping brake) is engaged,
+   * [`HOLD_SUPERVISOR_SILENT`] when the plant engaged it itself.
    */
   uint32_t hold;
   /**

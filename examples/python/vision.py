@@ -23,7 +23,7 @@ import iceoryx2 as iox2
 PROTOCOL_VERSION = 6
 ROLE_VISION = 2
 HELLO_READY, HELLO_ALIVE, HELLO_EXIT = 1, 2, 3
-CMD_START, CMD_STOP = 1, 3
+CMD_START, CMD_STOP, CMD_REFUSE = 1, 3, 6
 LAYOUT = []
 
 u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
@@ -312,7 +312,13 @@ def main() -> int:
         s = commands.receive()
         if s is None:
             return None
-        return s.payload().contents.kind
+        c = s.payload().contents
+        if c.kind == CMD_REFUSE and c.reason == os.getpid():
+            # The supervisor will not run with this stage (docs/wire.md).
+            print("vision.py: refused by the supervisor: another scenario or sample layout "
+                  "than the run's, or the run has a vision stage already", file=sys.stderr)
+            sys.exit(1)
+        return c.kind
 
     # Ready, repeated every 100 ms until the supervisor says start.
     t0, last_ready = time.monotonic(), 0.0

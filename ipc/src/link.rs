@@ -23,6 +23,30 @@ pub struct StageLink {
     published: std::cell::Cell<[u64; 4]>,
     scenario: std::cell::Cell<u64>,
     _presence: crate::remote::PresenceToken,
+    /// Who may command this stage and feed it: see [`Admission`].
+    admission: std::cell::Cell<Admission>,
+    /// Directives read ahead of their turn (while looking for an
+    /// admission), handed out by [`StageLink::poll`] in order.
+    ahead: std::cell::Cell<([u32; AHEAD], usize)>,
+}
+
+/// Most directives read ahead of their turn; a run sends a handful at a time.
+const AHEAD: usize = 16;
+
+/// The processes a stage takes samples from: the supervisor (its parent,
+/// or, for a stage started by hand, the first process that commands it)
+/// and the plant, vision and controller the supervisor admitted
+/// (`CMD_ADMIT_*`). A sample from any other process is foreign: ignored
+/// and counted. Over a copying transport no sender is known and every
+/// sample is taken.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Admission {
+    /// The supervisor's pid, once known.
+    pub supervisor: Option<u32>,
+    /// The admitted plant, vision and controller (0: none yet).
+    pub stages: [u32; 3],
+    /// Foreign samples ignored.
+    pub foreign: u64,
 }
 
 /// Index of a `ROLE_*` among the stages: plant 0, vision 1, controller 2.
@@ -71,7 +95,101 @@ impl StageLink {
             published: std::cell::Cell::new([0; 4]),
             scenario: std::cell::Cell::new(0),
             _presence: crate::remote::announce(&names.presence, role_index(role))?,
+            admission: std::cell::Cell::new(Admission {
+                supervisor: parent,
+                ..Admission::default()
+            }),
+            ahead: std::cell::Cell::new(([0; AHEAD], 0)),
         })
+    }
+
+    /// Whether a sample from `pid` may be taken as `role`'s (`ROLE_*`);
+    /// a foreign one is counted. An admission still unread among the
+    /// commands is looked for first.
+    pub fn admits(&self, role: u32, pid: Option<u32>) -> Result<bool> {
+        let Some(pid) = pid else {
+            return Ok(true);
+        };
+        if self.admission.get().stages[role_index(role)] != pid {
+            self.read_ahead()?;
+        }
+        let mut a = self.admission.get();
+        let ok = a.stages[role_index(role)] == pid;
+        if !ok {
+            a.foreign += 1;
+            self.admission.set(a);
+        }
+        Ok(ok)
+    }
+
+    /// Whether a sample from `pid` comes from the supervisor; a foreign
+    /// one is counted.
+    pub fn from_supervisor(&self, pid: Option<u32>) -> bool {
+        let mut a = self.admission.get();
+        let ok = match (pid, a.supervisor) {
+            (Some(p), Some(s)) => p == s,
+            _ => true,
+        };
+        if !ok {
+            a.foreign += 1;
+            self.admission.set(a);
+        }
+        ok
+    }
+
+    /// The admission table and the foreign samples counted so far.
+    pub fn admission(&self) -> Admission {
+        self.admission.get()
+    }
+
+    /// Reads the pending commands now: admissions take effect, the rest
+    /// wait for [`StageLink::poll`] in their order.
+    fn read_ahead(&self) -> Result<()> {
+        let (mut queue, mut n) = self.ahead.get();
+        while n < AHEAD {
+            let Some(d) = self.next_command()? else {
+                break;
+            };
+            queue[n] = d;
+            n += 1;
+        }
+        self.ahead.set((queue, n));
+        Ok(())
+    }
+
+    /// The kind of the next command from the supervisor; an admission is
+    /// applied and not returned, a command from another process is foreign.
+    fn next_command(&self) -> Result<Option<u32>> {
+        while let Some((c, from)) = self.commands.take_from()? {
+            let mut a = self.admission.get();
+            if let Some(p) = from {
+                match a.supervisor {
+                    Some(s) if s != p => {
+                        a.foreign += 1;
+                        self.admission.set(a);
+                        continue;
+                    }
+                    Some(_) => {}
+                    None => a.supervisor = Some(p),
+                }
+            }
+            refused(&c)?;
+            let admitted = match c.kind {
+                vservo_shm_types::CMD_ADMIT_PLANT => Some(0),
+                vservo_shm_types::CMD_ADMIT_VISION => Some(1),
+                vservo_shm_types::CMD_ADMIT_CONTROLLER => Some(2),
+                _ => None,
+            };
+            if let Some(i) = admitted {
+                a.stages[i] = c.reason;
+            }
+            self.admission.set(a);
+            if admitted.is_some() {
+                continue;
+            }
+            return Ok(Some(c.kind));
+        }
+        Ok(None)
     }
 
     /// Sends a hello in `state` (one of `HELLO_*`).
@@ -130,10 +248,24 @@ impl StageLink {
 
     /// Reads the next pending command (in order: a hold, a resync and a
     /// release sent together are each seen). Reads shared memory only — no
-    /// system call — so it can run every step.
+    /// system call — so it can run every step. A refusal of this stage is
+    /// an error that says so.
     pub fn poll(&self) -> Result<Directive> {
-        while let Some(c) = self.commands.take()? {
-            let d = match c.kind {
+        loop {
+            let (mut queue, n) = self.ahead.get();
+            let kind = if n > 0 {
+                let k = queue[0];
+                queue.copy_within(1..n, 0);
+                self.ahead.set((queue, n - 1));
+                Some(k)
+            } else {
+                self.next_command()?
+            };
+            let Some(kind) = kind else {
+                return Ok(Directive::Continue);
+            };
+            // A start after the start (a restarted stage's) is no news.
+            let d = match kind {
                 vservo_shm_types::CMD_STOP => Directive::Stop,
                 vservo_shm_types::CMD_HOLD => Directive::Hold,
                 vservo_shm_types::CMD_RELEASE => Directive::Release,
@@ -142,7 +274,6 @@ impl StageLink {
             };
             return Ok(d);
         }
-        Ok(Directive::Continue)
     }
 
     /// Announces readiness and blocks until the supervisor says start; false
@@ -162,8 +293,8 @@ impl StageLink {
                 return Ok(false);
             }
             self.commands.wait(Duration::from_millis(20))?;
-            while let Some(c) = self.commands.take()? {
-                match c.kind {
+            while let Some(kind) = self.next_command()? {
+                match kind {
                     vservo_shm_types::CMD_START => return Ok(true),
                     vservo_shm_types::CMD_STOP => return Ok(false),
                     _ => {}
@@ -171,4 +302,14 @@ impl StageLink {
             }
         }
     }
+}
+
+/// `CMD_REFUSE` naming this process: the supervisor will not run with it.
+fn refused(c: &vservo_shm_types::Command) -> Result<()> {
+    if c.kind == vservo_shm_types::CMD_REFUSE && c.reason == std::process::id() {
+        return Err(anyhow!(
+            "refused by the supervisor: this stage runs another scenario, law or sample layout than the run's, or the run has a stage of this role already (the supervisor's message says which)"
+        ));
+    }
+    Ok(())
 }

@@ -380,6 +380,26 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Received<'_, T> {
     }
 }
 
+impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend> Received<'_, T, H> {
+    /// The pid of the process whose publisher sent the sample: iceoryx2
+    /// names each publisher by an id that holds its creator's pid, and the
+    /// subscriber learns it from the connection the sample came on, not
+    /// from the sample. None on a copying transport, which knows no sender.
+    pub fn sender_pid(&self) -> Option<u32> {
+        match self {
+            Received::Shm(s) => Some(pid_of_port(s.origin().value())),
+            Received::Copied(_) => None,
+        }
+    }
+}
+
+/// The pid in an iceoryx2 port id.
+pub(crate) fn pid_of_port(id: u128) -> u32 {
+    iceoryx2_bb_posix::unique_system_id::UniqueSystemId::from(id)
+        .pid()
+        .value() as u32
+}
+
 /// An iceoryx2 subscriber and, unless polled, the listener its publisher notifies.
 type ShmIn<T, H> = (Subscriber<Svc, T, H>, Option<Listener<Svc>>);
 
@@ -427,6 +447,12 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
     /// A copy of the oldest unread sample.
     pub fn take(&self) -> Result<Option<T>> {
         Ok(self.receive()?.map(|s| *s.payload()))
+    }
+
+    /// A copy of the oldest unread sample and the pid of its sender
+    /// ([`Received::sender_pid`]).
+    pub fn take_from(&self) -> Result<Option<(T, Option<u32>)>> {
+        Ok(self.receive()?.map(|s| (*s.payload(), s.sender_pid())))
     }
 }
 

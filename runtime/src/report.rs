@@ -201,6 +201,16 @@ pub enum Event {
         /// Stage threads moved off SCHED_FIFO.
         demoted_threads: u32,
     },
+    /// The plant held the arm itself: no status from the supervisor came
+    /// within the plant's limit (the supervisor was stopped, or kept off
+    /// its CPU).
+    SupervisorSilent {
+        /// Simulated time of the first held step the supervisor read (s).
+        t_s: f64,
+        /// That step (the plant held at it or before: the supervisor's
+        /// queues keep the newest 1024 steps).
+        step: u64,
+    },
     /// The network link to a stage on another host (Zenoh) was lost: its
     /// session closed, or it was silent past the lease.
     LinkLost {
@@ -363,6 +373,10 @@ pub struct RunReport {
     pub messages: BTreeMap<String, u64>,
     /// Samples the supervisor read, per service.
     pub messages_read: BTreeMap<String, u64>,
+    /// Samples from processes the run did not admit, per service: ignored
+    /// by the supervisor (and by the stages, which take only the admitted
+    /// stages' samples and the supervisor's commands).
+    pub foreign_samples: BTreeMap<String, u64>,
     /// Plant publishes step k → Torque k in (the torques in time).
     pub latency_us: Percentiles,
     /// Plant publishes step k → controller publishes Torque k (every torque).

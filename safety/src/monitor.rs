@@ -93,6 +93,9 @@ pub enum Reason {
     SupervisorStarved = 11,
     /// The network link to a stage on another host was lost.
     LinkLost = 12,
+    /// The plant held the arm itself: the supervisor's status samples
+    /// stopped coming (a stopped, dead or starved supervisor).
+    SupervisorSilent = 13,
 }
 
 impl Reason {
@@ -116,6 +119,9 @@ impl Reason {
                 "a real-time stage kept the supervisor off its CPU (it does not yield)"
             }
             Reason::LinkLost => "the network link to a stage was lost",
+            Reason::SupervisorSilent => {
+                "the plant held the arm itself: the supervisor was silent past its limit"
+            }
         }
     }
 }

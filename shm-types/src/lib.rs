@@ -62,7 +62,8 @@ pub struct PlantState {
     /// Monotonic time the plant received Torque k − 1 (ns; 0 if it never
     /// came): with `t_pub_ns` of step k − 1 it gives the loop latency.
     pub torque_rx_ns: u64,
-    /// 1 while the safe hold (joint damping brake) is engaged.
+    /// 1 while the safe hold (joint damping brake) is engaged,
+    /// [`HOLD_SUPERVISOR_SILENT`] when the plant engaged it itself.
     pub hold: u32,
     /// 1 on the last step of the run.
     pub last: u32,
@@ -383,6 +384,18 @@ pub const CMD_RELEASE: u32 = 4;
 /// [`Command::kind`]: publish the current step again (a restarted stage
 /// missed it).
 pub const CMD_RESYNC: u32 = 5;
+/// [`Command::kind`]: the stage whose pid is [`Command::reason`] is refused
+/// (another scenario, law or layout than the run's, or a second stage of a
+/// role the run has): it leaves at once with exit code 1, saying so.
+pub const CMD_REFUSE: u32 = 6;
+/// [`Command::kind`]: the plant admitted to the run is the process whose pid
+/// is [`Command::reason`]: a stage takes the plant's samples from it alone.
+pub const CMD_ADMIT_PLANT: u32 = 7;
+/// [`Command::kind`]: the vision stage admitted, as [`CMD_ADMIT_PLANT`].
+pub const CMD_ADMIT_VISION: u32 = 8;
+/// [`Command::kind`]: the controller admitted, as [`CMD_ADMIT_PLANT`]: the
+/// plant applies torques from it alone.
+pub const CMD_ADMIT_CONTROLLER: u32 = 9;
 
 /// Monitor state and bounds at step k (supervisor → recorder, stages).
 #[derive(
@@ -410,6 +423,10 @@ pub struct SupervisorStatus {
     /// Tip position error (m).
     pub tip_error: f64,
 }
+
+/// [`PlantState::hold`] when the plant engaged the hold itself because
+/// the supervisor's status samples stopped coming (docs/wire.md).
+pub const HOLD_SUPERVISOR_SILENT: u32 = 2;
 
 /// Stage roles, as carried in [`Hello`].
 pub const ROLE_PLANT: u32 = 1;

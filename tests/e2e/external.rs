@@ -194,10 +194,86 @@ fn refused(stage: &mut std::process::Child, inst: &str, run_args: &[&str], says:
         .args(["--instance", inst])
         .bounded_output()
         .unwrap();
-    let _ = wait_bounded(stage);
+    let st = wait_bounded(stage);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(says.iter().all(|s| err.contains(s)), "{err}");
+    // The stage is told, and says so (issue 24, item 14).
+    assert_eq!(st.code(), Some(1), "the refused stage leaves with exit 1");
+}
+
+/// A second stage of a role the run has, started by hand on the live run,
+/// is refused and says so (exit 1), and the run goes on with the first:
+/// it used to exit 0 in silence (vision, the controller) or never (the
+/// plant).
+#[test]
+fn a_second_stage_on_a_live_run_is_refused_and_leaves_saying_so() {
+    use std::io::Read;
+    let dir = scratch("second-stage");
+    let inst = instance("second-stage");
+    let args = [
+        "--scenario",
+        "paper",
+        "--maneuver-time",
+        "20",
+        "--mode",
+        "realtime",
+    ];
+    let mut first = hand_started("vision", &inst, &args);
+    let rep = dir.join("r.json");
+    let mut run = vservo()
+        .arg("run")
+        .args(args)
+        .args([
+            "--external",
+            "vision",
+            "--instance",
+            &inst,
+            "--progress-every",
+            "0.5",
+        ])
+        .arg("--report")
+        .arg(&rep)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let err = run.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        let mut lines = Vec::new();
+        for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+            if l.contains("step 500 of") {
+                let _ = tx.send(());
+            }
+            lines.push(l);
+        }
+        lines
+    });
+    rx.recv_timeout(crate::support::CHILD_LIMIT)
+        .expect("the run got going");
+    for role in ["vision", "controller", "plant"] {
+        let mut second = vservo()
+            .args([role, "--instance", &inst])
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let st = wait_bounded(&mut second);
+        let mut e = String::new();
+        let _ = second.stderr.take().unwrap().read_to_string(&mut e);
+        assert_eq!(st.code(), Some(1), "a second {role}: {e}");
+        assert!(
+            e.contains("refused by the supervisor"),
+            "a second {role}: {e}"
+        );
+    }
+    // SAFETY: a signal to our own child.
+    unsafe { libc::kill(run.id() as i32, libc::SIGINT) };
+    let _ = wait_bounded(&mut run);
+    let _ = wait_bounded(&mut first);
 }
 
 #[test]
@@ -395,8 +471,8 @@ fn readers_within_the_slots_left_to_them_never_keep_a_stage_from_starting() {
     readers::<GroundTruth>(&mut held, &node, &names.ground_truth, 9);
     readers::<Features>(&mut held, &node, &names.features, 9);
     readers::<Torque>(&mut held, &node, &names.torque, 9);
-    readers::<Command>(&mut held, &node, &names.command, 6);
-    readers::<SupervisorStatus>(&mut held, &node, &names.status, 12);
+    readers::<Command>(&mut held, &node, &names.command, 5);
+    readers::<SupervisorStatus>(&mut held, &node, &names.status, 10);
     readers::<Hello>(&mut held, &node, &names.hello, 11);
     for i in 0..4 {
         let r = vservo_ipc::FrameInbox::open_frames(

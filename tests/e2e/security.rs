@@ -131,3 +131,166 @@ fn a_device_given_as_an_input_file_is_refused_at_once() {
         assert!(err.contains(says), "{args:?}: {err}");
     }
 }
+
+/// Starts `vservo run ARGS --progress-every 0.1`, and returns the child
+/// once its progress line for `step` is out (its stderr keeps being read
+/// by a thread, so the pipe never fills).
+fn run_until_step(
+    args: &[&str],
+    inst: &str,
+    report: &std::path::Path,
+    step: u64,
+) -> std::process::Child {
+    use std::io::BufRead;
+    let mut child = vservo()
+        .arg("run")
+        .args(args)
+        .args(["--instance", inst, "--progress-every", "0.1"])
+        .arg("--report")
+        .arg(report)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starting the run");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let err = child.stderr.take().unwrap();
+    let want = format!("step {step} of");
+    std::thread::spawn(move || {
+        let mut told = false;
+        for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+            if !told && line.contains(&want) {
+                let _ = tx.send(());
+                told = true;
+            }
+        }
+    });
+    rx.recv_timeout(crate::support::CHILD_LIMIT)
+        .expect("the run reached the step");
+    child
+}
+
+/// A stopped supervisor stops the arm (issue 24, item 5). In realtime the
+/// plant holds the arm itself once no status has come for 50 ms, and the
+/// supervisor, let run again, reports it and ends in the safe hold.
+#[test]
+fn a_stopped_supervisor_in_realtime_leaves_the_arm_held_by_the_plant() {
+    use nix::sys::signal::{Signal, kill};
+    let dir = crate::support::scratch("sup-stop-rt");
+    let rep = dir.join("r.json");
+    let inst = crate::support::instance("supstoprt");
+    let mut child = run_until_step(
+        &["--mode", "realtime", "--maneuver-time", "4"],
+        &inst,
+        &rep,
+        1000,
+    );
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    kill(pid, Signal::SIGSTOP).unwrap();
+    // The plant's own line in its stderr file, in the run folder.
+    let log = std::env::temp_dir()
+        .join(format!("vservo-{}", nix::unistd::geteuid()))
+        .join(format!("run-{inst}-{}", child.id()))
+        .join("plant.stderr");
+    let t0 = std::time::Instant::now();
+    let line = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if let Some(l) = text.lines().find(|l| l.contains("holding the arm")) {
+            break l.to_string();
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "the plant never held the arm: {text}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    kill(pid, Signal::SIGCONT).unwrap();
+    let status = crate::support::wait_bounded(&mut child);
+    eprintln!("{line}");
+    assert_eq!(status.code(), Some(3), "the run ends in the safe hold");
+    let v = crate::support::report(&rep);
+    let events = v["events"].as_array().unwrap();
+    assert!(
+        events.iter().any(|e| e["kind"] == "supervisor_silent"),
+        "{events:?}"
+    );
+    assert!(line.contains("(limit 50 ms)"), "{line}");
+}
+
+/// In lockstep the plant runs at most 256 steps ahead of the supervisor's
+/// newest verdict: a supervisor stopped for a second (here long enough for
+/// the plant to finish the run unwatched) finds the loop waiting for it,
+/// and the run is the one `sim` computes.
+#[test]
+fn a_stopped_supervisor_in_lockstep_stops_the_loop_and_the_run_is_unchanged() {
+    use nix::sys::signal::{Signal, kill};
+    let dir = crate::support::scratch("sup-stop-ls");
+    let args = ["--scenario", "paper", "--maneuver-time", "20"];
+    let want = crate::support::sim_digest(&dir, "sup-stop-ls", &args);
+    let rep = dir.join("r.json");
+    let inst = crate::support::instance("supstopls");
+    let mut child = run_until_step(&args, &inst, &rep, 2000);
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    kill(pid, Signal::SIGSTOP).unwrap();
+    // Not a synchronisation: the time the plant would need to run the
+    // remaining 20,000 steps unwatched (under 1 s here).
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    kill(pid, Signal::SIGCONT).unwrap();
+    let status = crate::support::wait_bounded(&mut child);
+    assert_eq!(status.code(), Some(0));
+    let v = crate::support::report(&rep);
+    assert_eq!(v["trajectory_digest"], want);
+}
+
+/// A stray publisher of the run's own account (issue 24, item 4), in
+/// Python on iceoryx2 from PyPI: it answers every PlantState at once with
+/// τ = (50, −50), racing the controller, or sends CMD_STOP on every state.
+/// The plant applies only the admitted controller's torques and the stages
+/// obey only the supervisor, so the run completes, equals `sim` bit for
+/// bit, and the report counts what was ignored.
+#[test]
+fn a_foreign_publisher_of_the_same_account_moves_nothing_and_is_counted() {
+    use std::io::Read;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let req = root.join("examples/python/requirements.txt");
+    let py = crate::support::python_venv("py-vision", &["-r", req.to_str().unwrap()]);
+    let dir = crate::support::scratch("foreign");
+    let args = [
+        "--scenario",
+        "paper",
+        "--maneuver-time",
+        "30",
+        "--stall-ms",
+        "5000",
+    ];
+    let want = crate::support::sim_digest(&dir, "foreign", &args[..4]);
+    for (flag, service) in [
+        ("--torque", "controller/torque"),
+        ("--stop", "supervisor/command"),
+    ] {
+        let name = format!("foreign{flag}");
+        let inst = crate::support::instance(&name);
+        let mut stray = std::process::Command::new(&py)
+            .arg(root.join("tests/e2e/py/foreign_publisher.py"))
+            .args(["--instance", &inst, flag, "--seconds", "120"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("starting the foreign publisher");
+        let (code, v, err) = crate::support::run_vservo(&dir, &name, &args);
+        let st = crate::support::wait_bounded(&mut stray);
+        let mut out = String::new();
+        let _ = stray.stdout.take().unwrap().read_to_string(&mut out);
+        let mut perr = String::new();
+        let _ = stray.stderr.take().unwrap().read_to_string(&mut perr);
+        assert!(st.success(), "{flag}: {perr}");
+        assert_eq!(code, 0, "{flag}: {err}");
+        assert_eq!(v["trajectory_digest"], want, "{flag}: the run is sim's");
+        let n = v["foreign_samples"][service].as_u64().unwrap_or(0);
+        eprintln!("{flag}: {out} foreign_samples {}", v["foreign_samples"]);
+        assert!(
+            n > 0,
+            "{flag}: the stray's samples were counted: {}",
+            v["foreign_samples"]
+        );
+    }
+}

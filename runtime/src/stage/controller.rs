@@ -90,16 +90,23 @@ pub fn run(
             Mode::Lockstep => features_in.spin_then_wait(spin, Duration::from_millis(10))?,
             Mode::Realtime => features_in.await_near(expected, spin, Duration::from_millis(10))?,
         };
-        while let Some(f) = features_in.take()? {
+        while let Some((f, from)) = features_in.take_from()? {
+            if !link.admits(vservo_shm_types::ROLE_VISION, from)? {
+                continue;
+            }
             let rx = monotonic_ns();
             // Features come a camera and a vision hop after the plant's tick.
             expected = Some(f.t_vision_ns.max(f.t_pub_ns) + period_ns);
-            while let Some(s) = state_in.take()? {
-                states.put(s.step, s);
+            while let Some((s, from)) = state_in.take_from()? {
+                if link.admits(vservo_shm_types::ROLE_PLANT, from)? {
+                    states.put(s.step, s);
+                }
             }
             if let Some(t) = &truth_in {
-                while let Some(g) = t.take()? {
-                    truths.put(g.step, g);
+                while let Some((g, from)) = t.take_from()? {
+                    if link.admits(vservo_shm_types::ROLE_PLANT, from)? {
+                        truths.put(g.step, g);
+                    }
                 }
             }
             state_in.drain_events()?;

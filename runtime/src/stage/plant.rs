@@ -15,7 +15,8 @@ use vservo_model::Scenario;
 use vservo_model::scenario::Hop;
 use vservo_plant::Plant;
 use vservo_shm_types::{
-    GroundTruth, HELLO_EXIT, MAX_JOINTS, PlantState, ROLE_PLANT, ServiceNames, Torque, monotonic_ns,
+    GroundTruth, HELLO_EXIT, HOLD_SUPERVISOR_SILENT, MAX_JOINTS, PlantState, ROLE_CONTROLLER,
+    ROLE_PLANT, ServiceNames, SupervisorStatus, Torque, monotonic_ns,
 };
 
 use crate::Mode;
@@ -52,6 +53,92 @@ pub struct PlantExit {
     pub deadline_misses: u64,
     /// Whether the run was cut short (stop, signal or orphaned).
     pub interrupted: bool,
+    /// Whether the plant held the arm itself, its supervisor silent.
+    pub supervisor_silent: bool,
+}
+
+/// In realtime, how long the plant goes on without a status sample from
+/// the supervisor before it holds the arm itself: fifty ticks at 1 kHz.
+/// The supervisor sends one at least every 10 ms (its latest again when no
+/// step closes), so only a supervisor that is stopped, dead or kept off its
+/// CPU is silent this long.
+pub const SILENCE_REALTIME: Duration = Duration::from_millis(50);
+/// The same over Zenoh, whose samples cross a network and a thread of the
+/// plant's own process.
+pub const SILENCE_REALTIME_ZENOH: Duration = Duration::from_millis(500);
+/// In lockstep, how far the plant may run ahead of the supervisor's newest
+/// verdict (steps): the supervisor reads in batches, and its queues hold
+/// 1024 samples, so this never slows a loop whose supervisor keeps up.
+pub const LOCKSTEP_LEAD: u64 = 256;
+/// In lockstep, how long the plant waits at [`LOCKSTEP_LEAD`] for a
+/// verdict before it holds the arm itself (no step is integrated while it
+/// waits, so the arm does not move meanwhile).
+pub const SILENCE_LOCKSTEP: Duration = Duration::from_secs(10);
+
+/// The supervisor's verdicts as the plant sees them: the newest step
+/// judged, and when a status sample last arrived.
+struct Verdicts {
+    inbox: Inbox<SupervisorStatus>,
+    judged: Option<u64>,
+    heard_ns: u64,
+    limit_ns: u64,
+    /// Set once the plant held the arm for a silent supervisor.
+    silent: bool,
+}
+
+impl Verdicts {
+    fn open(node: &vservo_ipc::IpcNode, names: &ServiceNames, mode: Mode) -> Result<Self> {
+        let limit = match mode {
+            Mode::Lockstep => SILENCE_LOCKSTEP,
+            Mode::Realtime if vservo_ipc::transport() == vservo_ipc::Transport::Zenoh => {
+                SILENCE_REALTIME_ZENOH
+            }
+            Mode::Realtime => SILENCE_REALTIME,
+        };
+        Ok(Self {
+            inbox: Inbox::open(node, &names.status, Depth::Stage)?,
+            judged: None,
+            heard_ns: monotonic_ns(),
+            limit_ns: limit.as_nanos() as u64,
+            silent: false,
+        })
+    }
+
+    /// Takes the status samples that came from the supervisor (shared
+    /// memory only).
+    fn drain(&mut self, link: &StageLink) -> Result<()> {
+        let mut heard = false;
+        while let Some((s, from)) = self.inbox.take_from()? {
+            if !link.from_supervisor(from) {
+                continue;
+            }
+            heard = true;
+            self.judged = Some(self.judged.map_or(s.step, |j| j.max(s.step)));
+        }
+        if heard {
+            self.heard_ns = monotonic_ns();
+        }
+        Ok(())
+    }
+
+    /// Whether the supervisor has been silent past the limit; holds the arm
+    /// (once) when it has.
+    fn hold_if_silent(&mut self, plant: &mut Plant) -> bool {
+        let silent_ns = monotonic_ns().saturating_sub(self.heard_ns);
+        if !self.silent && silent_ns > self.limit_ns {
+            self.silent = true;
+            plant.engage_hold();
+            // Once a run, off the tick's path: the supervisor learns it
+            // from the states (`hold`), this line is for the operator.
+            eprintln!(
+                "vservo plant: no status from the supervisor for {:.1} ms (limit {} ms): holding the arm at step {}",
+                silent_ns as f64 / 1e6,
+                self.limit_ns / 1_000_000,
+                plant.step()
+            );
+        }
+        self.silent
+    }
 }
 
 /// Runs the plant until the last step, a stop command or a lost supervisor.
@@ -69,6 +156,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let pixels = plant.frame_pixels();
     let frame_out = FrameOutbox::open(&node, &n.camera_frame, pixels)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
+    let mut verdicts = Verdicts::open(&node, n, opts.mode)?;
     // In lockstep a full queue waits for the recorder (2 s at most); in
     // realtime the tick never waits, and a frame the recorder has no room
     // for is lost (the report counts it).
@@ -96,6 +184,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         last_step: 0,
         deadline_misses: 0,
         interrupted: false,
+        supervisor_silent: false,
     };
     if !link.ready_and_wait_start()? {
         exit.interrupted = true;
@@ -109,6 +198,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     // plant resumes).
     let k0 = plant.step();
     let mut t0 = monotonic_ns() + 2 * period_ns;
+    verdicts.heard_ns = monotonic_ns();
     let mut tau = opts
         .resume
         .map_or([0.0f64; MAX_JOINTS], |st| st.applied_torque);
@@ -162,6 +252,9 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         if opts.mode == Mode::Realtime {
             state.tick_ns = tick;
         }
+        if verdicts.silent {
+            state.hold = HOLD_SUPERVISOR_SILENT;
+        }
         frame.frame_mut().header.t_pub_ns = t_pub;
         state_fault.inject(k, &mut state);
         state_out.send_quiet(&state)?;
@@ -200,7 +293,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
                 // happens before the sleep, so publishing k + 1 is on the
                 // tick. After an overrun, tick k + 1 is a period after the
                 // tick step k ran on.
-                let got = wait_torque_until(&torque_in, k, due + period_ns, opts.spin)?;
+                let got = wait_torque_until(&torque_in, &link, k, due + period_ns, opts.spin)?;
                 if got.is_none() {
                     exit.deadline_misses += 1;
                 }
@@ -211,12 +304,26 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         loop {
             match link.poll()? {
                 Directive::Hold => plant.engage_hold(),
-                Directive::Release => plant.release_hold(),
+                // A hold for a silent supervisor stays.
+                Directive::Release if !verdicts.silent => plant.release_hold(),
+                Directive::Release => {}
                 Directive::Stop => stop = true,
                 // Realtime publishes every tick anyway.
                 Directive::Resync => {}
                 Directive::Continue => break,
             }
+        }
+        verdicts.drain(&link)?;
+        match opts.mode {
+            Mode::Realtime => {
+                verdicts.hold_if_silent(&mut plant);
+            }
+            Mode::Lockstep if !stop && got.is_some() => {
+                if !wait_verdicts(&mut verdicts, &link, &mut plant, k)? {
+                    stop = true;
+                }
+            }
+            Mode::Lockstep => {}
         }
         if stop {
             exit.interrupted = k < plant.steps();
@@ -244,9 +351,43 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         }
         plant.advance(&tau, rx);
     }
+    exit.supervisor_silent = verdicts.silent;
     link.set_published(published(&rec_out));
     link.hello(HELLO_EXIT, exit.last_step, exit.deadline_misses)?;
     Ok(exit)
+}
+
+/// Lockstep: waits while the plant is more than [`LOCKSTEP_LEAD`] steps
+/// ahead of the supervisor's newest verdict, so that a stopped supervisor
+/// stops the loop instead of leaving it unwatched; past
+/// [`SILENCE_LOCKSTEP`] the arm is held and the wait goes on. False when
+/// told to stop (or orphaned) meanwhile.
+fn wait_verdicts(
+    verdicts: &mut Verdicts,
+    link: &StageLink,
+    plant: &mut Plant,
+    k: u64,
+) -> Result<bool> {
+    while k > verdicts.judged.unwrap_or(0) + LOCKSTEP_LEAD {
+        verdicts.hold_if_silent(plant);
+        if link.orphaned() {
+            return Ok(false);
+        }
+        loop {
+            match link.poll()? {
+                Directive::Stop => return Ok(false),
+                Directive::Hold => plant.engage_hold(),
+                Directive::Release if !verdicts.silent => plant.release_hold(),
+                Directive::Continue => break,
+                // Only a stage that died asks for a step again, and then
+                // the plant waits for a torque, not here.
+                Directive::Release | Directive::Resync => {}
+            }
+        }
+        verdicts.inbox.wait(Duration::from_millis(10))?;
+        verdicts.drain(link)?;
+    }
+    Ok(true)
 }
 
 /// How a lockstep wait for a torque ended.
@@ -269,8 +410,8 @@ fn wait_torque(
     spin: Duration,
 ) -> Result<Wait> {
     loop {
-        while let Some(t) = inbox.take()? {
-            if t.step == k {
+        while let Some((t, from)) = inbox.take_from()? {
+            if t.step == k && link.admits(ROLE_CONTROLLER, from)? {
                 return Ok(Wait::Got(t, monotonic_ns()));
             }
         }
@@ -297,6 +438,7 @@ fn wait_torque(
 /// `deadline_ns`, so its arrival time is measured, not rounded up to the tick.
 fn wait_torque_until(
     inbox: &Inbox<Torque>,
+    link: &StageLink,
     k: u64,
     deadline_ns: u64,
     spin: Duration,
@@ -306,8 +448,8 @@ fn wait_torque_until(
     // Torque k is due within tens of µs of the frame: poll for it first.
     inbox.spin_then_wait(2 * spin, Duration::ZERO)?;
     loop {
-        while let Some(t) = inbox.take()? {
-            if t.step == k {
+        while let Some((t, from)) = inbox.take_from()? {
+            if t.step == k && link.admits(ROLE_CONTROLLER, from)? {
                 return Ok(Some((t, monotonic_ns())));
             }
         }

@@ -51,6 +51,9 @@ pub fn run(
         // Every frame in order: lockstep has one in flight, and skipping
         // frames would make the run differ from the in-process one.
         while let Some(sample) = frames.receive_frame()? {
+            if !link.admits(vservo_shm_types::ROLE_PLANT, sample.sender_pid())? {
+                continue;
+            }
             let rx = monotonic_ns();
             let frame = sample.frame();
             expected = Some(frame.header.t_pub_ns + period_ns);

@@ -12,7 +12,8 @@ use vservo_runtime::report::{Event, StageGone};
 use vservo_safety::Reason;
 use vservo_safety::liveness::Liveness;
 use vservo_shm_types::{
-    CMD_HOLD, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, ROLE_PLANT, Torque, monotonic_ns,
+    CMD_HOLD, CMD_REFUSE, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, HELLO_READY,
+    ROLE_CONTROLLER, ROLE_PLANT, ROLE_VISION, SupervisorStatus, Torque, monotonic_ns,
 };
 
 use super::gather::Gatherer;
@@ -83,6 +84,28 @@ pub struct Follower<'a> {
     lost_told: bool,
     /// Since when the plant is done and no step has closed.
     done_idle: Option<Instant>,
+    /// The newest status sent, and when a status was last sent: the plant
+    /// holds the arm itself when none comes for a while (docs/wire.md), so
+    /// it is sent again while no step closes.
+    status: (SupervisorStatus, Instant),
+    /// A second stage of a role the run has (its pid, the role), to refuse.
+    refuse: Option<(u32, &'static str)>,
+    /// The pids of the admitted plant, vision and controller.
+    pub admitted: [u32; 3],
+}
+
+/// How often the newest status is sent again while no step closes: well
+/// within the plant's silence limit of 50 ms.
+pub const STATUS_KEEPALIVE: Duration = Duration::from_millis(10);
+
+/// Sends the newest status again when [`STATUS_KEEPALIVE`] passed without
+/// one: what tells the plant the supervisor is still there.
+pub fn keep_alive(ports: &Ports, status: &mut (SupervisorStatus, Instant)) -> Result<()> {
+    if status.1.elapsed() >= STATUS_KEEPALIVE {
+        ports.status_out.send_quiet(&status.0)?;
+        status.1 = Instant::now();
+    }
+    Ok(())
 }
 
 impl<'a> Follower<'a> {
@@ -123,6 +146,9 @@ impl<'a> Follower<'a> {
             widenings_told: 0,
             lost_told: false,
             done_idle: None,
+            status: (SupervisorStatus::default(), Instant::now()),
+            refuse: None,
+            admitted: [0; 3],
         }
     }
 
@@ -166,10 +192,24 @@ impl<'a> Follower<'a> {
             }
             ports.drain_events()?;
             self.gather_all(ports, stages, rec)?;
+            if let Some((pid, role)) = self.refuse.take() {
+                event(
+                    rec,
+                    "stage_refused",
+                    format!(
+                        "a second {role} stage (pid {pid}) announced itself: refused, the run has one"
+                    ),
+                );
+                cmd.send(CMD_REFUSE, pid, rec)?;
+            }
+            if let Some(e) = self.check_plant_held(cmd, rec)? {
+                return Ok(e);
+            }
             let before = self.gather.next;
             if self.close_steps(ports, cmd, rec)? {
                 return Ok(Ending::default());
             }
+            keep_alive(ports, &mut self.status)?;
             if let Some(e) = self.check_lost_steps(before) {
                 return Ok(e);
             }
@@ -212,10 +252,33 @@ impl<'a> Follower<'a> {
         rec: &mut Option<Recorder>,
     ) -> Result<()> {
         let g = &mut self.gather;
-        let state = g.take(&ports.state_in, "plant/state", rec)?;
-        g.take(&ports.truth_in, "plant/truth", rec)?;
-        let features = g.take(&ports.features_in, "vision/features", rec)?;
-        let torque = g.take(&ports.torque_in, "controller/torque", rec)?;
+        let pid = |role: u32| {
+            stages
+                .iter()
+                .find(|s| s.role == role && !s.remote)
+                .map_or(0, |s| s.pid)
+        };
+        let (plant, vision, controller) = (pid(ROLE_PLANT), pid(ROLE_VISION), pid(ROLE_CONTROLLER));
+        let foreign_before: u64 = g.foreign.values().sum();
+        let commands = ports.foreign_commands()?;
+        if commands > 0 {
+            *g.foreign.entry("supervisor/command".into()).or_insert(0) += commands;
+        }
+        let state = g.take(&ports.state_in, "plant/state", plant, rec)?;
+        g.take(&ports.truth_in, "plant/truth", plant, rec)?;
+        let features = g.take(&ports.features_in, "vision/features", vision, rec)?;
+        let torque = g.take(&ports.torque_in, "controller/torque", controller, rec)?;
+        if foreign_before == 0 && g.foreign.values().sum::<u64>() > 0 {
+            let what: Vec<String> = g.foreign.keys().cloned().collect();
+            event(
+                rec,
+                "foreign_samples",
+                format!(
+                    "samples on {} from a process the run did not admit: ignored and counted (foreign_samples in the report)",
+                    what.join(", ")
+                ),
+            );
+        }
         for (seen, new) in self.seen.iter_mut().zip([state, features, torque]) {
             if let Some(n) = new {
                 *seen = Some(seen.map_or(n, |s| s.max(n)));
@@ -237,6 +300,11 @@ impl<'a> Follower<'a> {
         while let Some(h) = ports.hello_in.take()? {
             n += 1;
             if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                // A second stage of a role the run has, announcing itself.
+                if h.state == HELLO_READY && s.pid != 0 && h.pid != s.pid && !s.remote {
+                    self.refuse = Some((h.pid, s.name));
+                    continue;
+                }
                 s.last_hello = Some(h);
                 // A stage leaving: its counts before it is reaped.
                 if h.state == HELLO_EXIT && s.faults[0].is_some() {
@@ -283,6 +351,7 @@ impl<'a> Follower<'a> {
                 .expect("the supervisor always monitors");
             self.tell_envelope(rec);
             ports.status_out.send_quiet(&verdict.status)?;
+            self.status = (verdict.status, Instant::now());
             if let Some(r) = rec.as_mut() {
                 r.push(Record::Status(verdict.status));
             }
@@ -548,7 +617,15 @@ impl<'a> Follower<'a> {
                 s.name, s.pid, self.restarts
             ),
         );
-        wait_restarted(s, &ports.hello_in, self.opts.ready_timeout)?;
+        let status = &mut self.status;
+        wait_restarted(s, &ports.hello_in, self.opts.ready_timeout, &mut || {
+            keep_alive(ports, status)
+        })?;
+        // The new process replaces the dead one, and learns the others.
+        if !s.remote {
+            self.admitted[role_index(s.role)] = s.pid;
+        }
+        super::stages::admit(cmd, self.admitted, rec)?;
         cmd.send(CMD_START, 0, rec)?;
         if from.is_none() {
             cmd.send(CMD_RESYNC, 0, rec)?;
@@ -636,6 +713,33 @@ impl<'a> Follower<'a> {
             )),
             interrupted: false,
         })
+    }
+
+    /// The plant held the arm itself, the supervisor silent past the
+    /// plant's limit (stopped, or kept off its CPU): fault, the end. The
+    /// supervisor learns it only once it runs again.
+    fn check_plant_held(
+        &mut self,
+        cmd: &mut Commander<'_>,
+        rec: &mut Option<Recorder>,
+    ) -> Result<Option<Ending>> {
+        let Some(k) = self.gather.plant_held.take() else {
+            return Ok(None);
+        };
+        let t = k as f64 * self.dt;
+        let detail = format!(
+            "the plant held the arm itself (seen at step {k}, t = {t:.3} s): no status from the supervisor came within its limit (the supervisor was stopped or kept off its CPU)"
+        );
+        self.events
+            .push(Event::SupervisorSilent { t_s: t, step: k });
+        event(rec, "supervisor_silent", detail.clone());
+        if self.monitor().external_fault(t, Reason::SupervisorSilent) {
+            cmd.send(CMD_HOLD, Reason::SupervisorSilent as u32, rec)?;
+        }
+        Ok(Some(Ending {
+            error: Some(detail),
+            interrupted: false,
+        }))
     }
 
     /// A hung stage (stopped, deadlocked): fault, hold, the end.

@@ -58,6 +58,9 @@ impl Stepped for PlantState {
         if g.newest_state.is_none_or(|s| s.step <= self.step) {
             g.newest_state = Some(*self);
         }
+        if self.hold == vservo_shm_types::HOLD_SUPERVISOR_SILENT && g.plant_held.is_none() {
+            g.plant_held = Some(self.step);
+        }
     }
 }
 stepped!(GroundTruth, truth, Truth);
@@ -87,6 +90,11 @@ pub struct Gatherer {
     pub counts: BTreeMap<String, u64>,
     /// The newest PlantState seen: where a restarted plant goes on from.
     pub newest_state: Option<PlantState>,
+    /// The first step at which the plant said it held the arm itself
+    /// (`PlantState::hold` = `HOLD_SUPERVISOR_SILENT`), until taken.
+    pub plant_held: Option<u64>,
+    /// Samples from processes other than the admitted stage, per service.
+    pub foreign: BTreeMap<String, u64>,
 }
 
 impl Gatherer {
@@ -97,6 +105,8 @@ impl Gatherer {
             next: 0,
             counts: BTreeMap::new(),
             newest_state: None,
+            plant_held: None,
+            foreign: BTreeMap::new(),
         }
     }
 
@@ -106,11 +116,21 @@ impl Gatherer {
         &mut self,
         inbox: &Inbox<T>,
         key: &str,
+        sender: u32,
         recorder: &mut Option<Recorder>,
     ) -> Result<Option<u64>> {
         let mut newest = None;
         let mut n = 0u64;
-        while let Some(v) = inbox.take()? {
+        while let Some((v, from)) = inbox.take_from()? {
+            // Only the admitted stage's samples count (0: any, while a
+            // stage's pid is not known).
+            if let Some(p) = from
+                && sender != 0
+                && p != sender
+            {
+                *self.foreign.entry(key.to_string()).or_insert(0) += 1;
+                continue;
+            }
             n += 1;
             v.note(self);
             newest = Some(newest.map_or(v.step(), |s: u64| s.max(v.step())));

@@ -127,6 +127,9 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut stages: Vec<Stage> = Vec::new();
     let started = start_stages(sc, law, opts, &dir, &ports, &mut stages, &mut recorder);
     if let Err(e) = started {
+        if let Some(r) = e.downcast_ref::<stages::Refused>() {
+            let _ = cmd.send(vservo_shm_types::CMD_REFUSE, r.pid, &mut recorder);
+        }
         stages::shutdown(&mut stages, &mut cmd, &mut recorder);
         if let Some(r) = recorder {
             let _ = r.finish();
@@ -150,11 +153,14 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         }
         w
     });
+    let admitted = stages::pids(&stages);
+    stages::admit(&mut cmd, admitted, &mut recorder)?;
     cmd.send(CMD_START, 0, &mut recorder)?;
     announce(opts, sc.steps(), &stages);
     let t_start = Instant::now();
     let mut f = Follower::new(sc, opts, &dir.0, observer);
     f.watchdog = watchdog;
+    f.admitted = admitted;
     let ending = f.follow(&ports, &mut stages, &mut cmd, &mut recorder)?;
     let wall = t_start.elapsed().as_secs_f64();
     f.finish_bar();
@@ -387,6 +393,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         processes: c.stages.iter().map(process_report).collect(),
         messages: published(c.stages, &f.published_gone, c.supervisor_sent),
         messages_read: f.gather.counts.clone(),
+        foreign_samples: f.gather.foreign.clone(),
         latency_us: f.latency.loop_us(),
         torque_out_us: f.latency.torque_out_us(),
         hops_us: f.latency.hops_us(),

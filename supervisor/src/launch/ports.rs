@@ -21,6 +21,9 @@ pub struct Ports {
     pub(super) frame_in: Option<FrameInbox>,
     pub(super) command_out: Outbox<Cmd>,
     pub(super) status_out: Outbox<SupervisorStatus>,
+    /// The command service read back: a command this process did not send
+    /// is a foreign one, counted.
+    pub(super) command_in: Inbox<Cmd>,
 }
 
 impl Ports {
@@ -50,6 +53,7 @@ impl Ports {
             },
             command_out: Outbox::open(node, &names.command)?,
             status_out: Outbox::open(node, &names.status)?,
+            command_in: Inbox::open_polled(node, &names.command, d)?,
         })
     }
 
@@ -59,7 +63,21 @@ impl Ports {
         self.state_in.drain_events()?;
         self.truth_in.drain_events()?;
         self.features_in.drain_events()?;
+        self.command_in.drain_events()?;
         self.hello_in.drain_events()
+    }
+
+    /// Commands on the run's command service from another process than
+    /// this one, since the last call.
+    pub fn foreign_commands(&self) -> Result<u64> {
+        let me = std::process::id();
+        let mut n = 0;
+        while let Some((_, from)) = self.command_in.take_from()? {
+            if from.is_some_and(|p| p != me) {
+                n += 1;
+            }
+        }
+        Ok(n)
     }
 }
 

@@ -325,6 +325,48 @@ impl Drop for RunDir {
     }
 }
 
+/// The command that admits the stage of `role`.
+pub fn admit_kind(role: u32) -> u32 {
+    match role {
+        ROLE_PLANT => vservo_shm_types::CMD_ADMIT_PLANT,
+        vservo_shm_types::ROLE_VISION => vservo_shm_types::CMD_ADMIT_VISION,
+        _ => vservo_shm_types::CMD_ADMIT_CONTROLLER,
+    }
+}
+
+/// The pids of the run's plant, vision and controller (0 for a stage on
+/// another host, whose samples come over Zenoh with no pid).
+pub fn pids(stages: &[Stage]) -> [u32; 3] {
+    let mut p = [0; 3];
+    for s in stages.iter().filter(|s| !s.remote) {
+        p[role_index(s.role)] = s.pid;
+    }
+    p
+}
+
+/// Tells every stage which processes are the run's plant, vision and
+/// controller (`CMD_ADMIT_*`): a stage takes their samples and no others'.
+pub fn admit(cmd: &mut Commander<'_>, pids: [u32; 3], rec: &mut Option<Recorder>) -> Result<()> {
+    for (role, _) in ROLES {
+        let pid = pids[role_index(role)];
+        if pid != 0 {
+            cmd.send(admit_kind(role), pid, rec)?;
+        }
+    }
+    Ok(())
+}
+
+/// A stage the supervisor will not run with: the message says why, and the
+/// stage (its pid) is told with `CMD_REFUSE`.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Refused {
+    /// The refused stage's pid.
+    pub pid: u32,
+    /// Why.
+    pub message: String,
+}
+
 /// Waits until every stage reports ready, or says which did not and why
 /// (an early exit with its stderr, the ready timeout, a signal, a protocol
 /// mismatch).
@@ -343,28 +385,33 @@ pub fn wait_ready(
                 r.push(Record::Hello(h));
             }
             if let Some(s) = stages.iter_mut().find(|s| s.role == h.role) {
+                let refuse = |message: String| Refused {
+                    pid: h.pid,
+                    message,
+                };
                 if h.protocol != PROTOCOL_VERSION {
-                    return Err(anyhow!(
+                    return Err(refuse(format!(
                         "stage {} speaks protocol {}, expected {PROTOCOL_VERSION}",
-                        s.name,
-                        h.protocol
-                    ));
+                        s.name, h.protocol
+                    ))
+                    .into());
                 }
                 let wrong = vservo_shm_types::layout_mismatches(h.role, &h.layout);
                 if !wrong.is_empty() {
-                    return Err(anyhow!(
+                    return Err(refuse(format!(
                         "stage {} (pid {}) lays out {} otherwise than this build: refused (docs/wire.md)",
                         s.name,
                         h.pid,
                         wrong.join("; ")
-                    ));
+                    ))
+                    .into());
                 }
                 if h.scenario != 0 && h.scenario != scenarios[role_index(s.role)] {
-                    return Err(anyhow!(
+                    return Err(refuse(format!(
                         "stage {} (pid {}) runs another scenario than the run's: refused (start it with the run's --scenario and the same overrides, e.g. --maneuver-time, and a controller with the run's --law)",
-                        s.name,
-                        h.pid
-                    ));
+                        s.name, h.pid
+                    ))
+                    .into());
                 }
                 if h.state == HELLO_READY {
                     s.set_ready(&h);
@@ -398,10 +445,16 @@ pub fn wait_ready(
 }
 
 /// Waits until one restarted stage reports ready.
-pub fn wait_restarted(stage: &mut Stage, hello_in: &Inbox<Hello>, timeout: Duration) -> Result<()> {
+pub fn wait_restarted(
+    stage: &mut Stage,
+    hello_in: &Inbox<Hello>,
+    timeout: Duration,
+    keep_alive: &mut dyn FnMut() -> Result<()>,
+) -> Result<()> {
     let t0 = Instant::now();
     while !stage.ready {
         hello_in.wait(Duration::from_millis(5))?;
+        keep_alive()?;
         while let Some(h) = hello_in.take()? {
             if h.role == stage.role && h.state == HELLO_READY {
                 stage.set_ready(&h);

@@ -66,11 +66,18 @@ impl Watchdog {
                 if let Err(e) = vservo_ipc::set_fifo(priority) {
                     tracing::warn!(priority, error = %e, "the watchdog runs time-shared");
                 }
+                let mut woke = monotonic_ns();
                 while !s.stop.load(Ordering::Relaxed) {
                     std::thread::sleep(nap);
                     let beat = s.beat_ns.load(Ordering::Relaxed);
                     let now = monotonic_ns();
-                    if beat == PAUSED || now.saturating_sub(beat) <= limit_ns {
+                    // Above every stage, the watchdog itself wakes late only
+                    // when the whole process was stopped (SIGSTOP) or the
+                    // machine stalled: no stage starved the loop then, and
+                    // the loop gets one more nap to beat again.
+                    let stopped = now.saturating_sub(woke) > nap.as_nanos() as u64 + limit_ns;
+                    woke = now;
+                    if stopped || beat == PAUSED || now.saturating_sub(beat) <= limit_ns {
                         continue;
                     }
                     if s.fired_ns.load(Ordering::Relaxed) == 0 {

@@ -5,9 +5,16 @@
 # line `CASE <name> rc=<exit code>` after the run's stderr, and the
 # victim's content after each case, for the test to read.
 set -u
-vservo=$1
+# The build may itself live under /tmp, which the fresh /tmp hides: the
+# executable is copied in through a descriptor opened before the mount.
+exec 3< "$1"
 mount -t tmpfs -o mode=1777 tmpfs /tmp
 mount -t tmpfs -o mode=1777 tmpfs /dev/shm
+mkdir -m 755 /tmp/bin
+cat /proc/self/fd/3 > /tmp/bin/vservo
+chmod 755 /tmp/bin/vservo
+exec 3<&-
+vservo=/tmp/bin/vservo
 as_other() { setpriv --reuid=4712 --regid=4712 --clear-groups "$@"; }
 as_victim() { setpriv --reuid=4713 --regid=4713 --clear-groups "$@"; }
 mkdir -m 700 /tmp/vict
