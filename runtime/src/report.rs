@@ -417,6 +417,10 @@ pub struct Recording {
     pub messages: BTreeMap<String, u64>,
     /// Messages the recorder's queue dropped.
     pub dropped: u64,
+    /// Why the recording ended before the run did (a full disk, say): the
+    /// file holds what was written until then, readable by `inspect` and
+    /// `replay` as a recording cut short; `messages` is then empty.
+    pub error: Option<String>,
 }
 
 /// Serialises a report to JSON.

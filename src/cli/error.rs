@@ -28,6 +28,9 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
             || error
                 .downcast_ref::<vservo_ipc::access::UntrustedPath>()
                 .is_some()
+            || error
+                .downcast_ref::<vservo_supervisor::replay::NotReplayable>()
+                .is_some()
         {
             EXIT_BAD_INPUT
         } else {

@@ -138,6 +138,11 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
     if let Some(e) = &out.report.error {
         eprintln!("vservo: {e}");
     }
+    if let Some(e) = out.report.recording.as_ref().and_then(|r| r.error.as_ref()) {
+        eprintln!(
+            "vservo: the recording ended before the run: {e} (the file holds what was written until then)"
+        );
+    }
     if let Some(p) = &a.report {
         write_json(p, &json)?;
     }

@@ -75,9 +75,9 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    if let Some(r) = recorder {
-        r.finish()?;
-    }
+    // A recording that failed (its disk full) is said after the report,
+    // which is still written.
+    let recording = recorder.map(|r| r.finish()).transpose();
     let info = res.controller;
     let report = SimReport {
         header: Header {
@@ -120,6 +120,7 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
     if let (Some(p), Some(tr)) = (a.plot.as_deref(), res.trace.as_ref()) {
         crate::plot::trace(p, &sc, info.law.name(), tr)?;
     }
+    recording?;
     Ok(if held { EXIT_SAFE_HOLD } else { EXIT_OK })
 }
 

@@ -420,7 +420,11 @@ pub fn replay(a: ReplayArgs) -> Result<i32, Failure> {
         .transpose()?;
     let out = vservo_supervisor::replay::replay(
         &a.file,
-        &vservo_supervisor::replay::ReplayOptions { law, scenario },
+        &vservo_supervisor::replay::ReplayOptions {
+            law,
+            scenario,
+            verify: a.verify,
+        },
     )?;
     let r = &out.report;
     println!(

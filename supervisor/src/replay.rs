@@ -29,6 +29,9 @@ pub struct ReplayOptions {
     pub law: Option<Law>,
     /// Another scenario than the recording's (a what-if).
     pub scenario: Option<Scenario>,
+    /// `--verify`: a bit-for-bit check, refused up front for a realtime
+    /// recording.
+    pub verify: bool,
 }
 
 /// A difference between the replayed and the recorded outputs.
@@ -186,79 +189,101 @@ fn num(v: f64) -> Value {
     if v.is_finite() { json!(v) } else { Value::Null }
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Default)]
 struct Meta {
     scenario_toml: Option<String>,
     law: Option<String>,
+    mode: Option<String>,
 }
 
-/// Reads the recording: its metadata and every step's samples.
-fn read(path: &Path) -> Result<(Meta, BTreeMap<u64, Step>)> {
+/// A recording whose samples replay cannot use as asked (exit code 2):
+/// no vservo metadata and no `--scenario`, or `--verify` of a realtime
+/// recording.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {why}")]
+pub struct NotReplayable {
+    /// The file.
+    pub path: String,
+    /// Why.
+    pub why: String,
+}
+
+/// Reads the recording as `inspect` does ([`crate::record::stream`]): its
+/// metadata and every step's samples, up to where a recording cut short
+/// ends (the reason is returned).
+fn read(path: &Path) -> Result<(Meta, BTreeMap<u64, Step>, Option<String>)> {
     let not_mcap = |why: String| NotMcap {
         path: path.display().to_string(),
         why,
     };
-    let bytes = vservo_model::bounded::read_bounded(path, crate::record::MAX_RECORDING_BYTES)
-        .map_err(|e| not_mcap(e.to_string()))?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(not_mcap("no MCAP magic".into()).into());
-    }
-    let summary = mcap::Summary::read(&bytes)
-        .map_err(|e| not_mcap(format!("unreadable summary: {e}")))?
-        .ok_or_else(|| not_mcap("no summary section (a recording cut short)".into()))?;
     let mut meta = serde_json::Map::new();
-    for idx in &summary.metadata_indexes {
-        let m = mcap::read::metadata(&bytes, idx).map_err(|e| not_mcap(e.to_string()))?;
-        if m.name == "vservo.run" {
-            for (k, v) in m.metadata {
-                meta.insert(k, Value::String(v));
-            }
-        }
-    }
-    let meta: Meta = serde_json::from_value(Value::Object(meta))?;
+    let mut topics: BTreeMap<u16, u8> = BTreeMap::new();
     let mut steps: BTreeMap<u64, Step> = BTreeMap::new();
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| not_mcap(e.to_string()))?;
-    for m in stream {
-        let m = m.map_err(|e| not_mcap(e.to_string()))?;
-        let key = match m.channel.topic.as_str() {
-            "/vservo/plant/state" => 0,
-            "/vservo/plant/truth" => 1,
-            "/vservo/vision/features" => 2,
-            "/vservo/controller/torque" => 3,
-            "/vservo/supervisor/status" => 4,
-            _ => continue,
-        };
-        let v: Value = serde_json::from_slice(&m.data)
-            .map_err(|e| not_mcap(format!("{}: {e}", m.channel.topic)))?;
-        let s = steps.entry(u(&v["step"])).or_default();
-        match key {
-            // The first of a step: a restarted plant publishes its step again.
-            0 => {
-                s.state.get_or_insert_with(|| state_of(&v));
+    let ended = crate::record::stream(path, |r| {
+        match r {
+            mcap::records::Record::Metadata(m) if m.name == "vservo.run" => {
+                for (k, v) in m.metadata {
+                    meta.insert(k, Value::String(v));
+                }
             }
-            1 => {
-                s.truth.get_or_insert_with(|| truth_of(&v));
+            mcap::records::Record::Channel(c) => {
+                let key = match c.topic.as_str() {
+                    "/vservo/plant/state" => 0,
+                    "/vservo/plant/truth" => 1,
+                    "/vservo/vision/features" => 2,
+                    "/vservo/controller/torque" => 3,
+                    "/vservo/supervisor/status" => 4,
+                    _ => return Ok(()),
+                };
+                topics.insert(c.id, key);
             }
-            2 => {
-                s.features.get_or_insert_with(|| features_of(&v));
+            mcap::records::Record::Message { header, data } => {
+                let Some(&key) = topics.get(&header.channel_id) else {
+                    return Ok(());
+                };
+                let v: Value = serde_json::from_slice(&data)
+                    .map_err(|e| not_mcap(format!("channel {}: {e}", header.channel_id)))?;
+                let s = steps.entry(u(&v["step"])).or_default();
+                match key {
+                    // The first of a step: a restarted plant publishes its step again.
+                    0 => {
+                        s.state.get_or_insert_with(|| state_of(&v));
+                    }
+                    1 => {
+                        s.truth.get_or_insert_with(|| truth_of(&v));
+                    }
+                    2 => {
+                        s.features.get_or_insert_with(|| features_of(&v));
+                    }
+                    3 => {
+                        s.torque.get_or_insert_with(|| torque_of(&v));
+                    }
+                    _ => {
+                        s.status.get_or_insert_with(|| status_of(&v));
+                    }
+                }
             }
-            3 => {
-                s.torque.get_or_insert_with(|| torque_of(&v));
-            }
-            _ => {
-                s.status.get_or_insert_with(|| status_of(&v));
-            }
+            _ => {}
         }
-    }
+        Ok(())
+    })?;
     if steps.values().all(|s| s.state.is_none()) {
         return Err(not_mcap("no /vservo/plant/state messages".into()).into());
     }
-    Ok((meta, steps))
+    let meta: Meta = serde_json::from_value(Value::Object(meta)).unwrap_or_default();
+    Ok((meta, steps, ended))
 }
 
 /// Replays `path` (see the module's text).
 pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
-    let (meta, steps) = read(path)?;
+    let (meta, steps, cut_short) = read(path)?;
+    if opts.verify && meta.mode.as_deref() == Some("realtime") {
+        return Err(NotReplayable {
+            path: path.display().to_string(),
+            why: "a realtime recording cannot be verified bit for bit: which torque each step was integrated with, and when vision saw each frame, depend on the run's timing, which the recording does not hold; replay it without --verify to compare the law open loop".into(),
+        }
+        .into());
+    }
     let recorded_sc = match &meta.scenario_toml {
         Some(t) => Some(
             Scenario::parse(t, &format!("{} (metadata)", path.display()))
@@ -271,18 +296,19 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
         (Some(s), _) => s.clone(),
         (None, Some(s)) => s.clone(),
         (None, None) => {
-            return Err(NotMcap {
+            return Err(NotReplayable {
                 path: path.display().to_string(),
-                why:
-                    "no scenario in its metadata (recorded before replay existed): pass --scenario"
-                        .into(),
+                why: "no vservo scenario in its metadata (recorded by another tool, or before replay existed): pass --scenario".into(),
             }
             .into());
         }
     };
     let law = opts.law.or(recorded_law).unwrap_or(sc.controller.law);
+    // A realtime recording is replayed open loop: its steps' timing is
+    // not in it, so a difference is no error.
     let same_inputs = opts.scenario.is_none()
         && recorded_sc.is_some()
+        && meta.mode.as_deref() != Some("realtime")
         && opts.law.is_none_or(|l| {
             Some(l) == recorded_law || (recorded_law.is_none() && l == sc.controller.law)
         });
@@ -378,6 +404,7 @@ pub fn replay(path: &Path, opts: &ReplayOptions) -> Result<ReplayOutcome> {
         "torque_max_abs_diff": max_dtau,
         "torque_rms_diff": if torques > 0 { (sum_dtau2 / entries.max(1) as f64).sqrt() } else { 0.0 },
         "matched": first.is_none(),
+        "cut_short": cut_short,
         "first_difference": first.as_ref().map(|d| json!({
             "step": d.step, "what": d.what, "recorded": d.recorded, "replayed": d.replayed})),
     });

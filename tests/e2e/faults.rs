@@ -322,7 +322,10 @@ fn latency_added_at_a_hop_shows_as_deadline_misses_in_realtime() {
         .unwrap_or_else(|| panic!("{err}"));
     assert!(
         misses > 1000,
-        "a 1.5 ms torque delay must miss every tick: {misses}"
+        "a 1.5 ms torque delay must miss every tick: {misses} (steps {}, events {}, error {}): {err}",
+        v["steps"],
+        v["events"],
+        v["error"]
     );
     let (_, v, err) = run(
         &dir,

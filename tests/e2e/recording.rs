@@ -9,7 +9,7 @@ use std::path::Path;
 use prost::Message;
 use serde_json::Value;
 
-use crate::support::{Bounded, messages, report, run_vservo, scratch, vservo};
+use crate::support::{Bounded, instance, messages, report, run_vservo, scratch, vservo};
 
 fn json_of(data: &[u8]) -> Value {
     serde_json::from_slice(data).unwrap()
@@ -145,12 +145,18 @@ fn a_lockstep_recording_keeps_every_nth_frame_its_overlay_and_simulated_time() {
 
 /// A copy of a recording with one torque changed at `step`.
 fn alter_torque(src: &Path, dst: &Path, step: u64) {
+    rewrite(src, dst, Some(step), true)
+}
+
+/// A copy of a recording, one torque changed at `step` if given, its
+/// metadata kept or left out (as another tool's recording would be).
+fn rewrite(src: &Path, dst: &Path, step: Option<u64>, metadata: bool) {
     let bytes = std::fs::read(src).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let mut w = mcap::WriteOptions::new()
         .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
         .unwrap();
-    for idx in &summary.metadata_indexes {
+    for idx in summary.metadata_indexes.iter().filter(|_| metadata) {
         w.write_metadata(&mcap::read::metadata(&bytes, idx).unwrap())
             .unwrap();
     }
@@ -174,7 +180,7 @@ fn alter_torque(src: &Path, dst: &Path, step: u64) {
         let mut data = m.data.into_owned();
         if m.channel.topic == "/vservo/controller/torque" {
             let mut t = json_of(&data);
-            if t["step"] == step {
+            if step.is_some_and(|k| t["step"] == k) {
                 let v = t["tau"][0].as_f64().unwrap();
                 t["tau"][0] = serde_json::json!(v + 1e-9);
                 data = serde_json::to_vec(&t).unwrap();
@@ -192,6 +198,72 @@ fn alter_torque(src: &Path, dst: &Path, step: u64) {
         .unwrap();
     }
     w.finish().unwrap();
+}
+
+/// `replay` reads what `inspect` reads (issue 24, item 11): a recording
+/// cut short, and one without vservo's metadata when `--scenario` names
+/// the scenario; `--verify` of a realtime recording says at once that it
+/// cannot be verified (exit 2), and replay without it compares open loop.
+#[test]
+fn replay_reads_cut_short_and_foreign_recordings_and_refuses_to_verify_realtime() {
+    let dir = scratch("replay-reads");
+    let rec = dir.join("ls.mcap");
+    let out = vservo()
+        .args([
+            "run",
+            "--maneuver-time",
+            "1",
+            "--instance",
+            &instance("replay-reads"),
+        ])
+        .arg("--record")
+        .arg(&rec)
+        .bounded_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Cut short where a killed writer would leave it: no summary, a
+    // record broken off.
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5]).unwrap();
+    let (code, out, err) = replay(&[cut.as_os_str(), "--verify".as_ref()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("bit for bit"), "{out}");
+    // Another tool's recording: the same messages, no vservo metadata.
+    let foreign = dir.join("foreign.mcap");
+    rewrite(&rec, &foreign, None, false);
+    let (code, _, err) = replay(&[foreign.as_os_str()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no vservo scenario in its metadata"), "{err}");
+    assert!(!err.contains("not an MCAP file"), "{err}");
+    let (code, out, err) = replay(&[foreign.as_os_str(), "--scenario".as_ref(), "paper".as_ref()]);
+    assert_eq!(code, 0, "{out}{err}");
+    // Realtime.
+    let rt = dir.join("rt.mcap");
+    let out = vservo()
+        .args(["run", "--mode", "realtime", "--maneuver-time", "1"])
+        .args(["--instance", &instance("replay-rt"), "--record"])
+        .arg(&rt)
+        .bounded_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (code, _, err) = replay(&[rt.as_os_str(), "--verify".as_ref()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("a realtime recording cannot be verified"),
+        "{err}"
+    );
+    let (code, out, err) = replay(&[rt.as_os_str()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("what-if"), "{out}");
 }
 
 fn replay(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
@@ -464,4 +536,43 @@ fn the_live_view_serves_every_channel_and_a_stalled_viewer_holds_nothing_up() {
     let _ = stalled.wait();
     let msgs = messages(&rec);
     assert!(msgs.iter().filter(|m| m.0 == "/vservo/plant/state").count() > 4000);
+}
+
+/// A recording whose disk fills mid-run (issue 24, item 10): the run goes
+/// on, the report is still written and says why the recording ended, and
+/// the file holds what was written until then. The disk is a 2 MiB tmpfs
+/// in a mount namespace of the test's own.
+#[test]
+fn a_full_disk_ends_the_recording_not_the_report() {
+    if !nix::unistd::geteuid().is_root() {
+        eprintln!("skipped: a mount namespace needs root");
+        return;
+    }
+    let dir = scratch("disk-full");
+    let rep = dir.join("r.json");
+    let script = format!(
+        "mount -t tmpfs -o size=2m tmpfs /mnt && \"$0\" run --maneuver-time 3 --instance {} --record /mnt/r.mcap --report {}; echo rc=$?; \"$0\" inspect /mnt/r.mcap",
+        instance("disk-full"),
+        rep.display()
+    );
+    let out = std::process::Command::new("unshare")
+        .args(["-m", "--propagation", "private", "bash", "-c", &script])
+        .arg(crate::support::vservo_bin())
+        .bounded_output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(text.contains("rc=1"), "{text}");
+    assert!(
+        text.contains("the recording ended before the run"),
+        "{text}"
+    );
+    assert!(
+        text.contains("messages recovered"),
+        "the file is readable: {text}"
+    );
+    let v = report(&rep);
+    let e = v["recording"]["error"].as_str().unwrap_or("");
+    assert!(e.contains("No space left on device"), "{}", v["recording"]);
+    assert!(v["steps"].as_u64().unwrap() > 0);
 }

@@ -170,7 +170,7 @@ fn run_until_step(
 }
 
 /// A stopped supervisor stops the arm (issue 24, item 5). In realtime the
-/// plant holds the arm itself once no status has come for 50 ms, and the
+/// plant holds the arm itself once no status has come for 150 ms, and the
 /// supervisor, let run again, reports it and ends in the safe hold.
 #[test]
 fn a_stopped_supervisor_in_realtime_leaves_the_arm_held_by_the_plant() {
@@ -213,7 +213,7 @@ fn a_stopped_supervisor_in_realtime_leaves_the_arm_held_by_the_plant() {
         events.iter().any(|e| e["kind"] == "supervisor_silent"),
         "{events:?}"
     );
-    assert!(line.contains("(limit 50 ms)"), "{line}");
+    assert!(line.contains("(limit 150 ms)"), "{line}");
 }
 
 /// In lockstep the plant runs at most 256 steps ahead of the supervisor's

@@ -58,11 +58,12 @@ pub struct PlantExit {
 }
 
 /// In realtime, how long the plant goes on without a status sample from
-/// the supervisor before it holds the arm itself: fifty ticks at 1 kHz.
-/// The supervisor sends one at least every 10 ms (its latest again when no
-/// step closes), so only a supervisor that is stopped, dead or kept off its
-/// CPU is silent this long.
-pub const SILENCE_REALTIME: Duration = Duration::from_millis(50);
+/// the supervisor before it holds the arm itself. The supervisor sends one
+/// at least every 10 ms (its latest again when no step closes), so only a
+/// supervisor that is stopped, dead or kept off its CPU is silent this
+/// long; it is one and a half of the supervisor's watchdog limit (100 ms),
+/// so a supervisor starved by a stage is first freed by its watchdog.
+pub const SILENCE_REALTIME: Duration = Duration::from_millis(150);
 /// The same over Zenoh, whose samples cross a network and a thread of the
 /// plant's own process.
 pub const SILENCE_REALTIME_ZENOH: Duration = Duration::from_millis(500);

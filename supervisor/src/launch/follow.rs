@@ -95,7 +95,7 @@ pub struct Follower<'a> {
 }
 
 /// How often the newest status is sent again while no step closes: well
-/// within the plant's silence limit of 50 ms.
+/// within the plant's silence limit of 150 ms.
 pub const STATUS_KEEPALIVE: Duration = Duration::from_millis(10);
 
 /// Sends the newest status again when [`STATUS_KEEPALIVE`] passed without

@@ -174,10 +174,17 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let recording = match recorder {
         Some(r) => {
             let dropped = r.dropped;
+            // A recording that failed (its disk full) loses the run
+            // nothing more: the report is still written, and says so.
+            let (messages, error) = match r.finish() {
+                Ok(m) => (m, None),
+                Err(e) => (BTreeMap::new(), Some(format!("{e:#}"))),
+            };
             Some(Recording {
                 path: opts.record.as_ref().map(|p| p.display().to_string()),
-                messages: r.finish()?,
+                messages,
                 dropped,
+                error,
             })
         }
         None => None,
@@ -194,6 +201,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let code = if held {
         EXIT_SAFE_HOLD
     } else if ending.error.is_some()
+        || recording.as_ref().is_some_and(|r| r.error.is_some())
         || ending.interrupted
         || !follow::all_clean(&stages)
         || !f.completed()

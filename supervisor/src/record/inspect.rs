@@ -15,12 +15,16 @@ pub struct NotMcap {
     pub why: String,
 }
 
-/// Channels, schemas and message counts of a recording, read in one pass
-/// with bounded memory (a streaming reader fed 64 KiB at a time, every
-/// record's length checked against the file's size, so a corrupt length can
-/// neither abort nor allocate beyond the file). A recording cut short (its
-/// writer was killed) is read up to where it ends.
-pub fn inspect(path: &Path) -> Result<String> {
+/// Reads every record of the recording at `path` in one pass with bounded
+/// memory (a streaming reader fed 64 KiB at a time, every record's length
+/// checked against the file's size, so a corrupt length can neither abort
+/// nor allocate beyond the file), handing each to `on`. A recording cut
+/// short (its writer was killed) is read up to where it ends: the reason
+/// it ends early is returned. `inspect` and `replay` both read this way.
+pub fn stream(
+    path: &Path,
+    mut on: impl FnMut(mcap::records::Record<'_>) -> Result<()>,
+) -> Result<Option<String>> {
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     use std::io::Read;
     let not_mcap = |why: String| NotMcap {
@@ -40,11 +44,6 @@ pub fn inspect(path: &Path) -> Result<String> {
             .with_skip_start_magic(true)
             .with_record_length_limit(limit),
     );
-    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
-    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
-    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-    let (mut total, mut first, mut last) = (0u64, u64::MAX, 0u64);
-    let mut ended = None;
     while let Some(event) = reader.next_event() {
         match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
@@ -54,31 +53,41 @@ pub fn inspect(path: &Path) -> Result<String> {
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 match mcap::parse_record(opcode, data) {
-                    Ok(mcap::records::Record::Schema { header, .. }) => {
-                        schemas.insert(header.id, format!("{} ({})", header.name, header.encoding));
-                    }
-                    Ok(mcap::records::Record::Channel(c)) => {
-                        channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
-                    }
-                    Ok(mcap::records::Record::Message { header, .. }) => {
-                        *counts.entry(header.channel_id).or_insert(0) += 1;
-                        total += 1;
-                        first = first.min(header.log_time);
-                        last = last.max(header.log_time);
-                    }
-                    Ok(_) => {}
-                    Err(e) => {
-                        ended = Some(e.to_string());
-                        break;
-                    }
+                    Ok(r) => on(r)?,
+                    Err(e) => return Ok(Some(e.to_string())),
                 }
             }
-            Err(e) => {
-                ended = Some(e.to_string());
-                break;
-            }
+            Err(e) => return Ok(Some(e.to_string())),
         }
     }
+    Ok(None)
+}
+
+/// Channels, schemas and message counts of a recording, read with
+/// [`stream`]. A recording cut short is read up to where it ends.
+pub fn inspect(path: &Path) -> Result<String> {
+    let mut channels: BTreeMap<u16, (String, u16, String)> = BTreeMap::new();
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let (mut total, mut first, mut last) = (0u64, u64::MAX, 0u64);
+    let ended = stream(path, |r| {
+        match r {
+            mcap::records::Record::Schema { header, .. } => {
+                schemas.insert(header.id, format!("{} ({})", header.name, header.encoding));
+            }
+            mcap::records::Record::Channel(c) => {
+                channels.insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+            }
+            mcap::records::Record::Message { header, .. } => {
+                *counts.entry(header.channel_id).or_insert(0) += 1;
+                total += 1;
+                first = first.min(header.log_time);
+                last = last.max(header.log_time);
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
     let mut out = format!("{}\n", path.display());
     let span = if total > 0 {
         (last - first) as f64 * 1e-9

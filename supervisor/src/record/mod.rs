@@ -8,7 +8,7 @@ mod inspect;
 pub mod scene;
 mod write;
 
-pub use inspect::{NotMcap, inspect};
+pub use inspect::{NotMcap, inspect, stream};
 
 /// The largest recording `replay` reads (it holds the whole file in
 /// memory): 4 GiB, some hours of a recorded run at 1 kHz.
