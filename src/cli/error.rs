@@ -17,20 +17,12 @@ pub struct Failure {
 impl<E: Into<anyhow::Error>> From<E> for Failure {
     fn from(e: E) -> Self {
         let error = e.into();
-        let code = if error.downcast_ref::<ScenarioError>().is_some()
-            || error.downcast_ref::<BadInput>().is_some()
-            || error
-                .downcast_ref::<vservo_supervisor::launch::InstanceInUse>()
-                .is_some()
-            || error
-                .downcast_ref::<vservo_supervisor::record::NotMcap>()
-                .is_some()
-            || error
-                .downcast_ref::<vservo_ipc::access::UntrustedPath>()
-                .is_some()
-            || error
-                .downcast_ref::<vservo_supervisor::replay::NotReplayable>()
-                .is_some()
+        let code = if error.is::<ScenarioError>()
+            || error.is::<BadInput>()
+            || error.is::<vservo_supervisor::launch::InstanceInUse>()
+            || error.is::<vservo_supervisor::record::NotMcap>()
+            || error.is::<vservo_ipc::access::UntrustedPath>()
+            || error.is::<vservo_supervisor::replay::NotReplayable>()
         {
             EXIT_BAD_INPUT
         } else {

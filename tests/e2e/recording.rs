@@ -200,6 +200,20 @@ fn rewrite(src: &Path, dst: &Path, step: Option<u64>, metadata: bool) {
     w.finish().unwrap();
 }
 
+/// Records a 1 s `paper` run in `mode` into `dir/NAME.mcap`.
+fn recorded_run(dir: &Path, name: &str, mode: &str) -> std::path::PathBuf {
+    let rec = dir.join(format!("{name}.mcap"));
+    let out = vservo()
+        .args(["run", "--mode", mode, "--maneuver-time", "1"])
+        .args(["--instance", &instance(name), "--record"])
+        .arg(&rec)
+        .bounded_output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    rec
+}
+
 /// `replay` reads what `inspect` reads (issue 24, item 11): a recording
 /// cut short, and one without vservo's metadata when `--scenario` names
 /// the scenario; `--verify` of a realtime recording says at once that it
@@ -207,24 +221,7 @@ fn rewrite(src: &Path, dst: &Path, step: Option<u64>, metadata: bool) {
 #[test]
 fn replay_reads_cut_short_and_foreign_recordings_and_refuses_to_verify_realtime() {
     let dir = scratch("replay-reads");
-    let rec = dir.join("ls.mcap");
-    let out = vservo()
-        .args([
-            "run",
-            "--maneuver-time",
-            "1",
-            "--instance",
-            &instance("replay-reads"),
-        ])
-        .arg("--record")
-        .arg(&rec)
-        .bounded_output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let rec = recorded_run(&dir, "replay-lockstep", "lockstep");
     // Cut short where a killed writer would leave it: no summary, a
     // record broken off.
     let bytes = std::fs::read(&rec).unwrap();
@@ -243,18 +240,7 @@ fn replay_reads_cut_short_and_foreign_recordings_and_refuses_to_verify_realtime(
     let (code, out, err) = replay(&[foreign.as_os_str(), "--scenario".as_ref(), "paper".as_ref()]);
     assert_eq!(code, 0, "{out}{err}");
     // Realtime.
-    let rt = dir.join("rt.mcap");
-    let out = vservo()
-        .args(["run", "--mode", "realtime", "--maneuver-time", "1"])
-        .args(["--instance", &instance("replay-rt"), "--record"])
-        .arg(&rt)
-        .bounded_output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let rt = recorded_run(&dir, "replay-realtime", "realtime");
     let (code, _, err) = replay(&[rt.as_os_str(), "--verify".as_ref()]);
     assert_eq!(code, 2, "{err}");
     assert!(

@@ -12,8 +12,8 @@ use vservo_runtime::report::{Event, StageGone};
 use vservo_safety::Reason;
 use vservo_safety::liveness::Liveness;
 use vservo_shm_types::{
-    CMD_HOLD, CMD_REFUSE, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, HELLO_READY,
-    ROLE_CONTROLLER, ROLE_PLANT, ROLE_VISION, SupervisorStatus, Torque, monotonic_ns,
+    CMD_HOLD, CMD_REFUSE, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, HELLO_READY, ROLE_PLANT,
+    SupervisorStatus, Torque, monotonic_ns,
 };
 
 use super::gather::Gatherer;
@@ -252,13 +252,7 @@ impl<'a> Follower<'a> {
         rec: &mut Option<Recorder>,
     ) -> Result<()> {
         let g = &mut self.gather;
-        let pid = |role: u32| {
-            stages
-                .iter()
-                .find(|s| s.role == role && !s.remote)
-                .map_or(0, |s| s.pid)
-        };
-        let (plant, vision, controller) = (pid(ROLE_PLANT), pid(ROLE_VISION), pid(ROLE_CONTROLLER));
+        let [plant, vision, controller] = self.admitted;
         let foreign_before: u64 = g.foreign.values().sum();
         let commands = ports.foreign_commands()?;
         if commands > 0 {
