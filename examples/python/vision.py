@@ -261,6 +261,11 @@ def main() -> int:
     node = iox2.NodeBuilder.new().config(vservo_config()).create(iox2.ServiceType.Ipc)
     name = lambda s: iox2.ServiceName.new(f"vservo/{a.instance}/{s}")  # noqa: E731
 
+    def publishers(s):
+        # Only the publishers the loop needs (docs/wire.md): the
+        # supervisor's services one, hello six, the others two.
+        return 1 if s.startswith("supervisor/") else 6 if s == "hello" else 2
+
     def pubsub(s, payload, header=None, depth=1024):
         b = node.service_builder(name(s)).publish_subscribe(payload)
         if header is not None:
@@ -268,7 +273,7 @@ def main() -> int:
         # The settings the run created its services with (docs/wire.md):
         # frame services have room for fewer subscribers than the others.
         return (
-            b.max_publishers(4)
+            b.max_publishers(publishers(s))
             .max_subscribers(6 if header is not None else 12)
             .max_nodes(16)
             .subscriber_max_buffer_size(depth)
@@ -282,7 +287,7 @@ def main() -> int:
         return (
             node.service_builder(name(s))
             .event()
-            .max_notifiers(6)
+            .max_notifiers(publishers(s) + 2)
             .max_listeners(12)
             .max_nodes(16)
             .open_or_create()

@@ -19,7 +19,7 @@ use crate::copied::CopyOut;
 use crate::port::{Inbox, Received, notifier, open_copied_out, retry_for, service_name};
 use crate::transport::transport;
 use crate::{
-    Depth, FRAME_DEPTH, FRAME_MAX_SUBSCRIBERS, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, Svc,
+    Depth, FRAME_DEPTH, FRAME_MAX_SUBSCRIBERS, LOSSLESS_DEPTH, MAX_NODES, Svc, max_publishers,
 };
 
 const HEADER: usize = std::mem::size_of::<FrameHeader>();
@@ -33,7 +33,7 @@ fn frame_service(
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<[u8]>()
         .user_header::<FrameHeader>()
-        .max_publishers(MAX_PUBLISHERS)
+        .max_publishers(max_publishers(name))
         .max_subscribers(FRAME_MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(if lossless {
@@ -183,7 +183,7 @@ impl FrameOutbox {
                 FrameOut::Shm {
                     publisher: b
                         .create()
-                        .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?,
+                        .map_err(|e| crate::port::publisher_error(name, e))?,
                     notifier: notifier(node, name)?,
                 }
             }

@@ -51,8 +51,22 @@ pub(crate) const MAX_SUBSCRIBERS: usize = 12;
 /// the supervisor, and 4 readers. A slot costs its publisher room for
 /// `FRAME_DEPTH + 2` frames (1.8 MB at 640 × 480; 10.4 MB when lossless).
 pub(crate) const FRAME_MAX_SUBSCRIBERS: usize = 6;
-/// Most publishers (a restarted stage opens a new one before the dead one is cleaned).
-pub(crate) const MAX_PUBLISHERS: usize = 4;
+/// Most publishers of the service `name`: only those the loop needs, so
+/// that no other process finds a free one while the loop runs. The
+/// supervisor's `command` and `status` one (the supervisor is never
+/// restarted, and a new run cleans a dead one's ports before it opens its
+/// own); `hello` six (three stages, a restarted one, and two refused stages
+/// saying so); every other service two (its stage, and a restarted one,
+/// which opens its publisher before the dead one's is cleaned).
+pub(crate) fn max_publishers(name: &str) -> usize {
+    if name.ends_with("/supervisor/command") || name.ends_with("/supervisor/status") {
+        1
+    } else if name.ends_with("/hello") {
+        6
+    } else {
+        2
+    }
+}
 /// Most nodes per service: the loop's at most 7 (four processes and three
 /// restarted ones) and the readers'.
 pub(crate) const MAX_NODES: usize = 16;

@@ -27,7 +27,7 @@ use crate::copied::{self, CopyIn, CopyOut};
 use crate::os::sleep_until;
 use crate::transport::transport;
 use crate::{
-    Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS, Svc, depth, max_buffer,
+    Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_SUBSCRIBERS, Svc, depth, max_buffer, max_publishers,
 };
 
 pub(crate) fn service_name(name: &str) -> Result<ServiceName> {
@@ -41,7 +41,7 @@ pub(crate) fn event_service(
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
     node.service_builder(&service_name(name)?)
         .event()
-        .max_notifiers(MAX_PUBLISHERS + 2)
+        .max_notifiers(max_publishers(name) + 2)
         .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
@@ -55,7 +55,7 @@ fn pubsub_service<T: Debug + ZeroCopySend + 'static>(
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .max_publishers(MAX_PUBLISHERS)
+        .max_publishers(max_publishers(name))
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(if lossless {
@@ -84,6 +84,22 @@ pub(crate) fn subscriber_error(
              the slots left to them (docs/wire.md, service settings)"
         ),
         e => anyhow!("subscriber on {name}: {e:?}"),
+    }
+}
+
+/// Why a publisher on `name` could not be made; when the service is full,
+/// says that another process holds its slots.
+pub(crate) fn publisher_error(
+    name: &str,
+    e: iceoryx2::port::publisher::PublisherCreateError,
+) -> anyhow::Error {
+    use iceoryx2::port::publisher::PublisherCreateError as E;
+    match e {
+        E::ExceedsMaxSupportedPublishers => anyhow!(
+            "publisher on {name}: the service takes at most {} publishers and another process holds them (docs/wire.md, service settings)",
+            max_publishers(name)
+        ),
+        e => anyhow!("publisher on {name}: {e:?}"),
     }
 }
 
@@ -196,7 +212,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
                         None => b,
                     }
                     .create()
-                    .map_err(|e| anyhow!("publisher on {name}: {e:?}"))?
+                    .map_err(|e| publisher_error(name, e))?
                 },
                 notifier: notifier(node, name)?,
             },

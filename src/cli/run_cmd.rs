@@ -68,7 +68,9 @@ pub struct RunArgs {
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub progress_every: Option<f64>,
     /// What to do when vision or the controller dies: no (stop in a safe
-    /// hold) or on-failure (hold, restart it, resume the run).
+    /// hold) or on-failure (restart it and resume the run; in realtime the
+    /// arm keeps the last torque meanwhile and is held if the new stage is
+    /// not serving within the features' age limit).
     #[arg(long, default_value = "no")]
     pub restart: String,
     /// A stage started by someone else (repeatable: plant, vision or

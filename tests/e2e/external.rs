@@ -211,14 +211,9 @@ fn a_second_stage_on_a_live_run_is_refused_and_leaves_saying_so() {
     use std::io::Read;
     let dir = scratch("second-stage");
     let inst = instance("second-stage");
-    let args = [
-        "--scenario",
-        "paper",
-        "--maneuver-time",
-        "20",
-        "--mode",
-        "realtime",
-    ];
+    // Lockstep: a loaded machine cannot starve a stage into a hang here,
+    // and the run lasts until it is interrupted.
+    let args = ["--scenario", "paper", "--maneuver-time", "3600"];
     let mut first = hand_started("vision", &inst, &args);
     let rep = dir.join("r.json");
     let mut run = vservo()
@@ -240,7 +235,7 @@ fn a_second_stage_on_a_live_run_is_refused_and_leaves_saying_so() {
         .unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     let err = run.stderr.take().unwrap();
-    std::thread::spawn(move || {
+    let said = std::thread::spawn(move || {
         use std::io::BufRead;
         let mut lines = Vec::new();
         for l in std::io::BufReader::new(err).lines().map_while(Result::ok) {
@@ -251,8 +246,14 @@ fn a_second_stage_on_a_live_run_is_refused_and_leaves_saying_so() {
         }
         lines
     });
-    rx.recv_timeout(crate::support::CHILD_LIMIT)
-        .expect("the run got going");
+    if let Err(e) = rx.recv_timeout(crate::support::CHILD_LIMIT) {
+        for c in [&mut run, &mut first] {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let lines = said.join().unwrap_or_default();
+        panic!("the run got going ({e}); it said:\n{}", lines.join("\n"));
+    }
     for role in ["vision", "controller", "plant"] {
         let mut second = vservo()
             .args([role, "--instance", &inst])

@@ -382,6 +382,73 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
     assert_eq!(sim, v["trajectory_digest"]);
 }
 
+/// A realtime restart of vision (issue 24, item 7): the arm keeps the
+/// torque last sent while the new vision starts, as over dropped frames,
+/// instead of the damping brake, under which a converged `certified` arm
+/// sagged and ψ came up to R2 at the resume (exit 3). The age limit is
+/// raised to 1 s here so that a loaded machine's slow spawn cannot end the
+/// run; at the default 50 ms the restart fits too (figures in the README).
+#[test]
+fn a_killed_vision_in_realtime_is_restarted_without_a_hold_and_the_run_completes() {
+    let dir = scratch("restart-rt");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/certified.toml"),
+    )
+    .unwrap()
+    .replace(
+        "feature_age_limit_ms = 50.0",
+        "feature_age_limit_ms = 1000.0",
+    );
+    let sc = dir.join("certified-1s.toml");
+    std::fs::write(&sc, text).unwrap();
+    let rep = dir.join("restart-rt.json");
+    let live = start_realtime(
+        &instance("restart-rt"),
+        &[
+            "--scenario".as_ref(),
+            sc.as_os_str(),
+            "--restart".as_ref(),
+            "on-failure".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    // Converged: 2 s into the run.
+    live.progress(9);
+    let mut live = live;
+    // SAFETY: SIGKILL to a process of this test's run.
+    unsafe { libc::kill(live.pids["vision"] as i32, libc::SIGKILL) };
+    let status = crate::support::wait_bounded(&mut live.child);
+    let v = report(&rep);
+    assert_eq!(status.code(), Some(0), "{}", v["events"]);
+    assert_eq!(v["completed"], true);
+    assert_eq!(v["restarts"], 1);
+    let ev = event(&v, "stage_died");
+    assert_eq!(ev["restarted"], true);
+    let resumed = ev["resumed_ms"].as_f64().expect("resumed_ms");
+    assert!(resumed > 0.0 && resumed < 1000.0, "{resumed}");
+    assert!(
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|e| e["kind"] != "safe_hold"),
+        "{}",
+        v["events"]
+    );
+    // Inside R1 from its entry on: the gap is one of stale features, not
+    // a departure (under the brake, ψ rose to about 1100 at the resume).
+    let entered = v["psi"]["entered_r1_s"].as_f64().expect("entered R1");
+    let changes = v["monitor"]["state_changes"].as_array().unwrap();
+    assert!(
+        changes
+            .iter()
+            .filter(|c| c["t_s"].as_f64().unwrap() > entered)
+            .all(|c| c["state"] == "ok" || c["reason"] == "features invalid or stale"),
+        "{changes:?}"
+    );
+}
+
 #[test]
 fn a_frozen_camera_is_no_measurement_and_a_long_freeze_holds_the_arm() {
     let dir = scratch("freeze");

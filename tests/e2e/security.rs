@@ -243,10 +243,11 @@ fn a_stopped_supervisor_in_lockstep_stops_the_loop_and_the_run_is_unchanged() {
 
 /// A stray publisher of the run's own account (issue 24, item 4), in
 /// Python on iceoryx2 from PyPI: it answers every PlantState at once with
-/// τ = (50, −50), racing the controller, or sends CMD_STOP on every state.
-/// The plant applies only the admitted controller's torques and the stages
-/// obey only the supervisor, so the run completes, equals `sim` bit for
-/// bit, and the report counts what was ignored.
+/// τ = (50, −50), racing the controller, or tries to send CMD_STOP on
+/// every state. The plant applies only the admitted controller's torques,
+/// so the run completes, equals `sim` bit for bit, and the report counts
+/// what was ignored; the supervisor's command service takes one publisher,
+/// the supervisor's own, so the stray gets none.
 #[test]
 fn a_foreign_publisher_of_the_same_account_moves_nothing_and_is_counted() {
     use std::io::Read;
@@ -287,10 +288,21 @@ fn a_foreign_publisher_of_the_same_account_moves_nothing_and_is_counted() {
         assert_eq!(v["trajectory_digest"], want, "{flag}: the run is sim's");
         let n = v["foreign_samples"][service].as_u64().unwrap_or(0);
         eprintln!("{flag}: {out} foreign_samples {}", v["foreign_samples"]);
-        assert!(
-            n > 0,
-            "{flag}: the stray's samples were counted: {}",
-            v["foreign_samples"]
-        );
+        if service == "supervisor/command" {
+            // The supervisor's services take one publisher, its own: the
+            // stray gets none, so there is nothing to ignore.
+            assert!(
+                out.contains("no publisher on supervisor/command")
+                    && out.contains("ExceedsMaxSupportedPublishers"),
+                "{flag}: {out}"
+            );
+            assert_eq!(n, 0, "{}", v["foreign_samples"]);
+        } else {
+            assert!(
+                n > 0,
+                "{flag}: the stray's samples were counted: {}",
+                v["foreign_samples"]
+            );
+        }
     }
 }

@@ -12,7 +12,7 @@ use vservo_runtime::report::{Event, StageGone};
 use vservo_safety::Reason;
 use vservo_safety::liveness::Liveness;
 use vservo_shm_types::{
-    CMD_HOLD, CMD_REFUSE, CMD_RELEASE, CMD_RESYNC, CMD_START, HELLO_EXIT, HELLO_READY, ROLE_PLANT,
+    CMD_HOLD, CMD_REFUSE, CMD_RESYNC, CMD_START, HELLO_EXIT, HELLO_READY, ROLE_PLANT,
     SupervisorStatus, Torque, monotonic_ns,
 };
 
@@ -59,9 +59,12 @@ pub struct Follower<'a> {
     dt: f64,
     progress_steps: Option<u64>,
     plant_done: bool,
-    /// (event index, detection time, step) of a restart, filled in when the
-    /// loop moves again.
-    resume_pending: Option<(usize, Instant, u64)>,
+    /// (event index, detection time in monotonic ns, step) of a restart,
+    /// filled in when the loop moves again.
+    resume_pending: Option<(usize, u64, u64)>,
+    /// The features' age limit: how long a restart may leave the arm on
+    /// the torque last sent.
+    age_limit: Duration,
     liveness: Liveness,
     /// Newest step seen of PlantState, Features and Torque.
     seen: [Option<u64>; 3],
@@ -133,6 +136,7 @@ impl<'a> Follower<'a> {
                 .map(|s| ((s / dt).round() as u64).max(1)),
             plant_done: false,
             resume_pending: None,
+            age_limit: Duration::from_secs_f64(sc.supervisor.feature_age_limit_ms * 1e-3),
             liveness: Liveness::new(stall_limits(opts), Instant::now()),
             seen: [None; 3],
             last_liveness: Instant::now(),
@@ -367,10 +371,13 @@ impl<'a> Follower<'a> {
                 .record(&state, &features, &torque, slot.torque, self.steps);
             if let Some((i, t0, k)) = self.resume_pending
                 && next > k
-                && slot.torque.is_some()
+                && let Some(tq) = slot.torque
             {
                 if let Some(Event::StageDied(g) | Event::StageExit(g)) = self.events.get_mut(i) {
-                    g.resumed_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
+                    // When the first torque after the death was computed,
+                    // not when this loop got to it: in realtime the loop
+                    // catches up on the steps run meanwhile.
+                    g.resumed_ms = Some(tq.t_ctrl_ns.saturating_sub(t0) as f64 * 1e-6);
                     g.restarted = Some(true);
                 }
                 self.resume_pending = None;
@@ -556,9 +563,12 @@ impl<'a> Follower<'a> {
 
     /// Starts a dead stage again and resumes the run.
     ///
-    /// Vision or the controller: the arm is held (realtime; in lockstep the
-    /// plant waits for the torque anyway), the stage restarted, the plant
-    /// asked to publish the step the dead stage missed, the hold released. The plant (`from`: the newest state it published): it goes
+    /// Vision or the controller: the stage restarted, the plant asked to
+    /// publish the step the dead stage missed. In realtime the plant keeps
+    /// the torque last sent meanwhile, as over a dropped frame: a converged
+    /// arm stays where it is, where the damping brake would let it sag, and
+    /// if the new stage is not serving within the features' age limit the
+    /// arm is held then, as the monitor would hold it. The plant (`from`: the newest state it published): it goes
     /// on from that state, as a real arm's driver re-reads its encoders; it
     /// publishes that step again, and vision and the controller answer a
     /// step they have seen with what they gave the first time. Either way, in
@@ -573,21 +583,16 @@ impl<'a> Follower<'a> {
         rec: &mut Option<Recorder>,
     ) -> Result<()> {
         let t_detect = Instant::now();
+        let t_detect_ns = vservo_shm_types::monotonic_ns();
         self.restarts += 1;
-        // In realtime a plant is there to hold the arm while the stage is
-        // away. In lockstep the plant cannot integrate a step without its
-        // torque, so the arm already stands still; a hold there could land
-        // on the integration of the step in flight (the one whose torque
-        // came just before the death) and make the run differ from `sim`.
-        let hold = from.is_none() && self.opts.mode == vservo_runtime::Mode::Realtime;
+        // In lockstep the plant cannot integrate a step without its torque,
+        // so the arm stands still while the stage is away and no hold is
+        // needed; one could land on the integration of the step in flight
+        // and make the run differ from `sim`.
+        let realtime = from.is_none() && self.opts.mode == vservo_runtime::Mode::Realtime;
         let resume = match &from {
             Some(st) => vec!["--resume".to_string(), vservo_shm_types::state_to_hex(st)],
-            None => {
-                if hold {
-                    cmd.send(CMD_HOLD, 1, rec)?;
-                }
-                Vec::new()
-            }
+            None => Vec::new(),
         };
         if let Some(w) = &self.watchdog {
             w.pause();
@@ -612,7 +617,13 @@ impl<'a> Follower<'a> {
             ),
         );
         let status = &mut self.status;
+        let mut held = false;
+        let age_limit = self.age_limit;
         wait_restarted(s, &ports.hello_in, self.opts.ready_timeout, &mut || {
+            if realtime && !held && t_detect.elapsed() > age_limit {
+                cmd.send(CMD_HOLD, 1, rec)?;
+                held = true;
+            }
             keep_alive(ports, status)
         })?;
         // The new process replaces the dead one, and learns the others.
@@ -623,11 +634,8 @@ impl<'a> Follower<'a> {
         cmd.send(CMD_START, 0, rec)?;
         if from.is_none() {
             cmd.send(CMD_RESYNC, 0, rec)?;
-            if hold {
-                cmd.send(CMD_RELEASE, 0, rec)?;
-            }
         }
-        self.resume_pending = Some((self.events.len() - 1, t_detect, self.gather.next));
+        self.resume_pending = Some((self.events.len() - 1, t_detect_ns, self.gather.next));
         // The stall clock restarts with the stage.
         self.liveness.reset(Instant::now());
         Ok(())

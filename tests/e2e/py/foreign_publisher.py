@@ -3,7 +3,8 @@
 would be one: it opens the run's services with iceoryx2 from PyPI and
 publishes what would move the arm or stop a stage. With `--torque` it
 answers every PlantState it reads at once with tau = (50, -50), racing the
-controller; with `--stop` it sends CMD_STOP on supervisor/command. It runs
+controller; with `--stop` it tries to send CMD_STOP on supervisor/command,
+whose one publisher slot the live run's supervisor holds. It runs
 until the run's state stops coming, or `--seconds` at most, and prints how
 many samples it sent.
 """
@@ -86,19 +87,25 @@ def main() -> int:
                     raise
                 time.sleep(0.01)
 
+    def publishers(s):
+        # The run's settings (docs/wire.md): a foreign process must match them.
+        return 1 if s.startswith("supervisor/") else 6 if s == "hello" else 2
+
     def service(s, payload):
         b = node.service_builder(name(s)).publish_subscribe(payload)
-        b = b.max_publishers(4).max_subscribers(12).max_nodes(16)
+        b = b.max_publishers(publishers(s)).max_subscribers(12).max_nodes(16)
         b = b.subscriber_max_buffer_size(1024).subscriber_max_borrowed_samples(2)
         return opened(b.history_size(0).enable_safe_overflow(True))
 
     def event(s):
-        return opened(node.service_builder(name(s)).event().max_notifiers(6).max_listeners(12).max_nodes(16))
+        return opened(
+            node.service_builder(name(s)).event().max_notifiers(publishers(s) + 2).max_listeners(12).max_nodes(16)
+        )
 
     states = service("plant/state", PlantState).subscriber_builder().buffer_size(16).create()
     torque_out = service("controller/torque", Torque).publisher_builder().create()
     torque_wake = event("controller/torque").notifier_builder().create()
-    command_out = service("supervisor/command", Command).publisher_builder().create()
+    command_out = None
     command_wake = event("supervisor/command").notifier_builder().create()
     sent, seq = 0, 1 << 40
     t0 = last_state = time.monotonic()
@@ -115,6 +122,15 @@ def main() -> int:
                 torque_out.loan_uninit().write_payload(t).send()
                 torque_wake.notify()
                 sent += 1
+        if got and a.stop and command_out is None:
+            # The run is live, so its supervisor holds the one publisher
+            # slot of its command service: this one must be refused.
+            try:
+                command_out = service("supervisor/command", Command).publisher_builder().create()
+            except Exception as e:
+                print(f"no publisher on supervisor/command: {e}", flush=True)
+                print(f"sent {sent}", flush=True)
+                return 0
         if got:
             last_state = time.monotonic()
             if a.stop:
