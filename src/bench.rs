@@ -115,10 +115,45 @@ fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport)
         spin_us: launch::default_spin_us_over(mode, transport),
         zenoh_listen: Vec::new(),
         zenoh_connect: Vec::new(),
+        zenoh_tls: None,
+        zenoh_insecure: false,
         restart: false,
         external: [false; 3],
         rt_priority: 0,
     }
+}
+
+/// The Zenoh rows over mutual TLS: the four-process lockstep loop and the
+/// small ping-pong, with a throwaway CA; none in a build without Zenoh.
+#[cfg(feature = "zenoh")]
+fn zenoh_tls_rows(
+    sc: &Scenario,
+    pid: u32,
+    rounds: u64,
+) -> Result<Option<(launch::RunOutcome, Value)>> {
+    let dir = make_certs("rows")?;
+    let rows = (|| {
+        let mut o = run_opts_over(
+            Mode::Lockstep,
+            format!("bench{pid}zt"),
+            vservo_ipc::Transport::Zenoh,
+        );
+        o.zenoh_tls = tls_files(Some(&dir));
+        let z = launch::run(sc, &o)?;
+        let small = pingpong_zenoh(false, rounds / 4, Some(&dir))?;
+        Ok(Some((z, small)))
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    rows
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh_tls_rows(
+    _sc: &Scenario,
+    _pid: u32,
+    _rounds: u64,
+) -> Result<Option<(launch::RunOutcome, Value)>> {
+    Ok(None)
 }
 
 /// The ping's sequence number that only asks whether the echo is there.
@@ -310,22 +345,96 @@ fn spawn_echo(args: &[&str]) -> Result<std::process::Child> {
         .context("spawning the echo process")
 }
 
+/// The files of the bench's TLS rows in `dir` (made by [`make_certs`]).
+pub fn tls_files(dir: Option<&std::path::Path>) -> Option<vservo_ipc::TlsFiles> {
+    dir.map(|d| vservo_ipc::TlsFiles {
+        ca: d.join("ca.pem"),
+        cert: d.join("cert.pem"),
+        key: d.join("key.pem"),
+    })
+}
+
+/// A throwaway CA and one certificate for 127.0.0.1 signed by it, in a
+/// folder of this account's own, for the bench's TLS rows: the router and
+/// its clients all show the one certificate, as a run's own stages do.
+#[cfg(feature = "zenoh")]
+fn make_certs(tag: &str) -> Result<std::path::PathBuf> {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair};
+    let dir =
+        vservo_ipc::access::private_dir()?.join(format!("bench-tls-{}-{tag}", std::process::id()));
+    vservo_ipc::access::make_own_dir(&dir)?;
+    let ca_key = KeyPair::generate()?;
+    let mut ca = CertificateParams::new(Vec::<String>::new())?;
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.distinguished_name
+        .push(DnType::CommonName, "vservo bench CA");
+    let ca_cert = ca.self_signed(&ca_key)?;
+    let issuer = Issuer::new(ca, ca_key);
+    let key = KeyPair::generate()?;
+    let mut leaf = CertificateParams::new(vec!["127.0.0.1".to_string()])?;
+    leaf.distinguished_name.push(DnType::CommonName, "bench");
+    let cert = leaf.signed_by(&key, &issuer)?;
+    std::fs::write(dir.join("ca.pem"), ca_cert.pem())?;
+    std::fs::write(dir.join("cert.pem"), cert.pem())?;
+    std::fs::write(dir.join("key.pem"), key.serialize_pem())?;
+    Ok(dir)
+}
+
 /// The ping side of one Zenoh ping-pong, in this process: a router on a
-/// free loopback port, its echo a client.
-pub fn zenoh_ping_once(frame: bool, rounds: u64, tag: &str) -> Result<Value> {
-    let ep = vservo_ipc::free_loopback_endpoint()?;
-    vservo_ipc::configure_zenoh(vec![ep.clone()], Vec::new(), true)?;
+/// free loopback port, its echo a client; over mutual TLS with the files
+/// in `tls`.
+pub fn zenoh_ping_once(
+    frame: bool,
+    rounds: u64,
+    tag: &str,
+    tls: Option<&std::path::Path>,
+) -> Result<Value> {
+    let ep = if tls.is_some() {
+        vservo_ipc::free_loopback_quic_endpoint()?
+    } else {
+        vservo_ipc::free_loopback_endpoint()?
+    };
+    vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+        listen: vec![ep.clone()],
+        router: true,
+        tls: tls_files(tls),
+        instance: Some(bench_instance(frame, tag)),
+        ..Default::default()
+    })?;
     vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
-    let r = pingpong_ports(frame, rounds, &["--zenoh-connect", &ep], tag);
+    let dir = tls.map(|d| d.display().to_string());
+    let mut echo = vec!["--zenoh-connect", &ep];
+    if let Some(d) = &dir {
+        echo.extend(["--zenoh-tls", d]);
+    }
+    let r = pingpong_ports(frame, rounds, &echo, tag);
     vservo_ipc::close_zenoh();
     r
 }
 
+/// The instance of a ping-pong: one per process, size and tag.
+fn bench_instance(frame: bool, tag: &str) -> String {
+    format!(
+        "bench{}{}{tag}",
+        std::process::id(),
+        if frame { "f" } else { "s" }
+    )
+}
+
 /// [`zenoh_ping_once`] in a child process, bounded: the child's own rounds
 /// give up after 10 silent seconds, and the child is killed after 120 s.
-fn zenoh_ping_child(frame: bool, rounds: u64, tag: &str) -> Result<Value> {
-    let mut child = Command::new(std::env::current_exe()?)
-        .arg("bench-echo")
+fn zenoh_ping_child(
+    frame: bool,
+    rounds: u64,
+    tag: &str,
+    tls: Option<&std::path::Path>,
+) -> Result<Value> {
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.arg("bench-echo");
+    if let Some(d) = tls {
+        cmd.arg("--zenoh-tls").arg(d);
+    }
+    let mut child = cmd
         .args(["--zenoh-ping", if frame { "--frame" } else { "--small" }])
         .args(["--rounds", &rounds.to_string(), "--tag", tag])
         .args(["--parent", &std::process::id().to_string()])
@@ -366,13 +475,18 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
 /// ping-pong); a fresh session in the same process did not recover. A
 /// ping-pong that still fails is tried again, up to three times; the JSON
 /// says how many it took and why the others failed.
-fn pingpong_zenoh(frame: bool, rounds: u64) -> Result<Value> {
+fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Result<Value> {
     let mut failed = Vec::new();
     for attempt in 0..3 {
-        let r = zenoh_ping_child(frame, rounds, &format!("z{attempt}"));
+        let tag = format!("z{}{attempt}", if tls.is_some() { "t" } else { "" });
+        let r = zenoh_ping_child(frame, rounds, &tag, tls);
         match r {
             Ok(mut v) => {
-                v["transport"] = json!("zenoh tcp loopback, router and client");
+                v["transport"] = json!(if tls.is_some() {
+                    "zenoh quic (mutual tls) loopback, router and client"
+                } else {
+                    "zenoh tcp loopback, router and client"
+                });
                 v["attempts"] = json!(attempt + 1);
                 v["failed_attempts"] = json!(failed);
                 return Ok(v);
@@ -389,11 +503,7 @@ fn pingpong_zenoh(frame: bool, rounds: u64) -> Result<Value> {
 /// The ping-pong through this process's ports (`Outbox` / `Inbox`) on its
 /// transport, the echo started with `echo_args`.
 fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Result<Value> {
-    let instance = format!(
-        "bench{}{}{tag}",
-        std::process::id(),
-        if frame { "f" } else { "s" }
-    );
+    let instance = bench_instance(frame, tag);
     let node = vservo_ipc::node("vservo-bench")?;
     let (ping, pong) = (
         format!("vservo/{instance}/bench/ping"),
@@ -984,12 +1094,15 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
                 vservo_ipc::Transport::Zenoh,
             ),
         )?;
-        let small = pingpong_zenoh(false, rounds / 4)?;
-        let frame = pingpong_zenoh(true, rounds / 16)?;
+        let small = pingpong_zenoh(false, rounds / 4, None)?;
+        let frame = pingpong_zenoh(true, rounds / 16, None)?;
         Some((z, small, frame))
     } else {
         None
     };
+    // And over mutual TLS, the router's access control on: the same loop
+    // and the small ping-pong, in the same run as the plain rows.
+    let zenoh_tls = zenoh_tls_rows(&sc, pid, rounds)?;
     let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
     // 4. Realtime, then the timer floor for as long.
     let mut rt_sc = sc.clone();
@@ -1089,6 +1202,15 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "iceoryx2_speedup": ice_sps / z.report.header.steps_per_s,
         })),
         "zenoh_pingpong": zenoh.as_ref().map(|(_, s, f)| json!({"small": s, "frame": f})),
+        "zenoh_tls": zenoh_tls.as_ref().map(|(z, _)| json!({
+            "steps_per_s": z.report.header.steps_per_s,
+            "latency_us": z.report.latency_us,
+            "trajectory_digest_matches_inprocess": z.report.header.trajectory_digest == digest,
+            "run_end": ending(&z.report),
+            "tls": z.report.zenoh.as_ref().is_some_and(|s| s.tls),
+            "tcp_over_tls_speed": zenoh.as_ref().map(|(t, _, _)| t.report.header.steps_per_s / z.report.header.steps_per_s),
+        })),
+        "zenoh_tls_pingpong": zenoh_tls.as_ref().map(|(_, s)| json!({"small": s})),
         "realtime": {
             "ticks": r.header.steps,
             "deadline_misses": r.deadline_misses,
@@ -1199,15 +1321,21 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
         f("/uds/latency_us/p999"),
         f("/uds/latency_us/max")
     );
-    if !v["zenoh"].is_null() {
+    for (label, key) in [
+        ("Zenoh four-process lockstep (loop)", "zenoh"),
+        ("Zenoh mutual-TLS lockstep (loop)", "zenoh_tls"),
+    ] {
+        if v[key].is_null() {
+            continue;
+        }
         t += &format!(
             "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-            "Zenoh four-process lockstep (loop)",
-            f("/zenoh/steps_per_s"),
-            f("/zenoh/latency_us/p50"),
-            f("/zenoh/latency_us/p99"),
-            f("/zenoh/latency_us/p999"),
-            f("/zenoh/latency_us/max")
+            label,
+            f(&format!("/{key}/steps_per_s")),
+            f(&format!("/{key}/latency_us/p50")),
+            f(&format!("/{key}/latency_us/p99")),
+            f(&format!("/{key}/latency_us/p999")),
+            f(&format!("/{key}/latency_us/max"))
         );
     }
     for (label, key) in [
@@ -1225,6 +1353,10 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
             "/uds_pingpong/frame",
         ),
         ("Zenoh ping-pong 64 B (round trip)", "/zenoh_pingpong/small"),
+        (
+            "Zenoh mutual-TLS ping-pong 64 B (round trip)",
+            "/zenoh_tls_pingpong/small",
+        ),
         (
             "Zenoh ping-pong 307 KB frame (round trip)",
             "/zenoh_pingpong/frame",

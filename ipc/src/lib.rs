@@ -12,6 +12,7 @@ pub mod access;
 pub mod copied;
 pub mod frame;
 pub mod link;
+pub mod links;
 pub mod os;
 pub mod port;
 pub mod remote;
@@ -19,6 +20,8 @@ pub mod transport;
 mod uds;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_acl;
 
 use anyhow::{Result, anyhow};
 use iceoryx2::prelude::*;
@@ -26,12 +29,13 @@ use iceoryx2::prelude::*;
 pub use frame::{FrameInbox, FrameLoan, FrameOutbox, FrameReady};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use link::{Directive, StageLink};
+pub use links::{TlsFiles, ZenohLinks};
 pub use os::*;
 pub use port::{Inbox, Loaned, Outbox, Ready, Received};
-pub use remote::{close_zenoh, configure_zenoh, open_zenoh};
+pub use remote::{close_zenoh, configure_zenoh, open_zenoh, zenoh_refusals, zenoh_security};
 pub use transport::{
     Transport, ZENOH_BUILD, ZENOH_LEASE_MS, connect_endpoint_for, free_loopback_endpoint,
-    set_transport, transport,
+    free_loopback_quic_endpoint, set_transport, transport,
 };
 
 /// The iceoryx2 service flavour every vservo port uses.

@@ -16,28 +16,48 @@ use crate::transport::ZENOH_BUILD;
 /// and forwards between the stages; otherwise a client, or a peer when it
 /// listens): before the first Zenoh port opens. An error in a build
 /// without the cargo feature `zenoh`.
-pub fn configure_zenoh(
-    listen: Vec<String>,
-    connect: Vec<String>,
-    router: bool,
-) -> anyhow::Result<()> {
-    if listen.is_empty() && connect.is_empty() {
+pub fn configure_zenoh(links: crate::links::ZenohLinks) -> anyhow::Result<()> {
+    if links.listen.is_empty() && links.connect.is_empty() {
         anyhow::bail!("the Zenoh transport needs an endpoint: --zenoh-connect or --zenoh-listen");
     }
     #[cfg(feature = "zenoh")]
     {
-        crate::zenoh::configure(crate::zenoh::ZenohSettings {
-            listen,
-            connect,
-            router,
-        });
-        Ok(())
+        crate::zenoh::configure(links)
     }
     #[cfg(not(feature = "zenoh"))]
     {
-        let _ = router;
+        let _ = links;
         anyhow::bail!("this vservo was built without Zenoh: {ZENOH_BUILD}")
     }
+}
+
+/// Whether this process's Zenoh links are TLS, and what its router's
+/// access control refused so far, by kind of message (plain and nothing
+/// without the feature).
+pub fn zenoh_security() -> (bool, Vec<(&'static str, u64)>) {
+    #[cfg(feature = "zenoh")]
+    {
+        let r = crate::zenoh_acl::refused();
+        (
+            crate::zenoh::tls(),
+            crate::zenoh_acl::REFUSED_KINDS
+                .iter()
+                .copied()
+                .zip(r)
+                .collect(),
+        )
+    }
+    #[cfg(not(feature = "zenoh"))]
+    (false, Vec::new())
+}
+
+/// The first refusal of each kind of message not told yet, word for word,
+/// for the operator's log.
+pub fn zenoh_refusals() -> Vec<String> {
+    #[cfg(feature = "zenoh")]
+    return crate::zenoh_acl::take_first_refusals();
+    #[cfg(not(feature = "zenoh"))]
+    Vec::new()
 }
 
 /// Opens this process's Zenoh session now (the supervisor's router must

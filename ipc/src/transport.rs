@@ -96,6 +96,13 @@ pub fn free_loopback_endpoint() -> anyhow::Result<String> {
     Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
 }
 
+/// A free UDP port on loopback as a Zenoh QUIC endpoint
+/// (`quic/127.0.0.1:P`), the links of a run with mutual TLS.
+pub fn free_loopback_quic_endpoint() -> anyhow::Result<String> {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    Ok(format!("quic/127.0.0.1:{}", s.local_addr()?.port()))
+}
+
 /// The endpoint a stage on this host connects to for a router listening
 /// on `listen`: an unspecified address (`0.0.0.0`, `[::]`) becomes
 /// loopback.

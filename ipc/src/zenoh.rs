@@ -30,25 +30,27 @@ use zenoh::Wait;
 
 use crate::copied::{CopyIn, CopyOut};
 
-/// Where this process's Zenoh session listens and what it connects to.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct ZenohSettings {
-    /// Endpoints to listen on (`tcp/127.0.0.1:7447`).
-    pub listen: Vec<String>,
-    /// Endpoints to connect to.
-    pub connect: Vec<String>,
-    /// A router (the supervisor: it forwards between the stages) or a
-    /// client (a stage).
-    pub router: bool,
-}
+use crate::links::ZenohLinks;
 
-static SETTINGS: Mutex<Option<ZenohSettings>> = Mutex::new(None);
+static SETTINGS: Mutex<Option<ZenohLinks>> = Mutex::new(None);
 static SESSION: Mutex<Option<zenoh::Session>> = Mutex::new(None);
 
 /// Sets where this process's session listens and connects; before the
-/// first Zenoh port opens (the session opens with it).
-pub fn configure(s: ZenohSettings) {
+/// first Zenoh port opens (the session opens with it). The configuration is
+/// built now, so that a bad certificate is named before anything starts.
+pub fn configure(s: ZenohLinks) -> Result<()> {
+    config(&s)?;
     *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = Some(s);
+    Ok(())
+}
+
+/// Whether this process's links are TLS.
+pub fn tls() -> bool {
+    SETTINGS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .as_ref()
+        .is_some_and(|s| s.tls.is_some())
 }
 
 fn json_list(v: &[String]) -> String {
@@ -57,7 +59,7 @@ fn json_list(v: &[String]) -> String {
 }
 
 /// The Zenoh configuration of `s`: no scouting, explicit endpoints only.
-pub fn config(s: &ZenohSettings) -> Result<zenoh::Config> {
+pub fn config(s: &ZenohLinks) -> Result<zenoh::Config> {
     let mut c = zenoh::Config::default();
     let mode = match (s.router, s.listen.is_empty()) {
         (true, _) => "\"router\"",
@@ -91,10 +93,28 @@ pub fn config(s: &ZenohSettings) -> Result<zenoh::Config> {
         &crate::ZENOH_LEASE_MS.to_string(),
     )?;
     set(&mut c, "transport/link/tx/keep_alive", "4")?;
+    if let Some(t) = &s.tls {
+        for (k, v) in crate::zenoh_acl::tls_json(t) {
+            set(&mut c, k, &v)?;
+        }
+        if s.router {
+            let inst = s
+                .instance
+                .as_deref()
+                .ok_or_else(|| anyhow!("a TLS router needs its run's instance"))?;
+            let cn = crate::zenoh_acl::common_name(&t.cert)?;
+            set(
+                &mut c,
+                "access_control",
+                &crate::zenoh_acl::acl_json(inst, &cn),
+            )?;
+        }
+    }
     // Shared memory set up when the session opens, not on the first
     // frame: that first use took most of a second on a loaded host, inside
     // the loop.
     set(&mut c, "transport/shared_memory/mode", "\"init\"")?;
+
     Ok(c)
 }
 

@@ -340,6 +340,17 @@ pub struct HopsReport {
     pub torque: Percentiles,
 }
 
+/// A run's Zenoh links.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZenohReport {
+    /// Every link was mutual TLS (`--zenoh-tls-*`), the router's access
+    /// control on.
+    pub tls: bool,
+    /// Messages the router's access control refused, by kind (`put`,
+    /// `declare_subscriber`, ...); empty on plain links, which have none.
+    pub refused: BTreeMap<String, u64>,
+}
+
 /// The report of `vservo run`: the `sim` keys and what the processes add.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
@@ -356,6 +367,9 @@ pub struct RunReport {
     pub instance: String,
     /// iceoryx2, uds or zenoh.
     pub transport: String,
+    /// Over Zenoh: whether the links were mutual TLS, and what the
+    /// router's access control refused; null on the other transports.
+    pub zenoh: Option<ZenohReport>,
     /// Whether the stages were pinned to CPUs.
     pub pinned: bool,
     /// Scheduling as it was.

@@ -150,9 +150,12 @@ pub struct StageArgs {
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh_connect: Vec<String>,
     /// With --transport zenoh: listen here instead (the supervisor connects
-    /// to it with `run --zenoh-connect`), e.g. tcp/0.0.0.0:7448.
+    /// to it with `run --zenoh-connect`), e.g. quic/0.0.0.0:7448.
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh_listen: Vec<String>,
+    /// Mutual TLS on the Zenoh links, and when they may be plain.
+    #[command(flatten)]
+    pub zenoh_security: ZenohSecurity,
     /// Realtime: SCHED_FIFO priority of this stage (0: time sharing).
     #[arg(long, default_value_t = 0)]
     pub rt_priority: i32,
@@ -324,31 +327,132 @@ pub fn share_with_ipc_group(
     Ok(())
 }
 
-/// Checks `--zenoh-connect` / `--zenoh-listen` endpoints: `PROTO/ADDRESS`
-/// with a TCP or UDP locator, and only with `--transport zenoh`.
+/// Mutual TLS on the Zenoh links (`run` and every stage role), and the
+/// one way to allow plain links off the host.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ZenohSecurity {
+    /// With --transport zenoh: the CA certificate (PEM) that signs every
+    /// certificate of the run; with --zenoh-tls-cert and --zenoh-tls-key the
+    /// links are mutual TLS over QUIC (quic/HOST:PORT endpoints,
+    /// docs/zenoh.md).
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_tls_ca: Option<PathBuf>,
+    /// This process's certificate (PEM), signed by --zenoh-tls-ca. A
+    /// stage's common name is its role (plant, vision, controller): the
+    /// router lets it put only that role's services.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_tls_cert: Option<PathBuf>,
+    /// The private key (PEM) of --zenoh-tls-cert.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_tls_key: Option<PathBuf>,
+    /// Allow tcp/ and udp/ endpoints on addresses that are not loopback:
+    /// plain links, unauthenticated and readable by anyone on the network.
+    #[arg(long)]
+    pub zenoh_insecure: bool,
+}
+
+/// Whether `host` (of an endpoint's `HOST:PORT`) is this machine's loopback.
+fn is_loopback(host: &str) -> bool {
+    let h = host.trim_start_matches('[').trim_end_matches(']');
+    h == "localhost" || h.parse::<std::net::IpAddr>().is_ok_and(|a| a.is_loopback())
+}
+
+/// Checks `--zenoh-connect` / `--zenoh-listen` endpoints and the TLS flags:
+/// `tcp/`, `udp/` or `quic/` `HOST:PORT`, only with `--transport zenoh`;
+/// the three TLS files together, each a regular file, and then every
+/// endpoint `quic/`; a plain endpoint off loopback only with
+/// `--zenoh-insecure`; Zenoh's `tls/` link never. Returns the TLS files,
+/// if any.
 pub fn check_zenoh_endpoints(
     transport: vservo_ipc::Transport,
     connect: &[String],
     listen: &[String],
-) -> Result<(), BadInput> {
-    for (flag, eps) in [("--zenoh-connect", connect), ("--zenoh-listen", listen)] {
-        if !eps.is_empty() && transport != vservo_ipc::Transport::Zenoh {
+    sec: &ZenohSecurity,
+) -> Result<Option<vservo_ipc::TlsFiles>, BadInput> {
+    let zenoh = transport == vservo_ipc::Transport::Zenoh;
+    let files = [
+        ("--zenoh-tls-ca", &sec.zenoh_tls_ca),
+        ("--zenoh-tls-cert", &sec.zenoh_tls_cert),
+        ("--zenoh-tls-key", &sec.zenoh_tls_key),
+    ];
+    for (flag, given) in [
+        ("--zenoh-connect", !connect.is_empty()),
+        ("--zenoh-listen", !listen.is_empty()),
+        ("--zenoh-insecure", sec.zenoh_insecure),
+    ]
+    .into_iter()
+    .chain(files.iter().map(|(f, v)| (*f, v.is_some())))
+    {
+        if given && !zenoh {
             return Err(BadInput(format!("{flag}: only with --transport zenoh")));
         }
+    }
+    let tls = match files.map(|(_, v)| v.clone()) {
+        [None, None, None] => None,
+        [Some(ca), Some(cert), Some(key)] => Some(vservo_ipc::TlsFiles { ca, cert, key }),
+        _ => {
+            let missing: Vec<&str> = files
+                .iter()
+                .filter(|(_, v)| v.is_none())
+                .map(|(f, _)| *f)
+                .collect();
+            return Err(BadInput(format!(
+                "{}: expected with the other TLS files (--zenoh-tls-ca, --zenoh-tls-cert and --zenoh-tls-key go together)",
+                missing.join(", ")
+            )));
+        }
+    };
+    for (flag, v) in files {
+        if let Some(path) = v
+            && !std::fs::metadata(path).is_ok_and(|m| m.is_file())
+        {
+            return Err(BadInput(format!(
+                "{flag}: expected a PEM file, got `{}` (not a regular file)",
+                path.display()
+            )));
+        }
+    }
+    for (flag, eps) in [("--zenoh-connect", connect), ("--zenoh-listen", listen)] {
         for e in eps {
-            let ok = e.split_once('/').is_some_and(|(p, a)| {
-                matches!(p, "tcp" | "udp")
-                    && a.rsplit_once(':')
-                        .is_some_and(|(h, port)| !h.is_empty() && port.parse::<u16>().is_ok())
+            let parsed = e.split_once('/').and_then(|(p, a)| {
+                let (h, port) = a.rsplit_once(':')?;
+                (matches!(p, "tcp" | "udp" | "quic" | "tls")
+                    && !h.is_empty()
+                    && port.parse::<u16>().is_ok())
+                .then_some((p, h))
             });
-            if !ok {
+            let Some((proto, host)) = parsed else {
                 return Err(BadInput(format!(
-                    "{flag}: expected tcp/HOST:PORT or udp/HOST:PORT, got `{e}`"
+                    "{flag}: expected quic/HOST:PORT, tcp/HOST:PORT or udp/HOST:PORT, got `{e}`"
                 )));
+            };
+            match (proto, tls.is_some()) {
+                ("tls", _) => {
+                    return Err(BadInput(format!(
+                        "{flag} {e}: Zenoh 1.10's tls/ link reads and writes one TLS stream from two tasks at once (eclipse-zenoh/zenoh#2557), and it stalled this loop within seconds; use quic/HOST:PORT, mutual TLS 1.3 over QUIC with the same --zenoh-tls-* files (docs/zenoh.md)"
+                    )));
+                }
+                ("quic", false) => {
+                    return Err(BadInput(format!(
+                        "{flag} {e}: a QUIC endpoint is mutual TLS and needs --zenoh-tls-ca, --zenoh-tls-cert and --zenoh-tls-key"
+                    )));
+                }
+                ("quic", true) => {}
+                (_, true) => {
+                    return Err(BadInput(format!(
+                        "{flag} {e}: with --zenoh-tls-ca/--zenoh-tls-cert/--zenoh-tls-key every endpoint is quic/HOST:PORT"
+                    )));
+                }
+                (_, false) if !is_loopback(host) && !sec.zenoh_insecure => {
+                    return Err(BadInput(format!(
+                        "{flag} {e}: a plain {proto} link off this host, unauthenticated and readable on the network; use quic/ with --zenoh-tls-ca, --zenoh-tls-cert and --zenoh-tls-key, or say --zenoh-insecure"
+                    )));
+                }
+                _ => {}
             }
         }
     }
-    Ok(())
+    Ok(tls)
 }
 
 /// [`check_outputs`] for the outputs of `run` and `sim`.

@@ -111,12 +111,29 @@ where
 }
 
 fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_env("VSERVO_LOG")
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::{Layer, filter};
+    let env = tracing_subscriber::EnvFilter::try_from_env("VSERVO_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_filter(env);
+    // Zenoh's access-control verdicts, at its trace level, for the count
+    // of refusals in the report (and nothing else at that level).
+    #[cfg(feature = "zenoh")]
+    let acl = Some(
+        vservo_ipc::zenoh_acl::RefusalCounter.with_filter(
+            filter::Targets::new()
+                .with_target(vservo_ipc::zenoh_acl::ACL_TARGET, tracing::Level::TRACE),
+        ),
+    );
+    #[cfg(not(feature = "zenoh"))]
+    let acl: Option<filter::Filtered<filter::LevelFilter, filter::LevelFilter, _>> = None;
+    let _ = tracing_subscriber::registry()
+        .with(fmt)
+        .with(acl)
         .try_init();
 }
 

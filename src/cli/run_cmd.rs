@@ -92,14 +92,18 @@ pub struct RunArgs {
     #[arg(long, default_value = "iceoryx2")]
     pub transport: String,
     /// With --transport zenoh: where the supervisor's Zenoh router listens
-    /// (repeatable; default a free loopback TCP port), e.g. tcp/0.0.0.0:7447
-    /// for external stages on other hosts.
+    /// (repeatable; default a free loopback port, QUIC with the TLS flags),
+    /// e.g. quic/0.0.0.0:7447 for external stages on other hosts.
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh_listen: Vec<String>,
     /// With --transport zenoh: endpoints the router connects to, for an
     /// external stage that listens (`--zenoh-listen` on the stage).
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh_connect: Vec<String>,
+    /// Mutual TLS on the Zenoh links (the stages the run starts show the
+    /// run's certificate), and when they may be plain.
+    #[command(flatten)]
+    pub zenoh_security: super::args::ZenohSecurity,
     /// A vision or controller whose output does not advance for this many
     /// ms is a hung stage: fault and safe hold (default: 20 in realtime, 500
     /// in lockstep, whose pace depends on the CPU share it gets).
@@ -238,7 +242,12 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
         .into());
     }
     let transport = super::args::parse_transport(&a.transport)?;
-    super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
+    let zenoh_tls = super::args::check_zenoh_endpoints(
+        transport,
+        &a.zenoh_connect,
+        &a.zenoh_listen,
+        &a.zenoh_security,
+    )?;
     Ok(launch::RunOptions {
         stage_args: stage_args(a)?,
         law: a.scenario.law.clone(),
@@ -286,6 +295,8 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
         transport,
         zenoh_listen: a.zenoh_listen.clone(),
         zenoh_connect: a.zenoh_connect.clone(),
+        zenoh_tls,
+        zenoh_insecure: a.zenoh_security.zenoh_insecure,
         external: {
             let mut e = [false; 3];
             for r in &a.external {

@@ -33,7 +33,12 @@ fn start(a: &StageArgs) -> Result<Scenario> {
         }
     }
     let transport = super::args::parse_transport(&a.transport)?;
-    super::args::check_zenoh_endpoints(transport, &a.zenoh_connect, &a.zenoh_listen)?;
+    let tls = super::args::check_zenoh_endpoints(
+        transport,
+        &a.zenoh_connect,
+        &a.zenoh_listen,
+        &a.zenoh_security,
+    )?;
     super::args::share_with_ipc_group(transport, a.ipc_group.as_deref())?;
     if transport == vservo_ipc::Transport::Zenoh {
         if a.zenoh_connect.is_empty() && a.zenoh_listen.is_empty() {
@@ -42,7 +47,13 @@ fn start(a: &StageArgs) -> Result<Scenario> {
             )
             .into());
         }
-        vservo_ipc::configure_zenoh(a.zenoh_listen.clone(), a.zenoh_connect.clone(), false)?;
+        vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+            listen: a.zenoh_listen.clone(),
+            connect: a.zenoh_connect.clone(),
+            router: false,
+            tls,
+            instance: None,
+        })?;
     }
     vservo_ipc::set_transport(transport);
     #[cfg(feature = "test-stages")]

@@ -107,6 +107,10 @@ pub struct BenchEchoArgs {
     /// Tag of the Zenoh ping side's instance.
     #[arg(long, default_value = "z")]
     pub tag: String,
+    /// Zenoh over mutual TLS with the bench's ca.pem, cert.pem and key.pem
+    /// in this folder.
+    #[arg(long, value_name = "DIR")]
+    pub zenoh_tls: Option<PathBuf>,
 }
 
 /// Count the iceoryx2 nodes on this machine (alive and dead); `--clean` removes the dead ones' resources.
@@ -358,22 +362,28 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
     }
     if a.zenoh_ping {
         // The ping side's error goes to its parent as JSON, with its exit.
-        return Ok(match bench::zenoh_ping_once(a.frame, a.rounds, &a.tag) {
-            Ok(v) => {
-                println!("{v}");
-                EXIT_OK
-            }
-            Err(e) => {
-                println!("{}", json!({"error": format!("{e:#}")}));
-                1
-            }
-        });
+        return Ok(
+            match bench::zenoh_ping_once(a.frame, a.rounds, &a.tag, a.zenoh_tls.as_deref()) {
+                Ok(v) => {
+                    println!("{v}");
+                    EXIT_OK
+                }
+                Err(e) => {
+                    println!("{}", json!({"error": format!("{e:#}")}));
+                    1
+                }
+            },
+        );
     }
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
         None => {
             if let Some(ep) = &a.zenoh_connect {
-                vservo_ipc::configure_zenoh(Vec::new(), vec![ep.clone()], false)?;
+                vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+                    connect: vec![ep.clone()],
+                    tls: bench::tls_files(a.zenoh_tls.as_deref()),
+                    ..Default::default()
+                })?;
                 vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
             }
             bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?

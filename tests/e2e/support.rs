@@ -174,6 +174,16 @@ pub fn start_realtime(instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
 
 /// [`start_realtime`] in either mode.
 pub fn start_run(mode: &str, instance: &str, extra: &[&std::ffi::OsStr]) -> LiveRun {
+    start_run_for(mode, "30", instance, extra)
+}
+
+/// [`start_run`] with a maneuver of `maneuver` seconds.
+pub fn start_run_for(
+    mode: &str,
+    maneuver: &str,
+    instance: &str,
+    extra: &[&std::ffi::OsStr],
+) -> LiveRun {
     use std::io::{BufRead, BufReader};
     // Tests run side by side on two CPUs: no stall verdicts unless asked for.
     let stall: &[&str] = if extra.iter().any(|a| *a == "--stall-ms") {
@@ -187,7 +197,7 @@ pub fn start_run(mode: &str, instance: &str, extra: &[&std::ffi::OsStr]) -> Live
             "--mode",
             mode,
             "--maneuver-time",
-            "30",
+            maneuver,
             "--progress-every",
             "0.2",
         ])

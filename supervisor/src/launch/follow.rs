@@ -223,7 +223,7 @@ impl<'a> Follower<'a> {
             if let Some(e) = self.check_hung(cmd, rec)? {
                 return Ok(e);
             }
-            self.sample_rss(stages);
+            self.sample_rss(stages, rec);
             // Page faults are counted from here: the stages' ports and
             // samples are all mapped by then.
             if self.gather.next >= FAULTS_FROM_STEP {
@@ -643,11 +643,15 @@ impl<'a> Follower<'a> {
 
     /// Every process's resident memory, once a second (a small `/proc`
     /// read, off the stages' path).
-    fn sample_rss(&mut self, stages: &mut [Stage]) {
+    fn sample_rss(&mut self, stages: &mut [Stage], rec: &mut Option<Recorder>) {
         if self.last_rss.elapsed() < Duration::from_secs(1) {
             return;
         }
         self.last_rss = Instant::now();
+        // What the Zenoh router refused since: the first of each kind.
+        for r in vservo_ipc::zenoh_refusals() {
+            event(rec, "zenoh_refused", format!("Zenoh access control: {r}"));
+        }
         let secs = self.started.elapsed().as_secs_f64();
         for s in stages.iter_mut() {
             if let Some(kb) = vservo_ipc::rss_kb(s.pid) {

@@ -89,9 +89,19 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 fn with_zenoh(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut opts = opts.clone();
     if opts.zenoh_listen.is_empty() {
-        opts.zenoh_listen = vec![vservo_ipc::free_loopback_endpoint()?];
+        opts.zenoh_listen = vec![if opts.zenoh_tls.is_some() {
+            vservo_ipc::free_loopback_quic_endpoint()?
+        } else {
+            vservo_ipc::free_loopback_endpoint()?
+        }];
     }
-    vservo_ipc::configure_zenoh(opts.zenoh_listen.clone(), opts.zenoh_connect.clone(), true)?;
+    vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+        listen: opts.zenoh_listen.clone(),
+        connect: opts.zenoh_connect.clone(),
+        router: true,
+        tls: opts.zenoh_tls.clone(),
+        instance: Some(opts.instance.clone()),
+    })?;
     let out = run_pinned(sc, &opts);
     vservo_ipc::close_zenoh();
     out
@@ -389,6 +399,17 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         },
         instance: opts.instance.clone(),
         transport: opts.transport.name().into(),
+        zenoh: (opts.transport == vservo_ipc::Transport::Zenoh).then(|| {
+            let (tls, refused) = vservo_ipc::zenoh_security();
+            vservo_runtime::report::ZenohReport {
+                tls,
+                refused: refused
+                    .into_iter()
+                    .filter(|(_, n)| *n > 0)
+                    .map(|(k, n)| (k.to_string(), n))
+                    .collect(),
+            }
+        }),
         pinned: opts.pin,
         sched: SchedReport {
             requested_priority: opts.rt_priority,

@@ -51,6 +51,12 @@ pub struct RunOptions {
     pub zenoh_listen: Vec<String>,
     /// Zenoh: endpoints the router connects to (stages that listen).
     pub zenoh_connect: Vec<String>,
+    /// Zenoh: mutual TLS with these files (the stages it starts show the
+    /// same certificate), and the router's access control; plain without.
+    pub zenoh_tls: Option<vservo_ipc::TlsFiles>,
+    /// Zenoh: plain links off the host were asked for by name
+    /// (`--zenoh-insecure`); the stages it starts are told the same.
+    pub zenoh_insecure: bool,
     /// Restart a vision or controller stage that dies, and resume the run.
     pub restart: bool,
     /// Realtime SCHED_FIFO priority of the supervisor's loop; the stages get

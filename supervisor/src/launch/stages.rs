@@ -227,6 +227,14 @@ pub fn spawn_with(
         for e in &opts.zenoh_listen {
             cmd.args(["--zenoh-connect", &vservo_ipc::connect_endpoint_for(e)]);
         }
+        if opts.zenoh_insecure {
+            cmd.arg("--zenoh-insecure");
+        }
+        if let Some(t) = &opts.zenoh_tls {
+            cmd.arg("--zenoh-tls-ca").arg(&t.ca);
+            cmd.arg("--zenoh-tls-cert").arg(&t.cert);
+            cmd.arg("--zenoh-tls-key").arg(&t.key);
+        }
     }
     if let Some(l) = &opts.law {
         cmd.args(["--law", l]);
