@@ -649,7 +649,7 @@ fn clients_without_the_run_s_certificates_are_kept_out_and_a_stage_s_puts_only_i
         serde_json::from_str::<serde_json::Value>(&last).expect("the intruder's JSON")
     };
     let inst = instance("zenoh-intruders");
-    let ep = vservo_free_quic();
+    let ep = vservo_ipc::free_loopback_quic_endpoint().unwrap();
     let rep = dir.join("intruders.json");
     let flags = certs.flags("run");
     let head = ["--transport", "zenoh", "--zenoh-listen", &ep, "--report"];
@@ -701,10 +701,4 @@ fn clients_without_the_run_s_certificates_are_kept_out_and_a_stage_s_puts_only_i
     );
     let want = sim_digest(&dir, "zenoh-intruders", &["--maneuver-time", "10"]);
     assert_eq!(v["trajectory_digest"], want);
-}
-
-/// A free UDP port on loopback, as a QUIC endpoint.
-fn vservo_free_quic() -> String {
-    let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    format!("quic/127.0.0.1:{}", s.local_addr().unwrap().port())
 }
