@@ -355,7 +355,7 @@ impl SerialController {
             _ => self.rate,
         };
         let computed = |acc: JointVector| {
-            let mut u = self.arm.mass_matrix(q) * acc + self.arm.bias_torque(q, qd);
+            let mut u = self.arm.computed_torque(q, qd, &acc);
             for i in self.n..u.nrows() {
                 u[i] = 0.0;
             }
@@ -439,7 +439,7 @@ impl SerialController {
             jjt[(i, i)] += task.damping * task.damping;
         }
         let acc: JointVector = j.transpose() * jjt.cholesky()?.solve(&a);
-        let mut u = self.arm.mass_matrix(q) * acc + self.arm.bias_torque(q, qd);
+        let mut u = self.arm.computed_torque(q, qd, &acc);
         for i in self.n..u.nrows() {
             u[i] = 0.0;
         }

@@ -7,7 +7,7 @@
 
 use nalgebra::{Isometry3, Matrix2x3, SMatrix, SVector, Vector3};
 
-use crate::serial::{JointVector, MAX_JOINTS, SerialArm};
+use crate::serial::{Frames, JointVector, MAX_JOINTS, SerialArm};
 
 /// Most target points.
 pub const MAX_POINTS: usize = 8;
@@ -59,10 +59,11 @@ impl PinholeCamera {
     /// The view of `points` (world frame, at most [`MAX_POINTS`]; more are
     /// ignored) with the arm at `q`.
     pub fn view(&self, arm: &SerialArm, q: &JointVector, points: &[Vector3<f64>]) -> View {
-        let camera_pose = arm.flange(q) * self.hand_eye;
+        let frames = arm.frames(q);
+        let camera_pose = frames[arm.n()] * self.hand_eye;
         let world_to_cam = camera_pose.inverse();
         let r_cw = world_to_cam.rotation.to_rotation_matrix();
-        let twist = self.twist(arm, q, &r_cw);
+        let twist = self.twist(arm, &frames, &r_cw);
         let mut view = View {
             camera_pose,
             features: Features::zeros(),
@@ -107,9 +108,10 @@ impl PinholeCamera {
         features: &[f64],
         depths: &[f64],
     ) -> ImageJacobianR {
-        let camera_pose = arm.flange(q) * self.hand_eye;
+        let frames = arm.frames(q);
+        let camera_pose = frames[arm.n()] * self.hand_eye;
         let r_cw = camera_pose.inverse().rotation.to_rotation_matrix();
-        let twist = self.twist(arm, q, &r_cw);
+        let twist = self.twist(arm, &frames, &r_cw);
         let mut j_r = ImageJacobianR::zeros();
         for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
             let x = (features[2 * i] - self.cu) / self.fx;
@@ -220,10 +222,10 @@ impl PinholeCamera {
     fn twist(
         &self,
         arm: &SerialArm,
-        q: &JointVector,
+        frames: &Frames,
         r_cw: &nalgebra::Rotation3<f64>,
     ) -> SMatrix<f64, 6, MAX_JOINTS> {
-        let jw = arm.jacobian(q, &self.hand_eye);
+        let jw = arm.jacobian_of(frames, &self.hand_eye);
         let mut twist = SMatrix::<f64, 6, MAX_JOINTS>::zeros();
         for j in 0..arm.n() {
             let v = r_cw * Vector3::new(jw[(0, j)], jw[(1, j)], jw[(2, j)]);

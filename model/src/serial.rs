@@ -64,12 +64,21 @@ pub struct DhLink {
 impl DhLink {
     /// The link transform A_i(q).
     pub fn transform(&self, q: f64) -> Isometry3<f64> {
+        self.transform_with(q, &self.twist())
+    }
+
+    /// Rx(α), the link's constant rotation.
+    pub fn twist(&self) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha)
+    }
+
+    /// [`DhLink::transform`] with Rx(α) given.
+    fn transform_with(&self, q: f64, rx: &UnitQuaternion<f64>) -> Isometry3<f64> {
         let (theta, d) = match self.kind {
             JointKind::Revolute => (q + self.offset, self.d),
             JointKind::Prismatic => (self.offset, q + self.offset + self.d),
         };
         let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
-        let rx = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha);
         // Rz(θ) Tz(d) Tx(a) Rx(α): the origin moves by d along z and by a
         // along the rotated x.
         let t = Vector3::new(0.0, 0.0, d) + rz * Vector3::new(self.a, 0.0, 0.0);
@@ -77,11 +86,37 @@ impl DhLink {
     }
 }
 
+/// Rx(α) of each link, the identity past them.
+fn twists_of(links: &[DhLink]) -> [UnitQuaternion<f64>; MAX_JOINTS] {
+    let mut t = [UnitQuaternion::identity(); MAX_JOINTS];
+    for (t, l) in t.iter_mut().zip(links) {
+        *t = l.twist();
+    }
+    t
+}
+
+/// What depends on q alone, computed once for every use at that q: the
+/// frames, joint axes, link rotations and world inertias the Newton–Euler
+/// recursion reads.
+#[derive(Debug, Clone, Copy)]
+pub struct Posed {
+    /// World poses of frames 0 … n.
+    pub frames: Frames,
+    /// z of frame i: the axis of joint i + 1 (world).
+    axes: [Vector3<f64>; MAX_JOINTS],
+    /// Each link's centre of mass relative to its frame, in the world.
+    com_offset: [Vector3<f64>; MAX_JOINTS],
+    /// Each link's inertia about its centre of mass, in the world.
+    inertia: [Matrix3<f64>; MAX_JOINTS],
+}
+
 /// A serial arm: its links from the base outwards, where its base stands,
 /// and gravity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SerialArm {
     links: Vec<DhLink>,
+    /// Rx(α) of each link: constant, so its sine and cosine are taken once.
+    twists: [UnitQuaternion<f64>; MAX_JOINTS],
     /// Pose of the base frame (frame 0) in the world.
     pub base: Isometry3<f64>,
     /// Gravity in the world frame (m/s²), e.g. (0, 0, −9.81).
@@ -94,7 +129,8 @@ pub type Frames = [Isometry3<f64>; MAX_JOINTS + 1];
 impl SerialArm {
     /// An arm of `links` (1 to [`MAX_JOINTS`]); None for more or none.
     pub fn new(links: Vec<DhLink>, base: Isometry3<f64>, gravity: Vector3<f64>) -> Option<Self> {
-        (1..=MAX_JOINTS).contains(&links.len()).then_some(Self {
+        (1..=MAX_JOINTS).contains(&links.len()).then(|| Self {
+            twists: twists_of(&links),
             links,
             base,
             gravity,
@@ -115,6 +151,7 @@ impl SerialArm {
             .collect();
         Self {
             links,
+            twists: self.twists,
             base: self.base,
             gravity: self.gravity,
         }
@@ -134,7 +171,7 @@ impl SerialArm {
     pub fn frames(&self, q: &JointVector) -> Frames {
         let mut f = [self.base; MAX_JOINTS + 1];
         for (i, l) in self.links.iter().enumerate() {
-            f[i + 1] = f[i] * l.transform(q[i]);
+            f[i + 1] = f[i] * l.transform_with(q[i], &self.twists[i]);
         }
         for i in self.n() + 1..=MAX_JOINTS {
             f[i] = f[self.n()];
@@ -151,7 +188,11 @@ impl SerialArm {
     /// in the flange frame): [v; ω] = J q̇, both in the world frame, v the
     /// velocity of the tool frame's origin.
     pub fn jacobian(&self, q: &JointVector, tool: &Isometry3<f64>) -> Jacobian6 {
-        let f = self.frames(q);
+        self.jacobian_of(&self.frames(q), tool)
+    }
+
+    /// [`SerialArm::jacobian`] from the frames already computed at q.
+    pub fn jacobian_of(&self, f: &Frames, tool: &Isometry3<f64>) -> Jacobian6 {
         let p = (f[self.n()] * tool).translation.vector;
         let mut j = Jacobian6::zeros();
         for (i, l) in self.links.iter().enumerate() {
@@ -197,6 +238,24 @@ impl SerialArm {
         None
     }
 
+    /// What the dynamics read at `q`, computed once.
+    pub fn posed(&self, q: &JointVector) -> Posed {
+        let frames = self.frames(q);
+        let mut p = Posed {
+            frames,
+            axes: [Vector3::zeros(); MAX_JOINTS],
+            com_offset: [Vector3::zeros(); MAX_JOINTS],
+            inertia: [Matrix3::zeros(); MAX_JOINTS],
+        };
+        for (i, l) in self.links.iter().enumerate() {
+            p.axes[i] = frames[i].rotation * Vector3::z();
+            p.com_offset[i] = frames[i + 1].rotation * l.com;
+            let rot = frames[i + 1].rotation.to_rotation_matrix();
+            p.inertia[i] = rot.matrix() * l.inertia * rot.matrix().transpose();
+        }
+        p
+    }
+
     /// Inverse dynamics by recursive Newton–Euler in the world frame: the
     /// joint forces that give accelerations `qdd` at (`q`, `qd`), with
     /// gravity when `with_gravity`, the armature J_m G² q̈ included,
@@ -208,8 +267,19 @@ impl SerialArm {
         qdd: &JointVector,
         with_gravity: bool,
     ) -> JointVector {
+        self.rne_posed(&self.posed(q), qd, qdd, with_gravity)
+    }
+
+    /// [`SerialArm::rne`] at a pose already computed.
+    pub fn rne_posed(
+        &self,
+        pose: &Posed,
+        qd: &JointVector,
+        qdd: &JointVector,
+        with_gravity: bool,
+    ) -> JointVector {
         let n = self.n();
-        let f = self.frames(q);
+        let f = &pose.frames;
         // Outward: angular velocity and acceleration of each link, the
         // linear acceleration of its frame's origin, and the force and
         // moment its motion needs. Gravity enters as an upward acceleration
@@ -225,7 +295,7 @@ impl SerialArm {
         let mut moment = [Vector3::zeros(); MAX_JOINTS];
         let mut com = [Vector3::zeros(); MAX_JOINTS];
         for (i, l) in self.links.iter().enumerate() {
-            let z = f[i].rotation * Vector3::z();
+            let z = pose.axes[i];
             let d = f[i + 1].translation.vector - f[i].translation.vector;
             match l.kind {
                 JointKind::Revolute => {
@@ -241,11 +311,10 @@ impl SerialArm {
                         + z * qdd[i];
                 }
             }
-            let r = f[i + 1].rotation * l.com;
+            let r = pose.com_offset[i];
             com[i] = f[i + 1].translation.vector + r;
             let a_c = a_o + wd.cross(&r) + w.cross(&w.cross(&r));
-            let rot = f[i + 1].rotation.to_rotation_matrix();
-            let inertia = rot.matrix() * l.inertia * rot.matrix().transpose();
+            let inertia = &pose.inertia[i];
             force[i] = l.mass * a_c;
             moment[i] = inertia * wd + w.cross(&(inertia * w));
         }
@@ -261,7 +330,7 @@ impl SerialArm {
             let n_i =
                 n_next + (o_next - o).cross(&f_next) + moment[i] + (com[i] - o).cross(&force[i]);
             let f_i = f_next + force[i];
-            let z = f[i].rotation * Vector3::z();
+            let z = pose.axes[i];
             let l = &self.links[i];
             tau[i] = match l.kind {
                 JointKind::Revolute => n_i.dot(&z),
@@ -276,26 +345,124 @@ impl SerialArm {
     /// The inertia matrix M(q), armature on its diagonal; the identity past
     /// the arm's joints.
     pub fn mass_matrix(&self, q: &JointVector) -> JointMatrix {
+        self.mass_matrix_posed(&self.posed(q))
+    }
+
+    /// [`SerialArm::mass_matrix`] at a pose already computed, by the
+    /// composite-rigid-body algorithm in the world frame: with S_i the
+    /// motion of joint i (ω = z_i, and the velocity o_i × z_i of the body
+    /// point at the world origin; (0, z_i) for a prismatic joint) and
+    /// I^c_k the spatial inertia of links k … n about the world origin,
+    /// M_ij = S_iᵀ I^c_max(i,j) S_j, the armature on the diagonal.
+    pub fn mass_matrix_posed(&self, pose: &Posed) -> JointMatrix {
+        let n = self.n();
+        let f = &pose.frames;
+        // Links j … n: mass, first moment m c and rotational inertia about
+        // the world origin, J_O = Σ I_c − m [c]×², summed from the tip.
+        let (mut mass, mut moment, mut j_o) = (0.0, Vector3::zeros(), Matrix3::zeros());
         let mut m = JointMatrix::identity();
-        let zero = JointVector::zeros();
+        for j in (0..n).rev() {
+            let l = &self.links[j];
+            let c = f[j + 1].translation.vector + pose.com_offset[j];
+            let cx = c.cross_matrix();
+            mass += l.mass;
+            moment += l.mass * c;
+            j_o += pose.inertia[j] - l.mass * cx * cx;
+            let z = pose.axes[j];
+            let (w, v) = match l.kind {
+                JointKind::Revolute => (z, f[j].translation.vector.cross(&z)),
+                JointKind::Prismatic => (Vector3::zeros(), z),
+            };
+            // The force I^c_j S_j: about the origin, and linear.
+            let torque = j_o * w + moment.cross(&v);
+            let force = mass * v - moment.cross(&w);
+            for i in 0..=j {
+                let zi = pose.axes[i];
+                let mij = match self.links[i].kind {
+                    JointKind::Revolute => {
+                        zi.dot(&torque) + f[i].translation.vector.cross(&zi).dot(&force)
+                    }
+                    JointKind::Prismatic => zi.dot(&force),
+                };
+                m[(i, j)] = mij;
+                m[(j, i)] = mij;
+            }
+            m[(j, j)] += l.armature;
+        }
+        m
+    }
+
+    /// M by n Newton–Euler passes, one per column: the reference the
+    /// composite-rigid-body algorithm is tested against.
+    #[cfg(test)]
+    fn mass_matrix_by_columns(&self, q: &JointVector) -> JointMatrix {
+        let pose = self.posed(q);
+        let mut m = JointMatrix::identity();
         for j in 0..self.n() {
-            let mut e = JointVector::zeros();
-            e[j] = 1.0;
-            let col = self.rne(q, &zero, &e, false);
+            let col = self.unit_response(&pose, j);
             for i in 0..self.n() {
                 m[(i, j)] = col[i];
             }
         }
-        // Exactly symmetric: the recursion's rounding differs by column.
-        let n = self.n();
-        for i in 0..n {
-            for j in i + 1..n {
-                let s = 0.5 * (m[(i, j)] + m[(j, i)]);
-                m[(i, j)] = s;
-                m[(j, i)] = s;
-            }
-        }
         m
+    }
+
+    /// Column j of M: [`SerialArm::rne_posed`] at rest, without gravity,
+    /// for q̈ = e_j, with the terms that are zero there left out (the links
+    /// before j do not move, no link turns, every link past j accelerates
+    /// its rotation by joint j's axis alone). The rounding is that of the
+    /// full recursion: only additions of exact zeros are skipped.
+    #[cfg(test)]
+    fn unit_response(&self, pose: &Posed, j: usize) -> JointVector {
+        let n = self.n();
+        let f = &pose.frames;
+        let mut force = [Vector3::zeros(); MAX_JOINTS];
+        let mut moment = [Vector3::zeros(); MAX_JOINTS];
+        let mut com = [Vector3::zeros(); MAX_JOINTS];
+        let wd = match self.links[j].kind {
+            JointKind::Revolute => pose.axes[j],
+            JointKind::Prismatic => Vector3::zeros(),
+        };
+        let mut a_o = Vector3::zeros();
+        for i in j..n {
+            let d = f[i + 1].translation.vector - f[i].translation.vector;
+            // Summed in the full recursion's order, so the rounding is its.
+            a_o += if i == j && self.links[j].kind == JointKind::Prismatic {
+                wd.cross(&d) + pose.axes[j]
+            } else {
+                wd.cross(&d)
+            };
+            let r = pose.com_offset[i];
+            com[i] = f[i + 1].translation.vector + r;
+            let a_c = a_o + wd.cross(&r);
+            force[i] = self.links[i].mass * a_c;
+            moment[i] = pose.inertia[i] * wd;
+        }
+        let mut tau = JointVector::zeros();
+        let mut f_next = Vector3::zeros();
+        let mut n_next = Vector3::zeros();
+        for i in (0..n).rev() {
+            let o = f[i].translation.vector;
+            let o_next = f[i + 1].translation.vector;
+            let mut n_i = n_next + (o_next - o).cross(&f_next);
+            let mut f_i = f_next;
+            if i >= j {
+                n_i = n_i + moment[i] + (com[i] - o).cross(&force[i]);
+                f_i += force[i];
+            }
+            let z = pose.axes[i];
+            let l = &self.links[i];
+            tau[i] = match l.kind {
+                JointKind::Revolute => n_i.dot(&z),
+                JointKind::Prismatic => f_i.dot(&z),
+            };
+            if i == j {
+                tau[i] += l.armature;
+            }
+            f_next = f_i;
+            n_next = n_i;
+        }
+        tau
     }
 
     /// Coriolis and centrifugal forces c(q, q̇) = C(q, q̇) q̇.
@@ -320,7 +487,24 @@ impl SerialArm {
 
     /// Everything but the inertial term: c + B q̇ + g.
     pub fn bias_torque(&self, q: &JointVector, qd: &JointVector) -> JointVector {
-        self.rne(q, qd, &JointVector::zeros(), true) + self.friction_torque(qd)
+        self.bias_torque_posed(&self.posed(q), qd)
+    }
+
+    /// [`SerialArm::bias_torque`] at a pose already computed.
+    pub fn bias_torque_posed(&self, pose: &Posed, qd: &JointVector) -> JointVector {
+        self.rne_posed(pose, qd, &JointVector::zeros(), true) + self.friction_torque(qd)
+    }
+
+    /// Computed torque u = M(q) q̈ + c + B q̇ + g: the joint forces that give
+    /// accelerations `qdd`, friction included.
+    pub fn computed_torque(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        qdd: &JointVector,
+    ) -> JointVector {
+        let pose = self.posed(q);
+        self.mass_matrix_posed(&pose) * qdd + self.bias_torque_posed(&pose, qd)
     }
 
     /// Joint accelerations q̈ = M⁻¹ (u − c − B q̇ − g); None when M is not
@@ -331,11 +515,14 @@ impl SerialArm {
         qd: &JointVector,
         u: &JointVector,
     ) -> Option<JointVector> {
-        let mut rhs = u - self.bias_torque(q, qd);
+        let pose = self.posed(q);
+        let mut rhs = u - self.bias_torque_posed(&pose, qd);
         for i in self.n()..MAX_JOINTS {
             rhs[i] = 0.0;
         }
-        self.mass_matrix(q).cholesky().map(|c| c.solve(&rhs))
+        self.mass_matrix_posed(&pose)
+            .cholesky()
+            .map(|c| c.solve(&rhs))
     }
 
     /// One RK4 step of length `dt` from (`q`, `qd`) with the joint forces
@@ -374,8 +561,10 @@ impl SerialArm {
             friction: p.friction[i],
             armature: 0.0,
         };
+        let links = vec![link(0), link(1)];
         Self {
-            links: vec![link(0), link(1)],
+            twists: twists_of(&links),
+            links,
             base: Isometry3::identity(),
             gravity: Vector3::new(0.0, -p.gravity, 0.0),
         }
@@ -403,69 +592,71 @@ impl SerialArm {
                     armature: jm * g * g,
                 }
             };
+        let links = vec![
+            link(
+                0.0,
+                FRAC_PI_2,
+                0.67183,
+                0.0,
+                [0.0; 3],
+                [0.0, 0.35, 0.0],
+                200e-6,
+                -62.6111,
+            ),
+            link(
+                0.4318,
+                0.0,
+                0.0,
+                17.4,
+                [-0.3638, 0.006, 0.2275],
+                [0.13, 0.524, 0.539],
+                200e-6,
+                107.815,
+            ),
+            link(
+                0.0203,
+                -FRAC_PI_2,
+                0.15005,
+                4.8,
+                [-0.0203, -0.0141, 0.070],
+                [0.066, 0.086, 0.0125],
+                200e-6,
+                -53.7063,
+            ),
+            link(
+                0.0,
+                FRAC_PI_2,
+                0.4318,
+                0.82,
+                [0.0, 0.019, 0.0],
+                [1.8e-3, 1.3e-3, 1.8e-3],
+                33e-6,
+                76.0364,
+            ),
+            link(
+                0.0,
+                -FRAC_PI_2,
+                0.0,
+                0.34,
+                [0.0; 3],
+                [0.3e-3, 0.4e-3, 0.3e-3],
+                33e-6,
+                71.923,
+            ),
+            link(
+                0.0,
+                0.0,
+                0.0,
+                0.09,
+                [0.0, 0.0, 0.032],
+                [0.15e-3, 0.15e-3, 0.04e-3],
+                33e-6,
+                76.686,
+            ),
+        ];
         Self {
-            links: vec![
-                link(
-                    0.0,
-                    FRAC_PI_2,
-                    0.67183,
-                    0.0,
-                    [0.0; 3],
-                    [0.0, 0.35, 0.0],
-                    200e-6,
-                    -62.6111,
-                ),
-                link(
-                    0.4318,
-                    0.0,
-                    0.0,
-                    17.4,
-                    [-0.3638, 0.006, 0.2275],
-                    [0.13, 0.524, 0.539],
-                    200e-6,
-                    107.815,
-                ),
-                link(
-                    0.0203,
-                    -FRAC_PI_2,
-                    0.15005,
-                    4.8,
-                    [-0.0203, -0.0141, 0.070],
-                    [0.066, 0.086, 0.0125],
-                    200e-6,
-                    -53.7063,
-                ),
-                link(
-                    0.0,
-                    FRAC_PI_2,
-                    0.4318,
-                    0.82,
-                    [0.0, 0.019, 0.0],
-                    [1.8e-3, 1.3e-3, 1.8e-3],
-                    33e-6,
-                    76.0364,
-                ),
-                link(
-                    0.0,
-                    -FRAC_PI_2,
-                    0.0,
-                    0.34,
-                    [0.0; 3],
-                    [0.3e-3, 0.4e-3, 0.3e-3],
-                    33e-6,
-                    71.923,
-                ),
-                link(
-                    0.0,
-                    0.0,
-                    0.0,
-                    0.09,
-                    [0.0, 0.0, 0.032],
-                    [0.15e-3, 0.15e-3, 0.04e-3],
-                    33e-6,
-                    76.686,
-                ),
-            ],
+            twists: twists_of(&links),
+            links,
             base: Isometry3::identity(),
             gravity: Vector3::new(0.0, 0.0, -9.81),
         }
@@ -496,6 +687,28 @@ mod tests {
                 (jv(&q), jv(&qd))
             })
             .collect()
+    }
+
+    /// The composite-rigid-body M equals the Newton–Euler columns on the
+    /// Puma, and on an arm with a prismatic joint, offsets and a base off
+    /// the origin (where the world-frame spatial algebra could slip).
+    #[test]
+    fn the_composite_rigid_body_mass_matrix_is_the_newton_euler_one() {
+        let puma = SerialArm::puma560();
+        let mut links = puma.links().to_vec();
+        links[2].kind = JointKind::Prismatic;
+        links[2].offset = 0.3;
+        links[4].offset = 0.2;
+        let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
+        let odd = SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap();
+        for arm in [puma, odd] {
+            for (q, _) in states(arm.n()) {
+                let (crba, rne) = (arm.mass_matrix(&q), arm.mass_matrix_by_columns(&q));
+                let err = (crba - rne).abs().max() / rne.abs().max();
+                assert!(err < 1e-13, "relative {err}\n{crba}\n{rne}");
+                assert_eq!(crba, crba.transpose());
+            }
+        }
     }
 
     #[test]

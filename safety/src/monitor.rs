@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
-use vservo_model::serial::{JointMatrix, JointVector, SerialArm};
+use vservo_model::serial::{JointVector, MAX_JOINTS, SerialArm};
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, PlantState, SupervisorStatus, head};
 
@@ -272,19 +272,8 @@ fn check_serial_assumptions(
     let jm = w
         .camera
         .jacobian_at(&w.arm, &q, &xi.as_slice()[..w.f], &w.depth_d[..np]);
-    let mut a: JointMatrix = jm.transpose() * jm;
-    for i in 0..a.nrows() {
-        a[(i, i)] += if i < n { varsigma * varsigma } else { 1.0 };
-    }
-    if let Some(c) = a.cholesky() {
-        let mut delta =
-            SMatrix::<f64, MAX_FEATURES, MAX_FEATURES>::identity() - jm * c.solve(&jm.transpose());
-        for i in w.f..MAX_FEATURES {
-            delta[(i, i)] = 0.0;
-        }
-        if spectral_norm(&delta) > b.gamma * (1.0 + 1e-9) {
-            v.a3 += 1;
-        }
+    if delta_exceeds(&jm, (w.f, n), varsigma, b.gamma * (1.0 + 1e-9)) {
+        v.a3 += 1;
     }
     let mut p = [nalgebra::Vector3::zeros(); MAX_POINTS];
     let mut pd = p;
@@ -319,6 +308,40 @@ fn check_serial_assumptions(
     }
     v.checked += 1;
     v
+}
+
+/// Whether ‖Δ‖ > `limit` for Δ = I − J_R (J_Rᵀ J_R + ς² I)⁻¹ J_Rᵀ, J_R the
+/// first `f` rows and `n` columns of `jr` (the rest zero). By the push-through identity
+/// Δ = ς² (J_R J_Rᵀ + ς² I)⁻¹, so ‖Δ‖ = ς² / (λ_min(J_R J_Rᵀ) + ς²), and
+/// ‖Δ‖ > limit exactly when J_R J_Rᵀ − ς² (1/limit − 1) I is not positive
+/// definite: one Cholesky factorisation, where a spectral norm iterates.
+/// ‖Δ‖ never exceeds 1, so a limit of 1 or more (or NaN) is never exceeded.
+fn delta_exceeds(
+    jr: &SMatrix<f64, MAX_FEATURES, MAX_JOINTS>,
+    (f, n): (usize, usize),
+    varsigma: f64,
+    limit: f64,
+) -> bool {
+    if limit.is_nan() || limit >= 1.0 {
+        return false;
+    }
+    // More features than joints: J_R J_Rᵀ is singular and ‖Δ‖ is 1, which
+    // rounding would hide from the factorisation.
+    if f > n || (limit <= 0.0 && varsigma != 0.0) {
+        return true;
+    }
+    // Without damping ‖Δ‖ is 0 at full row rank and 1 below it.
+    let shift = if limit > 0.0 {
+        varsigma * varsigma * (1.0 / limit - 1.0)
+    } else {
+        0.0
+    };
+    let mut a = jr * jr.transpose();
+    for i in 0..MAX_FEATURES {
+        // The padding past f is the identity, so only J_R's block decides.
+        a[(i, i)] = if i < f { a[(i, i)] - shift } else { 1.0 };
+    }
+    a.cholesky().is_none()
 }
 
 /// What the loop must do after a monitor step.
@@ -983,6 +1006,56 @@ fn spectral_norm<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> f64 
 mod tests {
     use super::*;
     use crate::certificate::certify;
+
+    /// The one-factorisation test of ‖Δ‖ > limit agrees with the spectral
+    /// norm of Δ formed explicitly, on square, wide and tall J_R and at
+    /// limits just below and above the norm.
+    #[test]
+    fn the_delta_test_agrees_with_the_spectral_norm() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for (f, n) in [(6, 6), (4, 6), (8, 6), (6, 7), (2, 2)] {
+            for &varsigma in &[0.5, 5.0, 20.0] {
+                let mut jr = SMatrix::<f64, MAX_FEATURES, MAX_JOINTS>::zeros();
+                for r in 0..f {
+                    for c in 0..n {
+                        jr[(r, c)] = 20.0 * next();
+                    }
+                }
+                let mut a = jr.transpose() * jr;
+                for i in 0..MAX_JOINTS {
+                    a[(i, i)] += if i < n { varsigma * varsigma } else { 1.0 };
+                }
+                let mut delta = SMatrix::<f64, MAX_FEATURES, MAX_FEATURES>::identity()
+                    - jr * a.cholesky().unwrap().solve(&jr.transpose());
+                for i in f..MAX_FEATURES {
+                    delta[(i, i)] = 0.0;
+                }
+                let norm = spectral_norm(&delta);
+                for limit in [norm * 0.99, norm * 1.01, 0.0, 1.0] {
+                    let want = norm > limit && limit < 1.0;
+                    assert_eq!(
+                        delta_exceeds(&jr, (f, n), varsigma, limit),
+                        want,
+                        "f {f}, n {n}, ς {varsigma}: ‖Δ‖ {norm} against {limit}"
+                    );
+                }
+                // Undamped, Δ is 0 at full row rank (f ≤ n) and 1 below it.
+                for limit in [0.0, 0.3] {
+                    assert_eq!(
+                        delta_exceeds(&jr, (f, n), 0.0, limit),
+                        f > n,
+                        "f {f}, n {n}"
+                    );
+                }
+            }
+        }
+    }
 
     /// The samples of a step with the SLAVE at `q` over a MASTER at rest in
     /// the same pose (features invalid: only the pose matters to the
