@@ -245,7 +245,9 @@ pub fn echo_floor(path: &Path, cpu: Option<usize>, parent: Option<u32>) -> Resul
     if let Some(c) = cpu {
         vservo_ipc::pin_to_cpu(c);
     }
-    let page = vservo_ipc::SharedPage::open(path)?;
+    // SAFETY: `bench-echo --floor` is started by `hardware_floor` with the
+    // page it created, whose other side touches it only through atomics.
+    let page = unsafe { vservo_ipc::SharedPage::open(path) }?;
     let (ping, pong) = (page.line(0), page.line(1));
     pong.store(u64::MAX - 1, std::sync::atomic::Ordering::Release);
     let mut next = 1u64;
@@ -261,9 +263,7 @@ pub fn echo_floor(path: &Path, cpu: Option<usize>, parent: Option<u32>) -> Resul
 /// The machine's floor for a hop: a busy-polling ping-pong of one cache
 /// line between two processes pinned to different CPUs, over a shared page.
 fn hardware_floor(rounds: u64) -> Result<Value> {
-    let path = std::env::temp_dir().join(format!("vservo-floor-{}", std::process::id()));
-    let _ = std::fs::remove_file(&path);
-    let page = vservo_ipc::SharedPage::open(&path)?;
+    let (page, path) = vservo_ipc::SharedPage::create("floor")?;
     let (ping, pong) = (page.line(0), page.line(1));
     let n = vservo_ipc::cpus();
     let (mine, theirs) = (n.saturating_sub(1), 0);

@@ -10,6 +10,8 @@
 //! `controller` process of `vservo-runtime` wraps it. The two-link arm's
 //! core is [`PlanarController`], a serial arm's is in [`serial`].
 
+#![forbid(unsafe_code)]
+
 pub mod law;
 
 pub mod target;

@@ -293,20 +293,15 @@ pub fn lock_memory() -> std::io::Result<()> {
     // nothing limits it.
     let unlimited = nix::sys::resource::getrlimit(nix::sys::resource::Resource::RLIMIT_MEMLOCK)
         .is_ok_and(|(soft, _)| soft == nix::sys::resource::RLIM_INFINITY);
-    // SAFETY: geteuid has no preconditions.
-    if !unlimited && unsafe { libc::geteuid() } != 0 {
+    if !unlimited && !nix::unistd::geteuid().is_root() {
         return Err(std::io::Error::other(
             "RLIMIT_MEMLOCK is finite and the process is not root",
         ));
     }
     let mut stack = [0u8; 256 * 1024];
     std::hint::black_box(&mut stack);
-    // SAFETY: mlockall takes flags only and changes no memory.
-    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error())
-    }
+    use nix::sys::mman::{MlockAllFlags, mlockall};
+    mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE).map_err(std::io::Error::from)
 }
 
 /// One page of memory shared between processes through a file (in
@@ -320,34 +315,68 @@ pub struct SharedPage {
 unsafe impl Send for SharedPage {}
 
 impl SharedPage {
-    /// Maps the first 4 KiB of `path` (created and sized if missing).
-    pub fn open(path: &std::path::Path) -> std::io::Result<Self> {
+    /// A new page in a file of its own under the temporary directory,
+    /// created exclusively (mode 0600), and the file's path for the other
+    /// side to [`SharedPage::open`]; the caller removes the file.
+    pub fn create(tag: &str) -> std::io::Result<(Self, std::path::PathBuf)> {
+        use std::os::unix::fs::OpenOptionsExt;
+        let path = std::env::temp_dir().join(format!("vservo-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_file(&path);
         let f = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
-            .create(true)
-            .truncate(false)
-            .open(path)?;
+            .create_new(true)
+            .mode(0o600)
+            .open(&path)?;
         f.set_len(4096)?;
-        use std::os::fd::AsRawFd;
-        // SAFETY: a fresh shared mapping of a file we hold open, of the
-        // length it has; the kernel keeps it after the file is closed.
+        // SAFETY: a file this process has just created, exclusively and
+        // readable by its owner alone, of the length mapped.
+        let page = unsafe { Self::map(&f) }?;
+        Ok((page, path))
+    }
+
+    /// Maps the first 4 KiB of `path` (sized if shorter).
+    ///
+    /// # Safety
+    ///
+    /// Every process that maps the file must reach it only through
+    /// [`SharedPage`] (that is, through atomics), and none may truncate it
+    /// while it is mapped: a page made by [`SharedPage::create`] for this
+    /// program's other side.
+    pub unsafe fn open(path: &std::path::Path) -> std::io::Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)?;
+        if f.metadata()?.len() < 4096 {
+            f.set_len(4096)?;
+        }
+        // SAFETY: the caller's contract.
+        unsafe { Self::map(&f) }
+    }
+
+    /// A shared read-write mapping of the first 4 KiB of `f`.
+    ///
+    /// # Safety
+    ///
+    /// As [`SharedPage::open`].
+    unsafe fn map(f: &std::fs::File) -> std::io::Result<Self> {
+        use nix::sys::mman::{MapFlags, ProtFlags, mmap};
+        let len = std::num::NonZeroUsize::new(4096).expect("non-zero");
+        // SAFETY: a fresh shared mapping of a file held open, at most its
+        // length; the kernel keeps it after the file is closed, and the
+        // caller vouches for the other processes that map it.
         let p = unsafe {
-            libc::mmap(
-                std::ptr::null_mut(),
-                4096,
-                libc::PROT_READ | libc::PROT_WRITE,
-                libc::MAP_SHARED,
-                f.as_raw_fd(),
+            mmap(
+                None,
+                len,
+                ProtFlags::PROT_READ | ProtFlags::PROT_WRITE,
+                MapFlags::MAP_SHARED,
+                f,
                 0,
             )
-        };
-        if p == libc::MAP_FAILED {
-            return Err(std::io::Error::last_os_error());
-        }
-        Ok(Self {
-            ptr: std::ptr::NonNull::new(p.cast()).expect("mmap never returns null on success"),
-        })
+        }?;
+        Ok(Self { ptr: p.cast() })
     }
 
     /// The atomic at cache line `i` (0–63).
@@ -368,7 +397,8 @@ impl SharedPage {
 
 impl Drop for SharedPage {
     fn drop(&mut self) {
-        // SAFETY: the mapping made in `open`, unmapped once.
-        unsafe { libc::munmap(self.ptr.as_ptr().cast(), 4096) };
+        // SAFETY: the mapping made in `map`, unmapped once; no reference
+        // from `line` outlives `self`.
+        let _ = unsafe { nix::sys::mman::munmap(self.ptr.cast(), 4096) };
     }
 }

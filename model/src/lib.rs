@@ -6,6 +6,8 @@
 //! Everything here is plain nalgebra code with no I/O, used by every stage
 //! and by the in-process runner, so one process and four compute the same.
 
+#![forbid(unsafe_code)]
+
 mod arm;
 pub mod bounded;
 mod camera;

@@ -279,12 +279,19 @@ impl Plant {
     /// Writes the background of a loaned frame (every byte of it) and
     /// returns its pixels initialised; independent of the state, so it can
     /// be done ahead of the step.
-    pub fn prepare_frame<'a>(
+    ///
+    /// # Safety
+    ///
+    /// As [`Renderer::prepare_uninit`]: a buffer this plant prepared before
+    /// must have been written since only by [`Plant::draw_frame`] (or
+    /// [`Plant::repeat_frame`], which forgets it).
+    pub unsafe fn prepare_frame<'a>(
         &mut self,
         header: &mut FrameHeader,
         pixels: &'a mut [MaybeUninit<u8>],
     ) -> &'a mut [u8] {
-        self.renderer.prepare_uninit(header, pixels)
+        // SAFETY: the caller's contract is the renderer's.
+        unsafe { self.renderer.prepare_uninit(header, pixels) }
     }
 
     /// [`Plant::prepare_frame`] for a frame in process memory.

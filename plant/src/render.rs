@@ -154,9 +154,13 @@ impl Renderer {
     pub fn prepare(&mut self, frame: FrameMut<'_>) {
         let px: &mut [u8] = frame.pixels;
         // SAFETY: viewing initialised bytes as possibly uninitialised ones;
-        // `prepare_uninit` only writes bytes into them.
-        let px = unsafe { &mut *(std::ptr::from_mut(px) as *mut [MaybeUninit<u8>]) };
-        self.prepare_uninit(frame.header, px);
+        // `prepare_uninit` only writes bytes into them, so a byte it leaves
+        // alone (a cached buffer) is still initialised, which is all its
+        // contract asks for.
+        unsafe {
+            let px = &mut *(std::ptr::from_mut(px) as *mut [MaybeUninit<u8>]);
+            self.prepare_uninit(frame.header, px);
+        }
     }
 
     /// Writes the header and the background (with its noise) into every byte
@@ -165,7 +169,17 @@ impl Renderer {
     /// the torque, off the loop's critical path. A frame this renderer
     /// prepared before, without noise, is only put back to the background
     /// where it drew since.
-    pub fn prepare_uninit<'a>(
+    ///
+    /// # Safety
+    ///
+    /// The cache knows a buffer by its address alone. If this renderer
+    /// prepared a buffer at the address of `px` before, every byte of `px`
+    /// must be initialised now and must have been written since only by
+    /// this renderer's [`Renderer::draw`], or the buffer must have been
+    /// given to [`Renderer::forget`]: the bytes outside the patches it drew
+    /// are returned as they are. A publisher's own loaned samples, which
+    /// only it writes, meet this.
+    pub unsafe fn prepare_uninit<'a>(
         &mut self,
         header: &mut FrameHeader,
         px: &'a mut [MaybeUninit<u8>],

@@ -5,6 +5,10 @@
 //! trajectory digest, monitor, series), so one process and four compute and
 //! judge the same trajectory.
 
+// One call writes into loaned shared memory (the plant's camera frames);
+// it is allowed where it stands, with its reasons.
+#![deny(unsafe_code)]
+
 pub mod exit;
 pub mod fault;
 pub mod inprocess;

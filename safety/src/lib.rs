@@ -4,6 +4,8 @@
 //! ([`monitor`]), and the supervisor's per-step liveness verdicts
 //! ([`liveness`]); a serial arm's extremes in [`serial_certificate`]. The supervisor process and `vservo sim` call the same code.
 
+#![forbid(unsafe_code)]
+
 pub mod certificate;
 pub mod guarantee;
 pub mod liveness;

@@ -3,6 +3,8 @@
 //! step, judges liveness and safety with `vservo-safety`, commands the safe
 //! hold and shuts everything down — and the MCAP recorder it writes to.
 
+#![forbid(unsafe_code)]
+
 pub mod launch;
 pub mod record;
 pub mod replay;

@@ -8,6 +8,8 @@
 //! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
 //! (`vservo-runtime`'s `stage::vision`).
 
+#![forbid(unsafe_code)]
+
 mod extract;
 
 pub use extract::{Dot, ExtractParams, Extraction, Extractor, MAX_DOTS};

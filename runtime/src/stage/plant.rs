@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use anyhow::Result;
 use vservo_ipc::frame::copy_pixels;
-use vservo_ipc::{Depth, Directive, FrameOutbox, Inbox, Outbox, StageLink};
+use vservo_ipc::{Depth, Directive, FrameOutbox, FrameReady, Inbox, Outbox, StageLink};
 use vservo_model::Scenario;
 use vservo_model::scenario::Hop;
 use vservo_plant::Plant;
@@ -203,7 +203,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let mut tau = opts
         .resume
         .map_or([0.0f64; MAX_JOINTS], |st| st.applied_torque);
-    let mut next = Some(frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)));
+    let mut next = Some(loan_prepared(&frame_out, &mut plant)?);
     loop {
         let k = plant.step();
         let tick = t0 + (k - k0) * period_ns;
@@ -214,7 +214,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // the tick (in realtime) or at once (lockstep).
         let mut frame = match next.take() {
             Some(f) => f,
-            None => frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)),
+            None => loan_prepared(&frame_out, &mut plant)?,
         };
         camera.produce(&mut plant, frame.frame_mut(), 0);
         // The copy kept for the recording is made now, before the plant's
@@ -276,7 +276,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // background is a copy of the whole frame, and reading the torque
         // must not wait for it.
         if opts.mode == Mode::Lockstep {
-            next = Some(frame_out.loan()?.init(|h, px| plant.prepare_frame(h, px)));
+            next = Some(loan_prepared(&frame_out, &mut plant)?);
         }
         exit.last_step = k;
         link.set_published(published(&rec_out));
@@ -469,4 +469,17 @@ fn brake(plant: &mut Plant, tau: [f64; MAX_JOINTS]) {
     for _ in 0..50 {
         plant.advance(&tau, 0);
     }
+}
+
+/// A frame loaned from the plant's own camera publisher, its background
+/// written.
+#[allow(unsafe_code)]
+fn loan_prepared(out: &FrameOutbox, plant: &mut Plant) -> Result<FrameReady> {
+    // SAFETY: the samples of `out` are this process's own publisher's: no
+    // other process writes them, and this one writes them only through the
+    // plant's renderer, or through `Plant::repeat_frame`, which forgets the
+    // buffer first — the contract of `Plant::prepare_frame`.
+    Ok(out
+        .loan()?
+        .init(|h, px| unsafe { plant.prepare_frame(h, px) }))
 }
