@@ -299,6 +299,107 @@ fn hardware_floor(rounds: u64) -> Result<Value> {
     }))
 }
 
+/// Takes from `rx` in a busy loop, looking at the clock every 4096 polls,
+/// until a sample comes (its sequence number) or [`FLOOR_WAIT`] passes.
+fn poll_take(rx: &Inbox<Ping64>) -> Result<Option<u64>> {
+    let t0 = Instant::now();
+    loop {
+        for _ in 0..4096 {
+            if let Some(p) = rx.take()? {
+                return Ok(Some(p.seq));
+            }
+            std::hint::spin_loop();
+        }
+        if t0.elapsed() > FLOOR_WAIT {
+            return Ok(None);
+        }
+    }
+}
+
+/// The echo side of the busy-polling iceoryx2 ping-pong (`vservo
+/// bench-echo --small --poll`): pinned to `cpu`, it polls for pings
+/// without waiting on an event, as the loop's stages poll, and answers
+/// each; it leaves on u64::MAX or after [`FLOOR_WAIT`] without one.
+pub fn echo_iceoryx2_polled(instance: &str, cpu: Option<usize>, parent: Option<u32>) -> Result<()> {
+    vservo_ipc::install_signal_handlers();
+    vservo_ipc::die_with_parent(parent);
+    if let Some(c) = cpu {
+        vservo_ipc::pin_to_cpu(c);
+    }
+    let node = vservo_ipc::node("vservo-bench-echo")?;
+    let rx = Inbox::<Ping64>::open(
+        &node,
+        &format!("vservo/{instance}/bench/ping"),
+        Depth::Stage,
+    )?;
+    let tx = Outbox::<Ping64>::open(&node, &format!("vservo/{instance}/bench/pong"))?;
+    tx.notify()?;
+    while let Some(seq) = poll_take(&rx)? {
+        if seq == u64::MAX || vservo_ipc::stop_requested() {
+            break;
+        }
+        tx.send_quiet(&Ping64 { seq, pad: [0; 7] })?;
+    }
+    Ok(())
+}
+
+/// The 64 B iceoryx2 ping-pong with both sides busy-polling, pinned to two
+/// CPUs as the hardware floor's are: what one hop of the loop costs when
+/// nobody sleeps, beside the event-driven rows (which measure wake-ups).
+fn pingpong_iceoryx2_polled(rounds: u64) -> Result<Value> {
+    let instance = bench_instance(false, "p");
+    let node = vservo_ipc::node("vservo-bench")?;
+    let tx = Outbox::<Ping64>::open(&node, &format!("vservo/{instance}/bench/ping"))?;
+    let rx = Inbox::<Ping64>::open(
+        &node,
+        &format!("vservo/{instance}/bench/pong"),
+        Depth::Stage,
+    )?;
+    let n = vservo_ipc::cpus();
+    let (mine, theirs) = (n.saturating_sub(1), 0);
+    let affinity = vservo_ipc::Affinity::current();
+    vservo_ipc::pin_to_cpu(mine);
+    let cpu = theirs.to_string();
+    let mut child = spawn_echo(&["--instance", &instance, "--small", "--poll", "--cpu", &cpu])?;
+    let mut h = hist();
+    let result = (|| -> Result<()> {
+        let t0 = Instant::now();
+        while !rx.wait(Duration::from_millis(100))? {
+            if t0.elapsed() > Duration::from_secs(20) {
+                return Err(anyhow!("the polling echo did not come up"));
+            }
+        }
+        rx.drain_events()?;
+        let warm = rounds / 10;
+        for i in 0..rounds + warm {
+            let t = monotonic_ns();
+            tx.send_quiet(&Ping64 {
+                seq: i,
+                pad: [0; 7],
+            })?;
+            match poll_take(&rx)? {
+                Some(seq) if seq == i => {}
+                other => return Err(anyhow!("the polling echo answered {other:?} to round {i}")),
+            }
+            if i >= warm {
+                let _ = h.record((monotonic_ns() - t).max(1));
+            }
+        }
+        Ok(())
+    })();
+    let stop = Ping64 {
+        seq: u64::MAX,
+        pad: [0; 7],
+    };
+    let _ = tx.send_quiet(&stop);
+    reap(&mut child, Duration::from_secs(3));
+    affinity.restore();
+    result?;
+    Ok(
+        json!({"bytes": 64, "rtt_us": percentiles_us(&h), "cpus": [mine, theirs], "wake": "busy polling"}),
+    )
+}
+
 /// Writes a whole test frame (header and every pixel) in one pass over its
 /// bytes, for the ping-pong.
 fn fill_frame<'a>(
@@ -1044,67 +1145,19 @@ fn recorded_row(sc: &Scenario, opts: &RunOptions, unrecorded: f64) -> Result<Val
     }))
 }
 
-/// Runs the whole benchmark; returns the JSON and the printed table.
-pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
-    let t_loop = if opts.quick { 2.0 } else { 8.0 };
-    let rounds = if opts.quick { 2_000 } else { 20_000 };
+/// The realtime rows: the 1 kHz loop (beside `opts.load` busy processes),
+/// the same loop time-shared when it ran under a real-time policy, the
+/// timer floor for as long, and each process's CPU share.
+struct RealtimeRows {
+    realtime: Value,
+    shared: Option<Value>,
+    floor: Value,
+    cpu: Value,
+}
+
+/// Runs the realtime part of the bench on `sc`.
+fn realtime_rows(sc: &Scenario, opts: &BenchOptions, pid: u32) -> Result<RealtimeRows> {
     let rt_secs = opts.duration.max(3.0);
-    // 1. The compute floor.
-    let mut sc = Scenario::load("paper")?;
-    sc.master.maneuver_time = t_loop;
-    let inproc = vservo_runtime::inprocess::run(&sc, Some(vservo_model::Law::Full), false, false);
-    // 2. The four-process iceoryx2 loop, lockstep.
-    let pid = std::process::id();
-    let lock = launch::run(&sc, &run_opts(Mode::Lockstep, format!("bench{pid}l")))?;
-    // The same loop recorded (every 20th frame, half size), as `run --record`.
-    let rec_path = std::env::temp_dir().join(format!("vservo-bench-{pid}.mcap"));
-    let mut rec_opts = run_opts(Mode::Lockstep, format!("bench{pid}m"));
-    rec_opts.record = Some(rec_path);
-    rec_opts.images = ImageOptions {
-        every: 20,
-        scale: 2,
-    };
-    let unrecorded_sps = lock.report.header.steps_per_s;
-    let recorded = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
-    // Once more with uncompressed chunks: the writer's cheapest setting.
-    rec_opts.instance = format!("bench{pid}n");
-    rec_opts.compression = vservo_supervisor::record::Compression::None;
-    let uncompressed = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
-    // The same four processes over Unix sockets, frames written whole.
-    let uds = launch::run(
-        &sc,
-        &run_opts_over(
-            Mode::Lockstep,
-            format!("bench{pid}u"),
-            vservo_ipc::Transport::Uds,
-        ),
-    )?;
-    // 3. Raw ping-pong.
-    let small = pingpong_iceoryx2(false, rounds)?;
-    let frame = pingpong_iceoryx2(true, rounds / 4)?;
-    let uds_small = pingpong_uds(64, rounds)?;
-    let uds_frame = pingpong_uds(FRAME_BYTES, rounds / 4)?;
-    // Zenoh, when this build has it: the same loop and ping-pongs.
-    let zenoh = if vservo_ipc::Transport::Zenoh.available() {
-        let z = launch::run(
-            &sc,
-            &run_opts_over(
-                Mode::Lockstep,
-                format!("bench{pid}z"),
-                vservo_ipc::Transport::Zenoh,
-            ),
-        )?;
-        let small = pingpong_zenoh(false, rounds / 4, None)?;
-        let frame = pingpong_zenoh(true, rounds / 16, None)?;
-        Some((z, small, frame))
-    } else {
-        None
-    };
-    // And over mutual TLS, the router's access control on: the same loop
-    // and the small ping-pong, in the same run as the plain rows.
-    let zenoh_tls = zenoh_tls_rows(&sc, pid, rounds)?;
-    let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
-    // 4. Realtime, then the timer floor for as long.
     let mut rt_sc = sc.clone();
     rt_sc.master.maneuver_time = (rt_secs - rt_sc.run.settle_time).max(0.5);
     let load = Load::start(opts.load)?;
@@ -1151,6 +1204,91 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         }
     }
     cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
+    Ok(RealtimeRows {
+        realtime: json!({
+            "ticks": r.header.steps,
+            "deadline_misses": r.deadline_misses,
+            "lateness_us": r.tick_lateness_us,
+            "latency_us": r.latency_us,
+            "seconds": wall,
+            "sched": sched,
+            "load_processes": opts.load,
+        }),
+        shared: shared.as_ref().map(|s| {
+            json!({
+                "ticks": s.report.header.steps,
+                "deadline_misses": s.report.deadline_misses,
+                "lateness_us": s.report.tick_lateness_us,
+                "latency_us": s.report.latency_us,
+            })
+        }),
+        floor: json!(floor),
+        cpu: json!(cpu),
+    })
+}
+
+/// Runs the whole benchmark; returns the JSON and the printed table.
+pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
+    let t_loop = if opts.quick { 2.0 } else { 8.0 };
+    let rounds = if opts.quick { 2_000 } else { 20_000 };
+    // 1. The compute floor.
+    let mut sc = Scenario::load("paper")?;
+    sc.master.maneuver_time = t_loop;
+    let inproc = vservo_runtime::inprocess::run(&sc, Some(vservo_model::Law::Full), false, false);
+    // 2. The four-process iceoryx2 loop, lockstep.
+    let pid = std::process::id();
+    let lock = launch::run(&sc, &run_opts(Mode::Lockstep, format!("bench{pid}l")))?;
+    // The same loop recorded (every 20th frame, half size), as `run --record`.
+    let rec_path = std::env::temp_dir().join(format!("vservo-bench-{pid}.mcap"));
+    let mut rec_opts = run_opts(Mode::Lockstep, format!("bench{pid}m"));
+    rec_opts.record = Some(rec_path);
+    rec_opts.images = ImageOptions {
+        every: 20,
+        scale: 2,
+    };
+    let unrecorded_sps = lock.report.header.steps_per_s;
+    let recorded = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
+    // Once more with uncompressed chunks: the writer's cheapest setting.
+    rec_opts.instance = format!("bench{pid}n");
+    rec_opts.compression = vservo_supervisor::record::Compression::None;
+    let uncompressed = recorded_row(&sc, &rec_opts, unrecorded_sps)?;
+    // The same four processes over Unix sockets, frames written whole.
+    let uds = launch::run(
+        &sc,
+        &run_opts_over(
+            Mode::Lockstep,
+            format!("bench{pid}u"),
+            vservo_ipc::Transport::Uds,
+        ),
+    )?;
+    // 3. Raw ping-pong.
+    let small = pingpong_iceoryx2(false, rounds)?;
+    let polled = pingpong_iceoryx2_polled(rounds)?;
+    let frame = pingpong_iceoryx2(true, rounds / 4)?;
+    let uds_small = pingpong_uds(64, rounds)?;
+    let uds_frame = pingpong_uds(FRAME_BYTES, rounds / 4)?;
+    // Zenoh, when this build has it: the same loop and ping-pongs.
+    let zenoh = if vservo_ipc::Transport::Zenoh.available() {
+        let z = launch::run(
+            &sc,
+            &run_opts_over(
+                Mode::Lockstep,
+                format!("bench{pid}z"),
+                vservo_ipc::Transport::Zenoh,
+            ),
+        )?;
+        let small = pingpong_zenoh(false, rounds / 4, None)?;
+        let frame = pingpong_zenoh(true, rounds / 16, None)?;
+        Some((z, small, frame))
+    } else {
+        None
+    };
+    // And over mutual TLS, the router's access control on: the same loop
+    // and the small ping-pong, in the same run as the plain rows.
+    let zenoh_tls = zenoh_tls_rows(&sc, pid, rounds)?;
+    let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
+    // 4. Realtime, then the timer floor for as long.
+    let rt = realtime_rows(&sc, opts, pid)?;
     let lock_cpu: serde_json::Map<String, Value> = lock
         .report
         .processes
@@ -1191,6 +1329,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "iceoryx2_speedup": ice_sps / uds.report.header.steps_per_s,
         },
         "pingpong": {"small": small, "frame": frame},
+        "pingpong_polled": {"small": polled},
         "hardware_floor": floor_hop,
         "uds_pingpong": {"small": uds_small, "frame": uds_frame},
         "zenoh": zenoh.as_ref().map(|(z, _, _)| json!({
@@ -1211,25 +1350,12 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             "tcp_over_tls_speed": zenoh.as_ref().map(|(t, _, _)| t.report.header.steps_per_s / z.report.header.steps_per_s),
         })),
         "zenoh_tls_pingpong": zenoh_tls.as_ref().map(|(_, s)| json!({"small": s})),
-        "realtime": {
-            "ticks": r.header.steps,
-            "deadline_misses": r.deadline_misses,
-            "lateness_us": r.tick_lateness_us,
-            "latency_us": r.latency_us,
-            "seconds": wall,
-            "sched": sched,
-            "load_processes": opts.load,
-        },
-        "realtime_time_shared": shared.as_ref().map(|s| json!({
-            "ticks": s.report.header.steps,
-            "deadline_misses": s.report.deadline_misses,
-            "lateness_us": s.report.tick_lateness_us,
-            "latency_us": s.report.latency_us,
-        })),
-        "timer_floor": floor,
-        "cpu_percent": cpu,
+        "realtime": rt.realtime,
+        "realtime_time_shared": rt.shared,
+        "timer_floor": rt.floor,
+        "cpu_percent": rt.cpu,
     });
-    let mut t = table(&v, shared.is_some(), opts.load);
+    let mut t = table(&v, rt.shared.is_some(), opts.load);
     if zenoh.is_none() {
         t += &format!("Zenoh: not in this build ({})\n", vservo_ipc::ZENOH_BUILD);
     }
@@ -1254,92 +1380,95 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     }
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
     t += &format!(
-        "hardware floor: cache-line ping-pong between two pinned processes, rtt p50 {:.0} ns, p99 {:.0} ns; iceoryx2 64 B round trip p50 = {:.0} × that\n",
+        "hardware floor: cache-line ping-pong between two pinned processes, rtt p50 {:.0} ns, p99 {:.0} ns; iceoryx2 64 B round trip p50 = {:.0} × that waking on events, {:.1} × busy-polling\n",
         f("/hardware_floor/rtt_ns/p50"),
         f("/hardware_floor/rtt_ns/p99"),
-        f("/pingpong/small/rtt_us/p50") * 1e3 / f("/hardware_floor/rtt_ns/p50")
+        f("/pingpong/small/rtt_us/p50") * 1e3 / f("/hardware_floor/rtt_ns/p50"),
+        f("/pingpong_polled/small/rtt_us/p50") * 1e3 / f("/hardware_floor/rtt_ns/p50")
     );
     Ok((v, t))
+}
+
+/// One row of the table: a label, the steps/s at `sps` (a JSON pointer;
+/// blank for ""), and the p50, p99, p99.9 and max of the percentiles at
+/// `pct` (blank for "").
+fn row(v: &Value, label: &str, sps: &str, pct: &str) -> String {
+    let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let rate = if sps.is_empty() {
+        String::new()
+    } else {
+        format!("{:.0}", f(sps))
+    };
+    let mut line = format!("{label:<44} {rate:>12}");
+    if !pct.is_empty() {
+        for q in ["p50", "p99", "p999", "max"] {
+            line += &format!(" {:>9.1}", f(&format!("{pct}/{q}")));
+        }
+    }
+    line + "\n"
 }
 
 /// The printed table of a bench result.
 fn table(v: &Value, shared: bool, load: u32) -> String {
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
-    let mut t = String::new();
-    t += &format!(
-        "vservo bench ({} CPUs, kernel {})\n",
+    let present = |p: &str| v.pointer(p).is_some_and(|x| !x.is_null());
+    let mut t = format!(
+        "vservo bench ({} CPUs, kernel {})\n{:<44} {:>12} {:>9} {:>9} {:>9} {:>9}\n",
         v["machine"]["cpus"],
-        v["machine"]["kernel"].as_str().unwrap_or("?")
+        v["machine"]["kernel"].as_str().unwrap_or("?"),
+        "measurement",
+        "steps/s",
+        "p50 µs",
+        "p99 µs",
+        "p99.9 µs",
+        "max µs"
     );
-    t += &format!(
-        "{:<44} {:>12} {:>9} {:>9} {:>9} {:>9}\n",
-        "measurement", "steps/s", "p50 µs", "p99 µs", "p99.9 µs", "max µs"
-    );
-    t += &format!(
-        "{:<44} {:>12.0}\n",
+    t += &row(
+        v,
         "in-process loop (compute floor)",
-        f("/inprocess/steps_per_s")
+        "/inprocess/steps_per_s",
+        "",
     );
-    t += &format!(
-        "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+    t += &row(
+        v,
         "iceoryx2 four-process lockstep (loop)",
-        f("/iceoryx2/steps_per_s"),
-        f("/iceoryx2/latency_us/p50"),
-        f("/iceoryx2/latency_us/p99"),
-        f("/iceoryx2/latency_us/p999"),
-        f("/iceoryx2/latency_us/max")
+        "/iceoryx2/steps_per_s",
+        "/iceoryx2/latency_us",
     );
     for h in ["camera", "vision", "features", "controller", "torque"] {
-        t += &format!(
-            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-            format!("  hop {h}"),
+        t += &row(
+            v,
+            &format!("  hop {h}"),
             "",
-            f(&format!("/iceoryx2/hops_us/{h}/p50")),
-            f(&format!("/iceoryx2/hops_us/{h}/p99")),
-            f(&format!("/iceoryx2/hops_us/{h}/p999")),
-            f(&format!("/iceoryx2/hops_us/{h}/max"))
+            &format!("/iceoryx2/hops_us/{h}"),
         );
     }
-    t += &format!(
-        "{:<44} {:>12.0}   ({:.2} of unrecorded)\n",
-        "  the same, recorded (run --record)",
-        f("/recording/steps_per_s"),
-        f("/recording/ratio_to_unrecorded")
-    );
-    t += &format!(
-        "{:<44} {:>12.0}   ({:.2} of unrecorded)\n",
-        "  recorded, uncompressed chunks",
-        f("/recording_uncompressed/steps_per_s"),
-        f("/recording_uncompressed/ratio_to_unrecorded")
-    );
-    t += &format!(
-        "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-        "Unix-socket four-process lockstep (loop)",
-        f("/uds/steps_per_s"),
-        f("/uds/latency_us/p50"),
-        f("/uds/latency_us/p99"),
-        f("/uds/latency_us/p999"),
-        f("/uds/latency_us/max")
-    );
     for (label, key) in [
+        ("  the same, recorded (run --record)", "recording"),
+        ("  recorded, uncompressed chunks", "recording_uncompressed"),
+    ] {
+        t += &format!(
+            "{label:<44} {:>12.0}   ({:.2} of unrecorded)\n",
+            f(&format!("/{key}/steps_per_s")),
+            f(&format!("/{key}/ratio_to_unrecorded"))
+        );
+    }
+    for (label, key) in [
+        ("Unix-socket four-process lockstep (loop)", "uds"),
         ("Zenoh four-process lockstep (loop)", "zenoh"),
         ("Zenoh mutual-TLS lockstep (loop)", "zenoh_tls"),
     ] {
-        if v[key].is_null() {
-            continue;
+        if present(&format!("/{key}")) {
+            let (sps, pct) = (format!("/{key}/steps_per_s"), format!("/{key}/latency_us"));
+            t += &row(v, label, &sps, &pct);
         }
-        t += &format!(
-            "{:<44} {:>12.0} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-            label,
-            f(&format!("/{key}/steps_per_s")),
-            f(&format!("/{key}/latency_us/p50")),
-            f(&format!("/{key}/latency_us/p99")),
-            f(&format!("/{key}/latency_us/p999")),
-            f(&format!("/{key}/latency_us/max"))
-        );
     }
     for (label, key) in [
         ("iceoryx2 ping-pong 64 B (round trip)", "/pingpong/small"),
+        (
+            "  the same, both sides busy-polling",
+            "/pingpong_polled/small",
+        ),
         (
             "iceoryx2 ping-pong 307 KB frame (round trip)",
             "/pingpong/frame",
@@ -1362,60 +1491,26 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
             "/zenoh_pingpong/frame",
         ),
     ] {
-        if v.pointer(key).is_none_or(Value::is_null) {
-            continue;
+        if present(key) {
+            t += &row(v, label, "", &format!("{key}/rtt_us"));
         }
-        t += &format!(
-            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-            label,
-            "",
-            f(&format!("{key}/rtt_us/p50")),
-            f(&format!("{key}/rtt_us/p99")),
-            f(&format!("{key}/rtt_us/p999")),
-            f(&format!("{key}/rtt_us/max"))
-        );
     }
-    t += &format!(
-        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-        format!(
-            "realtime 1 kHz loop latency ({:.0} s, {})",
-            f("/realtime/seconds"),
-            v["realtime"]["sched"]["plant"].as_str().unwrap_or("?")
-        ),
-        "",
-        f("/realtime/latency_us/p50"),
-        f("/realtime/latency_us/p99"),
-        f("/realtime/latency_us/p999"),
-        f("/realtime/latency_us/max")
+    let rt_label = format!(
+        "realtime 1 kHz loop latency ({:.0} s, {})",
+        f("/realtime/seconds"),
+        v["realtime"]["sched"]["plant"].as_str().unwrap_or("?")
     );
+    t += &row(v, &rt_label, "", "/realtime/latency_us");
     if shared {
-        t += &format!(
-            "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-            "  the same, time-shared (SCHED_OTHER)",
-            "",
-            f("/realtime_time_shared/latency_us/p50"),
-            f("/realtime_time_shared/latency_us/p99"),
-            f("/realtime_time_shared/latency_us/p999"),
-            f("/realtime_time_shared/latency_us/max")
-        );
+        let label = "  the same, time-shared (SCHED_OTHER)";
+        t += &row(v, label, "", "/realtime_time_shared/latency_us");
     }
-    t += &format!(
-        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
-        "realtime tick lateness",
-        "",
-        f("/realtime/lateness_us/p50"),
-        f("/realtime/lateness_us/p99"),
-        f("/realtime/lateness_us/p999"),
-        f("/realtime/lateness_us/max")
-    );
-    t += &format!(
-        "{:<44} {:>12} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+    t += &row(v, "realtime tick lateness", "", "/realtime/lateness_us");
+    t += &row(
+        v,
         "timer loop without IPC, lateness",
         "",
-        f("/timer_floor/lateness_us/p50"),
-        f("/timer_floor/lateness_us/p99"),
-        f("/timer_floor/lateness_us/p999"),
-        f("/timer_floor/lateness_us/max")
+        "/timer_floor/lateness_us",
     );
     t += &format!(
         "ratio iceoryx2 / in-process: {:.2}   iceoryx2 / Unix sockets: {:.2}{}   realtime deadline misses: {} of {} ticks   timer floor ticks late > 1 ms: {} of {}\n",
@@ -1439,8 +1534,7 @@ fn table(v: &Value, shared: bool, load: u32) -> String {
     }
     if load > 0 {
         t += &format!(
-            "{} busy time-shared processes ran during the realtime runs and the timer loop\n",
-            load
+            "{load} busy time-shared processes ran during the realtime runs and the timer loop\n"
         );
     }
     t += &format!(

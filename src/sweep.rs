@@ -107,8 +107,11 @@ fn with_value(sc: &Scenario, key: &str, value: &toml::Value) -> Result<Scenario>
             .ok_or_else(|| anyhow::anyhow!("--vary {key}: `{p}` is not a section"))?;
     }
     t.insert(last.to_string(), value.clone());
-    Scenario::parse(&toml::to_string(&table)?, &format!("--vary {key}={value}"))
-        .map_err(|e| crate::cli::BadInput(e.to_string()).into())
+    // A ScenarioError: bad input (exit 2), naming the key.
+    Ok(Scenario::parse(
+        &toml::to_string(&table)?,
+        &format!("--vary {key}={value}"),
+    )?)
 }
 
 /// One point of the grid, before it runs.

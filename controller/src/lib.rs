@@ -20,6 +20,8 @@ pub mod laws;
 
 pub mod serial;
 
+mod torque;
+
 pub use law::{ControlLaw, Gains, LawInput, Visual};
 pub use laws::AnyLaw;
 pub use target::{TargetEstimate, TargetEstimator};
@@ -28,7 +30,7 @@ use nalgebra::{SVector, Vector2};
 use vservo_model::linalg::RateFilter;
 use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
-use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head, padded};
+use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head};
 
 /// The controller core of a scenario's arm.
 // Built once per process and never moved on the hot path: the larger
@@ -252,7 +254,7 @@ impl PlanarController {
             FeatureSet::Centroid => self.law_torque::<2>(&q, &qd, points, k_hat, usable, truth),
         };
         let lim = [self.torque_limit; 2];
-        *out = command(
+        *out = torque::command(
             raw.as_ref().map(|u| u.as_slice()),
             &lim,
             &mut self.last_tau,
@@ -352,42 +354,5 @@ impl PlanarController {
             pi_dot,
             pi_ddot,
         }
-    }
-}
-
-/// The Torque sample for a law's output `raw` (None: the law gave none):
-/// each joint clamped to its limit (≤ 0: none), `saturated` when any was.
-/// Unusable inputs never become torque: an output that is missing or not
-/// finite repeats `last`, the previous command, and is marked `held`.
-/// The one rule for every arm; `last` becomes what is sent.
-fn command(
-    raw: Option<&[f64]>,
-    limits: &[f64],
-    last: &mut [f64],
-    state: &PlantState,
-    t_ctrl_ns: u64,
-) -> Torque {
-    let n = last.len();
-    let (saturated, held) = match raw {
-        Some(u) if u[..n].iter().all(|v| v.is_finite()) => {
-            let mut sat = false;
-            for ((t, &u), &lim) in last.iter_mut().zip(u).zip(limits) {
-                let lim = if lim > 0.0 { lim } else { f64::INFINITY };
-                *t = u.clamp(-lim, lim);
-                sat |= *t != u;
-            }
-            (sat as u32, 0)
-        }
-        _ => (0, 1),
-    };
-    Torque {
-        step: state.step,
-        t_pub_ns: state.t_pub_ns,
-        t_ctrl_ns,
-        tau: padded(last),
-        saturated,
-        held,
-        joints: n as u32,
-        ..Torque::default()
     }
 }

@@ -308,7 +308,7 @@ impl SerialController {
                 .and_then(|d| self.law_torque(&q, &qd, &xi, d, truth)),
             _ => None,
         };
-        *out = super::command(
+        *out = crate::torque::command(
             raw.as_ref().map(|u| u.as_slice()),
             &self.limits.as_slice()[..n],
             &mut self.last_tau.as_mut_slice()[..n],

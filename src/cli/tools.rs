@@ -97,6 +97,10 @@ pub struct BenchEchoArgs {
     /// CPU to pin to (with --floor).
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// Busy-poll for pings instead of waiting on events (iceoryx2, with
+    /// --small and --cpu).
+    #[arg(long)]
+    pub poll: bool,
     /// Be the ping side of a Zenoh ping-pong in a process of its own, and
     /// print its JSON (with --frame or --small, --rounds, --tag).
     #[arg(long)]
@@ -374,6 +378,10 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
                 }
             },
         );
+    }
+    if a.poll {
+        bench::echo_iceoryx2_polled(a.instance.as_deref().unwrap_or("bench"), a.cpu, a.parent)?;
+        return Ok(EXIT_OK);
     }
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,

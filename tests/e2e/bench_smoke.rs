@@ -30,6 +30,8 @@ fn bench_quick_writes_the_contract_keys() {
         "/pingpong/small/rtt_us/p99",
         "/pingpong/frame/rtt_us/p50",
         "/pingpong/frame/rtt_us/p99",
+        "/pingpong_polled/small/rtt_us/p50",
+        "/pingpong_polled/small/rtt_us/p99",
         "/realtime/ticks",
         "/realtime/deadline_misses",
         "/realtime/lateness_us/p50",

@@ -103,7 +103,7 @@ pub struct RecordContext {
     /// (port 0: any free port; the address taken is printed).
     pub live: Option<std::net::SocketAddr>,
     /// How the chunks are compressed.
-    pub compression: super::Compression,
+    pub compression: super::data::Compression,
 }
 
 impl RecordContext {
@@ -167,7 +167,7 @@ impl RecordContext {
             pose_every: if image_every > 0 { image_every } else { 20 },
             writer_cpu: None,
             live: None,
-            compression: super::Compression::default(),
+            compression: super::data::Compression::default(),
         }
     }
 

@@ -11,8 +11,8 @@ use foxglove::Encode;
 use serde_json::{Value, json};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
 
+use super::data::{Record, TOPICS};
 use super::scene::{self, RecordContext};
-use super::{Record, TOPICS};
 
 fn time_offset_ns() -> i128 {
     let wall = std::time::SystemTime::now()
@@ -149,16 +149,6 @@ fn schemas(d: &super::scene::Dims) -> Vec<(&'static str, &'static str, Vec<u8>)>
             ),
         ),
     ]
-}
-
-pub(super) fn role_name(r: u32) -> &'static str {
-    match r {
-        vservo_shm_types::ROLE_PLANT => "plant",
-        vservo_shm_types::ROLE_VISION => "vision",
-        vservo_shm_types::ROLE_CONTROLLER => "controller",
-        vservo_shm_types::ROLE_SUPERVISOR => "supervisor",
-        _ => "unknown",
-    }
 }
 
 /// A small store of the newest samples of each kind, by step, so the writer
@@ -599,7 +589,7 @@ impl Derived {
                 let missed = torque.is_none();
                 self.misses += missed as u64;
                 let tau = torque.map_or([f64::NAN; vservo_shm_types::MAX_JOINTS], |t| t.tau);
-                let row = super::json::Plot {
+                let row = super::data::json::Plot {
                     step: k,
                     t: k as f64 * self.ctx.dt,
                     psi: s.psi,
@@ -610,7 +600,7 @@ impl Derived {
                     tau: &tau[..self.ctx.dims.joints],
                     deadline_missed: missed as u32,
                     deadline_misses: self.misses,
-                    state: super::state_name(s.state),
+                    state: super::data::state_name(s.state),
                 };
                 let mut buf = std::mem::take(&mut out.buf);
                 buf.clear();
