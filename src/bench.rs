@@ -1227,6 +1227,32 @@ fn realtime_rows(sc: &Scenario, opts: &BenchOptions, pid: u32) -> Result<Realtim
     })
 }
 
+/// A warning for each loop of the bench that ended before its last step:
+/// its figures and digest are not comparable.
+fn early_ends(v: &Value) -> String {
+    let mut t = String::new();
+    for k in [
+        "iceoryx2",
+        "recording",
+        "recording_uncompressed",
+        "uds",
+        "zenoh",
+    ] {
+        let end = &v[k]["run_end"];
+        if end["completed"] == false {
+            t += &format!(
+                "warning: the {k} loop ended early, at step {} ({}): its figures and digest are not comparable\n",
+                end["steps"],
+                end["first_event"]["kind"]
+                    .as_str()
+                    .or(end["error"].as_str())
+                    .unwrap_or("no event")
+            );
+        }
+    }
+    t
+}
+
 /// Runs the whole benchmark; returns the JSON and the printed table.
 pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let t_loop = if opts.quick { 2.0 } else { 8.0 };
@@ -1359,25 +1385,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     if zenoh.is_none() {
         t += &format!("Zenoh: not in this build ({})\n", vservo_ipc::ZENOH_BUILD);
     }
-    for k in [
-        "iceoryx2",
-        "recording",
-        "recording_uncompressed",
-        "uds",
-        "zenoh",
-    ] {
-        let end = &v[k]["run_end"];
-        if end["completed"] == false {
-            t += &format!(
-                "warning: the {k} loop ended early, at step {} ({}): its figures and digest are not comparable\n",
-                end["steps"],
-                end["first_event"]["kind"]
-                    .as_str()
-                    .or(end["error"].as_str())
-                    .unwrap_or("no event")
-            );
-        }
-    }
+    t += &early_ends(&v);
     let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
     t += &format!(
         "hardware floor: cache-line ping-pong between two pinned processes, rtt p50 {:.0} ns, p99 {:.0} ns; iceoryx2 64 B round trip p50 = {:.0} × that waking on events, {:.1} × busy-polling\n",

@@ -101,9 +101,26 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
 }
 
 /// Runs every check; returns the JSON (`fit`, `checks`, `timer_lateness_us`,
-/// `per_cpu`) and the printed table.
-pub fn run(secs: f64) -> (Value, String) {
-    let mut checks = Vec::new();
+/// CAP_IPC_LOCK's bit in the capability sets.
+const CAP_IPC_LOCK: u32 = 14;
+
+/// Whether this process's effective capabilities include `cap` (the
+/// `CapEff` mask of /proc/self/status).
+fn has_capability(cap: u32) -> bool {
+    read("/proc/self/status")
+        .and_then(|s| {
+            let hex = s
+                .lines()
+                .find_map(|l| l.strip_prefix("CapEff:"))?
+                .trim()
+                .to_owned();
+            u64::from_str_radix(&hex, 16).ok()
+        })
+        .is_some_and(|mask| mask & (1 << cap) != 0)
+}
+
+/// The kernel's settings that decide how late a wake-up can be.
+fn kernel_checks(checks: &mut Vec<Check>) {
     let (model, source) = preemption();
     let preempt_ok = matches!(model.as_str(), "full" | "rt");
     checks.push(Check {
@@ -185,6 +202,12 @@ pub fn run(secs: f64) -> (Value, String) {
             "on (the default 950000 keeps 5 % for time-shared tasks): a loop that uses less than that is not throttled; nothing to change".into()
         },
     });
+}
+
+/// What this process may do (SCHED_FIFO, locked memory) and where it may
+/// run (isolated CPUs, SMT siblings); returns whether SCHED_FIFO is
+/// permitted.
+fn process_checks(checks: &mut Vec<Check>) -> bool {
     let fifo = fifo_permitted();
     let rtprio = limit(nix::sys::resource::Resource::RLIMIT_RTPRIO);
     checks.push(Check {
@@ -203,10 +226,16 @@ pub fn run(secs: f64) -> (Value, String) {
         },
     });
     let memlock = limit(nix::sys::resource::Resource::RLIMIT_MEMLOCK);
-    let memlock_ok = memlock == "unlimited" || memlock.parse::<u64>().is_ok_and(|b| b >= 64 << 20);
+    // CAP_IPC_LOCK (root has it) locks memory whatever the limit says.
+    let ipc_lock = has_capability(CAP_IPC_LOCK);
+    let memlock_ok =
+        ipc_lock || memlock == "unlimited" || memlock.parse::<u64>().is_ok_and(|b| b >= 64 << 20);
     checks.push(Check {
         name: "memlock",
-        value: format!("RLIMIT_MEMLOCK {memlock}"),
+        value: format!(
+            "RLIMIT_MEMLOCK {memlock}{}",
+            if ipc_lock { ", CAP_IPC_LOCK held" } else { "" }
+        ),
         ok: memlock_ok,
         blocks: false,
         advice: if memlock_ok {
@@ -250,6 +279,14 @@ pub fn run(secs: f64) -> (Value, String) {
             "a sibling's load slows the plant's core: keep its sibling idle, or `nosmt`".into()
         },
     });
+    fifo
+}
+
+/// `per_cpu`) and the printed table.
+pub fn run(secs: f64) -> (Value, String) {
+    let mut checks = Vec::new();
+    kernel_checks(&mut checks);
+    let fifo = process_checks(&mut checks);
     let mut all = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("bounds");
     let mut per_cpu = Vec::new();
     for cpu in 0..vservo_ipc::cpus() {

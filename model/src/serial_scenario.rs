@@ -175,48 +175,7 @@ impl Scenario {
             );
         }
         for (i, l) in self.arm.links.iter().enumerate() {
-            let k = |f: &str| format!("arm.links[{i}].{f}");
-            for (f, v, limit) in [
-                ("a", l.a, 100.0),
-                ("d", l.d, 100.0),
-                ("alpha_deg", l.alpha_deg, 720.0),
-                ("offset", l.offset, 720.0),
-            ] {
-                if !finite_within(&[v], limit) {
-                    return err(
-                        k(f),
-                        format!("expected a finite value within ±{limit}, got {v}"),
-                    );
-                }
-            }
-            for (f, v) in [
-                ("mass", l.mass),
-                ("armature", l.armature),
-                ("friction", l.friction),
-                ("torque_limit", l.torque_limit),
-            ] {
-                if !(v.is_finite() && (0.0..=1e4).contains(&v)) {
-                    return err(k(f), format!("expected a value from 0 to 10000, got {v}"));
-                }
-            }
-            if !finite_within(&l.com, 100.0) {
-                return err(
-                    k("com"),
-                    format!("expected finite coordinates within ±100 m, got {:?}", l.com),
-                );
-            }
-            let inertia = l.dh().inertia;
-            let eig = inertia.symmetric_eigenvalues();
-            if !finite_within(&l.inertia, 1e4) || eig.iter().any(|e| *e < -1e-12) {
-                return err(
-                    k("inertia"),
-                    format!(
-                        "expected a positive semi-definite tensor [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] in kg m², got {:?} (principal moments {:?})",
-                        l.inertia,
-                        eig.as_slice()
-                    ),
-                );
-            }
+            validate_link(i, l)?;
         }
         for (k, p) in [
             ("arm.base", self.arm.base),
@@ -421,6 +380,53 @@ pub struct PointsMotion {
     pub omega: Vector3<f64>,
     /// Its angular acceleration (rad/s², world).
     pub alpha: Vector3<f64>,
+}
+
+/// One DH link's keys, each in range, its inertia positive semi-definite.
+fn validate_link(i: usize, l: &LinkConfig) -> Result<(), (String, String)> {
+    let k = |f: &str| format!("arm.links[{i}].{f}");
+    for (f, v, limit) in [
+        ("a", l.a, 100.0),
+        ("d", l.d, 100.0),
+        ("alpha_deg", l.alpha_deg, 720.0),
+        ("offset", l.offset, 720.0),
+    ] {
+        if !finite_within(&[v], limit) {
+            return err(
+                k(f),
+                format!("expected a finite value within ±{limit}, got {v}"),
+            );
+        }
+    }
+    for (f, v) in [
+        ("mass", l.mass),
+        ("armature", l.armature),
+        ("friction", l.friction),
+        ("torque_limit", l.torque_limit),
+    ] {
+        if !(v.is_finite() && (0.0..=1e4).contains(&v)) {
+            return err(k(f), format!("expected a value from 0 to 10000, got {v}"));
+        }
+    }
+    if !finite_within(&l.com, 100.0) {
+        return err(
+            k("com"),
+            format!("expected finite coordinates within ±100 m, got {:?}", l.com),
+        );
+    }
+    let inertia = l.dh().inertia;
+    let eig = inertia.symmetric_eigenvalues();
+    if !finite_within(&l.inertia, 1e4) || eig.iter().any(|e| *e < -1e-12) {
+        return err(
+            k("inertia"),
+            format!(
+                "expected a positive semi-definite tensor [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] in kg m², got {:?} (principal moments {:?})",
+                l.inertia,
+                eig.as_slice()
+            ),
+        );
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -45,7 +45,7 @@ pub struct PlantOptions {
 }
 
 /// How the plant process ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PlantExit {
     /// Last step published.
     pub last_step: u64,
@@ -148,45 +148,20 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let n = &opts.names;
     let link = StageLink::open(&node, n, ROLE_PLANT, opts.parent)?;
     link.set_scenario(crate::stage::scenario_fingerprint(sc));
-    let state_out = Outbox::<PlantState>::open(&node, &n.plant_state)?;
-    let truth_out = Outbox::<GroundTruth>::open(&node, &n.ground_truth)?;
     let mut plant = match &opts.resume {
         Some(st) => Plant::resume(sc, st),
         None => Plant::new(sc),
     };
     let pixels = plant.frame_pixels();
-    let frame_out = FrameOutbox::open(&node, &n.camera_frame, pixels)?;
+    let out = Outputs::open(&node, opts, pixels)?;
     let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
     let mut verdicts = Verdicts::open(&node, n, opts.mode)?;
-    // In lockstep a full queue waits for the recorder (2 s at most); in
-    // realtime the tick never waits, and a frame the recorder has no room
-    // for is lost (the report counts it).
-    let rec_wait = match opts.mode {
-        Mode::Lockstep => Duration::from_secs(2),
-        Mode::Realtime => Duration::ZERO,
-    };
-    let rec_out = (opts.record_every > 0)
-        .then(|| FrameOutbox::open_lossless(&node, &n.camera_recorded, pixels, rec_wait))
-        .transpose()?;
-    let published = |rec: &Option<FrameOutbox>| {
-        [
-            state_out.sent(),
-            truth_out.sent(),
-            frame_out.sent(),
-            rec.as_ref().map_or(0, FrameOutbox::sent),
-        ]
-    };
     let plan = FaultPlan::from_config(&sc.faults);
     let mut camera = plan.camera();
     camera.reserve(pixels);
     camera.skip_to(plant.step());
     let state_fault = plan.output(Hop::State);
-    let mut exit = PlantExit {
-        last_step: 0,
-        deadline_misses: 0,
-        interrupted: false,
-        supervisor_silent: false,
-    };
+    let mut exit = PlantExit::default();
     if !link.ready_and_wait_start()? {
         exit.interrupted = true;
         return Ok(exit);
@@ -203,7 +178,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
     let mut tau = opts
         .resume
         .map_or([0.0f64; MAX_JOINTS], |st| st.applied_torque);
-    let mut next = Some(loan_prepared(&frame_out, &mut plant)?);
+    let mut next = Some(loan_prepared(&out.frame, &mut plant)?);
     loop {
         let k = plant.step();
         let tick = t0 + (k - k0) * period_ns;
@@ -214,37 +189,14 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         // the tick (in realtime) or at once (lockstep).
         let mut frame = match next.take() {
             Some(f) => f,
-            None => loan_prepared(&frame_out, &mut plant)?,
+            None => loan_prepared(&out.frame, &mut plant)?,
         };
         camera.produce(&mut plant, frame.frame_mut(), 0);
         // The copy kept for the recording is made now, before the plant's
         // sleep to the tick: in realtime it costs the loop nothing.
-        let mut kept = match &rec_out {
-            Some(out)
-                if k.is_multiple_of(opts.record_every) && frame.frame_mut().header.dropped == 0 =>
-            {
-                let src = frame.frame_mut();
-                Some(out.loan()?.init(|h, px| {
-                    *h = *src.header;
-                    copy_pixels(px, src.pixels)
-                }))
-            }
-            _ => None,
-        };
+        let mut kept = recorded_copy(out.rec.as_ref(), k, opts.record_every, &mut frame)?;
         if opts.mode == Mode::Realtime {
-            vservo_ipc::sleep_until_precise(tick, opts.spin);
-            // Woken a whole period or more late, the machine stalled the
-            // plant itself. The ticks it slept through are not replayed back
-            // to back, each with a stale torque: the schedule moves on by
-            // whole periods and step k runs on the tick it is at. The
-            // supervisor counts such overruns from `tick_ns`, which keeps
-            // the tick step k was first due at.
-            let late = monotonic_ns().saturating_sub(tick);
-            if late >= period_ns {
-                let shift = late / period_ns * period_ns;
-                t0 += shift;
-                due = tick + shift;
-            }
+            due = sleep_to_tick(tick, period_ns, &mut t0, opts.spin);
         }
         let t_pub = monotonic_ns();
         let mut state = PlantState::default();
@@ -258,28 +210,28 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         }
         frame.frame_mut().header.t_pub_ns = t_pub;
         state_fault.inject(k, &mut state);
-        state_out.send_quiet(&state)?;
-        truth_out.send_quiet(&truth)?;
+        out.state.send_quiet(&state)?;
+        out.truth.send_quiet(&truth)?;
         camera.delay();
         // The recorded copy goes out before the frame vision works on: the
         // supervisor can close step k only once its torque is in, and by
         // then the copy is queued for it (the plant may be preempted
         // between the two sends on a loaded machine).
-        if let (Some(out), Some(mut f)) = (&rec_out, kept.take()) {
+        if let (Some(out), Some(mut f)) = (&out.rec, kept.take()) {
             f.frame_mut().header.t_pub_ns = t_pub;
             out.send_ready(f)?;
         }
-        frame_out.send_ready(frame)?;
+        out.frame.send_ready(frame)?;
         // In lockstep the next frame's background is written while vision
         // and the controller work on this one. In realtime it waits until
         // the torque is in, before the sleep to the next tick: a noisy
         // background is a copy of the whole frame, and reading the torque
         // must not wait for it.
         if opts.mode == Mode::Lockstep {
-            next = Some(loan_prepared(&frame_out, &mut plant)?);
+            next = Some(loan_prepared(&out.frame, &mut plant)?);
         }
         exit.last_step = k;
-        link.set_published(published(&rec_out));
+        link.set_published(out.published());
         link.beat(k, exit.deadline_misses)?;
         let got = match opts.mode {
             Mode::Lockstep => match wait_torque(&torque_in, &link, &mut plant, k, opts.spin)? {
@@ -288,41 +240,23 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
                 // A restarted stage missed step k: publish it again.
                 Wait::Resync => continue,
             },
-            Mode::Realtime => {
-                // Torque k counts if it is in by tick k + 1 (less a 50 µs
-                // margin in which the step is integrated); the integration
-                // happens before the sleep, so publishing k + 1 is on the
-                // tick. After an overrun, tick k + 1 is a period after the
-                // tick step k ran on.
-                let got = wait_torque_until(&torque_in, &link, k, due + period_ns, opts.spin)?;
-                if got.is_none() {
+            // Torque k counts if it is in by tick k + 1 (less a 50 µs
+            // margin in which the step is integrated); after an overrun,
+            // tick k + 1 is a period after the tick step k ran on.
+            Mode::Realtime => wait_torque_until(&torque_in, &link, k, due + period_ns, opts.spin)?
+                .or_else(|| {
                     exit.deadline_misses += 1;
-                }
-                got
-            }
+                    None
+                }),
         };
-        let mut stop = false;
-        loop {
-            match link.poll()? {
-                Directive::Hold => plant.engage_hold(),
-                // A hold for a silent supervisor stays.
-                Directive::Release if !verdicts.silent => plant.release_hold(),
-                Directive::Release => {}
-                Directive::Stop => stop = true,
-                // Realtime publishes every tick anyway.
-                Directive::Resync => {}
-                Directive::Continue => break,
-            }
-        }
+        let mut stop = apply_directives(&link, &mut plant, verdicts.silent)?;
         verdicts.drain(&link)?;
         match opts.mode {
             Mode::Realtime => {
                 verdicts.hold_if_silent(&mut plant);
             }
             Mode::Lockstep if !stop && got.is_some() => {
-                if !wait_verdicts(&mut verdicts, &link, &mut plant, k)? {
-                    stop = true;
-                }
+                stop = !wait_verdicts(&mut verdicts, &link, &mut plant, k)?;
             }
             Mode::Lockstep => {}
         }
@@ -353,9 +287,105 @@ pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
         plant.advance(&tau, rx);
     }
     exit.supervisor_silent = verdicts.silent;
-    link.set_published(published(&rec_out));
+    link.set_published(out.published());
     link.hello(HELLO_EXIT, exit.last_step, exit.deadline_misses)?;
     Ok(exit)
+}
+
+/// What the plant publishes: state, ground truth, the camera's frames, and
+/// the frames kept for the recording when one is made.
+struct Outputs {
+    state: Outbox<PlantState>,
+    truth: Outbox<GroundTruth>,
+    frame: FrameOutbox,
+    rec: Option<FrameOutbox>,
+}
+
+impl Outputs {
+    /// Opens them. In lockstep a full recording queue waits for the
+    /// recorder (2 s at most); in realtime the tick never waits, and a
+    /// frame the recorder has no room for is lost (the report counts it).
+    fn open(node: &vservo_ipc::IpcNode, opts: &PlantOptions, pixels: usize) -> Result<Self> {
+        let n = &opts.names;
+        let wait = match opts.mode {
+            Mode::Lockstep => Duration::from_secs(2),
+            Mode::Realtime => Duration::ZERO,
+        };
+        Ok(Self {
+            state: Outbox::open(node, &n.plant_state)?,
+            truth: Outbox::open(node, &n.ground_truth)?,
+            frame: FrameOutbox::open(node, &n.camera_frame, pixels)?,
+            rec: (opts.record_every > 0)
+                .then(|| FrameOutbox::open_lossless(node, &n.camera_recorded, pixels, wait))
+                .transpose()?,
+        })
+    }
+
+    /// Samples sent on each, for the link's heartbeat.
+    fn published(&self) -> [u64; 4] {
+        [
+            self.state.sent(),
+            self.truth.sent(),
+            self.frame.sent(),
+            self.rec.as_ref().map_or(0, FrameOutbox::sent),
+        ]
+    }
+}
+
+/// The copy of step k's frame for the recording, every `every`th step and
+/// not for a dropped frame; made before the plant's sleep to the tick, so
+/// that in realtime it costs the loop nothing.
+fn recorded_copy(
+    out: Option<&FrameOutbox>,
+    k: u64,
+    every: u64,
+    frame: &mut FrameReady,
+) -> Result<Option<FrameReady>> {
+    let src = frame.frame_mut();
+    match out {
+        Some(out) if k.is_multiple_of(every) && src.header.dropped == 0 => {
+            Ok(Some(out.loan()?.init(|h, px| {
+                *h = *src.header;
+                copy_pixels(px, src.pixels)
+            })))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// Sleeps to `tick`; returns the tick step k is due by. Woken a whole
+/// period or more late, the machine stalled the plant itself. The ticks it
+/// slept through are not replayed back to back, each with a stale torque:
+/// the schedule (`t0`) moves on by whole periods and step k runs on the
+/// tick it is at. The supervisor counts such overruns from `tick_ns`,
+/// which keeps the tick step k was first due at.
+fn sleep_to_tick(tick: u64, period_ns: u64, t0: &mut u64, spin: Duration) -> u64 {
+    vservo_ipc::sleep_until_precise(tick, spin);
+    let late = monotonic_ns().saturating_sub(tick);
+    if late >= period_ns {
+        let shift = late / period_ns * period_ns;
+        *t0 += shift;
+        tick + shift
+    } else {
+        tick
+    }
+}
+
+/// Applies the supervisor's directives of this step; true on a stop. A
+/// hold for a silent supervisor (`silent`) stays.
+fn apply_directives(link: &StageLink, plant: &mut Plant, silent: bool) -> Result<bool> {
+    let mut stop = false;
+    loop {
+        match link.poll()? {
+            Directive::Hold => plant.engage_hold(),
+            Directive::Release if !silent => plant.release_hold(),
+            Directive::Release => {}
+            Directive::Stop => stop = true,
+            // Realtime publishes every tick anyway.
+            Directive::Resync => {}
+            Directive::Continue => return Ok(stop),
+        }
+    }
 }
 
 /// Lockstep: waits while the plant is more than [`LOCKSTEP_LEAD`] steps
