@@ -1,78 +1,86 @@
 //! The summary `run` and `sim` print: errors, latency, misses and the
-//! scheduling the stages ran under.
+//! scheduling the stages ran under, read from the typed reports.
 
-use serde_json::Value;
+use vservo_runtime::report::{Header, MetricsReport, RunReport, SimReport};
 
-/// Prints the summary of a report.
-pub fn print(v: &Value) {
-    let f = |p: &str| v.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+/// Prints the summary of a `sim` report.
+pub fn print_sim(r: &SimReport) {
+    print(&r.header, &r.metrics, None);
+}
+
+/// Prints the summary of a `run` report.
+pub fn print_run(r: &RunReport) {
+    print(&r.header, &r.metrics, Some(r));
+}
+
+fn print(h: &Header, m: &MetricsReport, run: Option<&RunReport>) {
     println!(
         "vservo {}: scenario {} law {} ({} features, target motion {}), T = {} s, {} steps, {}",
-        v["mode"].as_str().unwrap_or("?"),
-        v["scenario"].as_str().unwrap_or("?"),
-        v["law"].as_str().unwrap_or("?"),
-        v["feature_set"].as_str().unwrap_or("?"),
-        v["target_motion"].as_str().unwrap_or("?"),
-        f("/maneuver_time_s"),
-        v["steps"],
-        if v["completed"].as_bool().unwrap_or(true) {
+        h.mode,
+        h.scenario,
+        h.law,
+        h.feature_set,
+        h.target_motion,
+        h.maneuver_time_s,
+        h.steps,
+        if run.is_none_or(|r| r.completed) {
             "completed"
         } else {
             "NOT completed"
         },
     );
+    let tip = &m.tip_error_mm;
     println!(
         "  tip error   max {:.4} mm  rms {:.4} mm  final {:.4} mm  steady max (t ≥ 1 s) {:.4} mm",
-        f("/tip_error_mm/max"),
-        f("/tip_error_mm/rms"),
-        f("/tip_error_mm/final"),
-        f("/tip_error_mm/steady_max")
+        tip.max, tip.rms, tip.last, tip.steady_max
     );
     println!(
         "  feature error max {:.4} px  rms {:.4} px",
-        f("/feature_error_px/max"),
-        f("/feature_error_px/rms")
+        m.feature_error_px.max, m.feature_error_px.rms
     );
-    if v.get("latency_us").is_some() {
+    let num = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    if let Some(r) = run {
+        let l = &r.latency_us;
         println!(
             "  loop latency (plant publish k → torque k in) p50 {:.1} µs  p99 {:.1} µs  p99.9 {:.1} µs  max {:.1} µs",
-            f("/latency_us/p50"),
-            f("/latency_us/p99"),
-            f("/latency_us/p999"),
-            f("/latency_us/max")
+            num(l.p50),
+            num(l.p99),
+            num(l.p999),
+            num(l.max)
         );
     }
+    let realtime = h.mode == "realtime";
+    let misses = run.map_or(String::new(), |r| {
+        let overruns = if realtime {
+            format!(
+                ", plant overruns {} ({} ticks skipped)",
+                r.overruns, r.skipped_ticks
+            )
+        } else {
+            String::new()
+        };
+        format!(", deadline misses {}{overruns}", r.deadline_misses)
+    });
     println!(
-        "  {:.0} steps/s, saturations {}{}",
-        f("/steps_per_s"),
-        v["saturations"],
-        v.get("deadline_misses")
-            .map(|m| format!(", deadline misses {m}"))
-            .unwrap_or_default()
-            + &match (v.get("overruns"), v["mode"] == "realtime") {
-                (Some(o), true) => format!(
-                    ", plant overruns {o} ({} ticks skipped)",
-                    v["skipped_ticks"]
-                ),
-                _ => String::new(),
-            }
+        "  {:.0} steps/s, saturations {}{misses}",
+        h.steps_per_s, m.saturations
     );
-    if v["mode"] == "realtime"
-        && let Some(procs) = v["processes"].as_array()
-    {
-        let each: Vec<String> = procs
+    if let Some(r) = run.filter(|_| realtime) {
+        let each: Vec<String> = r
+            .processes
             .iter()
-            .map(|p| {
-                let (name, prio) = (p["sched"].as_str().unwrap_or("?"), &p["rt_priority"]);
-                match name {
-                    "fifo" => format!("{} fifo {prio}", p["role"].as_str().unwrap_or("?")),
-                    _ => format!("{} {name}", p["role"].as_str().unwrap_or("?")),
-                }
+            .map(|p| match (p.sched.as_deref(), p.rt_priority) {
+                (Some("fifo"), prio) => format!(
+                    "{} fifo {}",
+                    p.role,
+                    prio.map_or("null".into(), |p| p.to_string())
+                ),
+                (name, _) => format!("{} {}", p.role, name.unwrap_or("?")),
             })
             .collect();
-        let sup = match v["sched"]["supervisor"].as_str() {
-            Some("fifo") => format!("fifo {}", v["sched"]["supervisor_rt_priority"]),
-            s => s.unwrap_or("?").to_string(),
+        let sup = match r.sched.supervisor.as_str() {
+            "fifo" => format!("fifo {}", r.sched.supervisor_rt_priority),
+            s => s.to_string(),
         };
         println!("  scheduling: {}, supervisor {sup}", each.join(", "));
     }

@@ -126,11 +126,11 @@ impl From<&Metrics> for MetricsReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct SafetyReport {
     /// The certificate of Theorems 1–2 (or the failed assumption).
-    pub certificate: Value,
+    pub certificate: vservo_safety::CertificateReport,
     /// ‖ψ‖ against the balls in force.
-    pub psi: Value,
+    pub psi: vservo_safety::PsiReport,
     /// The monitor: what it watched, its states, faults and the hold.
-    pub monitor: Value,
+    pub monitor: vservo_safety::MonitorReport,
 }
 
 /// The report of `vservo sim`.

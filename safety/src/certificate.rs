@@ -4,7 +4,7 @@
 //! Lyapunov balls R1 < R2. Plain nalgebra code, no I/O.
 
 use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2};
-use serde_json::{Value, json};
+use serde::Serialize;
 use vservo_model::linalg::{damped_pinv, singular_values_2};
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
 
@@ -111,44 +111,118 @@ impl Certificate {
         self.rho.filter(|_| self.theorem1)
     }
 
-    /// The JSON form (`vservo certify --json`).
-    pub fn to_json(&self) -> Value {
+    /// The report's `certificate` section.
+    pub fn report(&self) -> CertificateReport {
         let e = &self.extremes;
-        json!({
-            "inputs": {
-                "beta": self.inputs.beta,
-                "kappa01": self.inputs.kappa01,
-                "kappa02": self.inputs.kappa02,
-                "varsigma": self.inputs.varsigma,
+        CertificateReport {
+            inputs: InputsReport {
+                beta: self.inputs.beta,
+                kappa01: self.inputs.kappa01,
+                kappa02: self.inputs.kappa02,
+                varsigma: self.inputs.varsigma,
             },
-            "feature_set": self.feature_set.name(),
-            "samples": e.samples,
-            "sigma_rm": e.sigma_rm,
-            "gamma": self.gamma,
-            "sigma_m": e.sigma_m,
-            "sigma_tm": e.sigma_tm,
-            "chi_m": e.chi_m,
-            "nu": e.nu,
-            "delta_max": e.delta_max,
-            "cond8": self.cond8,
-            "hinf_norm": self.hinf_norm,
-            "hinf_peak_rad_s": self.hinf_peak_rad_s,
-            "p_o": self.p_o.map(|p| vec![p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]]),
-            "riccati_residual": self.riccati_residual,
-            "p_o_eigenvalues": self.p_o_eigenvalues.map(|(a, b)| vec![a, b]),
-            "beta_tilde": self.beta_tilde,
-            "rho": self.rho,
-            "cond11_threshold": self.cond11_threshold,
-            "r1": self.r1,
-            "r2": self.r2,
-            "certified": self.certified(),
-            "theorem1": self.theorem1,
-            "failed": self.failed,
-            "f": self.f,
-            "n": self.n,
-            "psi0": self.psi0,
-        })
+            feature_set: self.feature_set.name(),
+            samples: e.samples,
+            sigma_rm: e.sigma_rm,
+            gamma: self.gamma,
+            sigma_m: e.sigma_m,
+            sigma_tm: e.sigma_tm,
+            chi_m: e.chi_m,
+            nu: e.nu,
+            delta_max: e.delta_max,
+            cond8: self.cond8,
+            hinf_norm: self.hinf_norm,
+            hinf_peak_rad_s: self.hinf_peak_rad_s,
+            p_o: self
+                .p_o
+                .map(|p| vec![p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]]),
+            riccati_residual: self.riccati_residual,
+            p_o_eigenvalues: self.p_o_eigenvalues.map(|(a, b)| vec![a, b]),
+            beta_tilde: self.beta_tilde,
+            rho: self.rho,
+            cond11_threshold: self.cond11_threshold,
+            r1: self.r1,
+            r2: self.r2,
+            certified: self.certified(),
+            theorem1: self.theorem1,
+            failed: self.failed.clone(),
+            f: self.f,
+            n: self.n,
+            psi0: self.psi0,
+        }
     }
+}
+
+/// The certificate's gains (`certificate.inputs`).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct InputsReport {
+    /// β.
+    pub beta: f64,
+    /// κ01.
+    pub kappa01: f64,
+    /// κ02.
+    pub kappa02: f64,
+    /// ς (px/rad).
+    pub varsigma: f64,
+}
+
+/// The certificate of Theorems 1–2 as a report writes it (`certificate`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CertificateReport {
+    /// The gains it was computed for.
+    pub inputs: InputsReport,
+    /// `points` or `centroid`.
+    pub feature_set: &'static str,
+    /// Samples of the nominal trajectory.
+    pub samples: usize,
+    /// σ_Rm.
+    pub sigma_rm: f64,
+    /// γ.
+    pub gamma: f64,
+    /// σ_m.
+    pub sigma_m: f64,
+    /// σ_TM.
+    pub sigma_tm: f64,
+    /// χ_M.
+    pub chi_m: f64,
+    /// ν.
+    pub nu: f64,
+    /// max ‖Δ‖ along the trajectory.
+    pub delta_max: f64,
+    /// Condition (8): A_o + I Hurwitz.
+    pub cond8: bool,
+    /// ‖t‖∞.
+    pub hinf_norm: f64,
+    /// Where ‖t(jω)‖ peaks (rad/s).
+    pub hinf_peak_rad_s: f64,
+    /// P_o row by row.
+    pub p_o: Option<Vec<f64>>,
+    /// The residual of Riccati (9).
+    pub riccati_residual: Option<f64>,
+    /// P_o's eigenvalues.
+    pub p_o_eigenvalues: Option<Vec<f64>>,
+    /// β̃.
+    pub beta_tilde: Option<f64>,
+    /// ρ of Theorem 1.
+    pub rho: Option<f64>,
+    /// The threshold of condition (11).
+    pub cond11_threshold: f64,
+    /// R1.
+    pub r1: Option<f64>,
+    /// R2.
+    pub r2: Option<f64>,
+    /// Whether Theorem 2's balls exist.
+    pub certified: bool,
+    /// Whether Theorem 1's region does.
+    pub theorem1: bool,
+    /// What failed.
+    pub failed: Vec<String>,
+    /// Features.
+    pub f: usize,
+    /// Joints.
+    pub n: usize,
+    /// ‖ψ(0)‖.
+    pub psi0: Option<f64>,
 }
 
 /// A_o = [[0, 1], [−κ01, −κ02]].

@@ -13,7 +13,7 @@ pub mod monitor;
 pub mod noise;
 pub mod serial_certificate;
 
-pub use certificate::Certificate;
+pub use certificate::{Certificate, CertificateReport};
 
 /// The certificate of any scenario along its nominal trajectory: the
 /// two-link arm's ([`certificate::certify`]) or a serial arm's
@@ -26,4 +26,4 @@ pub fn certify(sc: &vservo_model::Scenario) -> Certificate {
     }
 }
 pub use guarantee::Guarantee;
-pub use monitor::{Monitor, Reason, State, Verdict};
+pub use monitor::{Monitor, MonitorReport, PsiReport, Reason, State, Verdict};

@@ -6,7 +6,7 @@
 //! the raw feature error and says so. No allocation per step.
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
-use serde_json::{Value, json};
+use serde::Serialize;
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
@@ -884,7 +884,7 @@ impl Monitor {
     }
 
     /// Report sections `psi` and `monitor`.
-    pub fn to_json(&self) -> (Value, Value) {
+    pub fn report(&self) -> (PsiReport, MonitorReport) {
         let theorem1 = self.guarantee == Guarantee::Theorem1;
         let (r1, r2) = match self.bounds {
             Some(b) if !theorem1 => (Some(b.r1), Some(b.r2)),
@@ -892,22 +892,22 @@ impl Monitor {
         };
         let psi = if let Some(env) = &self.envelope {
             let nominal = |r: f64| (!theorem1).then_some(r);
-            json!({
-                "max": self.psi_max,
-                "initial": self.psi_first,
-                "final": if self.psi_last.is_finite() { Some(self.psi_last) } else { None },
-                "entered_r1_s": self.inside_r1_since,
-                "r1": r1,
-                "r2": r2,
-                "rho": self.bounds.filter(|_| theorem1).map(|b| b.r2),
-                "r1_nominal": nominal(env.nominal_r.0),
-                "r2_nominal": nominal(env.nominal_r.1),
-                "rho_nominal": theorem1.then_some(env.nominal_r.1),
-                "noise_sigma_px": self.noise.sigma(),
-                "noise_floor": self.psi_noise_floor,
-                "r1_widened": r1.map(|r| r + NOISE_SIGMAS * self.psi_noise_floor),
-                "noise_note": "R1 widened by 3 ψ_n, the RMS that the estimated feature noise puts into ‖ψ‖ (docs/noise-floor.md); entered_r1_s is against it",
-                "left_r2": self.left_r2,
+            PsiReport::Bounded(PsiBounded {
+                max: self.psi_max,
+                initial: self.psi_first,
+                last: self.psi_last.is_finite().then_some(self.psi_last),
+                entered_r1_s: self.inside_r1_since,
+                r1,
+                r2,
+                rho: self.bounds.filter(|_| theorem1).map(|b| b.r2),
+                r1_nominal: nominal(env.nominal_r.0),
+                r2_nominal: nominal(env.nominal_r.1),
+                rho_nominal: theorem1.then_some(env.nominal_r.1),
+                noise_sigma_px: self.noise.sigma(),
+                noise_floor: self.psi_noise_floor,
+                r1_widened: r1.map(|r| r + NOISE_SIGMAS * self.psi_noise_floor),
+                noise_note: "R1 widened by 3 ψ_n, the RMS that the estimated feature noise puts into ‖ψ‖ (docs/noise-floor.md); entered_r1_s is against it",
+                left_r2: self.left_r2,
             })
         } else {
             let note = match self.guarantee {
@@ -918,70 +918,297 @@ impl Monitor {
                 _ => "no certificate for this scenario: ‖ψ‖ has no bound to be held against"
                     .to_string(),
             };
-            json!({"max": null, "final": null, "entered_r1_s": null, "r1": null, "r2": null,
-                   "note": note})
+            PsiReport::Unbounded(PsiUnbounded {
+                max: None,
+                last: None,
+                entered_r1_s: None,
+                r1: None,
+                r2: None,
+                note,
+            })
         };
         let v = &self.violations;
-        let envelope = self.envelope.as_ref().map(|env| {
-            let ex = |e: &Extremes| json!({
-                "sigma_rm": e.sigma_rm, "sigma_m": e.sigma_m, "sigma_tm": e.sigma_tm,
-                "chi_m": e.chi_m, "nu": e.nu,
-            });
-            json!({
-                "note": if self.serial.is_some() {
-                    "the certificate's extremes are taken along the nominal trajectory; a serial arm's run is held against them as they are (they are not widened to the run's pose in this version)"
-                } else {
-                    "the certificate's extremes are taken along the nominal trajectory; when the run's own pose lies beyond them they are widened to it (plus 1 %) and R1, R2 and P_o recomputed"
-                },
-                "nominal": ex(&env.nominal),
-                "widened_to": ex(&env.extremes),
-                "widenings": self.widened,
-                "first_widenings": self.widenings.iter().map(|w| json!({
-                    "t_s": w.t,
-                    "quantities": EXTREME_NAMES.iter().enumerate()
+        let envelope = self.envelope.as_ref().map(|env| EnvelopeReport {
+            note: if self.serial.is_some() {
+                "the certificate's extremes are taken along the nominal trajectory; a serial arm's run is held against them as they are (they are not widened to the run's pose in this version)"
+            } else {
+                "the certificate's extremes are taken along the nominal trajectory; when the run's own pose lies beyond them they are widened to it (plus 1 %) and R1, R2 and P_o recomputed"
+            },
+            nominal: (&env.nominal).into(),
+            widened_to: (&env.extremes).into(),
+            widenings: self.widened,
+            first_widenings: self
+                .widenings
+                .iter()
+                .map(|w| WideningReport {
+                    t_s: w.t,
+                    quantities: EXTREME_NAMES
+                        .iter()
+                        .enumerate()
                         .filter(|(i, _)| w.which & (1 << i) != 0)
-                        .map(|(_, n)| *n).collect::<Vec<_>>(),
-                    "r1": w.r1,
-                    "r2": w.r2,
-                })).collect::<Vec<_>>(),
-                "lost": self.lost.map(|(t, u)| json!({"t_s": t, "reason": u.text()})),
-            })
+                        .map(|(_, n)| *n)
+                        .collect(),
+                    r1: w.r1,
+                    r2: w.r2,
+                })
+                .collect(),
+            lost: self.lost.map(|(t, u)| Timed {
+                t_s: t,
+                reason: u.text(),
+            }),
         });
-        let monitor = json!({
-            "envelope": envelope,
-            "watches": match (self.bounds.is_some(), theorem1) {
+        let bounded = self.bounds.is_some();
+        let monitor = MonitorReport {
+            envelope,
+            watches: match (bounded, theorem1) {
                 (true, false) => "lyapunov-ball",
                 (true, true) => "region-of-attraction",
                 (false, _) => "feature-error",
             },
-            "law": self.law.name(),
-            "guarantee": self.guarantee.name(),
-            "guarantee_note": self.guarantee.describe(self.law),
-            "note": match (self.bounds.is_some(), theorem1) {
+            law: self.law.name(),
+            guarantee: self.guarantee.name(),
+            guarantee_note: self.guarantee.describe(self.law),
+            note: match (bounded, theorem1) {
                 (true, false) => "‖ψ‖ against R1 and R2 of Theorem 2".to_string(),
                 (true, true) => "‖ψ‖ against ρ of Theorem 1".to_string(),
                 (false, _) if self.guarantee == Guarantee::None => format!(
                     "{}: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)",
                     self.guarantee.describe(self.law)
                 ),
-                (false, _) => format!("not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)"),
+                (false, _) => format!(
+                    "not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)"
+                ),
             },
-            "violations": {
-                "assumption3_delta": v.a3,
-                "assumption4_as_written": v.a4_as_written,
-                "assumption4_state_bound": v.a4_state,
-                "assumption5": v.a5,
-                "checked_steps": v.checked,
+            violations: ViolationsReport {
+                assumption3_delta: v.a3,
+                assumption4_as_written: v.a4_as_written,
+                assumption4_state_bound: v.a4_state,
+                assumption5: v.a5,
+                checked_steps: v.checked,
             },
-            "state_changes": self.transitions.iter().map(|(t, s, r)| json!({"t_s": t, "state": s.name(), "reason": r.text()})).collect::<Vec<_>>(),
-            "state_changes_dropped": self.dropped_transitions,
-            "final_state": self.state.name(),
-            "fault": self.fault.map(|(t, r)| json!({"t_s": t, "reason": r.text()})),
-            "hold": self.hold_at.map(|t| json!({"t_s": t, "reason": self.fault.map(|(_, r)| r.text())})),
-            "policy": match self.policy { SafetyPolicy::Hold => "hold", SafetyPolicy::AlarmOnly => "alarm-only" },
-        });
+            state_changes: self
+                .transitions
+                .iter()
+                .map(|(t, s, r)| StateChange {
+                    t_s: *t,
+                    state: s.name(),
+                    reason: r.text(),
+                })
+                .collect(),
+            state_changes_dropped: self.dropped_transitions,
+            final_state: self.state.name(),
+            fault: self.fault.map(|(t, r)| Timed {
+                t_s: t,
+                reason: r.text(),
+            }),
+            hold: self.hold_at.map(|t| HoldReport {
+                t_s: t,
+                reason: self.fault.map(|(_, r)| r.text()),
+            }),
+            policy: match self.policy {
+                SafetyPolicy::Hold => "hold",
+                SafetyPolicy::AlarmOnly => "alarm-only",
+            },
+        };
         (psi, monitor)
     }
+}
+
+/// ‖ψ‖ over the run (the report's `psi`): against the balls in force, or
+/// without a bound to hold it against.
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum PsiReport {
+    /// A certificate gave balls (Theorem 2) or a region (Theorem 1).
+    Bounded(PsiBounded),
+    /// No certificate, or a law without a guarantee.
+    Unbounded(PsiUnbounded),
+}
+
+/// ‖ψ‖ against the certificate's bounds.
+#[derive(Debug, Clone, Serialize)]
+pub struct PsiBounded {
+    /// Largest ‖ψ‖.
+    pub max: f64,
+    /// At the first valid step.
+    pub initial: Option<f64>,
+    /// At the last valid step.
+    #[serde(rename = "final")]
+    pub last: Option<f64>,
+    /// When ‖ψ‖ entered R1 (widened by the noise floor) for good (s).
+    pub entered_r1_s: Option<f64>,
+    /// R1 in force at the end (Theorem 2).
+    pub r1: Option<f64>,
+    /// R2 in force at the end (Theorem 2).
+    pub r2: Option<f64>,
+    /// ρ in force at the end (Theorem 1).
+    pub rho: Option<f64>,
+    /// R1 as certified, before any widening.
+    pub r1_nominal: Option<f64>,
+    /// R2 as certified.
+    pub r2_nominal: Option<f64>,
+    /// ρ as certified.
+    pub rho_nominal: Option<f64>,
+    /// The estimated feature noise σ (px).
+    pub noise_sigma_px: f64,
+    /// ψ_n, the RMS that noise puts into ‖ψ‖.
+    pub noise_floor: f64,
+    /// R1 + 3 ψ_n, what `entered_r1_s` is against.
+    pub r1_widened: Option<f64>,
+    /// What the widening means.
+    pub noise_note: &'static str,
+    /// Whether ‖ψ‖ ever reached R2 (or ρ).
+    pub left_r2: bool,
+}
+
+/// ‖ψ‖ without bounds: every value null, and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct PsiUnbounded {
+    /// Always null.
+    pub max: Option<f64>,
+    /// Always null.
+    #[serde(rename = "final")]
+    pub last: Option<f64>,
+    /// Always null.
+    pub entered_r1_s: Option<f64>,
+    /// Always null.
+    pub r1: Option<f64>,
+    /// Always null.
+    pub r2: Option<f64>,
+    /// Why there is no bound.
+    pub note: String,
+}
+
+/// A time and a reason (`fault`, `lost`, a state change's cause).
+#[derive(Debug, Clone, Serialize)]
+pub struct Timed {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// Why.
+    pub reason: &'static str,
+}
+
+/// The safe hold: when, and the fault behind it.
+#[derive(Debug, Clone, Serialize)]
+pub struct HoldReport {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// The fault's reason, if a fault caused it.
+    pub reason: Option<&'static str>,
+}
+
+/// One change of the monitor's state.
+#[derive(Debug, Clone, Serialize)]
+pub struct StateChange {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// `ok`, `warn` or `fault`.
+    pub state: &'static str,
+    /// Why.
+    pub reason: &'static str,
+}
+
+/// The certificate's trajectory extremes.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ExtremesReport {
+    /// σ_Rm.
+    pub sigma_rm: f64,
+    /// σ_m.
+    pub sigma_m: f64,
+    /// σ_TM.
+    pub sigma_tm: f64,
+    /// χ_M.
+    pub chi_m: f64,
+    /// ν.
+    pub nu: f64,
+}
+
+impl From<&Extremes> for ExtremesReport {
+    fn from(e: &Extremes) -> Self {
+        Self {
+            sigma_rm: e.sigma_rm,
+            sigma_m: e.sigma_m,
+            sigma_tm: e.sigma_tm,
+            chi_m: e.chi_m,
+            nu: e.nu,
+        }
+    }
+}
+
+/// One widening of the extremes.
+#[derive(Debug, Clone, Serialize)]
+pub struct WideningReport {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// The quantities widened.
+    pub quantities: Vec<&'static str>,
+    /// R1 after it.
+    pub r1: f64,
+    /// R2 (or ρ) after it.
+    pub r2: f64,
+}
+
+/// The certificate's extremes as the run widened them.
+#[derive(Debug, Clone, Serialize)]
+pub struct EnvelopeReport {
+    /// What widening means for this arm.
+    pub note: &'static str,
+    /// As certified.
+    pub nominal: ExtremesReport,
+    /// As widened to the run's pose.
+    pub widened_to: ExtremesReport,
+    /// How many widenings.
+    pub widenings: u64,
+    /// The first of them.
+    pub first_widenings: Vec<WideningReport>,
+    /// When the widened extremes left the certificate without bounds.
+    pub lost: Option<Timed>,
+}
+
+/// Counts of online assumption violations.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ViolationsReport {
+    /// ‖Δ‖ > γ.
+    pub assumption3_delta: u64,
+    /// ‖d1‖ > ν ‖ξ̃̇‖² / σ_m².
+    pub assumption4_as_written: u64,
+    /// ‖d1‖ > ν ‖(q̇, Π̇)‖².
+    pub assumption4_state_bound: u64,
+    /// ‖d2‖ > σ_TM χ_M.
+    pub assumption5: u64,
+    /// Steps checked.
+    pub checked_steps: u64,
+}
+
+/// The monitor's section of a report (`monitor`).
+#[derive(Debug, Clone, Serialize)]
+pub struct MonitorReport {
+    /// The extremes and their widenings (when certified).
+    pub envelope: Option<EnvelopeReport>,
+    /// `lyapunov-ball`, `region-of-attraction` or `feature-error`.
+    pub watches: &'static str,
+    /// The law watched.
+    pub law: &'static str,
+    /// The guarantee it was watched under.
+    pub guarantee: &'static str,
+    /// What that guarantee says for this law.
+    pub guarantee_note: String,
+    /// What was watched, in words.
+    pub note: String,
+    /// Online assumption checks.
+    pub violations: ViolationsReport,
+    /// Every state change (up to the first 256).
+    pub state_changes: Vec<StateChange>,
+    /// State changes past those.
+    pub state_changes_dropped: u64,
+    /// `ok`, `warn` or `fault` at the end.
+    pub final_state: &'static str,
+    /// The first fault.
+    pub fault: Option<Timed>,
+    /// The safe hold.
+    pub hold: Option<HoldReport>,
+    /// `hold` or `alarm-only`.
+    pub policy: &'static str,
 }
 
 /// Largest singular value by power iteration on AᵀA (allocation-free).

@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use serde_json::json;
 use vservo_model::Law;
 use vservo_safety::Guarantee;
 
@@ -38,16 +37,18 @@ pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
     }
     println!("  law {}: {verdict}", law.name());
     if let Some(p) = &a.json {
-        let mut v = c.to_json();
-        v["law"] = json!(law.name());
-        v["guarantee"] = json!(g.name());
-        v["guarantee_note"] = json!(g.describe(law));
-        v["applies"] = json!(match g {
-            Guarantee::Theorem2 => c.certified(),
-            Guarantee::Theorem1 => c.theorem1_rho().is_some(),
-            Guarantee::None => false,
-        });
-        write_json(p, &v)?;
+        let report = CertifyReport {
+            certificate: c.report(),
+            law: law.name(),
+            guarantee: g.name(),
+            guarantee_note: g.describe(law),
+            applies: match g {
+                Guarantee::Theorem2 => c.certified(),
+                Guarantee::Theorem1 => c.theorem1_rho().is_some(),
+                Guarantee::None => false,
+            },
+        };
+        write_json(p, &vservo_runtime::report::to_json(&report))?;
     }
     Ok(vservo_runtime::exit::EXIT_OK)
 }
@@ -82,4 +83,21 @@ fn certify_verdict(
             g.describe(law)
         ),
     }
+}
+
+/// The report of `vservo certify --json`: the certificate and what it means
+/// for the law.
+#[derive(serde::Serialize)]
+struct CertifyReport {
+    /// The certificate's keys, at the top level.
+    #[serde(flatten)]
+    certificate: vservo_safety::CertificateReport,
+    /// The law it was read for.
+    law: &'static str,
+    /// That law's guarantee.
+    guarantee: &'static str,
+    /// What the guarantee says.
+    guarantee_note: String,
+    /// Whether the certificate gives that guarantee here.
+    applies: bool,
 }

@@ -140,7 +140,7 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
     super::args::share_with_ipc_group(opts.transport, a.ipc_group.as_deref())?;
     let out = launch::run(&sc, &opts)?;
     let json = to_json(&out.report);
-    summary::print(&json);
+    summary::print_run(&out.report);
     if let Some(e) = &out.report.error {
         eprintln!("vservo: {e}");
     }

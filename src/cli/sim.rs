@@ -100,9 +100,9 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         },
         metrics: MetricsReport::from(&res.metrics),
         safety: res.monitor.as_ref().map(|(cert, m)| {
-            let (psi, monitor) = m.to_json();
+            let (psi, monitor) = m.report();
             SafetyReport {
-                certificate: cert.to_json(),
+                certificate: cert.report(),
                 psi,
                 monitor,
             }
@@ -113,7 +113,7 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         .as_ref()
         .is_some_and(|(_, m)| m.hold_at.is_some());
     let json = to_json(&report);
-    summary::print(&json);
+    summary::print_sim(&report);
     if let Some(p) = &a.report {
         write_json(p, &json)?;
     }

@@ -369,7 +369,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
     let info = vservo_controller::ControllerInfo::of(sc, c.law);
     let next = f.gather.next;
     let (certificate, monitor) = f.observer.monitor.as_ref().expect("monitored");
-    let (psi, mon) = monitor.to_json();
+    let (psi, mon) = monitor.report();
     let misses = c
         .stages
         .iter()
@@ -393,7 +393,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         },
         metrics: MetricsReport::from(&f.observer.metrics),
         safety: SafetyReport {
-            certificate: certificate.to_json(),
+            certificate: certificate.report(),
             psi,
             monitor: mon,
         },
