@@ -34,7 +34,7 @@ use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, padded};
 use crate::law::Gains;
 use crate::target::CaKalman;
 
-pub use vservo_model::serial_scenario::SERIAL_LAWS;
+pub use vservo_model::serial_scenario::serial_laws;
 
 /// A feature vector of a serial arm (u, v per point, zero past f).
 type Xi = SVector<f64, MAX_FEATURES>;
@@ -394,7 +394,8 @@ impl SerialController {
                 }
                 Some(u)
             }
-            _ => None,
+            // Task space does not look at the image: `task_torque`.
+            Law::TaskCt => None,
         }
     }
 

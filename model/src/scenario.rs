@@ -40,44 +40,55 @@ pub struct ScenarioError {
     pub message: String,
 }
 
-/// Control laws.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Law {
+/// Declares [`Law`] and the two lists that must name every law, its
+/// report order ([`Law::ALL`]) and its names ([`Law::name`]), from one list,
+/// so that a law added here is in both.
+macro_rules! laws {
+    ($($(#[$doc:meta])* $variant:ident => $name:literal,)*) => {
+        /// Control laws.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
+        #[serde(rename_all = "kebab-case")]
+        pub enum Law {
+            $($(#[$doc])* $variant,)*
+        }
+
+        impl Law {
+            /// All laws, in report order.
+            pub const ALL: [Law; [$(stringify!($variant)),*].len()] = [$(Law::$variant),*];
+
+            /// Command-line and report name.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Law::$variant => $name,)*
+                }
+            }
+        }
+    };
+}
+
+laws! {
     /// Law (2): feature-space computed torque.
-    Full,
+    Full => "full",
     /// Law (4): damped least squares, J̇ neglected.
-    Accel,
+    Accel => "accel",
     /// Law (5): damped least squares, target acceleration neglected.
-    Simplified,
+    Simplified => "simplified",
     /// Task-space computed torque with 10 % link-length error (baseline).
-    TaskCt,
+    TaskCt => "task-ct",
     /// Transpose-Jacobian visual PD, Kelly et al. 2000 (baseline).
-    KellyPd,
+    KellyPd => "kelly-pd",
     /// Classic kinematic IBVS through a joint-velocity loop (baseline).
-    Ibvs,
+    Ibvs => "ibvs",
 }
 
 impl Law {
-    /// All laws, in report order.
-    pub const ALL: [Law; 6] = [
-        Law::Full,
-        Law::Accel,
-        Law::Simplified,
-        Law::TaskCt,
-        Law::KellyPd,
-        Law::Ibvs,
-    ];
-
-    /// Command-line and report name.
-    pub fn name(self) -> &'static str {
+    /// Whether a serial arm's controller (`vservo_controller::serial`)
+    /// has this law; an exhaustive match, so a new law must say.
+    pub fn serves_serial_arms(self) -> bool {
         match self {
-            Law::Full => "full",
-            Law::Accel => "accel",
-            Law::Simplified => "simplified",
-            Law::TaskCt => "task-ct",
-            Law::KellyPd => "kelly-pd",
-            Law::Ibvs => "ibvs",
+            Law::Full | Law::Accel | Law::Simplified | Law::TaskCt | Law::KellyPd | Law::Ibvs => {
+                true
+            }
         }
     }
 

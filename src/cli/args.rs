@@ -208,9 +208,8 @@ pub fn check_serial(sc: &Scenario, laws: &[Law]) -> Result<()> {
 }
 
 fn check_serial_law(law: Law) -> Result<()> {
-    if !vservo_model::serial_scenario::SERIAL_LAWS.contains(&law) {
-        let names: Vec<&str> = vservo_model::serial_scenario::SERIAL_LAWS
-            .iter()
+    if !law.serves_serial_arms() {
+        let names: Vec<&str> = vservo_model::serial_scenario::serial_laws()
             .map(|l| l.name())
             .collect();
         return Err(BadInput(format!(
