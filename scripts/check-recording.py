@@ -5,7 +5,9 @@ mcap, foxglove-schemas-protobuf): every message of every channel decodes;
 every foxglove.* protobuf message parses with Foxglove's published message
 class and re-encodes to the same bytes (no field outside the schema); the
 JSON RawImage has the fields of foxglove.RawImage with a consistent size;
-every JSON array is as long as its channel's schema says; the overlay's
+every JSON message validates against the JSON Schema its channel embeds
+(the `jsonschema` package, draft 2020-12; `schema_violations` counts the
+failures); every JSON array is as long as its channel's schema says; the overlay's
 circles sit on the features of the same step, one per point; the camera
 frame of /tf is the forward kinematics of the recorded q (a serial arm's:
 every link frame present, the camera where the plant's ground truth puts
@@ -23,6 +25,7 @@ import sys
 
 from mcap.reader import make_reader
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from jsonschema import Draft202012Validator
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
@@ -47,8 +50,13 @@ def main():
     # A serial arm's recording: features are pixels (u, v), and the camera
     # frame is checked against the plant's own camera position.
     ap.add_argument("--serial", action="store_true")
+    # Only the decoding and the JSON Schema checks: for recordings whose
+    # samples hold injected NaNs, or a realtime run's.
+    ap.add_argument("--schema-only", action="store_true")
     a = ap.parse_args()
     counts, times = {}, []
+    # Every JSON message against the JSON Schema its channel embeds.
+    validators, violations, validated = {}, {}, 0
     features, states, truths, images, annotations, transforms = {}, {}, {}, {}, [], []
     arrays_checked = 0
     with open(a.file, "rb") as f:
@@ -67,6 +75,14 @@ def main():
                     v = json.loads(msg.data)
                 except ValueError as e:
                     fail(f"{t}: not JSON ({e})")
+                if schema.id not in validators:
+                    js = json.loads(schema.data)
+                    Draft202012Validator.check_schema(js)
+                    validators[schema.id] = Draft202012Validator(js)
+                validated += 1
+                for e in validators[schema.id].iter_errors(v):
+                    key = f"{t}: {'/'.join(map(str, e.absolute_path))}: {e.message[:80]}"
+                    violations[key] = violations.get(key, 0) + 1
                 # Every array as long as its JSON schema says.
                 props = json.loads(schema.data).get("properties", {})
                 for k, p in props.items():
@@ -103,6 +119,14 @@ def main():
                     transforms.append((msg.log_time, m))
             else:
                 fail(f"{t}: unknown encoding {channel.message_encoding}")
+    if a.schema_only:
+        print(json.dumps({
+            "messages": sum(counts.values()), "channels": len(counts),
+            "json_messages_validated": validated,
+            "schema_violations": sum(violations.values()),
+            "schema_violations_by_field": dict(sorted(violations.items())[:20]),
+        }))
+        return
     t0 = min(times)
     steps = max(states)
     dt_ns = 1_000_000
@@ -162,6 +186,9 @@ def main():
         "messages": sum(counts.values()), "channels": len(counts), "images": n_img,
         "annotations": len(annotations), "circles_checked": circles, "transforms": len(transforms),
         "arrays_checked": arrays_checked,
+        "json_messages_validated": validated,
+        "schema_violations": sum(violations.values()),
+        "schema_violations_by_field": dict(sorted(violations.items())[:20]),
         "steps": steps, "span_s": (max(times) - t0) / 1e9, "scenario": sc.get("scenario"),
         "chunks": len(summary.chunk_indexes) if summary else None,
         "compression": sorted({c.compression for c in summary.chunk_indexes}) if summary else None,

@@ -345,6 +345,7 @@ fn python_with_checkers() -> std::path::PathBuf {
             "foxglove-schemas-protobuf==0.4.0",
             "protobuf==7.37.0",
             "websockets==15.0.1",
+            "jsonschema==4.25.1",
         ],
     )
 }
@@ -429,6 +430,54 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
         assert!(v["circles_checked"].as_u64().unwrap() > 300, "{v}");
         assert_eq!(v["span_s"], 4.0, "{v}");
         assert_eq!(v["compression"], serde_json::json!([compression]), "{v}");
+        assert_eq!(v["schema_violations"], 0, "{v}");
+        assert!(
+            v["json_messages_validated"].as_u64().unwrap() > 10_000,
+            "{v}"
+        );
+    }
+    // The schemas hold where values are absent or broken too: a realtime
+    // run, and samples with NaN injected into each hop.
+    let rt_rec = dir.join("realtime.mcap");
+    let (code, _, err) = run_vservo(
+        &dir,
+        "rec-python-rt",
+        &[
+            "--scenario",
+            "paper",
+            "--mode",
+            "realtime",
+            "--maneuver-time",
+            "1",
+            "--record",
+            rt_rec.to_str().unwrap(),
+        ],
+    );
+    assert!(code == 0 || code == 3, "{err}");
+    let mut recs = vec![rt_rec];
+    for hop in ["state", "features", "torque"] {
+        let rec = dir.join(format!("nan-{hop}.mcap"));
+        let out = vservo()
+            .args(["sim", "--scenario", "certified", "--maneuver-time", "1"])
+            .args(["--inject-nan", &format!("{hop}@300"), "--record"])
+            .arg(&rec)
+            .bounded_output()
+            .unwrap();
+        assert!(out.status.code().is_some_and(|c| c == 0 || c == 3));
+        recs.push(rec);
+    }
+    for rec in &recs {
+        let out = std::process::Command::new(&py)
+            .arg(script)
+            .arg(rec)
+            .arg("--schema-only")
+            .bounded_output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{}: {text}", rec.display());
+        let v: Value = serde_json::from_str(text.trim()).unwrap();
+        assert_eq!(v["schema_violations"], 0, "{}: {v}", rec.display());
+        assert!(v["json_messages_validated"].as_u64().unwrap() > 1000, "{v}");
     }
 }
 

@@ -349,22 +349,27 @@ pub fn messages(path: &std::path::Path) -> Vec<(String, u64, Vec<u8>)> {
 pub fn python_venv(name: &str, packages: &[&str]) -> PathBuf {
     let venv = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let py = venv.join("bin/python");
+    // The marker holds the packages it was made with: a changed list
+    // installs again into the same venv.
     let ready = venv.join(".ready-2");
+    let wanted = packages.join("\n");
     // One test (or test process) builds it; the others wait for it.
     std::fs::create_dir_all(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let lock = std::fs::File::create(venv.with_extension("lock")).unwrap();
     lock.lock().unwrap();
-    if !ready.exists() {
-        let out = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .bounded_output()
-            .expect("python3 -m venv");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+    if std::fs::read_to_string(&ready).ok().as_deref() != Some(wanted.as_str()) {
+        if !py.exists() {
+            let out = Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .bounded_output()
+                .expect("python3 -m venv");
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
         let out = Command::new(&py)
             .args(["-m", "pip", "install", "-q"])
             .args(packages)
@@ -375,7 +380,7 @@ pub fn python_venv(name: &str, packages: &[&str]) -> PathBuf {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        std::fs::write(&ready, b"").unwrap();
+        std::fs::write(&ready, &wanted).unwrap();
     }
     py
 }

@@ -32,14 +32,18 @@ fn schema(title: &str, props: Value) -> Vec<u8> {
     .expect("schemas serialise")
 }
 
+/// A float: null where it is not finite, as JSON has no NaN (‖ψ‖ and the
+/// balls without a certificate, the feature error without valid features,
+/// any sample a fault was injected into).
 fn num() -> Value {
-    json!({"type": "number"})
+    json!({"type": ["number", "null"]})
 }
 fn int() -> Value {
     json!({"type": "integer"})
 }
+/// `n` floats, each null where it is not finite.
 fn arr(n: usize) -> Value {
-    json!({"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n})
+    json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n})
 }
 
 fn schemas(d: &super::scene::Dims) -> Vec<(&'static str, &'static str, Vec<u8>)> {
