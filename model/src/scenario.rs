@@ -40,6 +40,16 @@ pub struct ScenarioError {
     pub message: String,
 }
 
+/// ", did you mean `NAME`?" for the one of `names` nearest a mistyped `s`
+/// (Jaro–Winkler similarity 0.8 or more), or nothing.
+pub fn did_you_mean<'a>(s: &str, names: impl Iterator<Item = &'a str>) -> String {
+    names
+        .map(|n| (strsim::jaro_winkler(s, n), n))
+        .filter(|(d, _)| *d >= 0.8)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map_or(String::new(), |(_, n)| format!(", did you mean `{n}`?"))
+}
+
 /// Declares [`Law`] and the two lists that must name every law, its
 /// report order ([`Law::ALL`]) and its names ([`Law::name`]), from one list,
 /// so that a law added here is in both.
@@ -90,6 +100,12 @@ impl Law {
                 true
             }
         }
+    }
+
+    /// ", did you mean `NAME`?" for the law whose name is nearest `s`, or
+    /// nothing when none is near.
+    pub fn did_you_mean(s: &str) -> String {
+        did_you_mean(s, Law::ALL.iter().map(|l| l.name()))
     }
 
     /// Parses a command-line name.
@@ -733,7 +749,8 @@ impl Scenario {
             line: None,
             key: "(scenario)".into(),
             message: format!(
-                "no such file and no built-in scenario of that name; built-ins: {}",
+                "no such file and no built-in scenario of that name{}; built-ins: {}",
+                did_you_mean(name_or_path, names.iter().copied()),
                 names.join(", ")
             ),
         })

@@ -15,10 +15,10 @@ use super::error::BadInput;
 /// The scenario and its overrides, shared by `sim`, `run`, `certify` and the stages.
 #[derive(clap::Args, Clone)]
 pub struct ScenarioArgs {
-    /// Built-in scenario name (paper, certified) or path to a TOML file.
+    /// Built-in scenario name (paper, certified, puma560-3pt, puma560-4pt) or path to a TOML file.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Control law: full, accel, simplified, task-ct, kelly-pd (default: the scenario's).
+    /// Control law: full, accel, simplified, task-ct, kelly-pd, ibvs (default: the scenario's).
     #[arg(long)]
     pub law: Option<String>,
     /// Maneuver time T in seconds (default: the scenario's).
@@ -242,7 +242,8 @@ pub fn parse_law(s: &str) -> Result<Law> {
     Law::parse(s).ok_or_else(|| {
         let names: Vec<&str> = Law::ALL.iter().map(|l| l.name()).collect();
         BadInput(format!(
-            "--law: unknown law `{s}`; expected one of {}",
+            "--law: unknown law `{s}`{}; expected one of {}",
+            Law::did_you_mean(s),
             names.join(", ")
         ))
         .into()

@@ -29,7 +29,7 @@ use tools::{
 };
 
 #[derive(Parser)]
-#[command(name = "vservo", version, about = "Image-based visual servoing of a two-link arm (Bascetta & Rocco 2005), as four processes over iceoryx2", long_about = None)]
+#[command(name = "vservo", version, about = "Image-based visual servoing of a robot arm (Bascetta & Rocco 2005): the paper's two-link arm or a serial arm from a DH table, as four processes over iceoryx2", long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -154,5 +154,52 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => tools::sweep(a),
         Command::Model(a) => model::run(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// The help of `--scenario` and `--law` names every built-in scenario
+    /// and every law, so it cannot fall behind the lists.
+    #[test]
+    fn the_help_names_every_scenario_and_law() {
+        let cmd = super::Cli::command();
+        let sim = cmd.find_subcommand("sim").expect("sim");
+        let help = |id: &str| {
+            sim.get_arguments()
+                .find(|a| a.get_id() == id)
+                .and_then(|a| a.get_help())
+                .map(|h| h.to_string())
+                .unwrap_or_default()
+        };
+        for (name, _) in vservo_model::scenario::BUILTIN {
+            assert!(
+                help("scenario").contains(name),
+                "--scenario help lacks {name}"
+            );
+        }
+        for law in vservo_model::Law::ALL {
+            assert!(
+                help("law").contains(law.name()),
+                "--law help lacks {}",
+                law.name()
+            );
+        }
+    }
+
+    /// A mistyped name gets the nearest one; a name far from all gets none.
+    #[test]
+    fn a_mistyped_name_is_answered_with_the_nearest() {
+        assert_eq!(
+            vservo_model::Law::did_you_mean("simplifed"),
+            ", did you mean `simplified`?"
+        );
+        let e = vservo_model::Scenario::load("papr")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("did you mean `paper`?"), "{e}");
+        assert_eq!(vservo_model::Law::did_you_mean("zzzz"), "");
     }
 }

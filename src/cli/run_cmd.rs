@@ -27,7 +27,7 @@ pub struct RunArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw tip and feature errors against time (SVG).
+    /// Draw tip and feature errors against time: SVG, or PNG when the name ends in `.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Run instance name (default: unique per process).
@@ -257,17 +257,7 @@ pub fn run_options(a: &RunArgs, sc: &Scenario) -> Result<launch::RunOptions, Fai
             .clone()
             .unwrap_or_else(|| format!("run{}", std::process::id())),
         record: a.record.clone(),
-        live: a
-            .foxglove
-            .as_deref()
-            .map(|s| {
-                s.parse::<std::net::SocketAddr>().map_err(|e| {
-                    BadInput(format!(
-                        "--foxglove: expected HOST:PORT (e.g. 127.0.0.1:8765), got `{s}`: {e}"
-                    ))
-                })
-            })
-            .transpose()?,
+        live: a.foxglove.as_deref().map(foxglove_address).transpose()?,
         images: record::ImageOptions {
             every: a.record_image_every,
             scale: a.record_image_scale.max(1),
@@ -341,4 +331,44 @@ pub(super) fn compression(s: &str) -> Result<record::Compression, BadInput> {
             record::Compression::NAMES
         ))
     })
+}
+
+/// `--foxglove HOST:PORT`: an address, or a host name resolved here (the
+/// first address it has; `localhost:8765` is 127.0.0.1:8765 or [::1]:8765).
+fn foxglove_address(s: &str) -> Result<std::net::SocketAddr, BadInput> {
+    use std::net::ToSocketAddrs;
+    let bad = |why: String| {
+        BadInput(format!(
+            "--foxglove: expected HOST:PORT (e.g. 127.0.0.1:8765 or localhost:8765), got `{s}`: {why}"
+        ))
+    };
+    if let Ok(a) = s.parse() {
+        return Ok(a);
+    }
+    let mut addrs = s.to_socket_addrs().map_err(|e| bad(e.to_string()))?;
+    // IPv4 first where the name has both: the viewer most often asks for it.
+    let all: Vec<_> = addrs.by_ref().collect();
+    all.iter()
+        .find(|a| a.is_ipv4())
+        .or(all.first())
+        .copied()
+        .ok_or_else(|| bad("the name has no address".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::foxglove_address;
+
+    #[test]
+    fn the_live_view_takes_an_address_or_a_host_name() {
+        assert_eq!(
+            foxglove_address("127.0.0.1:8765").unwrap(),
+            "127.0.0.1:8765".parse().unwrap()
+        );
+        let a = foxglove_address("localhost:8765").unwrap();
+        assert!(a.ip().is_loopback() && a.port() == 8765, "{a}");
+        // No port: refused, naming the flag.
+        let e = foxglove_address("localhost").unwrap_err().to_string();
+        assert!(e.starts_with("--foxglove: expected HOST:PORT"), "{e}");
+    }
 }

@@ -21,7 +21,7 @@ pub struct SimArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw tip and feature errors against time (SVG).
+    /// Draw tip and feature errors against time: SVG, or PNG when the name ends in `.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Record every step to this MCAP file, as `run --record` does (log

@@ -199,7 +199,7 @@ pub struct SweepArgs {
     /// Write the rows as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Draw max tip error against T, one line per law (SVG).
+    /// Draw max tip error against T, one line per law: SVG, or PNG when the name ends in `.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Worker threads (default: all cores).
