@@ -100,7 +100,6 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
     h.value_at_quantile(q) as f64 / 1e3
 }
 
-/// Runs every check; returns the JSON (`fit`, `checks`, `timer_lateness_us`,
 /// CAP_IPC_LOCK's bit in the capability sets.
 const CAP_IPC_LOCK: u32 = 14;
 
@@ -282,7 +281,8 @@ fn process_checks(checks: &mut Vec<Check>) -> bool {
     fifo
 }
 
-/// `per_cpu`) and the printed table.
+/// Runs every check; returns the JSON (`fit`, `checks`, `timer_lateness_us`,
+/// `per_cpu`, `rt_tasks`) and the printed table.
 pub fn run(secs: f64) -> (Value, String) {
     let mut checks = Vec::new();
     kernel_checks(&mut checks);
@@ -309,8 +309,29 @@ pub fn run(secs: f64) -> (Value, String) {
             "ticks a whole period late: a 1 kHz loop cannot keep its deadlines here".into()
         },
     });
+    let rt = rt_tasks();
+    checks.push(Check {
+        name: "other_rt_tasks",
+        value: if rt.is_empty() {
+            "none".into()
+        } else {
+            rt.iter()
+                .map(|t| format!("{} (pid {}, {} {}, CPU {})", t.comm, t.pid, t.policy, t.priority, t.cpu))
+                .collect::<Vec<_>>()
+                .join(", ")
+        },
+        ok: rt.iter().all(|t| t.priority < 50),
+        blocks: false,
+        advice: if rt.is_empty() {
+            "no other task runs under SCHED_FIFO or SCHED_RR: none can take a CPU from the stages".into()
+        } else {
+            "these run under a real-time policy: one at the stages' priority (50 by default) or above, on their CPU, delays the loop's wake-ups as long as it runs; a `supervisor_starved` run names such a task here".into()
+        },
+    });
     let fit = !checks.iter().any(|c| !c.ok && c.blocks);
     let v = json!({
+        "rt_tasks": rt.iter().map(|t| json!({"pid": t.pid, "comm": t.comm, "policy": t.policy,
+                                             "priority": t.priority, "cpu": t.cpu})).collect::<Vec<_>>(),
         "fit": fit,
         "checks": checks.iter().map(|c| json!({"name": c.name, "value": c.value, "ok": c.ok,
                                               "blocks": c.blocks, "advice": c.advice})).collect::<Vec<_>>(),
@@ -341,5 +362,85 @@ pub fn run(secs: f64) -> (Value, String) {
             c.advice
         );
     }
+    t += "  timer lateness per CPU (a SCHED_FIFO thread pinned to each):\n";
+    for c in &per_cpu {
+        t += &format!(
+            "      CPU {}: p50 {:.1} µs  p99 {:.1} µs  max {:.1} µs over {} ticks\n",
+            c["cpu"],
+            c["p50"].as_f64().unwrap_or(f64::NAN),
+            c["p99"].as_f64().unwrap_or(f64::NAN),
+            c["max"].as_f64().unwrap_or(f64::NAN),
+            c["ticks"]
+        );
+    }
     (v, t)
+}
+
+/// A task of another process under SCHED_FIFO or SCHED_RR.
+struct RtTask {
+    pid: u32,
+    comm: String,
+    policy: &'static str,
+    priority: u32,
+    cpu: u32,
+}
+
+/// Every thread of a user process on the host, this one's aside, running
+/// under a real-time policy: from /proc/<pid>/task/<tid>/stat (field 41
+/// the policy, 40 the real-time priority, 39 the CPU it last ran on).
+/// Kernel threads (children of kthreadd, pid 2) are left out: the few
+/// under SCHED_FIFO (migration, watchdogs) run for microseconds.
+fn rt_tasks() -> Vec<RtTask> {
+    let me = std::process::id();
+    let mut out = Vec::new();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for pid in procs
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+    {
+        if pid == me {
+            continue;
+        }
+        let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+            continue;
+        };
+        for tid in tasks
+            .flatten()
+            .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        {
+            let Some(stat) = read(&format!("/proc/{pid}/task/{tid}/stat")) else {
+                continue;
+            };
+            let Some((head, rest)) = stat.rsplit_once(')') else {
+                continue;
+            };
+            let comm = head.split_once('(').map_or("?", |(_, c)| c).to_string();
+            // Fields from 3 (state) on: field n is rest[n - 3].
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let num = |n: usize| f.get(n - 3).and_then(|v| v.parse::<i64>().ok());
+            let (Some(ppid), Some(prio), Some(cpu), Some(policy)) =
+                (num(4), num(40), num(39), num(41))
+            else {
+                continue;
+            };
+            if pid == 2 || ppid == 2 {
+                continue;
+            }
+            let policy = match policy {
+                1 => "fifo",
+                2 => "rr",
+                _ => continue,
+            };
+            out.push(RtTask {
+                pid,
+                comm,
+                policy,
+                priority: prio.max(0) as u32,
+                cpu: cpu as u32,
+            });
+        }
+    }
+    out
 }

@@ -483,6 +483,20 @@ fn a_varied_grid_sharded_in_three_and_merged_equals_the_whole_grid_row_for_row()
 fn doctor_reports_each_check_and_names_this_kernels_preemption_model() {
     let dir = tmp("doctor");
     let json = dir.join("d.json");
+    // Another process under SCHED_FIFO (blocked in a sleep, so it takes no
+    // CPU), for the doctor to name; skipped where the policy is refused.
+    let mut rt = std::process::Command::new("chrt")
+        .args(["-f", "7", "sleep", "30"])
+        .spawn()
+        .ok()
+        .and_then(|mut c| {
+            if under_fifo(c.id()) {
+                return Some(c);
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+            None
+        });
     let out = vservo()
         .args(["doctor", "--seconds", "0.05", "--json"])
         .arg(&json)
@@ -510,9 +524,32 @@ fn doctor_reports_each_check_and_names_this_kernels_preemption_model() {
         "isolated_cpus",
         "smt_siblings",
         "timer_lateness",
+        "other_rt_tasks",
     ] {
         let c = by(n);
         assert!(c["ok"].is_boolean() && c["advice"].is_string(), "{c}");
+    }
+    // Root holds CAP_IPC_LOCK: its memory locks whatever RLIMIT_MEMLOCK says.
+    if nix::unistd::geteuid().is_root() {
+        assert_eq!(by("memlock")["ok"], true, "{}", by("memlock"));
+    }
+    // One lateness line per CPU in the text, as in `per_cpu`.
+    let text = String::from_utf8_lossy(&out.stdout);
+    for c in v["per_cpu"].as_array().unwrap() {
+        assert!(text.contains(&format!("CPU {}: p50", c["cpu"])), "{text}");
+    }
+    if let Some(child) = rt.as_mut() {
+        let pid = child.id();
+        let seen = v["rt_tasks"].as_array().unwrap().iter().any(|t| {
+            t["pid"] == pid && t["policy"] == "fifo" && t["priority"] == 7 && t["cpu"].is_u64()
+        });
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(
+            seen,
+            "the SCHED_FIFO sleep {pid} is not in {}",
+            v["rt_tasks"]
+        );
     }
     // The clock source and the preemption model are what the kernel says.
     let cs = std::fs::read_to_string("/sys/devices/system/cpu/clocksource0/current_clocksource")
@@ -532,6 +569,32 @@ fn doctor_reports_each_check_and_names_this_kernels_preemption_model() {
         }
     }
     assert!(v["timer_lateness_us"]["p99"].as_f64().is_some());
+}
+
+/// Whether process `pid` runs under SCHED_FIFO, waiting up to 10 s for it
+/// to get there (chrt sets the policy, then execs); false if it leaves
+/// first (the policy refused).
+fn under_fifo(pid: u32) -> bool {
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < std::time::Duration::from_secs(10) {
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            return false;
+        };
+        let f: Vec<&str> = stat
+            .rsplit_once(')')
+            .map_or("", |(_, r)| r)
+            .split_whitespace()
+            .collect();
+        // Field 3 is state; policy is field 41, the state a zombie's `Z`.
+        if f.first() == Some(&"Z") {
+            return false;
+        }
+        if f.get(41 - 3) == Some(&"1") && f.get(40 - 3) == Some(&"7") {
+            return true;
+        }
+        std::thread::yield_now();
+    }
+    false
 }
 
 /// A build without the cargo feature `zenoh` refuses the transport as bad
