@@ -392,77 +392,22 @@ impl SerialArm {
         m
     }
 
-    /// M by n Newton–Euler passes, one per column: the reference the
-    /// composite-rigid-body algorithm is tested against.
+    /// M by n Newton–Euler passes at rest without gravity, column j for
+    /// q̈ = e_j: the reference the composite-rigid-body algorithm is tested
+    /// against.
     #[cfg(test)]
     fn mass_matrix_by_columns(&self, q: &JointVector) -> JointMatrix {
         let pose = self.posed(q);
         let mut m = JointMatrix::identity();
         for j in 0..self.n() {
-            let col = self.unit_response(&pose, j);
+            let mut e = JointVector::zeros();
+            e[j] = 1.0;
+            let col = self.rne_posed(&pose, &JointVector::zeros(), &e, false);
             for i in 0..self.n() {
                 m[(i, j)] = col[i];
             }
         }
         m
-    }
-
-    /// Column j of M: [`SerialArm::rne_posed`] at rest, without gravity,
-    /// for q̈ = e_j, with the terms that are zero there left out (the links
-    /// before j do not move, no link turns, every link past j accelerates
-    /// its rotation by joint j's axis alone). The rounding is that of the
-    /// full recursion: only additions of exact zeros are skipped.
-    #[cfg(test)]
-    fn unit_response(&self, pose: &Posed, j: usize) -> JointVector {
-        let n = self.n();
-        let f = &pose.frames;
-        let mut force = [Vector3::zeros(); MAX_JOINTS];
-        let mut moment = [Vector3::zeros(); MAX_JOINTS];
-        let mut com = [Vector3::zeros(); MAX_JOINTS];
-        let wd = match self.links[j].kind {
-            JointKind::Revolute => pose.axes[j],
-            JointKind::Prismatic => Vector3::zeros(),
-        };
-        let mut a_o = Vector3::zeros();
-        for i in j..n {
-            let d = f[i + 1].translation.vector - f[i].translation.vector;
-            // Summed in the full recursion's order, so the rounding is its.
-            a_o += if i == j && self.links[j].kind == JointKind::Prismatic {
-                wd.cross(&d) + pose.axes[j]
-            } else {
-                wd.cross(&d)
-            };
-            let r = pose.com_offset[i];
-            com[i] = f[i + 1].translation.vector + r;
-            let a_c = a_o + wd.cross(&r);
-            force[i] = self.links[i].mass * a_c;
-            moment[i] = pose.inertia[i] * wd;
-        }
-        let mut tau = JointVector::zeros();
-        let mut f_next = Vector3::zeros();
-        let mut n_next = Vector3::zeros();
-        for i in (0..n).rev() {
-            let o = f[i].translation.vector;
-            let o_next = f[i + 1].translation.vector;
-            let mut n_i = n_next + (o_next - o).cross(&f_next);
-            let mut f_i = f_next;
-            if i >= j {
-                n_i = n_i + moment[i] + (com[i] - o).cross(&force[i]);
-                f_i += force[i];
-            }
-            let z = pose.axes[i];
-            let l = &self.links[i];
-            tau[i] = match l.kind {
-                JointKind::Revolute => n_i.dot(&z),
-                JointKind::Prismatic => f_i.dot(&z),
-            };
-            if i == j {
-                tau[i] += l.armature;
-            }
-            f_next = f_i;
-            n_next = n_i;
-        }
-        tau
     }
 
     /// Coriolis and centrifugal forces c(q, q̇) = C(q, q̇) q̇.
