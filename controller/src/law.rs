@@ -1,17 +1,28 @@
-//! The [`ControlLaw`] trait every law implements, what a law sees at a step
-//! ([`LawInput`]), and the table of laws
+//! The [`ControlLaw`] trait every law implements, what a law sees of the
+//! arm at a step ([`ArmStep`]), and the table of laws
 //! ([`AnyLaw`](crate::laws::AnyLaw)).
 //!
-//! A law maps the step's inputs to a joint torque u, usually as
-//! u = f̂1(q, q̇) + M̂(q) v with the controller's own arm model; the
-//! [`crate::Controller`] around it handles feature gaps, the target-motion
-//! estimate, the feature rate and the torque limit. Adding a law is one file
-//! under `laws/` and one line in the table of `laws/mod.rs` (plus its name in
-//! [`vservo_model::Law`]).
+//! A law is written once for every arm, on fixed-capacity n-vectors
+//! ([`Joints`], [`Feats`], zero past n and f): it maps the step's inputs to
+//! a joint torque u, usually as u = f̂1(q, q̇) + M̂(q) v with the controller's
+//! own arm model. The arm's controller core ([`crate::PlanarController`],
+//! [`crate::serial::SerialController`]) implements [`ArmStep`]: it
+//! evaluates the Jacobians, J_R#, the target-motion terms and the model's
+//! dynamics in its own closed form, and handles feature gaps, the
+//! target-motion estimate, the feature rate and the torque limit. Adding a
+//! law is one file under `laws/` and one line in the table of `laws/mod.rs`
+//! (plus its name in [`vservo_model::Law`]).
 
-use nalgebra::{Matrix2, SVector, Vector2};
-use vservo_model::{ArmParams, ImageJacobian, Law, Scenario, TargetPoints};
-use vservo_shm_types::GroundTruth;
+use nalgebra::{SVector, Vector6};
+use vservo_model::eye_in_hand::MAX_FEATURES;
+use vservo_model::serial::{Jacobian6, JointVector};
+use vservo_model::{Law, Scenario};
+
+/// A joint vector of any arm: q̇, u, … for joints 0..n, zero past n.
+pub type Joints = JointVector;
+
+/// A feature vector of any arm: ξ for features 0..f, zero past f (px).
+pub type Feats = SVector<f64, MAX_FEATURES>;
 
 /// Gains of Assumption 2: K_P = ω_n² I, K_D = 2 ζ ω_n I.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,61 +43,75 @@ impl Gains {
     }
 }
 
-/// The image-side inputs of a step, for F features, computed from what a
-/// real controller has: the measured points, the estimated depth and the
-/// encoders.
+/// The image-side inputs of a step, computed from what a real controller
+/// has: the measured features, the estimated depth and the encoders.
 #[derive(Debug, Clone, Copy)]
-pub struct Visual<const F: usize> {
-    /// The measured (or held) image points, zero-padded to four (px).
-    pub points: SVector<f64, 4>,
-    /// k̂ = α λ / Ẑ (px/m).
-    pub k_hat: f64,
-    /// φ = q1 + q2 (rad).
-    pub phi: f64,
-    /// The controller model's position Jacobian J_p(q) (m/rad).
-    pub jp: Matrix2<f64>,
-    /// J = [J_R J_T] at the measured features (px/rad, px/m).
-    pub j: ImageJacobian<F>,
+pub struct Image {
     /// ξ̃ = ξ_d − ξ (px).
-    pub err: SVector<f64, F>,
+    pub err: Feats,
     /// ξ̇, filtered or from the model as the scenario says (px/s).
-    pub xi_dot: SVector<f64, F>,
-    /// Π̇ from the estimator or the oracle (m/s).
-    pub pi_dot: TargetPoints,
-    /// Π̈ from the estimator or the oracle (m/s²).
-    pub pi_ddot: TargetPoints,
+    pub xi_dot: Feats,
 }
 
-impl<const F: usize> Visual<F> {
+impl Image {
     /// K_P ξ̃ + K_D ξ̃̇ with ξ̃̇ = −ξ̇, the PD term the paper's laws share.
-    pub fn pd(&self, g: Gains) -> SVector<f64, F> {
+    pub fn pd(&self, g: Gains) -> Feats {
         self.err * g.kp - self.xi_dot * g.kd
     }
 }
 
-/// What a law sees at step k.
+/// The terms of a task-space law on the arm's task (the two-link arm's tip
+/// position, zero past 2; a serial arm's camera pose, position then the
+/// axis-angle of R_d Rᵀ), with the kinematics the law believes.
 #[derive(Debug, Clone, Copy)]
-pub struct LawInput<'a, const F: usize> {
-    /// Encoder angles q (rad).
-    pub q: Vector2<f64>,
-    /// Encoder rates q̇ (rad/s).
-    pub qd: Vector2<f64>,
-    /// The controller's model of the arm (M̂, f̂1, ĝ).
-    pub model: &'a ArmParams,
-    /// K_P, K_D.
-    pub gains: Gains,
-    /// Image-side inputs; `None` until valid features were seen once (and
-    /// for laws that do not look at the image).
-    pub visual: Option<&'a Visual<F>>,
-    /// Ground truth, for the laws that [`ControlLaw::reads_truth`].
-    pub truth: Option<&'a GroundTruth>,
+pub struct TaskTerms {
+    /// e = x_d − x̂.
+    pub e: Vector6<f64>,
+    /// ė = ẋ_d − Ĵ q̇.
+    pub e_dot: Vector6<f64>,
+    /// ẍ_d.
+    pub a_d: Vector6<f64>,
+    /// J̇̂ q̇.
+    pub jdot_qd: Vector6<f64>,
+    /// Ĵ (zero past the task's rows and the arm's joints).
+    pub jac: Jacobian6,
 }
 
-impl<const F: usize> LawInput<'_, F> {
-    /// u = f̂1(q, q̇) + M̂(q) v: computed torque with the controller's model.
-    pub fn computed_torque(&self, v: Vector2<f64>) -> Vector2<f64> {
-        self.model.bias_torque(&self.q, &self.qd) + self.model.mass_matrix(&self.q) * v
-    }
+/// What a law sees of the arm at step k: the encoders, the image terms and
+/// the controller model's dynamics, evaluated by the arm's own core.
+pub trait ArmStep {
+    /// Encoder angles q (rad).
+    fn q(&self) -> &Joints;
+    /// Encoder rates q̇ (rad/s).
+    fn qd(&self) -> &Joints;
+    /// K_P, K_D.
+    fn gains(&self) -> Gains;
+    /// Image-side inputs; `None` until valid features were seen once (and
+    /// for task-space laws, which do not look at the image).
+    fn image(&self) -> Option<&Image>;
+    /// J_R# b = (J_Rᵀ J_R + ς² I)⁻¹ J_Rᵀ b, damped by ς (Assumption 1).
+    fn solve(&self, b: &Feats, damping: f64) -> Option<Joints>;
+    /// J_R⁺ b, damped by ς only where σ_min(J_R) falls below σ_0 (law (2)).
+    fn solve_variable(&self, b: &Feats, damping: f64, sigma0: f64) -> Option<Joints>;
+    /// J_T Π̇ (px/s).
+    fn jt_pi_dot(&self) -> Feats;
+    /// J_T Π̈ (px/s²).
+    fn jt_pi_ddot(&self) -> Feats;
+    /// J̇_R q̇ and J̇_T Π̇, in the order the arm evaluates them (an arm that
+    /// differentiates J along (q̇, Π̇) at once gives the sum first, zero
+    /// second).
+    fn jdot_terms(&self) -> [Feats; 2];
+    /// J_Rᵀ b.
+    fn jr_transpose_times(&self, b: &Feats) -> Joints;
+    /// u = f̂1(q, q̇) + M̂(q) v with the controller's model.
+    fn computed_torque(&self, acc: &Joints) -> Joints;
+    /// ĝ(q).
+    fn gravity(&self) -> Joints;
+    /// The task-space terms, for a law that declared
+    /// [`ControlLaw::task_length_error`]; `None` when they cannot be had.
+    fn task(&self) -> Option<TaskTerms>;
+    /// Ĵ# a, damped by ς, on the arm's task.
+    fn task_solve(&self, t: &TaskTerms, a: &Vector6<f64>, damping: f64) -> Option<Joints>;
 }
 
 /// A control law: the step's inputs to a joint torque u (N·m), or `None`
@@ -95,8 +120,9 @@ pub trait ControlLaw {
     /// Which law this is.
     const LAW: Law;
 
-    /// The law for a scenario; `model` is the controller's own arm model.
-    fn new(sc: &Scenario, model: &ArmParams) -> Self
+    /// The law for a scenario, its gains from the scenario's
+    /// `[controller]` and `[controller.<law>]` tables.
+    fn new(sc: &Scenario) -> Self
     where
         Self: Sized;
 
@@ -106,12 +132,14 @@ pub trait ControlLaw {
         false
     }
 
-    /// Whether the law reads ground truth (a baseline whose reference is
-    /// known exactly); such a law is given no [`Visual`].
-    fn reads_truth(&self) -> bool {
-        false
+    /// For a task-space law, the relative link-length error of the
+    /// kinematics it believes (the calibration a visual servo does
+    /// without); such a law is given no [`Image`], and the arm's core
+    /// builds [`TaskTerms`] with those kinematics.
+    fn task_length_error(&self) -> Option<f64> {
+        None
     }
 
-    /// The torque u of this step.
-    fn torque<const F: usize>(&self, x: &LawInput<'_, F>) -> Option<Vector2<f64>>;
+    /// The torque u of this step (zero past n).
+    fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints>;
 }

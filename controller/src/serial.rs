@@ -23,7 +23,7 @@
 //! truth. Law (2)'s J̇_R q̇ + J̇_T Π̇ is the central difference of the
 //! analytic J along (q̇, Π̇) at the estimated points (SPEC §9).
 
-use nalgebra::{SVector, Vector3};
+use nalgebra::{SVector, Vector3, Vector6};
 use vservo_model::Law;
 use vservo_model::Scenario;
 use vservo_model::eye_in_hand::{ImageJacobianR, MAX_FEATURES, MAX_POINTS, PinholeCamera};
@@ -31,27 +31,21 @@ use vservo_model::scenario::{DepthSource, FeatureRate, TargetMotionSource};
 use vservo_model::serial::{JointMatrix, JointVector, SerialArm};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, padded};
 
-use crate::law::Gains;
+use crate::law::{ArmStep, Feats, Gains, Image, Joints, TaskTerms};
+use crate::laws::AnyLaw;
 use crate::target::CaKalman;
-
-pub use vservo_model::serial_scenario::serial_laws;
 
 /// A feature vector of a serial arm (u, v per point, zero past f).
 type Xi = SVector<f64, MAX_FEATURES>;
 
 /// The controller of a serial arm.
 pub struct SerialController {
-    law: Law,
+    law: AnyLaw,
     arm: SerialArm,
     camera: PinholeCamera,
     n: usize,
     f: usize,
     gains: Gains,
-    damping: f64,
-    ibvs_lambda: f64,
-    ibvs_kv: f64,
-    kelly_kp: f64,
-    kelly_kv: f64,
     depth: DepthSource,
     xi_d: Xi,
     depth_d: [f64; MAX_POINTS],
@@ -82,7 +76,6 @@ struct TaskSpace {
     scenario: Scenario,
     /// The camera's desired pose in the target frame.
     desired: nalgebra::Isometry3<f64>,
-    damping: f64,
 }
 
 /// Π, Π̇, Π̈ of a serial arm's target points as the controller has them.
@@ -102,8 +95,13 @@ impl SerialController {
     /// planar scenario.
     pub fn new(sc: &Scenario, law: Law) -> Option<Self> {
         let arm = sc.serial_arm()?;
-        let arm_for_task = arm.clone();
         let c = &sc.controller;
+        let any = AnyLaw::new(law, sc);
+        let task = any.task_length_error().map(|e| TaskSpace {
+            kin: arm.with_lengths_scaled(1.0 + e),
+            scenario: sc.clone(),
+            desired: sc.desired_camera_in_target(),
+        });
         let camera = sc.eye_camera();
         let (want, _) = sc.desired_view();
         let desired = sc.desired_camera_in_target().inverse();
@@ -120,17 +118,12 @@ impl SerialController {
             target_points,
             fit: desired.inverse(),
             depth_fit: depth_d,
-            law,
+            law: any,
             n: arm.n(),
             f: want.len(),
             arm,
             camera,
             gains: Gains::from_kappa(c.beta, c.kappa01, c.kappa02),
-            damping: c.damping,
-            ibvs_lambda: c.ibvs_lambda,
-            ibvs_kv: c.ibvs_kv,
-            kelly_kp: c.kelly_kp,
-            kelly_kv: c.kelly_kv,
             depth: c.depth,
             xi_d: Xi::from_iterator(padded::<MAX_FEATURES>(&want)),
             depth_d,
@@ -149,19 +142,14 @@ impl SerialController {
                 c.estimator_jerk_psd,
                 c.estimator_meas_sigma,
             ),
-            task: (law == Law::TaskCt).then(|| TaskSpace {
-                kin: arm_for_task.with_lengths_scaled(1.0 + c.task_ct_length_error),
-                scenario: sc.clone(),
-                desired: sc.desired_camera_in_target(),
-                damping: c.task_ct_damping,
-            }),
+            task,
         })
     }
 
-    /// Whether the law feeds the target's motion forward (laws (2), (4), or
-    /// any law on the model feature rate).
+    /// Whether the law feeds the target's motion forward (laws (2), (4),
+    /// `ibvs` with its feed-forward, or any law on the model feature rate).
     pub fn uses_target_motion(&self) -> bool {
-        matches!(self.law, Law::Full | Law::Accel) || self.feature_rate == FeatureRate::Model
+        self.law.uses_target_motion() || self.feature_rate == FeatureRate::Model
     }
 
     /// Where Π̇, Π̈ come from, for the report.
@@ -228,20 +216,6 @@ impl SerialController {
         self.depth.name()
     }
 
-    /// J_R# b = (J_Rᵀ J_R + ς² I)⁻¹ J_Rᵀ b over the arm's n joints.
-    fn solve(&self, jr: &ImageJacobianR, b: &Xi) -> Option<JointVector> {
-        let mut a: JointMatrix = jr.transpose() * jr;
-        for i in 0..self.n {
-            a[(i, i)] += self.damping * self.damping;
-        }
-        // The padding past n is the identity, so the factorisation stays regular.
-        for i in self.n..a.nrows() {
-            a[(i, i)] = 1.0;
-        }
-        let rhs: JointVector = jr.transpose() * b;
-        a.cholesky().map(|c| c.solve(&rhs))
-    }
-
     /// Computes Torque k from Features k and PlantState k (`truth` for the
     /// `oracle` depth only).
     pub fn step(
@@ -298,16 +272,25 @@ impl SerialController {
                 _ => self.estimator.predict(),
             }
         }
+        let t = state.step as f64 * self.dt;
         let raw = match (usable, self.last_valid, &self.task) {
             // Task space does not look at the image.
-            (_, _, Some(task)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
-                self.task_torque(task, &q, &qd, state.step as f64 * self.dt)
+            (_, _, Some(_)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
+                self.law.torque(&self.step_view(&q, &qd, None, t, truth))
             }
-            (true, Some(xi), None) => depths
-                .as_ref()
-                .and_then(|d| self.law_torque(&q, &qd, &xi, d, truth)),
+            (true, Some(xi), None) => depths.as_ref().and_then(|d| {
+                self.law
+                    .torque(&self.step_view(&q, &qd, Some((&xi, d)), t, truth))
+            }),
             _ => None,
         };
+        // Joints past n carry no torque, whatever the law's algebra left there.
+        let raw = raw.map(|mut u| {
+            for i in n..u.nrows() {
+                u[i] = 0.0;
+            }
+            u
+        });
         *out = crate::torque::command(
             raw.as_ref().map(|u| u.as_slice()),
             &self.limits.as_slice()[..n],
@@ -317,98 +300,55 @@ impl SerialController {
         );
     }
 
-    fn law_torque(
-        &self,
+    /// What the law sees at this step: with `image` (the held features and
+    /// their depths), J_R, J_T and the target's motion as the law needs
+    /// them; without, the task-space terms only.
+    fn step_view<'a>(
+        &'a self,
         q: &JointVector,
         qd: &JointVector,
-        xi: &Xi,
-        depths: &[f64; MAX_POINTS],
+        image: Option<(&Xi, &[f64; MAX_POINTS])>,
+        t: f64,
         truth: Option<&GroundTruth>,
-    ) -> Option<JointVector> {
+    ) -> SerialStep<'a> {
+        let mut view = SerialStep {
+            core: self,
+            q: *q,
+            qd: *qd,
+            t,
+            image: None,
+            jr: ImageJacobianR::zeros(),
+            jt: None,
+            motion: None,
+        };
+        let Some((xi, depths)) = image else {
+            return view;
+        };
         let np = self.f / 2;
-        let jr = self
-            .camera
-            .jacobian_at(&self.arm, q, &xi.as_slice()[..self.f], &depths[..np]);
-        let err = self.xi_d - xi;
-        let g = self.gains;
-        let motion = self
+        let feats = &xi.as_slice()[..self.f];
+        view.jr = self.camera.jacobian_at(&self.arm, q, feats, &depths[..np]);
+        view.motion = self
             .uses_target_motion()
             .then(|| self.points_estimate(truth));
-        let jt = motion.map(|_| {
+        view.jt = view.motion.map(|_| {
             self.camera
-                .jacobian_t_at(&self.arm, q, &xi.as_slice()[..self.f], &depths[..np])
+                .jacobian_t_at(&self.arm, q, feats, &depths[..np])
         });
-        // J_T times a stack of point vectors.
-        let jt_times = |v: &[Vector3<f64>; MAX_POINTS]| {
-            let mut out = Xi::zeros();
-            if let Some(jt) = &jt {
-                for i in 0..np {
-                    let r = jt[i] * v[i];
-                    out[2 * i] = r[0];
-                    out[2 * i + 1] = r[1];
-                }
-            }
-            out
-        };
-        let xi_rate = match (self.feature_rate, &motion) {
-            (FeatureRate::Model, Some(m)) => jr * qd + jt_times(&m.pd),
+        let xi_dot = match (self.feature_rate, &view.motion) {
+            (FeatureRate::Model, Some(m)) => view.jr * qd + view.jt_times(&m.pd),
             _ => self.rate,
         };
-        let computed = |acc: JointVector| {
-            let mut u = self.arm.computed_torque(q, qd, &acc);
-            for i in self.n..u.nrows() {
-                u[i] = 0.0;
-            }
-            u
-        };
-        match self.law {
-            // Law (5): v = J_R# [K_P ξ̃ + K_D ξ̃̇], ξ̃̇ = −ξ̇ for a constant ξ_d.
-            Law::Simplified => {
-                let acc = self.solve(&jr, &(err * g.kp - xi_rate * g.kd))?;
-                Some(computed(acc))
-            }
-            // Law (4): v = J_R# [K_P ξ̃ + K_D ξ̃̇ − J_T Π̈].
-            Law::Accel => {
-                let m = motion?;
-                let rhs = err * g.kp - xi_rate * g.kd - jt_times(&m.pdd);
-                Some(computed(self.solve(&jr, &rhs)?))
-            }
-            // Law (2): v = J_R# [K_P ξ̃ + K_D ξ̃̇ − J_T Π̈ − J̇_R q̇ − J̇_T Π̇].
-            Law::Full => {
-                let m = motion?;
-                let rhs =
-                    err * g.kp - xi_rate * g.kd - jt_times(&m.pdd) - self.jdot_times(q, qd, &m);
-                Some(computed(self.solve(&jr, &rhs)?))
-            }
-            // q̇_r = J_R# λ ξ̃, then the joint-velocity loop.
-            Law::Ibvs => {
-                let qd_ref = self.solve(&jr, &(err * self.ibvs_lambda))?;
-                Some(computed((qd_ref - qd) * self.ibvs_kv))
-            }
-            // u = J_Rᵀ K_p ξ̃ − K_v q̇ + g(q).
-            Law::KellyPd => {
-                let mut u: JointVector = jr.transpose() * err * self.kelly_kp - qd * self.kelly_kv
-                    + self.arm.gravity_torque(q);
-                for i in self.n..u.nrows() {
-                    u[i] = 0.0;
-                }
-                Some(u)
-            }
-            // Task space does not look at the image: `task_torque`.
-            Law::TaskCt => None,
-        }
+        view.image = Some(Image {
+            err: self.xi_d - xi,
+            xi_dot,
+        });
+        view
     }
 
-    /// `task-ct`: u = M J# (a_d + K_D ė + K_P e − J̇ q̇) + c + g on the
-    /// camera's pose (position, and the axis-angle of R_d Rᵀ), J the
-    /// geometric Jacobian of the camera frame in the world.
-    fn task_torque(
-        &self,
-        task: &TaskSpace,
-        q: &JointVector,
-        qd: &JointVector,
-        t: f64,
-    ) -> Option<JointVector> {
+    /// `task-ct`'s terms on the camera's pose (position, and the axis-angle
+    /// of R_d Rᵀ), J the geometric Jacobian of the camera frame in the
+    /// world, through the kinematics the law believes.
+    fn task_terms(&self, task: &TaskSpace, q: &JointVector, qd: &JointVector, t: f64) -> TaskTerms {
         let m = task.scenario.target_motion_at(t);
         let he = &self.camera.hand_eye;
         let goal = m.frame * task.desired;
@@ -427,24 +367,19 @@ impl SerialController {
             - task.kin.jacobian(&(q - qd * JDOT_H), he))
             * qd
             / (2.0 * JDOT_H);
-        let g = self.gains;
-        let mut a = nalgebra::Vector6::zeros();
-        a.fixed_rows_mut::<3>(0)
-            .copy_from(&(a_d + (v_d - v) * g.kd + e_p * g.kp));
-        a.fixed_rows_mut::<3>(3)
-            .copy_from(&(m.alpha + (m.omega - w) * g.kd + e_o * g.kp));
-        a -= jd_qd;
-        // J# a = Jᵀ (J Jᵀ + ς² I)⁻¹ a over the arm's n columns.
-        let mut jjt = j * j.transpose();
-        for i in 0..6 {
-            jjt[(i, i)] += task.damping * task.damping;
+        let six = |a: Vector3<f64>, b: Vector3<f64>| {
+            let mut x = Vector6::zeros();
+            x.fixed_rows_mut::<3>(0).copy_from(&a);
+            x.fixed_rows_mut::<3>(3).copy_from(&b);
+            x
+        };
+        TaskTerms {
+            e: six(e_p, e_o),
+            e_dot: six(v_d - v, m.omega - w),
+            a_d: six(a_d, m.alpha),
+            jdot_qd: jd_qd,
+            jac: j,
         }
-        let acc: JointVector = j.transpose() * jjt.cholesky()?.solve(&a);
-        let mut u = self.arm.computed_torque(q, qd, &acc);
-        for i in self.n..u.nrows() {
-            u[i] = 0.0;
-        }
-        Some(u)
     }
 
     /// Π, Π̇, Π̈ from the estimator or the ground truth.
@@ -478,6 +413,124 @@ impl SerialController {
         let np = self.f / 2;
         self.camera
             .jacobian_dot_times(&self.arm, q, qd, &m.p[..np], &m.pd[..np], JDOT_H)
+    }
+}
+
+/// What a law sees of a serial arm at a step.
+struct SerialStep<'a> {
+    core: &'a SerialController,
+    q: JointVector,
+    qd: JointVector,
+    /// Time of the step (s), for the task-space reference.
+    t: f64,
+    image: Option<Image>,
+    jr: ImageJacobianR,
+    /// J_T's 2 × 3 block per point, when the law uses the target's motion.
+    jt: Option<[nalgebra::Matrix2x3<f64>; MAX_POINTS]>,
+    motion: Option<PointsEstimate>,
+}
+
+impl SerialStep<'_> {
+    /// J_T times a stack of point vectors.
+    fn jt_times(&self, v: &[Vector3<f64>; MAX_POINTS]) -> Xi {
+        let mut out = Xi::zeros();
+        if let Some(jt) = &self.jt {
+            for i in 0..self.core.f / 2 {
+                let r = jt[i] * v[i];
+                out[2 * i] = r[0];
+                out[2 * i + 1] = r[1];
+            }
+        }
+        out
+    }
+
+    /// Zero past n, so that the padding never carries torque.
+    fn joints(&self, mut u: JointVector) -> JointVector {
+        for i in self.core.n..u.nrows() {
+            u[i] = 0.0;
+        }
+        u
+    }
+}
+
+impl ArmStep for SerialStep<'_> {
+    fn q(&self) -> &Joints {
+        &self.q
+    }
+
+    fn qd(&self) -> &Joints {
+        &self.qd
+    }
+
+    fn gains(&self) -> Gains {
+        self.core.gains
+    }
+
+    fn image(&self) -> Option<&Image> {
+        self.image.as_ref()
+    }
+
+    /// (J_Rᵀ J_R + ς² I)⁻¹ J_Rᵀ b over the arm's n joints, by Cholesky.
+    fn solve(&self, b: &Feats, damping: f64) -> Option<Joints> {
+        let jr = &self.jr;
+        let mut a: JointMatrix = jr.transpose() * jr;
+        for i in 0..self.core.n {
+            a[(i, i)] += damping * damping;
+        }
+        // The padding past n is the identity, so the factorisation stays regular.
+        for i in self.core.n..a.nrows() {
+            a[(i, i)] = 1.0;
+        }
+        let rhs: JointVector = jr.transpose() * b;
+        a.cholesky().map(|c| c.solve(&rhs))
+    }
+
+    /// A serial arm damps J_R# by ς throughout (SPEC §9): σ_0 is not used.
+    fn solve_variable(&self, b: &Feats, damping: f64, _sigma0: f64) -> Option<Joints> {
+        self.solve(b, damping)
+    }
+
+    fn jt_pi_dot(&self) -> Feats {
+        self.motion.map_or(Xi::zeros(), |m| self.jt_times(&m.pd))
+    }
+
+    fn jt_pi_ddot(&self) -> Feats {
+        self.motion.map_or(Xi::zeros(), |m| self.jt_times(&m.pdd))
+    }
+
+    /// d/dt (J) · (q̇, Π̇) at once, as the first term.
+    fn jdot_terms(&self) -> [Feats; 2] {
+        match &self.motion {
+            Some(m) => [self.core.jdot_times(&self.q, &self.qd, m), Xi::zeros()],
+            None => [Xi::zeros(); 2],
+        }
+    }
+
+    fn jr_transpose_times(&self, b: &Feats) -> Joints {
+        self.jr.transpose() * b
+    }
+
+    fn computed_torque(&self, acc: &Joints) -> Joints {
+        self.joints(self.core.arm.computed_torque(&self.q, &self.qd, acc))
+    }
+
+    fn gravity(&self) -> Joints {
+        self.core.arm.gravity_torque(&self.q)
+    }
+
+    fn task(&self) -> Option<TaskTerms> {
+        let task = self.core.task.as_ref()?;
+        Some(self.core.task_terms(task, &self.q, &self.qd, self.t))
+    }
+
+    /// Jᵀ (J Jᵀ + ς² I)⁻¹ a over the arm's n columns.
+    fn task_solve(&self, t: &TaskTerms, a: &Vector6<f64>, damping: f64) -> Option<Joints> {
+        let j = &t.jac;
+        let mut jjt = j * j.transpose();
+        for i in 0..6 {
+            jjt[(i, i)] += damping * damping;
+        }
+        Some(j.transpose() * jjt.cholesky()?.solve(a))
     }
 }
 

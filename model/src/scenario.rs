@@ -50,11 +50,14 @@ pub fn did_you_mean<'a>(s: &str, names: impl Iterator<Item = &'a str>) -> String
         .map_or(String::new(), |(_, n)| format!(", did you mean `{n}`?"))
 }
 
-/// Declares [`Law`] and the two lists that must name every law, its
-/// report order ([`Law::ALL`]) and its names ([`Law::name`]), from one list,
-/// so that a law added here is in both.
+/// Declares [`Law`] and the lists that must name every law, its report
+/// order ([`Law::ALL`]), its names ([`Law::name`]) and the paper's theorem
+/// that covers it ([`Law::theorem`]), from one list, so that a law added
+/// here is in all of them.
 macro_rules! laws {
-    ($($(#[$doc:meta])* $variant:ident => $name:literal,)*) => {
+    (@theorem) => { None };
+    (@theorem $t:literal) => { Some($t) };
+    ($($(#[$doc:meta])* $variant:ident => $name:literal $(, theorem $th:literal)?;)*) => {
         /// Control laws.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
         #[serde(rename_all = "kebab-case")]
@@ -72,36 +75,34 @@ macro_rules! laws {
                     $(Law::$variant => $name,)*
                 }
             }
+
+            /// The paper's theorem that bounds the law: 1 (law (4), a region
+            /// of attraction), 2 (law (5), the balls R1 < R2), or none.
+            pub fn theorem(self) -> Option<u8> {
+                match self {
+                    $(Law::$variant => laws!(@theorem $($th)?),)*
+                }
+            }
         }
     };
 }
 
 laws! {
     /// Law (2): feature-space computed torque.
-    Full => "full",
+    Full => "full";
     /// Law (4): damped least squares, J̇ neglected.
-    Accel => "accel",
+    Accel => "accel", theorem 1;
     /// Law (5): damped least squares, target acceleration neglected.
-    Simplified => "simplified",
+    Simplified => "simplified", theorem 2;
     /// Task-space computed torque with 10 % link-length error (baseline).
-    TaskCt => "task-ct",
+    TaskCt => "task-ct";
     /// Transpose-Jacobian visual PD, Kelly et al. 2000 (baseline).
-    KellyPd => "kelly-pd",
+    KellyPd => "kelly-pd";
     /// Classic kinematic IBVS through a joint-velocity loop (baseline).
-    Ibvs => "ibvs",
+    Ibvs => "ibvs";
 }
 
 impl Law {
-    /// Whether a serial arm's controller (`vservo_controller::serial`)
-    /// has this law; an exhaustive match, so a new law must say.
-    pub fn serves_serial_arms(self) -> bool {
-        match self {
-            Law::Full | Law::Accel | Law::Simplified | Law::TaskCt | Law::KellyPd | Law::Ibvs => {
-                true
-            }
-        }
-    }
-
     /// ", did you mean `NAME`?" for the law whose name is nearest `s`, or
     /// nothing when none is near.
     pub fn did_you_mean(s: &str) -> String {
@@ -447,6 +448,143 @@ pub struct ControllerConfig {
     /// A serial arm's depth for J_R: `desired`, `pose` or `oracle`.
     #[serde(skip_serializing_if = "DepthSource::is_default")]
     pub depth: DepthSource,
+    /// `[controller.ibvs]`: `ibvs`'s gains in their own table; read into
+    /// `ibvs_lambda`, `ibvs_kv`, `ibvs_feedforward` at load.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ibvs: Option<IbvsTable>,
+    /// `[controller.kelly-pd]`: read into `kelly_kp`, `kelly_kv` at load.
+    #[serde(rename = "kelly-pd", skip_serializing_if = "Option::is_none")]
+    pub kelly_pd: Option<KellyPdTable>,
+    /// `[controller.task-ct]`: read into `task_ct_length_error`,
+    /// `task_ct_damping` at load.
+    #[serde(rename = "task-ct", skip_serializing_if = "Option::is_none")]
+    pub task_ct: Option<TaskCtTable>,
+}
+
+/// `[controller.ibvs]`: each key given stands for the `[controller]` key
+/// of the same meaning (`lambda` for `ibvs_lambda`, …), which earlier
+/// scenarios use and which stays accepted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct IbvsTable {
+    /// λ (1/s).
+    pub lambda: Option<f64>,
+    /// K_v (1/s).
+    pub kv: Option<f64>,
+    /// The −J_T Π̇̂ feed-forward.
+    pub feedforward: Option<bool>,
+}
+
+/// `[controller.kelly-pd]`: `kp`, `kv` for `kelly_kp`, `kelly_kv`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct KellyPdTable {
+    /// K_p (N·m/px²).
+    pub kp: Option<f64>,
+    /// K_v (N·m·s/rad).
+    pub kv: Option<f64>,
+}
+
+/// `[controller.task-ct]`: `length_error`, `damping` for
+/// `task_ct_length_error`, `task_ct_damping`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskCtTable {
+    /// Relative link-length error of its kinematics.
+    pub length_error: Option<f64>,
+    /// Damping of its inverse (m/rad).
+    pub damping: Option<f64>,
+}
+
+impl ControllerConfig {
+    /// Moves the laws' own tables into the `[controller]` keys they stand
+    /// for, so that one value is read whichever way it was written; a key
+    /// given both ways is refused (table key, what was expected). Returns
+    /// the (flat key, table key) pairs moved, so that a range error names
+    /// the key as the file wrote it.
+    fn resolve_law_tables(&mut self) -> Result<Vec<(String, String)>, (String, String)> {
+        struct Mover {
+            moved: Vec<(String, String)>,
+        }
+        impl Mover {
+            fn take<T: Copy + PartialEq>(
+                &mut self,
+                table_key: &str,
+                table: Option<T>,
+                (flat, default, flat_name): (&mut T, T, &str),
+            ) -> Result<(), (String, String)> {
+                let Some(v) = table else {
+                    return Ok(());
+                };
+                if *flat != default {
+                    return Err((
+                        table_key.to_string(),
+                        format!("also set as controller.{flat_name}; expected one of the two"),
+                    ));
+                }
+                *flat = v;
+                self.moved
+                    .push((format!("controller.{flat_name}"), table_key.to_string()));
+                Ok(())
+            }
+        }
+        let d = ControllerConfig::default();
+        let mut m = Mover { moved: Vec::new() };
+        if let Some(t) = self.ibvs.take() {
+            m.take(
+                "controller.ibvs.lambda",
+                t.lambda,
+                (&mut self.ibvs_lambda, d.ibvs_lambda, "ibvs_lambda"),
+            )?;
+            m.take(
+                "controller.ibvs.kv",
+                t.kv,
+                (&mut self.ibvs_kv, d.ibvs_kv, "ibvs_kv"),
+            )?;
+            m.take(
+                "controller.ibvs.feedforward",
+                t.feedforward,
+                (
+                    &mut self.ibvs_feedforward,
+                    d.ibvs_feedforward,
+                    "ibvs_feedforward",
+                ),
+            )?;
+        }
+        if let Some(t) = self.kelly_pd.take() {
+            m.take(
+                "controller.kelly-pd.kp",
+                t.kp,
+                (&mut self.kelly_kp, d.kelly_kp, "kelly_kp"),
+            )?;
+            m.take(
+                "controller.kelly-pd.kv",
+                t.kv,
+                (&mut self.kelly_kv, d.kelly_kv, "kelly_kv"),
+            )?;
+        }
+        if let Some(t) = self.task_ct.take() {
+            m.take(
+                "controller.task-ct.length_error",
+                t.length_error,
+                (
+                    &mut self.task_ct_length_error,
+                    d.task_ct_length_error,
+                    "task_ct_length_error",
+                ),
+            )?;
+            m.take(
+                "controller.task-ct.damping",
+                t.damping,
+                (
+                    &mut self.task_ct_damping,
+                    d.task_ct_damping,
+                    "task_ct_damping",
+                ),
+            )?;
+        }
+        Ok(m.moved)
+    }
 }
 
 impl Default for ControllerConfig {
@@ -475,6 +613,9 @@ impl Default for ControllerConfig {
             estimator_meas_sigma: 2e-5,
             gap_policy: GapPolicy::Hold,
             depth: DepthSource::Desired,
+            ibvs: None,
+            kelly_pd: None,
+            task_ct: None,
         }
     }
 }
@@ -765,7 +906,7 @@ impl Scenario {
 
     /// Parses and validates TOML text; `file` names it in errors.
     pub fn parse(src: &str, file: &str) -> Result<Self, ScenarioError> {
-        let sc: Scenario = toml::from_str(src).map_err(|e| {
+        let mut sc: Scenario = toml::from_str(src).map_err(|e| {
             let line = e
                 .span()
                 .map(|s| src[..s.start.min(src.len())].lines().count().max(1));
@@ -786,7 +927,16 @@ impl Scenario {
                 message: e.message().trim().to_string(),
             }
         })?;
-        sc.validate().map_err(|(key, message)| ScenarioError {
+        let checked = sc.controller.resolve_law_tables().and_then(|moved| {
+            sc.validate().map_err(|(key, message)| {
+                let key = moved
+                    .into_iter()
+                    .find(|(flat, _)| *flat == key)
+                    .map_or(key, |(_, table)| table);
+                (key, message)
+            })
+        });
+        checked.map_err(|(key, message)| ScenarioError {
             file: file.to_string(),
             line: locate_key(src, &key),
             key,
@@ -1384,6 +1534,41 @@ mod tests {
         assert_eq!(e.key, "arm.masss");
         assert_eq!(e.line, Some(3));
         assert!(e.to_string().starts_with("x.toml:3: arm.masss"), "{e}");
+    }
+
+    /// A law's table and the flat keys of earlier scenarios are one value;
+    /// both at once, or a bad value in the table, is named as written.
+    #[test]
+    fn law_tables_stand_for_the_flat_keys() {
+        let table = Scenario::parse(
+            "[controller.ibvs]\nlambda = 5\nfeedforward = false\n[controller.task-ct]\ndamping = 0.02\n",
+            "t.toml",
+        )
+        .unwrap();
+        let flat = Scenario::parse(
+            "[controller]\nibvs_lambda = 5\nibvs_feedforward = false\ntask_ct_damping = 0.02\n",
+            "f.toml",
+        )
+        .unwrap();
+        assert_eq!(table.to_toml(), flat.to_toml());
+        assert_eq!(table.controller.ibvs_lambda, 5.0);
+        assert!(!table.controller.ibvs_feedforward);
+        let both = Scenario::parse(
+            "[controller]\nkelly_kv = 3\n[controller.kelly-pd]\nkv = 4\n",
+            "b.toml",
+        )
+        .unwrap_err();
+        assert_eq!(
+            (both.key.as_str(), both.line),
+            ("controller.kelly-pd.kv", Some(4))
+        );
+        let bad = Scenario::parse("[controller.ibvs]\nkv = -1\n", "n.toml").unwrap_err();
+        assert_eq!(
+            (bad.key.as_str(), bad.line),
+            ("controller.ibvs.kv", Some(2))
+        );
+        let unknown = Scenario::parse("[controller.ibvs]\nlamda = 1\n", "u.toml").unwrap_err();
+        assert_eq!(unknown.key, "controller.ibvs.lamda");
     }
 
     #[test]

@@ -15,14 +15,6 @@ use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use crate::link_config::{JointName, LinkConfig};
 use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
 
-/// The laws built for a serial arm (`vservo_controller::serial`), in
-/// report order: those [`crate::Law::serves_serial_arms`] says.
-pub fn serial_laws() -> impl Iterator<Item = crate::Law> {
-    crate::Law::ALL
-        .into_iter()
-        .filter(|l| l.serves_serial_arms())
-}
-
 /// Fewest points a serial-arm scenario's target has.
 pub const MIN_POINTS: usize = 2;
 

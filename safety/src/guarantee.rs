@@ -21,11 +21,11 @@ pub enum Guarantee {
 impl Guarantee {
     /// The guarantee of a law.
     pub fn of(law: Law) -> Self {
-        // Exhaustive: a new law must say what it is guaranteed.
-        match law {
-            Law::Accel => Guarantee::Theorem1,
-            Law::Simplified => Guarantee::Theorem2,
-            Law::Full | Law::TaskCt | Law::KellyPd | Law::Ibvs => Guarantee::None,
+        // The law's line in `vservo_model::Law`'s list names its theorem.
+        match law.theorem() {
+            Some(1) => Guarantee::Theorem1,
+            Some(2) => Guarantee::Theorem2,
+            _ => Guarantee::None,
         }
     }
 

@@ -56,7 +56,7 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     /// Loads the scenario with every override applied, a serial arm
-    /// included (what it runs of one is checked by [`check_serial`]).
+    /// included.
     pub fn load(&self) -> Result<Scenario> {
         self.load_any()
     }
@@ -189,33 +189,6 @@ fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
             "scenario {name}: arm.links: a serial arm from a DH table ({} joints) runs in \
              `vservo sim`, `vservo run`, `vservo sweep`, `vservo model` and `vservo certify`",
             sc.arm.links.len()
-        ))
-        .into());
-    }
-    Ok(())
-}
-
-/// What `sim`, `run` and `sweep` run of a serial arm, checked before
-/// anything starts: the laws built for it.
-pub fn check_serial(sc: &Scenario, laws: &[Law]) -> Result<()> {
-    if !sc.is_serial() {
-        return Ok(());
-    }
-    for &law in laws {
-        check_serial_law(law)?;
-    }
-    Ok(())
-}
-
-fn check_serial_law(law: Law) -> Result<()> {
-    if !law.serves_serial_arms() {
-        let names: Vec<&str> = vservo_model::serial_scenario::serial_laws()
-            .map(|l| l.name())
-            .collect();
-        return Err(BadInput(format!(
-            "--law: {} is not built for a serial arm yet; expected one of {}",
-            law.name(),
-            names.join(", ")
         ))
         .into());
     }

@@ -131,8 +131,8 @@ pub struct RunArgs {
 pub fn run(a: RunArgs) -> Result<i32, Failure> {
     let sc = a.scenario.load()?;
     super::args::check_run_outputs(&a.scenario, &a.record, &a.report, &a.plot)?;
-    let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
+    // A mistyped law is refused before anything starts.
+    a.scenario.law.as_deref().map(parse_law).transpose()?;
     if sc.vision.mode == vservo_model::scenario::VisionMode::Ideal {
         return Err(BadInput("vision.mode = \"ideal\" is an analysis option of `vservo sim`; `vservo run` always extracts features from the pixels".into()).into());
     }

@@ -46,7 +46,6 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
     super::args::check_run_outputs(&a.scenario, &a.record, &a.report, &a.plot)?;
     super::run_cmd::compression(&a.record_compression)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    super::args::check_serial(&sc, &[law.unwrap_or(sc.controller.law)])?;
     let mut recorder = match &a.record {
         Some(p) => Some(start_recorder(p, &sc, &a)?),
         None => None,

@@ -495,7 +495,6 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
         .iter()
         .map(|l| parse_law(l))
         .collect::<Result<Vec<_>>>()?;
-    super::args::check_serial(&sc, &laws)?;
     for &t in &a.times {
         let max = vservo_model::scenario::MAX_DURATION_S;
         if !(t.is_finite() && t > 0.0 && t <= max) {

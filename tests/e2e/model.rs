@@ -326,16 +326,39 @@ fn the_puma_servos_on_three_points_in_one_process() {
     // The same run again gives the same bits.
     let b = report_of(&dir, "b.json", &["sim", "--scenario", "puma560-3pt"]);
     assert_eq!(a["trajectory_digest"], b["trajectory_digest"]);
-    // Kinematic IBVS without feed-forward lags the moving target.
+    // `ibvs` is one law file for both arms: with its feed-forward of the
+    // estimated target velocity it tracks; the textbook law, its table
+    // turning the feed-forward off, lags the moving target.
     let ibvs = report_of(
         &dir,
         "ibvs.json",
         &["sim", "--scenario", "puma560-3pt", "--law", "ibvs"],
     );
-    assert!(
-        ibvs["tip_error_mm"]["steady_max"].as_f64().unwrap()
-            > 10.0 * tip["steady_max"].as_f64().unwrap()
+    let textbook = dir.join("textbook.toml");
+    let src = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/puma560-3pt.toml"),
+    )
+    .unwrap();
+    std::fs::write(
+        &textbook,
+        format!("{src}\n[controller.ibvs]\nfeedforward = false\n"),
+    )
+    .unwrap();
+    let lagging = report_of(
+        &dir,
+        "textbook.json",
+        &[
+            "sim",
+            "--scenario",
+            textbook.to_str().unwrap(),
+            "--law",
+            "ibvs",
+        ],
     );
+    let with_ff = ibvs["tip_error_mm"]["steady_max"].as_f64().unwrap();
+    let without = lagging["tip_error_mm"]["steady_max"].as_f64().unwrap();
+    assert!(with_ff < 0.2, "{with_ff} mm");
+    assert!(without > 10.0 * with_ff, "{without} against {with_ff} mm");
 }
 
 /// Runs `vservo ARGS --report FILE` in `dir` and reads the report back.

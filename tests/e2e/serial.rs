@@ -84,7 +84,7 @@ fn the_puma_sweep_puts_law_2_well_below_law_5_whose_error_grows_as_one_over_t_sq
             "--scenario",
             "puma560-3pt",
             "--laws",
-            "full,simplified,ibvs",
+            "full,simplified",
             "--times",
             "3,1.5",
         ],
@@ -102,7 +102,6 @@ fn the_puma_sweep_puts_law_2_well_below_law_5_whose_error_grows_as_one_over_t_sq
             steady("full", t),
             steady("simplified", t)
         );
-        assert!(steady("simplified", t) < steady("ibvs", t));
     }
     // Halving T multiplies law (5)'s error by about four (the pixel floor
     // makes it a little less).

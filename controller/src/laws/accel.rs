@@ -2,11 +2,9 @@
 //! the damped least-squares inverse (Assumption 1). Theorem 1 gives its
 //! region of attraction.
 
-use nalgebra::Vector2;
-use vservo_model::linalg::damped_pinv;
-use vservo_model::{ArmParams, Law, Scenario};
+use vservo_model::{Law, Scenario};
 
-use crate::law::{ControlLaw, LawInput};
+use crate::law::{ArmStep, ControlLaw, Joints};
 
 /// Law (4).
 #[derive(Debug, Clone, Copy)]
@@ -17,7 +15,7 @@ pub struct Accel {
 impl ControlLaw for Accel {
     const LAW: Law = Law::Accel;
 
-    fn new(sc: &Scenario, _model: &ArmParams) -> Self {
+    fn new(sc: &Scenario) -> Self {
         Self {
             damping: sc.controller.damping,
         }
@@ -27,10 +25,10 @@ impl ControlLaw for Accel {
         true
     }
 
-    fn torque<const F: usize>(&self, x: &LawInput<'_, F>) -> Option<Vector2<f64>> {
-        let v = x.visual?;
-        let rhs = v.pd(x.gains) - v.j.jt * v.pi_ddot;
-        let acc = damped_pinv(&v.j.jr, self.damping * self.damping)? * rhs;
-        Some(x.computed_torque(acc))
+    fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
+        let img = x.image()?;
+        let rhs = img.pd(x.gains()) - x.jt_pi_ddot();
+        let acc = x.solve(&rhs, self.damping)?;
+        Some(x.computed_torque(&acc))
     }
 }

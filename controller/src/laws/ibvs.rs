@@ -11,11 +11,9 @@
 //! for a target at rest and lags a moving target by about ‖ξ̇‖/λ. No stability
 //! certificate is claimed for it here.
 
-use nalgebra::Vector2;
-use vservo_model::linalg::damped_pinv;
-use vservo_model::{ArmParams, Law, Scenario};
+use vservo_model::{Law, Scenario};
 
-use crate::law::{ControlLaw, LawInput};
+use crate::law::{ArmStep, ControlLaw, Joints};
 
 /// Kinematic IBVS with a joint-velocity inner loop.
 #[derive(Debug, Clone, Copy)]
@@ -29,7 +27,7 @@ pub struct Ibvs {
 impl ControlLaw for Ibvs {
     const LAW: Law = Law::Ibvs;
 
-    fn new(sc: &Scenario, _model: &ArmParams) -> Self {
+    fn new(sc: &Scenario) -> Self {
         let c = &sc.controller;
         Self {
             damping: c.damping,
@@ -43,76 +41,45 @@ impl ControlLaw for Ibvs {
         self.feedforward
     }
 
-    fn torque<const F: usize>(&self, x: &LawInput<'_, F>) -> Option<Vector2<f64>> {
-        let v = x.visual?;
-        let mut task = v.err * self.lambda;
+    fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
+        let img = x.image()?;
+        let mut task = img.err * self.lambda;
         if self.feedforward {
-            task -= v.j.jt * v.pi_dot;
+            task -= x.jt_pi_dot();
         }
-        let qd_ref = damped_pinv(&v.j.jr, self.damping * self.damping)? * task;
-        Some(x.computed_torque((qd_ref - x.qd) * self.kv))
+        let qd_ref = x.solve(&task, self.damping)?;
+        Some(x.computed_torque(&((qd_ref - x.qd()) * self.kv)))
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{SVector, Vector2};
-    use vservo_model::{ImageJacobian, Scenario, TargetPoints};
-
     use super::*;
-    use crate::law::{Gains, Visual};
-
-    fn visual(sc: &Scenario, q: Vector2<f64>, err: SVector<f64, 2>) -> Visual<2> {
-        let arm = sc.arm();
-        let jp = arm.jacobian(&q);
-        let pts = SVector::<f64, 4>::new(10.0, 5.0, -8.0, 3.0);
-        let k = 1000.0;
-        Visual {
-            points: pts,
-            k_hat: k,
-            phi: q[0] + q[1],
-            jp,
-            j: ImageJacobian::<2>::from_points(&pts, k, q[0] + q[1], &jp),
-            err,
-            xi_dot: SVector::zeros(),
-            pi_dot: TargetPoints::zeros(),
-            pi_ddot: TargetPoints::zeros(),
-        }
-    }
+    use crate::law::Feats;
+    use crate::laws::test_arm::TestArm;
 
     #[test]
     fn the_joint_velocity_loop_tracks_the_image_loop_reference() {
         let sc = Scenario::load("certified").unwrap();
-        let model = sc.arm();
-        let law = Ibvs::new(&sc, &model);
-        let q = Vector2::new(0.3, 2.0);
-        let err = SVector::<f64, 2>::new(4.0, -2.0);
-        let v = visual(&sc, q, err);
-        let g = Gains::from_kappa(10.0, 4.0, 3.0);
-        let input = |qd: Vector2<f64>| LawInput {
-            q,
-            qd,
-            model: &model,
-            gains: g,
-            visual: Some(&v),
-            truth: None,
-        };
-        // q̇_r = J_R# λ ξ̃ (the target at rest); at q̇ = q̇_r the inner loop
-        // asks for no acceleration, so u is the bias torque alone.
-        let pinv = damped_pinv(&v.j.jr, sc.controller.damping.powi(2)).unwrap();
-        let qd_ref = pinv * err * sc.controller.ibvs_lambda;
-        let u = law.torque(&input(qd_ref)).unwrap();
-        let bias = model.bias_torque(&q, &qd_ref);
+        let law = Ibvs::new(&sc);
+        let mut err = Feats::zeros();
+        err[0] = 4.0;
+        err[1] = -2.0;
+        let arm = TestArm::new(err);
+        // q̇_r = J_R# (λ ξ̃ − J_T Π̇̂); at q̇ = q̇_r the inner loop asks for no
+        // acceleration, so u is the bias torque alone.
+        let qd_ref = arm
+            .solve(&(err * sc.controller.ibvs_lambda - arm.jt_pi_dot()), sc.controller.damping)
+            .unwrap();
+        let at_ref = arm.moving(qd_ref);
+        let u = law.torque(&at_ref).unwrap();
+        let bias = at_ref.computed_torque(&Joints::zeros());
         assert!((u - bias).norm() < 1e-9 * bias.norm().max(1.0), "{u} vs {bias}");
         // At rest it accelerates towards q̇_r: u − f̂1 = M̂ K_v q̇_r.
-        let u0 = law.torque(&input(Vector2::zeros())).unwrap();
-        let want = model.mass_matrix(&q) * qd_ref * sc.controller.ibvs_kv;
+        let u0 = law.torque(&arm).unwrap();
+        let want = arm.computed_torque(&(qd_ref * sc.controller.ibvs_kv));
         assert!((u0 - want).norm() < 1e-9 * want.norm(), "{u0} vs {want}");
         // Without features it gives nothing (the controller holds).
-        let none = LawInput {
-            visual: None,
-            ..input(Vector2::zeros())
-        };
-        assert!(law.torque(&none).is_none());
+        assert!(law.torque(&arm.blind()).is_none());
     }
 }

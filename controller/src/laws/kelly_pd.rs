@@ -1,10 +1,9 @@
 //! Baseline `kelly-pd`: the transpose-Jacobian visual PD of Kelly et al.
 //! (2000), u = J_Rᵀ K_p ξ̃ − K_v q̇ + ĝ(q). No computed torque, no target motion.
 
-use nalgebra::Vector2;
-use vservo_model::{ArmParams, Law, Scenario};
+use vservo_model::{Law, Scenario};
 
-use crate::law::{ControlLaw, LawInput};
+use crate::law::{ArmStep, ControlLaw, Joints};
 
 /// Kelly's visual PD.
 #[derive(Debug, Clone, Copy)]
@@ -16,15 +15,15 @@ pub struct KellyPd {
 impl ControlLaw for KellyPd {
     const LAW: Law = Law::KellyPd;
 
-    fn new(sc: &Scenario, _model: &ArmParams) -> Self {
+    fn new(sc: &Scenario) -> Self {
         Self {
             kp: sc.controller.kelly_kp,
             kv: sc.controller.kelly_kv,
         }
     }
 
-    fn torque<const F: usize>(&self, x: &LawInput<'_, F>) -> Option<Vector2<f64>> {
-        let v = x.visual?;
-        Some(v.j.jr.transpose() * v.err * self.kp - self.kv * x.qd + x.model.gravity_torque(&x.q))
+    fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
+        let img = x.image()?;
+        Some(x.jr_transpose_times(&img.err) * self.kp - x.qd() * self.kv + x.gravity())
     }
 }

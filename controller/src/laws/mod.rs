@@ -1,9 +1,8 @@
 //! The laws, one file each, and [`AnyLaw`]: the one table that names them.
 
-use nalgebra::Vector2;
-use vservo_model::{ArmParams, Law, Scenario};
+use vservo_model::{Law, Scenario};
 
-use crate::law::{ControlLaw, LawInput};
+use crate::law::{ArmStep, ControlLaw, Joints};
 
 /// Declares the law modules and builds [`AnyLaw`], the one place that lists
 /// them: `variant: module::Type`.
@@ -24,9 +23,9 @@ macro_rules! laws {
 
         impl AnyLaw {
             /// The law named `law`, set up for the scenario.
-            pub fn new(law: Law, sc: &Scenario, model: &ArmParams) -> Self {
+            pub fn new(law: Law, sc: &Scenario) -> Self {
                 match law {
-                    $(Law::$variant => AnyLaw::$variant(<$module::$ty as ControlLaw>::new(sc, model)),)*
+                    $(Law::$variant => AnyLaw::$variant(<$module::$ty as ControlLaw>::new(sc)),)*
                 }
             }
 
@@ -44,15 +43,15 @@ macro_rules! laws {
                 }
             }
 
-            /// See [`ControlLaw::reads_truth`].
-            pub fn reads_truth(&self) -> bool {
+            /// See [`ControlLaw::task_length_error`].
+            pub fn task_length_error(&self) -> Option<f64> {
                 match self {
-                    $(AnyLaw::$variant(l) => l.reads_truth(),)*
+                    $(AnyLaw::$variant(l) => l.task_length_error(),)*
                 }
             }
 
             /// See [`ControlLaw::torque`].
-            pub fn torque<const F: usize>(&self, x: &LawInput<'_, F>) -> Option<Vector2<f64>> {
+            pub fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
                 match self {
                     $(AnyLaw::$variant(l) => l.torque(x),)*
                 }
@@ -60,6 +59,9 @@ macro_rules! laws {
         }
     };
 }
+
+#[cfg(test)]
+mod test_arm;
 
 laws! {
     Full: full::Full,
