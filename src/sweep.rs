@@ -216,13 +216,19 @@ pub fn run_points(grid: &[Point], jobs: Option<usize>) -> Result<Vec<Row>> {
     Ok(rows.into_iter().map(|(_, r)| r).collect())
 }
 
+/// The width of a table's law column: the longest law name.
+pub fn law_column() -> usize {
+    Law::ALL.iter().map(|l| l.name().len()).max().unwrap_or(3)
+}
+
 /// The rows as a text table, the varied keys' values last.
 pub fn table(rows: &[Row]) -> String {
     let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
         r.vary.iter().map(|(k, _)| k.as_str()).collect()
     });
+    let w = law_column();
     let mut s = format!(
-        "{:<11} {:>7} {:>14} {:>14} {:>18} {:>12} {:>6} {}\n",
+        "{:<w$} {:>7} {:>14} {:>14} {:>18} {:>12} {:>6} {}\n",
         "law",
         "T (s)",
         "tip max (mm)",
@@ -235,7 +241,7 @@ pub fn table(rows: &[Row]) -> String {
     for r in rows {
         let vals: Vec<String> = r.vary.iter().map(|(_, v)| v.to_string()).collect();
         s += &format!(
-            "{:<11} {:>7} {:>14.5} {:>14.5} {:>18.5} {:>12.4} {:>6} {}\n",
+            "{:<w$} {:>7} {:>14.5} {:>14.5} {:>18.5} {:>12.4} {:>6} {}\n",
             r.law.name(),
             r.maneuver_time,
             r.tip_max * 1e3,

@@ -57,6 +57,7 @@ pub fn did_you_mean<'a>(s: &str, names: impl Iterator<Item = &'a str>) -> String
 macro_rules! laws {
     (@theorem) => { None };
     (@theorem $t:literal) => { Some($t) };
+    (@join $first:literal $(, $rest:literal)*) => { concat!($first $(, ", ", $rest)*) };
     ($($(#[$doc:meta])* $variant:ident => $name:literal $(, theorem $th:literal)?;)*) => {
         /// Control laws.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, serde::Serialize)]
@@ -68,6 +69,9 @@ macro_rules! laws {
         impl Law {
             /// All laws, in report order.
             pub const ALL: [Law; [$(stringify!($variant)),*].len()] = [$(Law::$variant),*];
+
+            /// Their names, in report order, comma-separated (for help texts).
+            pub const NAMES: &'static str = laws!(@join $($name),*);
 
             /// Command-line and report name.
             pub fn name(self) -> &'static str {

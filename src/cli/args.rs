@@ -18,8 +18,8 @@ pub struct ScenarioArgs {
     /// Built-in scenario name (paper, certified, puma560-3pt, puma560-4pt) or path to a TOML file.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Control law: full, accel, simplified, task-ct, kelly-pd, ibvs (default: the scenario's).
-    #[arg(long)]
+    /// Control law (default: the scenario's); the help names every law.
+    #[arg(long, help = format!("Control law: {} (default: the scenario's)", Law::NAMES))]
     pub law: Option<String>,
     /// Maneuver time T in seconds (default: the scenario's).
     #[arg(long, allow_negative_numbers = true)]

@@ -250,8 +250,9 @@ fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
             .filter_map(|x| x.as_str().map(String::from))
             .collect()
     });
+    let w = crate::sweep::law_column();
     println!(
-        "{:<11} {:>7} {:>14} {}",
+        "{:<w$} {:>7} {:>14} {}",
         "law",
         "T (s)",
         "tip max (mm)",
@@ -260,7 +261,7 @@ fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
     for r in v["rows"].as_array().into_iter().flatten() {
         let vals: Vec<String> = keys.iter().map(|k| r[k.as_str()].to_string()).collect();
         println!(
-            "{:<11} {:>7} {:>14.5} {}",
+            "{:<w$} {:>7} {:>14.5} {}",
             r["law"].as_str().unwrap_or("?"),
             r["maneuver_time_s"],
             r["tip_error_max_mm"].as_f64().unwrap_or(f64::NAN),
