@@ -104,6 +104,8 @@ laws! {
     KellyPd => "kelly-pd";
     /// Classic kinematic IBVS through a joint-velocity loop (baseline).
     Ibvs => "ibvs";
+    /// IBVS with ViSP's adaptive gain λ(‖ξ̃‖) (baseline).
+    IbvsAdaptive => "ibvs-adaptive";
 }
 
 impl Law {
@@ -463,6 +465,39 @@ pub struct ControllerConfig {
     /// `task_ct_damping` at load.
     #[serde(rename = "task-ct", skip_serializing_if = "Option::is_none")]
     pub task_ct: Option<TaskCtTable>,
+    /// `[controller.ibvs-adaptive]`: `ibvs-adaptive`'s gains.
+    #[serde(rename = "ibvs-adaptive")]
+    pub ibvs_adaptive: IbvsAdaptiveTable,
+}
+
+/// `[controller.ibvs-adaptive]`: λ(‖ξ̃‖) = (λ₀ − λ∞)·exp(−λ'₀‖ξ̃‖/(λ₀ − λ∞)) + λ∞.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IbvsAdaptiveTable {
+    /// λ₀, the gain at zero error (1/s).
+    pub lambda_0: f64,
+    /// λ∞, the gain at large error (1/s).
+    pub lambda_inf: f64,
+    /// λ'₀, the gain's slope −dλ/d‖ξ̃‖ at zero error (1/(s·px)).
+    pub slope_0: f64,
+    /// K_v of the joint-velocity loop (1/s).
+    pub kv: f64,
+    /// Feed the target's estimated motion forward (−J_T Π̇̂).
+    pub feedforward: bool,
+}
+
+impl Default for IbvsAdaptiveTable {
+    fn default() -> Self {
+        // Three times `ibvs`'s λ near the goal, its λ beyond a few pixels:
+        // λ falls to λ∞ + (λ₀ − λ∞)/e at ‖ξ̃‖ = (λ₀ − λ∞)/λ'₀ = 4 px.
+        Self {
+            lambda_0: 30.0,
+            lambda_inf: 10.0,
+            slope_0: 5.0,
+            kv: 100.0,
+            feedforward: true,
+        }
+    }
 }
 
 /// `[controller.ibvs]`: each key given stands for the `[controller]` key
@@ -620,6 +655,7 @@ impl Default for ControllerConfig {
             ibvs: None,
             kelly_pd: None,
             task_ct: None,
+            ibvs_adaptive: IbvsAdaptiveTable::default(),
         }
     }
 }
@@ -1237,6 +1273,30 @@ impl Scenario {
             if !finite_pos(v) {
                 return err(key, format!("expected a positive value, got {v}"));
             }
+        }
+        let a = &k.ibvs_adaptive;
+        for (key, v) in [
+            ("controller.ibvs-adaptive.lambda_inf", a.lambda_inf),
+            ("controller.ibvs-adaptive.kv", a.kv),
+        ] {
+            if !finite_pos(v) {
+                return err(key, format!("expected a positive value, got {v}"));
+            }
+        }
+        if !(a.lambda_0.is_finite() && a.lambda_0 >= a.lambda_inf) {
+            return err(
+                "controller.ibvs-adaptive.lambda_0",
+                format!(
+                    "expected λ₀ ≥ λ∞ = {} 1/s, got {}",
+                    a.lambda_inf, a.lambda_0
+                ),
+            );
+        }
+        if !(a.slope_0.is_finite() && a.slope_0 >= 0.0) {
+            return err(
+                "controller.ibvs-adaptive.slope_0",
+                format!("expected a slope ≥ 0 1/(s·px), got {}", a.slope_0),
+            );
         }
         if !(k.task_ct_length_error.is_finite() && k.task_ct_length_error > -0.5) {
             return err(

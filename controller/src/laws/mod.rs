@@ -70,4 +70,5 @@ laws! {
     TaskCt: task_ct::TaskCt,
     KellyPd: kelly_pd::KellyPd,
     Ibvs: ibvs::Ibvs,
+    IbvsAdaptive: ibvs_adaptive::IbvsAdaptive,
 }
