@@ -1,6 +1,6 @@
 //! The controller stage: the visual servo laws of Bascetta & Rocco (2005) —
 //! `full` (2), `accel` (4), `simplified` (5) — and the baselines `task-ct`,
-//! `kelly-pd` and `ibvs`, one file each under `laws/` behind the
+//! `kelly-pd`, `ibvs` and `ibvs-adaptive`, one file each under `laws/` behind the
 //! [`ControlLaw`] trait, each written once for every arm.
 //!
 //! [`Controller`] is plain data with no IPC, one core per kind of arm: it

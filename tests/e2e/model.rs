@@ -373,3 +373,50 @@ fn report_of(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Va
     assert_success(&out);
     report(&json)
 }
+
+/// `ibvs-adaptive` is one law file on both arms: on `paper`, `certified`
+/// and `puma560-3pt` its higher gain near the goal tracks the moving target
+/// closer than `ibvs`'s constant λ, and `run` in lockstep equals `sim` on
+/// the serial arm.
+#[test]
+fn the_adaptive_gain_ibvs_serves_both_arms() {
+    let dir = scratch("ibvs-adaptive");
+    for sc in ["paper", "certified", "puma560-3pt"] {
+        let steady = |law: &str| {
+            let r = report_of(
+                &dir,
+                &format!("{sc}-{law}.json"),
+                &[
+                    "sim",
+                    "--scenario",
+                    sc,
+                    "--law",
+                    law,
+                    "--maneuver-time",
+                    "5",
+                ],
+            );
+            assert_eq!(r["law"], law);
+            r["tip_error_mm"]["steady_max"].as_f64().unwrap()
+        };
+        let (adaptive, constant) = (steady("ibvs-adaptive"), steady("ibvs"));
+        assert!(
+            adaptive < 0.7 * constant,
+            "{sc}: ibvs-adaptive {adaptive} mm, ibvs {constant} mm"
+        );
+    }
+    let args = [
+        "--scenario",
+        "puma560-3pt",
+        "--law",
+        "ibvs-adaptive",
+        "--maneuver-time",
+        "1.5",
+    ];
+    let mut sim_args = vec!["sim"];
+    sim_args.extend(args);
+    let sim = report_of(&dir, "puma-sim.json", &sim_args);
+    let (code, run, err) = crate::support::run_vservo(&dir, "ibvs-adaptive", &args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(run["trajectory_digest"], sim["trajectory_digest"]);
+}
