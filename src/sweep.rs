@@ -9,7 +9,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::{Value, json};
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
 use vservo_model::{Law, Scenario};
 
 use crate::plot;
@@ -37,7 +39,7 @@ pub struct Row {
     /// Its place in the whole grid.
     pub index: usize,
     /// The varied keys and the values of this point.
-    pub vary: Vec<(String, Value)>,
+    pub vary: Vec<(String, toml::Value)>,
 }
 
 /// A key of the scenario and the values it takes (`--vary KEY=V1,V2,…`).
@@ -126,21 +128,21 @@ pub struct Point {
     /// The scenario with the varied keys set.
     pub scenario: std::sync::Arc<Scenario>,
     /// The varied keys and their values here.
-    pub vary: Vec<(String, Value)>,
+    pub vary: Vec<(String, toml::Value)>,
 }
 
 /// The whole grid: every combination of the varied values, then laws, then
 /// times, in that order (its index is the row's `index`). Every varied
 /// scenario is validated before anything runs.
 pub fn grid(sc: &Scenario, laws: &[Law], times: &[f64], vary: &[Vary]) -> Result<Vec<Point>> {
-    let mut combos: Vec<(Scenario, Vec<(String, Value)>)> = vec![(sc.clone(), Vec::new())];
+    let mut combos: Vec<(Scenario, Vec<(String, toml::Value)>)> = vec![(sc.clone(), Vec::new())];
     for v in vary {
         let mut next = Vec::new();
         for (base, labels) in &combos {
             for value in &v.values {
                 let s = with_value(base, &v.key, value)?;
                 let mut l = labels.clone();
-                l.push((v.key.clone(), serde_json::to_value(value)?));
+                l.push((v.key.clone(), value.clone()));
                 next.push((s, l));
             }
         }
@@ -255,73 +257,136 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
-/// The rows as JSON (`{"rows": [...]}`).
-pub fn to_json(sc: &Scenario, rows: &[Row]) -> Value {
-    let mut v = json!({
-        "scenario": sc.name,
-        "feature_set": sc.feature_set().name(),
-        "rows": rows.iter().map(|r| {
-            let mut row = row_json(sc, r);
-            for (k, val) in &r.vary {
-                row[k.as_str()] = val.clone();
-            }
-            row["index"] = json!(r.index);
-            row
-        }).collect::<Vec<_>>(),
-    });
-    let keys: Vec<&str> = rows.first().map_or(Vec::new(), |r| {
-        r.vary.iter().map(|(k, _)| k.as_str()).collect()
-    });
-    v["vary"] = json!(keys);
-    v
+/// `sweep --json`: the grid's rows and what they were run over.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepOutput {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Its feature set.
+    pub feature_set: String,
+    /// The rows of this file, in grid order.
+    pub rows: Vec<SweepRow>,
+    /// The varied keys.
+    pub vary: Vec<String>,
+    /// Points in the whole grid.
+    pub grid_size: usize,
+    /// `K/N` for a shard, null for the whole grid.
+    pub shard: Option<String>,
+    /// The laws swept.
+    pub laws: Vec<String>,
+    /// The maneuver times swept (s).
+    pub times: Vec<f64>,
 }
 
-fn row_json(sc: &Scenario, r: &Row) -> Value {
-    json!({
-            "law": r.law.name(),
-            "feature_set": sc.feature_set().name(),
-            "maneuver_time_s": r.maneuver_time,
-            "tip_error_max_mm": r.tip_max * 1e3,
-            "tip_error_rms_mm": r.tip_rms * 1e3,
-            "tip_error_steady_max_mm": r.tip_steady_max * 1e3,
-            "feature_error_max_px": r.feature_max,
-            "saturations": r.saturations,
-            "target_motion": r.target_motion,
-    })
+/// One row of [`SweepOutput`]; a float that is not finite is null.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// Law.
+    pub law: String,
+    /// Feature set.
+    pub feature_set: String,
+    /// T (s).
+    pub maneuver_time_s: f64,
+    /// Max tip error (mm).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tip_error_max_mm: f64,
+    /// RMS tip error (mm).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tip_error_rms_mm: f64,
+    /// Max tip error for t ≥ 1 s (mm).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tip_error_steady_max_mm: f64,
+    /// Max feature error (px).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub feature_error_max_px: f64,
+    /// Saturated steps.
+    pub saturations: u64,
+    /// Where Π̇, Π̈ came from.
+    pub target_motion: String,
+    /// Its place in the whole grid.
+    pub index: usize,
+    /// Each varied key with its value at this point, as the scenario has it.
+    #[serde(flatten)]
+    pub vary: BTreeMap<String, toml::Value>,
+}
+
+/// JSON writes a float that is not finite as null; it reads back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl SweepOutput {
+    /// The output for these rows of a grid of `grid_size` points.
+    pub fn new(sc: &Scenario, rows: &[Row], grid: GridInfo) -> Self {
+        Self {
+            scenario: sc.name.clone(),
+            feature_set: sc.feature_set().name().to_string(),
+            rows: rows.iter().map(|r| SweepRow::new(sc, r)).collect(),
+            vary: grid.vary,
+            grid_size: grid.size,
+            shard: grid.shard,
+            laws: grid.laws.iter().map(|l| l.name().to_string()).collect(),
+            times: grid.times,
+        }
+    }
+}
+
+/// What a grid was run over, for [`SweepOutput`].
+#[derive(Debug, Clone)]
+pub struct GridInfo {
+    /// The varied keys.
+    pub vary: Vec<String>,
+    /// Points in the whole grid.
+    pub size: usize,
+    /// `K/N` for a shard.
+    pub shard: Option<String>,
+    /// The laws.
+    pub laws: Vec<Law>,
+    /// The maneuver times (s).
+    pub times: Vec<f64>,
+}
+
+impl SweepRow {
+    fn new(sc: &Scenario, r: &Row) -> Self {
+        Self {
+            law: r.law.name().to_string(),
+            feature_set: sc.feature_set().name().to_string(),
+            maneuver_time_s: r.maneuver_time,
+            tip_error_max_mm: r.tip_max * 1e3,
+            tip_error_rms_mm: r.tip_rms * 1e3,
+            tip_error_steady_max_mm: r.tip_steady_max * 1e3,
+            feature_error_max_px: r.feature_max,
+            saturations: r.saturations,
+            target_motion: r.target_motion.to_string(),
+            index: r.index,
+            vary: r.vary.iter().cloned().collect(),
+        }
+    }
 }
 
 /// Joins the JSON of a grid's shards (`sweep --shard K/N --json`) into the
 /// JSON of the whole grid, rows in grid order; refuses shards of different
 /// grids, a row twice, or a missing one, naming it.
-pub fn merge(parts: &[(String, Value)]) -> Result<Value, String> {
+pub fn merge(parts: &[(String, SweepOutput)]) -> Result<SweepOutput, String> {
     let first = &parts.first().ok_or("--merge: no files")?.1;
-    let size = first["grid_size"]
-        .as_u64()
-        .ok_or("--merge: the file has no grid_size (not a `sweep --shard` output)")?;
-    let mut rows: Vec<Option<Value>> = vec![None; size as usize];
+    let size = first.grid_size;
+    let mut rows: Vec<Option<SweepRow>> = vec![None; size];
     for (name, v) in parts {
-        for k in [
-            "scenario",
-            "feature_set",
-            "grid_size",
-            "vary",
-            "laws",
-            "times",
-        ] {
-            if v[k] != first[k] {
-                return Err(format!(
-                    "--merge: {name} is a shard of another grid ({k} differs)"
-                ));
-            }
+        let differs = [
+            ("scenario", v.scenario != first.scenario),
+            ("feature_set", v.feature_set != first.feature_set),
+            ("grid_size", v.grid_size != first.grid_size),
+            ("vary", v.vary != first.vary),
+            ("laws", v.laws != first.laws),
+            ("times", v.times != first.times),
+        ];
+        if let Some((k, _)) = differs.iter().find(|(_, d)| *d) {
+            return Err(format!(
+                "--merge: {name} is a shard of another grid ({k} differs)"
+            ));
         }
-        for r in v["rows"]
-            .as_array()
-            .ok_or(format!("--merge: {name} has no rows"))?
-        {
-            let i = r["index"]
-                .as_u64()
-                .ok_or(format!("--merge: {name}: a row without index"))?
-                as usize;
+        for r in &v.rows {
+            let i = r.index;
             let slot = rows.get_mut(i).ok_or(format!(
                 "--merge: {name}: row {i} is outside the grid of {size}"
             ))?;
@@ -334,10 +399,11 @@ pub fn merge(parts: &[(String, Value)]) -> Result<Value, String> {
     if let Some(i) = rows.iter().position(Option::is_none) {
         return Err(format!("--merge: row {i} of {size} is in no shard"));
     }
-    let mut out = first.clone();
-    out["rows"] = Value::Array(rows.into_iter().flatten().collect());
-    out["shard"] = Value::Null;
-    Ok(out)
+    Ok(SweepOutput {
+        rows: rows.into_iter().flatten().collect(),
+        shard: None,
+        ..first.clone()
+    })
 }
 
 /// Fig. 2: max tip error (log) against T, a line per law.

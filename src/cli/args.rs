@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use serde_json::Value;
 use vservo_model::scenario::Hop;
 use vservo_model::{Law, Scenario};
 
@@ -224,7 +223,7 @@ pub fn parse_law(s: &str) -> Result<Law> {
 }
 
 /// Writes pretty JSON to a file.
-pub fn write_json(path: &Path, v: &Value) -> Result<()> {
+pub fn write_json<T: serde::Serialize + ?Sized>(path: &Path, v: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(v)?;
     std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
 }

@@ -240,16 +240,16 @@ fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
         // A shard's JSON is some kilobytes a row.
         let text = vservo_model::bounded::read_text_bounded(f, 256 << 20)
             .map_err(|e| BadInput(format!("--merge: {}: {e}", f.display())))?;
-        let v: serde_json::Value = serde_json::from_str(&text)
-            .map_err(|e| BadInput(format!("--merge: {}: not JSON: {e}", f.display())))?;
+        let v: grid::SweepOutput = serde_json::from_str(&text).map_err(|e| {
+            BadInput(format!(
+                "--merge: {}: not the JSON of `sweep --shard K/N --json`: {e}",
+                f.display()
+            ))
+        })?;
         parts.push((f.display().to_string(), v));
     }
     let v = grid::merge(&parts).map_err(BadInput)?;
-    let keys: Vec<String> = v["vary"].as_array().map_or(Vec::new(), |k| {
-        k.iter()
-            .filter_map(|x| x.as_str().map(String::from))
-            .collect()
-    });
+    let keys = &v.vary;
     let w = crate::sweep::law_column();
     println!(
         "{:<w$} {:>7} {:>14} {}",
@@ -258,13 +258,16 @@ fn sweep_merge(a: &SweepArgs) -> Result<i32, Failure> {
         "tip max (mm)",
         keys.join(" ")
     );
-    for r in v["rows"].as_array().into_iter().flatten() {
-        let vals: Vec<String> = keys.iter().map(|k| r[k.as_str()].to_string()).collect();
+    for r in &v.rows {
+        let vals: Vec<String> = keys
+            .iter()
+            .map(|k| r.vary.get(k).map_or(String::new(), |x| x.to_string()))
+            .collect();
         println!(
             "{:<w$} {:>7} {:>14.5} {}",
-            r["law"].as_str().unwrap_or("?"),
-            r["maneuver_time_s"],
-            r["tip_error_max_mm"].as_f64().unwrap_or(f64::NAN),
+            r.law,
+            r.maneuver_time_s,
+            r.tip_error_max_mm,
             vals.join(" ")
         );
     }
@@ -520,13 +523,14 @@ pub fn sweep(a: SweepArgs) -> Result<i32, Failure> {
     let rows = grid::run_points(&mine, a.jobs)?;
     print!("{}", grid::table(&rows));
     if let Some(p) = &a.json {
-        let mut v = grid::to_json(&sc, &rows);
-        v["vary"] = json!(vary.iter().map(|v| v.key.as_str()).collect::<Vec<_>>());
-        v["grid_size"] = json!(size);
-        v["shard"] = json!(shard.map(|(k, n)| format!("{k}/{n}")));
-        v["laws"] = json!(laws.iter().map(|l| l.name()).collect::<Vec<_>>());
-        v["times"] = json!(a.times);
-        write_json(p, &v)?;
+        let grid_info = grid::GridInfo {
+            vary: vary.iter().map(|v| v.key.clone()).collect(),
+            size,
+            shard: shard.map(|(k, n)| format!("{k}/{n}")),
+            laws: laws.clone(),
+            times: a.times.clone(),
+        };
+        write_json(p, &grid::SweepOutput::new(&sc, &rows, grid_info))?;
     }
     if let Some(p) = &a.plot {
         grid::plot(p, &sc, &rows)?;
