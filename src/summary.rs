@@ -38,6 +38,22 @@ fn print(h: &Header, m: &MetricsReport, run: Option<&RunReport>) {
         "  feature error max {:.4} px  rms {:.4} px",
         m.feature_error_px.max, m.feature_error_px.rms
     );
+    if let Some(j) = &m.joint_limit_margin {
+        let each: Vec<String> = j.smallest[..j.n]
+            .iter()
+            .map(|v| {
+                if v.is_finite() {
+                    format!("{:.1}", v.to_degrees())
+                } else {
+                    "none".into()
+                }
+            })
+            .collect();
+        println!(
+            "  smallest margin to the joint limits (deg per joint): {}",
+            each.join(" ")
+        );
+    }
     let num = |v: Option<f64>| v.unwrap_or(f64::NAN);
     if let Some(r) = run {
         let l = &r.latency_us;

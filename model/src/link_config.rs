@@ -44,4 +44,11 @@ pub struct LinkConfig {
     pub friction: f64,
     /// This joint's torque limit (N m; 0: `arm.torque_limit`).
     pub torque_limit: f64,
+    /// Position limits [lower, upper] (deg for a revolute joint, m for a
+    /// prismatic one); absent: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "crate::exact::opt_exact")]
+    pub limits: Option<[f64; 2]>,
+    /// Velocity limit (deg/s, or m/s for a prismatic joint; 0: none).
+    pub velocity_limit: f64,
 }

@@ -1635,6 +1635,31 @@ mod tests {
         assert_eq!(unknown.key, "controller.ibvs.lamda");
     }
 
+    /// A serial arm's start outside a joint's limits, or limits the wrong
+    /// way round, is refused naming the key.
+    #[test]
+    fn joint_limits_are_checked_with_the_start() {
+        let src = BUILTIN.iter().find(|(n, _)| *n == "puma560-3pt").unwrap().1;
+        let outside = src.replace(
+            "q0_deg = [0.0, 45.0, -180.0,",
+            "q0_deg = [0.0, 45.0, 180.0,",
+        );
+        assert_ne!(outside, src);
+        let e = Scenario::parse(&outside, "o.toml").unwrap_err();
+        assert_eq!(e.key, "slave.q0_deg");
+        assert!(
+            e.message
+                .contains("joint 3 starts at 180 outside its limits [-225, 45]"),
+            "{e}"
+        );
+        let reversed = src.replace("limits = [-45.0, 225.0]", "limits = [225.0, -45.0]");
+        let e = Scenario::parse(&reversed, "r.toml").unwrap_err();
+        assert_eq!(e.key, "arm.links[1].limits");
+        let l = Scenario::parse(src, "p.toml").unwrap().serial_limits();
+        assert_eq!(l.upper[2], 45f64.to_radians());
+        assert!(l.velocity[2].is_infinite() && l.effort[2].is_infinite());
+    }
+
     #[test]
     fn wrong_type_is_named() {
         let e = Scenario::parse("[controller]\nbeta = \"ten\"\n", "y.toml").unwrap_err();

@@ -15,6 +15,27 @@ use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use crate::link_config::{JointName, LinkConfig};
 use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
 
+/// A serial arm's joint limits, joint by joint (infinite where none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    /// Lowest position (rad; m for a prismatic joint).
+    pub lower: [f64; MAX_JOINTS],
+    /// Highest position.
+    pub upper: [f64; MAX_JOINTS],
+    /// Largest |q̇| (rad/s; m/s).
+    pub velocity: [f64; MAX_JOINTS],
+    /// Largest |τ| (N m; N).
+    pub effort: [f64; MAX_JOINTS],
+}
+
+impl JointLimits {
+    /// Joint i's distance to its nearer position limit at q (negative
+    /// outside them; infinite without limits).
+    pub fn margin(&self, i: usize, q: f64) -> f64 {
+        (q - self.lower[i]).min(self.upper[i] - q)
+    }
+}
+
 /// Fewest points a serial-arm scenario's target has.
 pub const MIN_POINTS: usize = 2;
 
@@ -85,6 +106,35 @@ impl Scenario {
             };
         }
         u
+    }
+
+    /// Each joint's limits, link by link (rad, rad/s, N m; m and m/s for a
+    /// prismatic joint); a limit not given is infinite.
+    pub fn serial_limits(&self) -> JointLimits {
+        let mut l = JointLimits {
+            lower: [f64::NEG_INFINITY; MAX_JOINTS],
+            upper: [f64::INFINITY; MAX_JOINTS],
+            velocity: [f64::INFINITY; MAX_JOINTS],
+            effort: [f64::INFINITY; MAX_JOINTS],
+        };
+        let effort = self.serial_torque_limits();
+        for (i, c) in self.arm.links.iter().enumerate() {
+            let unit = |v: f64| match c.joint {
+                JointName::Revolute => v.to_radians(),
+                JointName::Prismatic => v,
+            };
+            if let Some([lo, hi]) = c.limits {
+                l.lower[i] = unit(lo);
+                l.upper[i] = unit(hi);
+            }
+            if c.velocity_limit > 0.0 {
+                l.velocity[i] = unit(c.velocity_limit);
+            }
+            if effort[i] > 0.0 {
+                l.effort[i] = effort[i];
+            }
+        }
+        l
     }
 
     /// The eye-in-hand camera of a serial arm: focal length λα px, the
@@ -214,6 +264,7 @@ impl Scenario {
                 ),
             );
         }
+        self.validate_limits()?;
         let arm = self.serial_arm().expect("1 to 7 links");
         let q0 = self.serial_q0();
         if arm.mass_matrix(&q0).cholesky().is_none() {
@@ -248,6 +299,41 @@ impl Scenario {
                     want[2 * i + 1],
                     self.camera.width,
                     self.camera.height
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// Each joint's limits in range, and the start inside them.
+    fn validate_limits(&self) -> Result<(), (String, String)> {
+        for (i, c) in self.arm.links.iter().enumerate() {
+            if let Some([lo, hi]) = c.limits
+                && !(finite_within(&[lo, hi], 720.0) && lo < hi)
+            {
+                return err(
+                    format!("arm.links[{i}].limits"),
+                    format!(
+                        "expected [lower, upper] with lower < upper, finite within ±720, got [{lo}, {hi}]"
+                    ),
+                );
+            }
+            if !(c.velocity_limit.is_finite() && c.velocity_limit >= 0.0) {
+                return err(
+                    format!("arm.links[{i}].velocity_limit"),
+                    format!("expected a limit ≥ 0 (0: none), got {}", c.velocity_limit),
+                );
+            }
+        }
+        let (l, q0) = (self.serial_limits(), self.serial_q0());
+        if let Some(i) = (0..self.arm.links.len()).find(|&i| l.margin(i, q0[i]) < 0.0) {
+            let [lo, hi] = self.arm.links[i].limits.unwrap_or_default();
+            return err(
+                "slave.q0_deg".into(),
+                format!(
+                    "joint {} starts at {} outside its limits [{lo}, {hi}] (arm.links[{i}].limits)",
+                    i + 1,
+                    self.slave.q0_deg[i]
                 ),
             );
         }

@@ -2,6 +2,8 @@
 //! feature errors at every step, saturations, held torques.
 
 use nalgebra::{SVector, Vector2};
+use vservo_model::serial::MAX_JOINTS;
+use vservo_model::serial_scenario::JointLimits;
 use vservo_shm_types::{Features, GroundTruth, Torque, head};
 
 /// Running statistics of one error signal.
@@ -68,6 +70,31 @@ pub struct Metrics {
     set_centroid: bool,
     /// A serial arm's ξ_d (u, v per point), when the run is of one.
     serial_xi_d: Option<[f64; vservo_shm_types::MAX_FEATURES]>,
+    /// A serial arm's joint limits and each joint's smallest margin to them
+    /// so far.
+    pub limits: Option<(JointLimits, JointMargins)>,
+}
+
+/// Each joint's smallest distance to its nearer position limit over a run
+/// (rad; m for a prismatic joint): infinite for a joint without limits,
+/// negative beyond one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointMargins {
+    /// Joints.
+    pub n: usize,
+    /// Smallest margin per joint.
+    pub smallest: [f64; MAX_JOINTS],
+}
+
+impl serde::Serialize for JointMargins {
+    /// A list of n, null for a joint without limits.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(
+            self.smallest[..self.n]
+                .iter()
+                .map(|v| v.is_finite().then_some(*v)),
+        )
+    }
 }
 
 impl Metrics {
@@ -92,6 +119,7 @@ impl Metrics {
             f,
             set_centroid: f == 2,
             serial_xi_d: None,
+            limits: None,
         }
     }
 
@@ -102,6 +130,25 @@ impl Metrics {
         m.set_centroid = false;
         m.serial_xi_d = Some(vservo_shm_types::padded(xi_d));
         m
+    }
+
+    /// Watches the margins of `n` joints to these limits.
+    pub fn with_limits(mut self, limits: JointLimits, n: usize) -> Self {
+        let margins = JointMargins {
+            n,
+            smallest: [f64::INFINITY; MAX_JOINTS],
+        };
+        self.limits = Some((limits, margins));
+        self
+    }
+
+    /// Takes the encoders of a step into the joints' margins.
+    pub fn record_joints(&mut self, q: &[f64]) {
+        if let Some((l, m)) = self.limits.as_mut() {
+            for (i, s) in m.smallest.iter_mut().enumerate().take(m.n) {
+                *s = s.min(l.margin(i, q[i]));
+            }
+        }
     }
 
     /// Tip error of one step (m).

@@ -31,6 +31,7 @@ impl Observer {
         let feature_set = sc.feature_set();
         let metrics = if sc.is_serial() {
             Metrics::serial(&sc.desired_view().0, 1.0, sc.dt())
+                .with_limits(sc.serial_limits(), sc.arm.links.len())
         } else {
             Metrics::new(
                 vservo_controller::desired_features(sc),
@@ -63,6 +64,7 @@ impl Observer {
         let t = state.step as f64 * self.dt;
         self.metrics.rejected_torques = state.rejected_torques;
         self.metrics.record(t, truth, features, torque);
+        self.metrics.record_joints(&state.q);
         self.digest.add(state, torque);
         let verdict = self
             .monitor

@@ -92,6 +92,11 @@ pub struct MetricsReport {
     pub rejected_torques: u64,
     /// Longest run of steps without valid features (ms).
     pub longest_gap_ms: f64,
+    /// A serial arm's smallest distance per joint to its nearer position
+    /// limit over the run (rad; m for a prismatic joint; null for a joint
+    /// without limits, negative beyond one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_limit_margin: Option<crate::metrics::JointMargins>,
 }
 
 impl From<&Metrics> for MetricsReport {
@@ -118,6 +123,7 @@ impl From<&Metrics> for MetricsReport {
             frames_dropped: m.frames_dropped,
             rejected_torques: m.rejected_torques,
             longest_gap_ms: m.longest_gap_steps as f64 * m.dt() * 1e3,
+            joint_limit_margin: m.limits.map(|(_, margins)| margins),
         }
     }
 }

@@ -203,15 +203,19 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
             planar_view(&sc, &q, &flange)
         };
         let label = format!("scenario {}", sc.name);
-        return report(
-            &a,
-            &label,
-            json!({"scenario": sc.name}),
-            &arm,
-            &q,
-            &qd,
-            Some(&seen),
-        );
+        let mut v = json!({"scenario": sc.name});
+        if sc.is_serial() {
+            let l = sc.serial_limits();
+            let n = arm.n();
+            // JSON has no infinity: a limit not given is null.
+            v["limits"] = json!({
+                "lower": &l.lower[..n],
+                "upper": &l.upper[..n],
+                "velocity": &l.velocity[..n],
+                "effort": &l.effort[..n],
+            });
+        }
+        return report(&a, &label, v, &arm, &q, &qd, Some(&seen));
     }
     let arm = match a.arm.as_str() {
         "puma560" => SerialArm::puma560(),

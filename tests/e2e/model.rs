@@ -163,6 +163,40 @@ fn json_of(dir: &std::path::Path, name: &str, args: &[&str]) -> (serde_json::Val
     )
 }
 
+/// The joint limits `vservo model --json` gives for the Puma scenario are
+/// the toolbox's qlim; it gives no velocity or torque limits.
+fn assert_toolbox_limits(py: &std::path::Path, limits: &serde_json::Value) {
+    // The joint limits are the toolbox's qlim; it gives no velocity or
+    // torque limits.
+    let qlim = std::process::Command::new(py)
+        .args([
+            "-c",
+            "import json, roboticstoolbox as rtb; print(json.dumps(rtb.models.DH.Puma560().qlim.tolist()))",
+        ])
+        .bounded_output()
+        .unwrap();
+    assert_success(&qlim);
+    let qlim: [Vec<f64>; 2] = serde_json::from_slice(&qlim.stdout).unwrap();
+    for (key, want) in [("lower", &qlim[0]), ("upper", &qlim[1])] {
+        let got = flat(&limits[key]);
+        assert_eq!(got.len(), 6, "{limits}");
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() < 1e-12,
+                "{key}: {got:?} against the toolbox's {want:?}"
+            );
+        }
+    }
+    assert_eq!(
+        limits["velocity"],
+        serde_json::Value::Array(vec![serde_json::Value::Null; 6])
+    );
+    assert_eq!(
+        limits["effort"],
+        serde_json::Value::Array(vec![serde_json::Value::Null; 6])
+    );
+}
+
 #[test]
 fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
     let py = toolbox_venv();
@@ -211,8 +245,9 @@ fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
             report(&json)
         })
         .collect();
-    // The start is the scenario's q0 (deg), at rest.
-    let q0: Vec<f64> = [0.0f64, 45.0, 180.0, 0.0, 45.0, 0.0]
+    // The start is the scenario's q0 (deg), at rest: the toolbox's qn,
+    // joint 3 at −180°, inside its limits.
+    let q0: Vec<f64> = [0.0f64, 45.0, -180.0, 0.0, 45.0, 0.0]
         .iter()
         .map(|d| d.to_radians())
         .collect();
@@ -220,6 +255,7 @@ fn the_puma_scenario_is_the_robotics_toolbox_s_with_a_textbook_camera() {
     assert_eq!(flat(&ours[0]["qd"]), vec![0.0; 6]);
     assert_eq!(ours[0]["n"], 6);
     assert_eq!(ours[0]["visible"], serde_json::json!([true, true, true]));
+    assert_toolbox_limits(&py, &ours[0]["limits"]);
     let input: Vec<serde_json::Value> = ours
         .iter()
         .map(|o| serde_json::json!({"q": o["q"], "qd": o["qd"]}))
@@ -323,6 +359,11 @@ fn the_puma_servos_on_three_points_in_one_process() {
         a["feature_error_px"]["final"].as_f64().unwrap() < 0.01,
         "{a}"
     );
+    // It keeps every joint inside the toolbox's limits: joint 3, closest,
+    // stays 44.6° from its upper stop.
+    let margins = flat(&a["joint_limit_margin"]);
+    assert_eq!(margins.len(), 6, "{a}");
+    assert!(margins.iter().all(|m| *m > 0.5), "{margins:?} rad");
     // The same run again gives the same bits.
     let b = report_of(&dir, "b.json", &["sim", "--scenario", "puma560-3pt"]);
     assert_eq!(a["trajectory_digest"], b["trajectory_digest"]);
