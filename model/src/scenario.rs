@@ -711,6 +711,12 @@ pub struct SupervisorConfig {
     pub hold_damping: f64,
     /// Features older than this are a fault (ms).
     pub feature_age_limit_ms: f64,
+    /// A serial arm's joint this close to a position limit is a warning
+    /// (deg; mm for a prismatic joint).
+    pub joint_limit_warn: f64,
+    /// This close, a fault: the safe hold before the stop is reached
+    /// (deg; mm for a prismatic joint).
+    pub joint_limit_hold: f64,
 }
 
 impl Default for SupervisorConfig {
@@ -719,6 +725,8 @@ impl Default for SupervisorConfig {
             policy: SafetyPolicy::Hold,
             hold_damping: 20.0,
             feature_age_limit_ms: 50.0,
+            joint_limit_warn: 5.0,
+            joint_limit_hold: 1.0,
         }
     }
 }
@@ -1328,6 +1336,25 @@ impl Scenario {
                 format!(
                     "expected a positive damping, got {}",
                     self.supervisor.hold_damping
+                ),
+            );
+        }
+        let s = &self.supervisor;
+        if !(s.joint_limit_hold.is_finite() && s.joint_limit_hold >= 0.0) {
+            return err(
+                "supervisor.joint_limit_hold",
+                format!(
+                    "expected a margin ≥ 0 (deg, or mm), got {}",
+                    s.joint_limit_hold
+                ),
+            );
+        }
+        if !(s.joint_limit_warn.is_finite() && s.joint_limit_warn >= s.joint_limit_hold) {
+            return err(
+                "supervisor.joint_limit_warn",
+                format!(
+                    "expected a margin ≥ supervisor.joint_limit_hold = {}, got {}",
+                    s.joint_limit_hold, s.joint_limit_warn
                 ),
             );
         }

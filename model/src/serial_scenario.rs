@@ -108,6 +108,23 @@ impl Scenario {
         u
     }
 
+    /// `supervisor.joint_limit_warn` and `joint_limit_hold` in each
+    /// joint's unit (rad; m for a prismatic joint).
+    pub fn joint_limit_margins(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
+        let (mut warn, mut hold) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let s = &self.supervisor;
+        for (i, c) in self.arm.links.iter().enumerate() {
+            (warn[i], hold[i]) = match c.joint {
+                JointName::Revolute => (
+                    s.joint_limit_warn.to_radians(),
+                    s.joint_limit_hold.to_radians(),
+                ),
+                JointName::Prismatic => (s.joint_limit_warn * 1e-3, s.joint_limit_hold * 1e-3),
+            };
+        }
+        (warn, hold)
+    }
+
     /// Each joint's limits, link by link (rad, rad/s, N m; m and m/s for a
     /// prismatic joint); a limit not given is infinite.
     pub fn serial_limits(&self) -> JointLimits {

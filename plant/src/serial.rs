@@ -6,7 +6,7 @@
 use vservo_model::Scenario;
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::serial::{JointVector, SerialArm};
-use vservo_model::serial_scenario::PointsMotion;
+use vservo_model::serial_scenario::{JointLimits, PointsMotion};
 use vservo_shm_types::{GroundTruth, MAX_JOINTS, PlantState, padded};
 
 /// A serial SLAVE, the target it watches and its camera.
@@ -15,6 +15,8 @@ pub(crate) struct SerialBody {
     camera: PinholeCamera,
     scenario: Scenario,
     limits: JointVector,
+    /// The position stops.
+    stops: JointLimits,
     pub(crate) q: JointVector,
     pub(crate) qd: JointVector,
     pub(crate) applied: JointVector,
@@ -30,6 +32,7 @@ impl SerialBody {
         Some(Self {
             camera: sc.eye_camera(),
             limits: sc.serial_torque_limits(),
+            stops: sc.serial_limits(),
             q: sc.serial_q0(),
             qd: JointVector::zeros(),
             applied: JointVector::zeros(),
@@ -115,8 +118,25 @@ impl SerialBody {
             self.q = q;
             self.qd = qd;
         }
+        self.stop_at_limits();
         self.applied = *u;
         self.motion = self.scenario.target_motion_at(t_next);
+    }
+
+    /// An inelastic stop at each position limit: a joint the step carried
+    /// past one is put back on it and loses its rate into it (its rate
+    /// away from it is kept). Joints without limits are untouched.
+    fn stop_at_limits(&mut self) {
+        let l = &self.stops;
+        for i in 0..self.n() {
+            if self.q[i] < l.lower[i] {
+                self.q[i] = l.lower[i];
+                self.qd[i] = self.qd[i].max(0.0);
+            } else if self.q[i] > l.upper[i] {
+                self.q[i] = l.upper[i];
+                self.qd[i] = self.qd[i].min(0.0);
+            }
+        }
     }
 
     /// The torque the motors can give: `torque` clipped at each joint's
@@ -134,9 +154,15 @@ impl SerialBody {
         u
     }
 
-    /// The damping brake of the safe hold, −D q̇.
+    /// The safe hold of an arm under gravity: g(q) − D q̇, within the
+    /// torque limits. The damping brings the joints to rest and the gravity
+    /// torque keeps them there, as a real arm's holding brake would; the
+    /// brake alone would let the arm sag onto its stops.
     pub(crate) fn brake(&self, damping: f64) -> JointVector {
-        -damping * self.qd
+        let mut t = [0.0; MAX_JOINTS];
+        let u = self.arm.gravity_torque(&self.q) - damping * self.qd;
+        t[..self.n()].copy_from_slice(&u.as_slice()[..self.n()]);
+        self.saturate(&t)
     }
 
     /// The gravity torque g(q) at the current state (tests hold the arm with it).

@@ -73,6 +73,34 @@ pub struct Metrics {
     /// A serial arm's joint limits and each joint's smallest margin to them
     /// so far.
     pub limits: Option<(JointLimits, JointMargins)>,
+    /// Per joint: steps on a position stop, steps at the torque limit.
+    pub joint_counts: Option<JointCounts>,
+}
+
+/// A count per joint, written as a list of n.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PerJoint {
+    /// Joints.
+    pub n: usize,
+    /// The counts.
+    pub counts: [u64; MAX_JOINTS],
+}
+
+impl serde::Serialize for PerJoint {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(&self.counts[..self.n])
+    }
+}
+
+/// Per-joint step counts of a serial arm's run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointCounts {
+    /// Joints.
+    pub n: usize,
+    /// Steps a joint spent on a position stop (margin ≤ 0).
+    pub stop_contacts: [u64; MAX_JOINTS],
+    /// Steps its torque was at its effort limit.
+    pub saturations: [u64; MAX_JOINTS],
 }
 
 /// Each joint's smallest distance to its nearer position limit over a run
@@ -120,6 +148,7 @@ impl Metrics {
             set_centroid: f == 2,
             serial_xi_d: None,
             limits: None,
+            joint_counts: None,
         }
     }
 
@@ -139,15 +168,25 @@ impl Metrics {
             smallest: [f64::INFINITY; MAX_JOINTS],
         };
         self.limits = Some((limits, margins));
+        self.joint_counts = Some(JointCounts {
+            n,
+            stop_contacts: [0; MAX_JOINTS],
+            saturations: [0; MAX_JOINTS],
+        });
         self
     }
 
-    /// Takes the encoders of a step into the joints' margins.
-    pub fn record_joints(&mut self, q: &[f64]) {
-        if let Some((l, m)) = self.limits.as_mut() {
-            for (i, s) in m.smallest.iter_mut().enumerate().take(m.n) {
-                *s = s.min(l.margin(i, q[i]));
-            }
+    /// Takes the encoders and the torque of a step into the joints'
+    /// margins and counts.
+    pub fn record_joints(&mut self, q: &[f64], tau: &[f64]) {
+        let (Some((l, m)), Some(c)) = (self.limits.as_mut(), self.joint_counts.as_mut()) else {
+            return;
+        };
+        for i in 0..m.n {
+            let margin = l.margin(i, q[i]);
+            m.smallest[i] = m.smallest[i].min(margin);
+            c.stop_contacts[i] += (margin <= 0.0) as u64;
+            c.saturations[i] += (tau[i].abs() >= l.effort[i]) as u64;
         }
     }
 

@@ -64,7 +64,7 @@ impl Observer {
         let t = state.step as f64 * self.dt;
         self.metrics.rejected_torques = state.rejected_torques;
         self.metrics.record(t, truth, features, torque);
-        self.metrics.record_joints(&state.q);
+        self.metrics.record_joints(&state.q, &torque.tau);
         self.digest.add(state, torque);
         let verdict = self
             .monitor

@@ -97,6 +97,12 @@ pub struct MetricsReport {
     /// without limits, negative beyond one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint_limit_margin: Option<crate::metrics::JointMargins>,
+    /// A serial arm's steps on a position stop, per joint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_stop_contacts: Option<crate::metrics::PerJoint>,
+    /// A serial arm's steps at the torque limit, per joint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_saturations: Option<crate::metrics::PerJoint>,
 }
 
 impl From<&Metrics> for MetricsReport {
@@ -124,6 +130,14 @@ impl From<&Metrics> for MetricsReport {
             rejected_torques: m.rejected_torques,
             longest_gap_ms: m.longest_gap_steps as f64 * m.dt() * 1e3,
             joint_limit_margin: m.limits.map(|(_, margins)| margins),
+            joint_stop_contacts: m.joint_counts.map(|c| crate::metrics::PerJoint {
+                n: c.n,
+                counts: c.stop_contacts,
+            }),
+            joint_saturations: m.joint_counts.map(|c| crate::metrics::PerJoint {
+                n: c.n,
+                counts: c.saturations,
+            }),
         }
     }
 }

@@ -11,6 +11,7 @@ use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::linalg::{RateFilter, damped_pinv};
 use vservo_model::scenario::SafetyPolicy;
 use vservo_model::serial::{JointVector, MAX_JOINTS, SerialArm};
+use vservo_model::serial_scenario::JointLimits;
 use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, PlantState, SupervisorStatus, head};
 
@@ -96,6 +97,11 @@ pub enum Reason {
     /// The plant held the arm itself: the supervisor's status samples
     /// stopped coming (a stopped, dead or starved supervisor).
     SupervisorSilent = 13,
+    /// A joint came within `supervisor.joint_limit_warn` of a position limit.
+    JointLimitNear = 14,
+    /// A joint came within `supervisor.joint_limit_hold` of a position
+    /// limit: held before the stop.
+    JointLimit = 15,
 }
 
 impl Reason {
@@ -122,6 +128,8 @@ impl Reason {
             Reason::SupervisorSilent => {
                 "the plant held the arm itself: the supervisor was silent past its limit"
             }
+            Reason::JointLimitNear => "a joint is near a position limit",
+            Reason::JointLimit => "a joint reached the hold margin of a position limit",
         }
     }
 }
@@ -377,6 +385,7 @@ const JDOT_H: f64 = 1e-4;
 /// The monitor.
 pub struct Monitor {
     serial: Option<SerialWatch>,
+    joints: Option<JointWatch>,
     law: Law,
     guarantee: Guarantee,
     bounds: Option<Bounds>,
@@ -419,6 +428,74 @@ pub struct Monitor {
     pub fault: Option<(f64, Reason)>,
     /// When the hold was commanded.
     pub hold_at: Option<f64>,
+}
+
+/// A serial arm's joints against their position limits.
+#[derive(Debug, Clone)]
+struct JointWatch {
+    limits: JointLimits,
+    n: usize,
+    warn: [f64; MAX_JOINTS],
+    hold: [f64; MAX_JOINTS],
+    /// First time inside the warn margin: time, joint, margin.
+    first_warn: Option<JointEvent>,
+    /// The hold: time, joint, margin.
+    at_hold: Option<JointEvent>,
+}
+
+/// A joint's distance to its nearer position limit at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointEvent {
+    /// Time (s).
+    pub t_s: f64,
+    /// The joint, from 1.
+    pub joint: usize,
+    /// Its margin (rad; m for a prismatic joint).
+    pub margin: f64,
+}
+
+impl JointWatch {
+    fn new(sc: &Scenario) -> Option<Self> {
+        let limits = sc.serial_limits();
+        let n = sc.arm.links.len();
+        let any = (0..n).any(|i| limits.lower[i].is_finite() || limits.upper[i].is_finite());
+        let (warn, hold) = sc.joint_limit_margins();
+        any.then_some(Self {
+            limits,
+            n,
+            warn,
+            hold,
+            first_warn: None,
+            at_hold: None,
+        })
+    }
+
+    /// (near, hold) at q, with the joint nearest its limit relative to its
+    /// margin recorded at the first warning and at the hold.
+    fn check(&mut self, t: f64, q: &[f64]) -> (bool, bool) {
+        let (mut near, mut hold) = (None, None);
+        for (i, &qi) in q.iter().enumerate().take(self.n) {
+            let m = self.limits.margin(i, qi);
+            let e = JointEvent {
+                t_s: t,
+                joint: i + 1,
+                margin: m,
+            };
+            if m < self.hold[i] && hold.is_none() {
+                hold = Some(e);
+            }
+            if m < self.warn[i] && near.is_none() {
+                near = Some(e);
+            }
+        }
+        if let Some(e) = near {
+            self.first_warn.get_or_insert(e);
+        }
+        if let Some(e) = hold {
+            self.at_hold.get_or_insert(e);
+        }
+        (near.is_some(), hold.is_some())
+    }
 }
 
 impl Monitor {
@@ -479,6 +556,7 @@ impl Monitor {
         });
         Self {
             serial,
+            joints: JointWatch::new(sc),
             law,
             guarantee,
             bounds,
@@ -692,6 +770,16 @@ impl Monitor {
         ferr: f64,
     ) -> Verdict {
         let stale_for = self.last_valid_step.map_or(st.step + 1, |s| st.step - s);
+        // Near a joint's limit, `ok` is a warning; at its hold margin, a fault.
+        let (near, at_hold) = match self.joints.as_mut() {
+            Some(j) => j.check(t, &st.q),
+            None => (false, false),
+        };
+        let ok = if near {
+            (State::Warn, Reason::JointLimitNear)
+        } else {
+            (State::Ok, Reason::Nominal)
+        };
         let mut r1_in_force = f64::NAN;
         if let Some(b) = self.bounds {
             if psi.is_finite() {
@@ -704,7 +792,7 @@ impl Monitor {
                         self.left_r2 = true;
                         self.propose(t, State::Fault, Reason::PsiAboveRho);
                     } else {
-                        self.propose(t, State::Ok, Reason::Nominal);
+                        self.propose(t, ok.0, ok.1);
                     }
                 } else {
                     let r1 = b.r1 + NOISE_SIGMAS * self.psi_noise_floor;
@@ -718,7 +806,7 @@ impl Monitor {
                         if self.state == State::Ok {
                             self.inside_r1_since.get_or_insert(t);
                         }
-                        self.propose(t, State::Ok, Reason::Nominal);
+                        self.propose(t, ok.0, ok.1);
                     }
                 }
             }
@@ -728,8 +816,11 @@ impl Monitor {
             } else if ferr >= RAW_WARN_PX {
                 self.propose(t, State::Warn, Reason::FeatureErrorHigh);
             } else {
-                self.propose(t, State::Ok, Reason::Nominal);
+                self.propose(t, ok.0, ok.1);
             }
+        }
+        if at_hold {
+            self.set_state(t, State::Fault, Reason::JointLimit);
         }
         if !valid {
             if stale_for > self.age_limit_steps {
@@ -1009,6 +1100,10 @@ impl Monitor {
                 SafetyPolicy::Hold => "hold",
                 SafetyPolicy::AlarmOnly => "alarm-only",
             },
+            joint_limits: self.joints.as_ref().map(|j| JointLimitsReport {
+                first_warn: j.first_warn,
+                at_hold: j.at_hold,
+            }),
         };
         (psi, monitor)
     }
@@ -1209,6 +1304,19 @@ pub struct MonitorReport {
     pub hold: Option<HoldReport>,
     /// `hold` or `alarm-only`.
     pub policy: &'static str,
+    /// A serial arm with position limits: when a joint first came within
+    /// the warn margin, and within the hold margin (null: never).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_limits: Option<JointLimitsReport>,
+}
+
+/// The monitor's watch of the joints' position limits.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct JointLimitsReport {
+    /// The first step inside `supervisor.joint_limit_warn`.
+    pub first_warn: Option<JointEvent>,
+    /// The step inside `supervisor.joint_limit_hold`: the fault.
+    pub at_hold: Option<JointEvent>,
 }
 
 /// Largest singular value by power iteration on AᵀA (allocation-free).

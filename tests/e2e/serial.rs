@@ -164,3 +164,58 @@ fn a_serial_arm_s_plot_has_its_joints_points_and_balls() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
 }
+
+/// The Puma with joint 3's lower limit moved to just past where the moving
+/// target pulls it (−180.3°; the joint reaches −180.4° unhindered): the
+/// monitor warns inside `supervisor.joint_limit_warn`, holds inside
+/// `joint_limit_hold`, before the stop, in one process and in four, and the
+/// gravity-compensated hold keeps the joint off the stop. With the hold off
+/// (`alarm-only`) the joint rides its stop instead.
+#[test]
+fn a_joint_pulled_into_its_limit_is_held_before_the_stop() {
+    let dir = scratch("joint-limit");
+    let src = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/puma560-3pt.toml"),
+    )
+    .unwrap();
+    let narrowed = src.replace("limits = [-225.0, 45.0]", "limits = [-180.3, 45.0]");
+    assert_ne!(narrowed, src);
+    let write = |name: &str, policy: &str| {
+        let path = dir.join(name);
+        let text = format!(
+            "{narrowed}\n[supervisor]\npolicy = \"{policy}\"\njoint_limit_warn = 0.2\njoint_limit_hold = 0.1\n"
+        );
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let held = write("held.toml", "hold");
+    let (code, sim, err) = sim_report(&dir, "held", &["--scenario", &held]);
+    assert_eq!(code, Some(3), "{err}");
+    let watch = &sim["monitor"]["joint_limits"];
+    let (warn, hold) = (&watch["first_warn"], &watch["at_hold"]);
+    assert_eq!(
+        (warn["joint"].as_u64(), hold["joint"].as_u64()),
+        (Some(3), Some(3)),
+        "{watch}"
+    );
+    assert!(warn["t_s"].as_f64() < hold["t_s"].as_f64(), "{watch}");
+    let at = hold["margin"].as_f64().unwrap();
+    assert!(at > 0.0 && at < 0.1f64.to_radians(), "{watch}");
+    assert_eq!(sim["monitor"]["hold"]["t_s"], hold["t_s"]);
+    assert_eq!(
+        sim["joint_stop_contacts"],
+        serde_json::json!([0, 0, 0, 0, 0, 0])
+    );
+    // Four processes: the same warning and hold at the same step.
+    let (code, run, err) = run_vservo(&dir, "joint-limit", &["--scenario", &held]);
+    assert_eq!(code, 3, "{err}");
+    assert_stages_gone(&run);
+    assert_eq!(run["monitor"]["joint_limits"], *watch);
+    // Unheld, the joint reaches its stop and stays on it.
+    let free = write("free.toml", "alarm-only");
+    let (code, sim, err) = sim_report(&dir, "free", &["--scenario", &free]);
+    assert_eq!(code, Some(0), "{err}");
+    let contacts = sim["joint_stop_contacts"].as_array().unwrap();
+    assert!(contacts[2].as_u64().unwrap() > 100, "{contacts:?}");
+    assert_eq!(sim["joint_limit_margin"][2].as_f64(), Some(0.0));
+}
