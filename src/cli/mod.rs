@@ -69,6 +69,15 @@ enum Command {
     Sweep(SweepArgs),
     /// An arm's M(q), c(q, q̇), g(q), flange pose and Jacobian at one state (a built-in serial arm).
     Model(model::ModelArgs),
+    /// Print the command-line reference as Markdown (docs/cli.md is its output).
+    #[command(hide = true)]
+    CliReference,
+}
+
+/// The command-line reference as Markdown, from the same definitions
+/// `--help` prints (`docs/cli.md`; a test keeps the file current).
+pub fn reference_markdown() -> String {
+    clap_markdown::help_markdown::<Cli>()
 }
 
 /// Runs the command line `args` (the program name first) and returns the
@@ -154,6 +163,10 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => tools::sweep(a),
         Command::Model(a) => model::run(a),
+        Command::CliReference => {
+            print!("{}", reference_markdown());
+            Ok(EXIT_OK)
+        }
     }
 }
 

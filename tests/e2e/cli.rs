@@ -23,6 +23,28 @@ fn help_lists_the_commands() {
     }
 }
 
+/// docs/cli.md is the reference the command line itself prints: a flag
+/// whose help changes without the file fails here.
+#[test]
+fn the_command_line_reference_is_current() {
+    let out = vservo().arg("cli-reference").bounded_output().unwrap();
+    assert!(out.status.success());
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cli.md");
+    let file = std::fs::read_to_string(&path).unwrap();
+    let now = String::from_utf8_lossy(&out.stdout);
+    if file != now {
+        let line = file
+            .lines()
+            .zip(now.lines())
+            .position(|(a, b)| a != b)
+            .map_or(file.lines().count().min(now.lines().count()), |i| i);
+        panic!(
+            "docs/cli.md is out of date from line {} on: run `cargo run --release -- cli-reference > docs/cli.md`",
+            line + 1
+        );
+    }
+}
+
 #[test]
 fn sim_report_has_the_contract_keys() {
     let dir = tmp("report");
