@@ -33,18 +33,15 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn in_process_steps_do_not_allocate() {
-    for (name, law) in [
-        ("paper", Law::Full),
-        ("paper", Law::Simplified),
-        ("certified", Law::Simplified),
-        ("paper", Law::TaskCt),
-        ("puma560-3pt", Law::Full),
-        ("puma560-3pt", Law::Accel),
-        ("puma560-3pt", Law::Simplified),
-        ("puma560-3pt", Law::Ibvs),
-        ("puma560-3pt", Law::KellyPd),
-        ("puma560-3pt", Law::TaskCt),
-    ] {
+    // Every law on both arms, so that a law added to the list is covered.
+    let runs = [
+        ("paper", Law::ALL.as_slice()),
+        ("puma560-3pt", Law::ALL.as_slice()),
+    ]
+    .into_iter()
+    .flat_map(|(name, laws)| laws.iter().map(move |l| (name, *l)))
+    .chain([("certified", Law::Simplified)]);
+    for (name, law) in runs {
         let sc = Scenario::load(name).unwrap();
         let mut lp = InProcess::new(&sc, Some(law), true, true);
         for _ in 0..10 {
