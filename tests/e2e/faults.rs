@@ -387,7 +387,7 @@ fn a_killed_vision_is_restarted_and_the_run_completes() {
 /// instead of the damping brake, under which a converged `certified` arm
 /// sagged and ψ came up to R2 at the resume (exit 3). The age limit is
 /// raised to 1 s here so that a loaded machine's slow spawn cannot end the
-/// run; at the default 50 ms the restart fits too (figures in the README).
+/// run; at the default 50 ms the restart fits too (figures in docs/faults.md).
 #[test]
 fn a_killed_vision_in_realtime_is_restarted_without_a_hold_and_the_run_completes() {
     let dir = scratch("restart-rt");
