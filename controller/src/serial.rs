@@ -1,8 +1,8 @@
-//! The laws on a serial arm (SPEC §9): n joints, f = 2 N_p point features,
-//! J_R (f × n) and J_T (f × 3 N_p) evaluated from the measured features, a
-//! depth per point and the encoders, with the controller's model of the arm
-//! (M, c, g by Newton–Euler). Laws `full` (2), `accel` (4), `simplified`
-//! (5), `ibvs`, `kelly-pd`, and `task-ct`: computed torque in the camera's
+//! A serial arm's controller core (SPEC §9), behind [`ArmStep`] for every
+//! law of `laws/`: n joints, f = 2 N_p point features, J_R (f × n) and J_T
+//! (f × 3 N_p) evaluated from the measured features, a depth per point and
+//! the encoders, with the controller's model of the arm (M, c, g by
+//! Newton–Euler). Its task for `task-ct` is computed torque in the camera's
 //! full 6-D pose task space, its reference (the desired camera pose on the
 //! moving target, with its velocity and acceleration) known exactly from
 //! the target's trajectory, through kinematics whose link lengths are off

@@ -13,9 +13,11 @@ shared memory, through a numpy view, never copied into Python objects.
 
 import argparse
 import ctypes
+import glob
 import os
 import sys
 import time
+import tomllib
 
 import numpy as np
 import iceoryx2 as iox2
@@ -27,6 +29,35 @@ CMD_START, CMD_STOP, CMD_REFUSE = 1, 3, 6
 LAYOUT = []
 
 u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
+
+
+def run_scenario(instance):
+    """The run's validated scenario, from the run folder of this account
+    (docs/wire.md, "Where a run's files are"), or None where it cannot be
+    read (a stage of another account, or a supervisor of another version)."""
+    base = os.path.join(os.environ.get("TMPDIR") or "/tmp", f"vservo-{os.getuid()}")
+    found = glob.glob(os.path.join(base, f"run-{instance}-*", "scenario.toml"))
+    if not found:
+        return None
+    try:
+        with open(max(found, key=os.path.getmtime), "rb") as f:
+            return tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+
+
+def unsupported(sc):
+    """Why this stage cannot serve the scenario, or None: it finds the two
+    dots of the paper's two-link arm, in image coordinates about the
+    principal point; a serial arm's N points in absolute pixels it does
+    not."""
+    links = sc.get("arm", {}).get("links", [])
+    if links:
+        n = len(sc.get("target", {}).get("points", []))
+        return (f"the run's scenario `{sc.get('name', '?')}` is a serial arm of {len(links)} "
+                f"joints watching {n} points; this example extracts the two dots of the "
+                "paper's two-link arm only")
+    return None
 
 
 def vservo_config():
@@ -338,6 +369,13 @@ def main() -> int:
                 started = True
             elif k == CMD_STOP:
                 return 0
+        sc = run_scenario(a.instance) if started else None
+        why = sc and unsupported(sc)
+        if why:
+            # Refused before the first frame, rather than publishing features
+            # the run cannot use.
+            print(f"vision.py: {why}", file=sys.stderr)
+            return 2
         if time.monotonic() - t0 > a.ready_timeout:
             print("vision.py: no start from the supervisor", file=sys.stderr)
             return 1

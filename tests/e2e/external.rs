@@ -161,6 +161,37 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
         "valid at 168 (4 bytes), blobs at 172 (4 bytes)",
     ];
     refused(&mut vision, &inst, &run_args, &says);
+    // On a serial arm's scenario, which it cannot serve, it says so and
+    // leaves with exit 2 at the start, before the first frame; the run
+    // holds for the dead stage.
+    let name = "py-puma";
+    let inst = instance(name);
+    let mut vision = std::process::Command::new(&py)
+        .arg(root.join("examples/python/vision.py"))
+        .args(["--instance", &inst])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting examples/python/vision.py");
+    let run_args = [
+        "--scenario",
+        "puma560-3pt",
+        "--maneuver-time",
+        "1",
+        "--external",
+        "vision",
+    ];
+    let (code, _, err) = run_vservo(&dir, name, &run_args);
+    let status = wait_bounded(&mut vision);
+    let mut said = String::new();
+    std::io::Read::read_to_string(&mut vision.stderr.take().unwrap(), &mut said).unwrap();
+    assert_eq!(status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("serial arm of 6 joints watching 3 points")
+            && said.contains("two-link arm only"),
+        "{said}"
+    );
+    assert_eq!(code, 3, "{err}");
 }
 
 /// The report's entry for the process of `role`.
