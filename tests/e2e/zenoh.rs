@@ -631,7 +631,9 @@ fn clients_without_the_run_s_certificates_are_kept_out_and_a_stage_s_puts_only_i
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/e2e/py/zenoh_intruder.py"),
         )
         .args(["--endpoint", ep, "--instance", inst, "--ca", &certs.ca()])
-        .args(["--seconds", "4"]);
+        // Long enough to overlap the run's start on a loaded machine; it
+        // ends when the run's router goes.
+        .args(["--seconds", "10"]);
         if let Some((cert, key)) = id {
             c.arg("--cert").arg(cert).arg("--key").arg(key);
         }
