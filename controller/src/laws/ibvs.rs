@@ -43,7 +43,31 @@ impl ControlLaw for Ibvs {
 
     fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
         let img = x.image()?;
-        let mut task = img.err * self.lambda;
+        let loop_ = VelocityLoop {
+            damping: self.damping,
+            kv: self.kv,
+            feedforward: self.feedforward,
+        };
+        loop_.torque(x, &(img.err * self.lambda))
+    }
+}
+
+/// The joint-velocity loop under an image-based servo, shared by the IBVS
+/// laws: q̇_r = J_R# (λ ξ̃ − J_T Π̇̂), u = f̂1 + M̂ K_v (q̇_r − q̇).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct VelocityLoop {
+    /// ς of J_R#.
+    pub damping: f64,
+    /// K_v (1/s).
+    pub kv: f64,
+    /// Whether −J_T Π̇̂ is fed forward.
+    pub feedforward: bool,
+}
+
+impl VelocityLoop {
+    /// The torque for the image loop's demand λ ξ̃ (px/s).
+    pub fn torque<A: ArmStep>(&self, x: &A, demand: &crate::law::Feats) -> Option<Joints> {
+        let mut task = *demand;
         if self.feedforward {
             task -= x.jt_pi_dot();
         }

@@ -14,6 +14,7 @@
 
 use vservo_model::{Law, Scenario};
 
+use super::ibvs::VelocityLoop;
 use crate::law::{ArmStep, ControlLaw, Joints};
 
 /// IBVS with an error-dependent gain, through a joint-velocity loop.
@@ -59,12 +60,12 @@ impl ControlLaw for IbvsAdaptive {
 
     fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
         let img = x.image()?;
-        let mut task = img.err * self.gain(img.err.norm());
-        if self.feedforward {
-            task -= x.jt_pi_dot();
-        }
-        let qd_ref = x.solve(&task, self.damping)?;
-        Some(x.computed_torque(&((qd_ref - x.qd()) * self.kv)))
+        let loop_ = VelocityLoop {
+            damping: self.damping,
+            kv: self.kv,
+            feedforward: self.feedforward,
+        };
+        loop_.torque(x, &(img.err * self.gain(img.err.norm())))
     }
 }
 
