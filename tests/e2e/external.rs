@@ -100,16 +100,20 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     let req = root.join("examples/python/requirements.txt");
     let py = crate::support::python_venv("py-vision", &["-r", req.to_str().unwrap()]);
     let dir = scratch("python-vision");
-    for sc in ["paper", "certified"] {
-        let name = format!("py-{sc}");
-        let inst = instance(&name);
-        let mut vision = std::process::Command::new(&py)
+    // vision.py on an instance, its stderr kept for what it says.
+    let spawn_vision = |args: &[&str]| {
+        std::process::Command::new(&py)
             .arg(root.join("examples/python/vision.py"))
-            .args(["--instance", &inst])
+            .args(args)
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
-            .expect("starting examples/python/vision.py");
+            .expect("starting examples/python/vision.py")
+    };
+    for sc in ["paper", "certified"] {
+        let name = format!("py-{sc}");
+        let inst = instance(&name);
+        let mut vision = spawn_vision(&["--instance", &inst]);
         let args = ["--scenario", sc, "--maneuver-time", "1"];
         let (_, sim, _) = crate::support::sim_report(&dir, &name, &args);
         let mut run_args = args.to_vec();
@@ -141,13 +145,7 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     // A stage that declares two fields of Features the other way round is
     // refused by name before the run starts, not read crossed.
     let inst = instance("py-swapped");
-    let mut vision = std::process::Command::new(&py)
-        .arg(root.join("examples/python/vision.py"))
-        .args(["--instance", &inst, "--swap-fields"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("starting examples/python/vision.py");
+    let mut vision = spawn_vision(&["--instance", &inst, "--swap-fields"]);
     let run_args = [
         "--scenario",
         "paper",
@@ -166,13 +164,7 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     // holds for the dead stage.
     let name = "py-puma";
     let inst = instance(name);
-    let mut vision = std::process::Command::new(&py)
-        .arg(root.join("examples/python/vision.py"))
-        .args(["--instance", &inst])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starting examples/python/vision.py");
+    let mut vision = spawn_vision(&["--instance", &inst]);
     let run_args = [
         "--scenario",
         "puma560-3pt",

@@ -18,10 +18,8 @@ use crate::law::{ArmStep, ControlLaw, Joints};
 /// Kinematic IBVS with a joint-velocity inner loop.
 #[derive(Debug, Clone, Copy)]
 pub struct Ibvs {
-    damping: f64,
     lambda: f64,
-    kv: f64,
-    feedforward: bool,
+    servo: VelocityLoop,
 }
 
 impl ControlLaw for Ibvs {
@@ -30,25 +28,22 @@ impl ControlLaw for Ibvs {
     fn new(sc: &Scenario) -> Self {
         let c = &sc.controller;
         Self {
-            damping: c.damping,
             lambda: c.ibvs_lambda,
-            kv: c.ibvs_kv,
-            feedforward: c.ibvs_feedforward,
+            servo: VelocityLoop {
+                damping: c.damping,
+                kv: c.ibvs_kv,
+                feedforward: c.ibvs_feedforward,
+            },
         }
     }
 
     fn uses_target_motion(&self) -> bool {
-        self.feedforward
+        self.servo.feedforward
     }
 
     fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
         let img = x.image()?;
-        let loop_ = VelocityLoop {
-            damping: self.damping,
-            kv: self.kv,
-            feedforward: self.feedforward,
-        };
-        loop_.torque(x, &(img.err * self.lambda))
+        self.servo.torque(x, &(img.err * self.lambda))
     }
 }
 

@@ -20,12 +20,10 @@ use crate::law::{ArmStep, ControlLaw, Joints};
 /// IBVS with an error-dependent gain, through a joint-velocity loop.
 #[derive(Debug, Clone, Copy)]
 pub struct IbvsAdaptive {
-    damping: f64,
     lambda_0: f64,
     lambda_inf: f64,
     slope_0: f64,
-    kv: f64,
-    feedforward: bool,
+    servo: VelocityLoop,
 }
 
 impl IbvsAdaptive {
@@ -45,27 +43,25 @@ impl ControlLaw for IbvsAdaptive {
     fn new(sc: &Scenario) -> Self {
         let g = &sc.controller.ibvs_adaptive;
         Self {
-            damping: sc.controller.damping,
             lambda_0: g.lambda_0,
             lambda_inf: g.lambda_inf,
             slope_0: g.slope_0,
-            kv: g.kv,
-            feedforward: g.feedforward,
+            servo: VelocityLoop {
+                damping: sc.controller.damping,
+                kv: g.kv,
+                feedforward: g.feedforward,
+            },
         }
     }
 
     fn uses_target_motion(&self) -> bool {
-        self.feedforward
+        self.servo.feedforward
     }
 
     fn torque<A: ArmStep>(&self, x: &A) -> Option<Joints> {
         let img = x.image()?;
-        let loop_ = VelocityLoop {
-            damping: self.damping,
-            kv: self.kv,
-            feedforward: self.feedforward,
-        };
-        loop_.torque(x, &(img.err * self.gain(img.err.norm())))
+        self.servo
+            .torque(x, &(img.err * self.gain(img.err.norm())))
     }
 }
 
