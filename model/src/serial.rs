@@ -1,5 +1,6 @@
-//! Any serial arm of up to [`MAX_JOINTS`] joints from a standard
-//! Denavit–Hartenberg table (SPEC §9): forward kinematics, the geometric
+//! Any serial arm of up to [`MAX_JOINTS`] joints, each a row of a standard
+//! Denavit–Hartenberg table (SPEC §9) or a URDF joint (an origin and an
+//! axis): forward kinematics, the geometric
 //! Jacobian of a frame fixed to the flange, and the dynamics
 //! M(q) q̈ + c(q, q̇) + g(q) + B q̇ = u by recursive Newton–Euler.
 //!
@@ -33,21 +34,43 @@ pub enum JointKind {
     Prismatic,
 }
 
-/// One link of a standard DH table and its inertial parameters. Frame i is
-/// at the distal end of link i: A_i = Rz(θ) Tz(d) Tx(a) Rx(α), with θ = q +
-/// `offset` for a revolute joint and d = q + `offset` for a prismatic one.
+/// Where a joint sits on the link before it, and how it moves the next.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DhLink {
+pub enum Geometry {
+    /// A row of a standard DH table: A_i = Rz(θ) Tz(d) Tx(a) Rx(α), with θ
+    /// = q + `offset` for a revolute joint and d = q + `offset` + d for a
+    /// prismatic one.
+    Dh {
+        /// Link length a (m).
+        a: f64,
+        /// Link twist α (rad).
+        alpha: f64,
+        /// Link offset d (m; the fixed part for a revolute joint).
+        d: f64,
+        /// Joint offset: added to q before it is used (rad or m).
+        offset: f64,
+    },
+    /// A URDF joint: A_i = origin · (rotation about, or translation along,
+    /// `axis` by q) · after, with `after` the fixed joints that follow it
+    /// on the chain up to the tip (the identity but for the last joint).
+    Axis {
+        /// The joint frame in the previous link's frame (URDF `<origin>`).
+        origin: Isometry3<f64>,
+        /// The joint's axis in its own frame (URDF `<axis>`, unit length).
+        axis: nalgebra::Unit<Vector3<f64>>,
+        /// The fixed transform from the moved frame to this link's frame.
+        after: Isometry3<f64>,
+    },
+}
+
+/// One joint, the link it moves and its inertial parameters. Frame i is
+/// the frame of link i: frame i = frame i − 1 · A_i(q_i).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
     /// Revolute or prismatic.
     pub kind: JointKind,
-    /// Link length a (m).
-    pub a: f64,
-    /// Link twist α (rad).
-    pub alpha: f64,
-    /// Link offset d (m; the fixed part for a revolute joint).
-    pub d: f64,
-    /// Joint offset: added to q before it is used (rad or m).
-    pub offset: f64,
+    /// Where the joint sits and how it moves.
+    pub geometry: Geometry,
     /// Mass (kg).
     pub mass: f64,
     /// Centre of mass in the link's own frame (m).
@@ -61,33 +84,121 @@ pub struct DhLink {
     pub armature: f64,
 }
 
-impl DhLink {
+impl Link {
+    /// A massless link of a standard DH table (fill in the rest).
+    pub fn dh(kind: JointKind, a: f64, alpha: f64, d: f64, offset: f64) -> Self {
+        Self {
+            kind,
+            geometry: Geometry::Dh {
+                a,
+                alpha,
+                d,
+                offset,
+            },
+            mass: 0.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+            friction: 0.0,
+            armature: 0.0,
+        }
+    }
+
     /// The link transform A_i(q).
     pub fn transform(&self, q: f64) -> Isometry3<f64> {
         self.transform_with(q, &self.twist())
     }
 
-    /// Rx(α), the link's constant rotation.
+    /// Rx(α), a DH link's constant rotation (the identity otherwise).
     pub fn twist(&self) -> UnitQuaternion<f64> {
-        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha)
+        match self.geometry {
+            Geometry::Dh { alpha, .. } => {
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha)
+            }
+            Geometry::Axis { .. } => UnitQuaternion::identity(),
+        }
     }
 
-    /// [`DhLink::transform`] with Rx(α) given.
+    /// [`Link::transform`] with Rx(α) given.
     fn transform_with(&self, q: f64, rx: &UnitQuaternion<f64>) -> Isometry3<f64> {
-        let (theta, d) = match self.kind {
-            JointKind::Revolute => (q + self.offset, self.d),
-            JointKind::Prismatic => (self.offset, q + self.offset + self.d),
+        match self.geometry {
+            Geometry::Dh { a, d, offset, .. } => {
+                let (theta, d) = match self.kind {
+                    JointKind::Revolute => (q + offset, d),
+                    JointKind::Prismatic => (offset, q + offset + d),
+                };
+                let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+                // Rz(θ) Tz(d) Tx(a) Rx(α): the origin moves by d along z
+                // and by a along the rotated x.
+                let t = Vector3::new(0.0, 0.0, d) + rz * Vector3::new(a, 0.0, 0.0);
+                Isometry3::from_parts(Translation3::from(t), rz * rx)
+            }
+            Geometry::Axis {
+                origin,
+                axis,
+                after,
+            } => {
+                let moved = match self.kind {
+                    JointKind::Revolute => Isometry3::from_parts(
+                        Translation3::identity(),
+                        UnitQuaternion::from_axis_angle(&axis, q),
+                    ),
+                    JointKind::Prismatic => Isometry3::from_parts(
+                        Translation3::from(axis.into_inner() * q),
+                        UnitQuaternion::identity(),
+                    ),
+                };
+                origin * moved * after
+            }
+        }
+    }
+
+    /// A point of this joint's axis and its direction, in the world, given
+    /// the previous link's frame `prev`.
+    fn axis_in(&self, prev: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        match self.geometry {
+            // z of the previous frame, through its origin.
+            Geometry::Dh { .. } => (prev.translation.vector, prev.rotation * Vector3::z()),
+            Geometry::Axis { origin, axis, .. } => {
+                let j = prev * origin;
+                (j.translation.vector, j.rotation * axis.into_inner())
+            }
+        }
+    }
+
+    /// The same link with its lengths scaled by `factor`.
+    fn scaled(&self, factor: f64) -> Self {
+        let geometry = match self.geometry {
+            Geometry::Dh {
+                a,
+                alpha,
+                d,
+                offset,
+            } => Geometry::Dh {
+                a: a * factor,
+                alpha,
+                d: d * factor,
+                offset,
+            },
+            Geometry::Axis {
+                mut origin,
+                axis,
+                mut after,
+            } => {
+                origin.translation.vector *= factor;
+                after.translation.vector *= factor;
+                Geometry::Axis {
+                    origin,
+                    axis,
+                    after,
+                }
+            }
         };
-        let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
-        // Rz(θ) Tz(d) Tx(a) Rx(α): the origin moves by d along z and by a
-        // along the rotated x.
-        let t = Vector3::new(0.0, 0.0, d) + rz * Vector3::new(self.a, 0.0, 0.0);
-        Isometry3::from_parts(Translation3::from(t), rz * rx)
+        Self { geometry, ..*self }
     }
 }
 
 /// Rx(α) of each link, the identity past them.
-fn twists_of(links: &[DhLink]) -> [UnitQuaternion<f64>; MAX_JOINTS] {
+fn twists_of(links: &[Link]) -> [UnitQuaternion<f64>; MAX_JOINTS] {
     let mut t = [UnitQuaternion::identity(); MAX_JOINTS];
     for (t, l) in t.iter_mut().zip(links) {
         *t = l.twist();
@@ -102,9 +213,13 @@ fn twists_of(links: &[DhLink]) -> [UnitQuaternion<f64>; MAX_JOINTS] {
 pub struct Posed {
     /// World poses of frames 0 … n.
     pub frames: Frames,
-    /// z of frame i: the axis of joint i + 1 (world).
+    /// The axis of joint i + 1 (world): z of frame i on a DH arm.
     axes: [Vector3<f64>; MAX_JOINTS],
-    /// Each link's centre of mass relative to its frame, in the world.
+    /// A point on the axis of joint i + 1 (frame i's origin on a DH arm),
+    /// and last the origin of frame n: the points the recursion moves
+    /// its accelerations and moments between.
+    points: [Vector3<f64>; MAX_JOINTS + 1],
+    /// Each link's centre of mass relative to the next point, in the world.
     com_offset: [Vector3<f64>; MAX_JOINTS],
     /// Each link's inertia about its centre of mass, in the world.
     inertia: [Matrix3<f64>; MAX_JOINTS],
@@ -114,7 +229,7 @@ pub struct Posed {
 /// and gravity.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SerialArm {
-    links: Vec<DhLink>,
+    links: Vec<Link>,
     /// Rx(α) of each link: constant, so its sine and cosine are taken once.
     twists: [UnitQuaternion<f64>; MAX_JOINTS],
     /// Pose of the base frame (frame 0) in the world.
@@ -128,7 +243,7 @@ pub type Frames = [Isometry3<f64>; MAX_JOINTS + 1];
 
 impl SerialArm {
     /// An arm of `links` (1 to [`MAX_JOINTS`]); None for more or none.
-    pub fn new(links: Vec<DhLink>, base: Isometry3<f64>, gravity: Vector3<f64>) -> Option<Self> {
+    pub fn new(links: Vec<Link>, base: Isometry3<f64>, gravity: Vector3<f64>) -> Option<Self> {
         (1..=MAX_JOINTS).contains(&links.len()).then(|| Self {
             twists: twists_of(&links),
             links,
@@ -140,15 +255,7 @@ impl SerialArm {
     /// The same arm with every link length a and offset d scaled by
     /// `factor` (a kinematic calibration error; the inertia is kept).
     pub fn with_lengths_scaled(&self, factor: f64) -> Self {
-        let links = self
-            .links
-            .iter()
-            .map(|l| DhLink {
-                a: l.a * factor,
-                d: l.d * factor,
-                ..*l
-            })
-            .collect();
+        let links = self.links.iter().map(|l| l.scaled(factor)).collect();
         Self {
             links,
             twists: self.twists,
@@ -163,7 +270,7 @@ impl SerialArm {
     }
 
     /// The links.
-    pub fn links(&self) -> &[DhLink] {
+    pub fn links(&self) -> &[Link] {
         &self.links
     }
 
@@ -196,9 +303,8 @@ impl SerialArm {
         let p = (f[self.n()] * tool).translation.vector;
         let mut j = Jacobian6::zeros();
         for (i, l) in self.links.iter().enumerate() {
-            // Joint i + 1 moves about (or along) z of frame i.
-            let z = f[i].rotation * Vector3::z();
-            let o = f[i].translation.vector;
+            // Joint i + 1 moves about (or along) its axis z through o.
+            let (o, z) = l.axis_in(&f[i]);
             let (v, w) = match l.kind {
                 JointKind::Revolute => (z.cross(&(p - o)), z),
                 JointKind::Prismatic => (z, Vector3::zeros()),
@@ -241,15 +347,22 @@ impl SerialArm {
     /// What the dynamics read at `q`, computed once.
     pub fn posed(&self, q: &JointVector) -> Posed {
         let frames = self.frames(q);
+        let n = self.n();
         let mut p = Posed {
             frames,
             axes: [Vector3::zeros(); MAX_JOINTS],
+            points: [frames[n].translation.vector; MAX_JOINTS + 1],
             com_offset: [Vector3::zeros(); MAX_JOINTS],
             inertia: [Matrix3::zeros(); MAX_JOINTS],
         };
         for (i, l) in self.links.iter().enumerate() {
-            p.axes[i] = frames[i].rotation * Vector3::z();
-            p.com_offset[i] = frames[i + 1].rotation * l.com;
+            (p.points[i], p.axes[i]) = l.axis_in(&frames[i]);
+        }
+        for (i, l) in self.links.iter().enumerate() {
+            // On a DH arm the next point is frame i + 1's origin, and the
+            // second term is exactly zero.
+            p.com_offset[i] = frames[i + 1].rotation * l.com
+                + (frames[i + 1].translation.vector - p.points[i + 1]);
             let rot = frames[i + 1].rotation.to_rotation_matrix();
             p.inertia[i] = rot.matrix() * l.inertia * rot.matrix().transpose();
         }
@@ -279,7 +392,7 @@ impl SerialArm {
         with_gravity: bool,
     ) -> JointVector {
         let n = self.n();
-        let f = &pose.frames;
+        let pts = &pose.points;
         // Outward: angular velocity and acceleration of each link, the
         // linear acceleration of its frame's origin, and the force and
         // moment its motion needs. Gravity enters as an upward acceleration
@@ -296,7 +409,7 @@ impl SerialArm {
         let mut com = [Vector3::zeros(); MAX_JOINTS];
         for (i, l) in self.links.iter().enumerate() {
             let z = pose.axes[i];
-            let d = f[i + 1].translation.vector - f[i].translation.vector;
+            let d = pts[i + 1] - pts[i];
             match l.kind {
                 JointKind::Revolute => {
                     let w_prev = w;
@@ -312,21 +425,21 @@ impl SerialArm {
                 }
             }
             let r = pose.com_offset[i];
-            com[i] = f[i + 1].translation.vector + r;
+            com[i] = pts[i + 1] + r;
             let a_c = a_o + wd.cross(&r) + w.cross(&w.cross(&r));
             let inertia = &pose.inertia[i];
             force[i] = l.mass * a_c;
             moment[i] = inertia * wd + w.cross(&(inertia * w));
         }
-        // Inward: the force and moment (about frame i's origin, on joint
-        // i + 1's axis) that link i − 1 exerts on link i, projected on the
-        // joint's axis.
+        // Inward: the force and moment (about point i, on joint i + 1's
+        // axis) that link i − 1 exerts on link i, projected on the joint's
+        // axis.
         let mut tau = JointVector::zeros();
         let mut f_next = Vector3::zeros();
         let mut n_next = Vector3::zeros();
         for i in (0..n).rev() {
-            let o = f[i].translation.vector;
-            let o_next = f[i + 1].translation.vector;
+            let o = pts[i];
+            let o_next = pts[i + 1];
             let n_i =
                 n_next + (o_next - o).cross(&f_next) + moment[i] + (com[i] - o).cross(&force[i]);
             let f_i = f_next + force[i];
@@ -356,21 +469,21 @@ impl SerialArm {
     /// M_ij = S_iᵀ I^c_max(i,j) S_j, the armature on the diagonal.
     pub fn mass_matrix_posed(&self, pose: &Posed) -> JointMatrix {
         let n = self.n();
-        let f = &pose.frames;
+        let pts = &pose.points;
         // Links j … n: mass, first moment m c and rotational inertia about
         // the world origin, J_O = Σ I_c − m [c]×², summed from the tip.
         let (mut mass, mut moment, mut j_o) = (0.0, Vector3::zeros(), Matrix3::zeros());
         let mut m = JointMatrix::identity();
         for j in (0..n).rev() {
             let l = &self.links[j];
-            let c = f[j + 1].translation.vector + pose.com_offset[j];
+            let c = pts[j + 1] + pose.com_offset[j];
             let cx = c.cross_matrix();
             mass += l.mass;
             moment += l.mass * c;
             j_o += pose.inertia[j] - l.mass * cx * cx;
             let z = pose.axes[j];
             let (w, v) = match l.kind {
-                JointKind::Revolute => (z, f[j].translation.vector.cross(&z)),
+                JointKind::Revolute => (z, pts[j].cross(&z)),
                 JointKind::Prismatic => (Vector3::zeros(), z),
             };
             // The force I^c_j S_j: about the origin, and linear.
@@ -379,9 +492,7 @@ impl SerialArm {
             for i in 0..=j {
                 let zi = pose.axes[i];
                 let mij = match self.links[i].kind {
-                    JointKind::Revolute => {
-                        zi.dot(&torque) + f[i].translation.vector.cross(&zi).dot(&force)
-                    }
+                    JointKind::Revolute => zi.dot(&torque) + pts[i].cross(&zi).dot(&force),
                     JointKind::Prismatic => zi.dot(&force),
                 };
                 m[(i, j)] = mij;
@@ -493,18 +604,14 @@ impl SerialArm {
     /// The paper's planar two-link arm as a DH table: z out of the plane,
     /// gravity along −y, each link's centre of mass `lc` from its joint.
     pub fn planar_two_link(p: &ArmParams) -> Self {
-        let link = |i: usize| DhLink {
-            kind: JointKind::Revolute,
-            a: p.l[i],
-            alpha: 0.0,
-            d: 0.0,
-            offset: 0.0,
+        let link = |i: usize| Link {
             mass: p.m[i],
             // Frame i sits at the link's far end, x along the link.
             com: Vector3::new(p.lc[i] - p.l[i], 0.0, 0.0),
             inertia: Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, p.inertia[i])),
             friction: p.friction[i],
             armature: 0.0,
+            ..Link::dh(JointKind::Revolute, p.l[i], 0.0, 0.0, 0.0)
         };
         let links = vec![link(0), link(1)];
         Self {
@@ -523,19 +630,13 @@ impl SerialArm {
     pub fn puma560() -> Self {
         use std::f64::consts::FRAC_PI_2;
         let link =
-            |a: f64, alpha: f64, d: f64, m: f64, r: [f64; 3], i: [f64; 3], jm: f64, g: f64| {
-                DhLink {
-                    kind: JointKind::Revolute,
-                    a,
-                    alpha,
-                    d,
-                    offset: 0.0,
-                    mass: m,
-                    com: Vector3::from(r),
-                    inertia: Matrix3::from_diagonal(&Vector3::from(i)),
-                    friction: 0.0,
-                    armature: jm * g * g,
-                }
+            |a: f64, alpha: f64, d: f64, m: f64, r: [f64; 3], i: [f64; 3], jm: f64, g: f64| Link {
+                mass: m,
+                com: Vector3::from(r),
+                inertia: Matrix3::from_diagonal(&Vector3::from(i)),
+                friction: 0.0,
+                armature: jm * g * g,
+                ..Link::dh(JointKind::Revolute, a, alpha, d, 0.0)
             };
         let links = vec![
             link(
@@ -613,6 +714,97 @@ mod tests {
     use super::*;
     use nalgebra::{Matrix2, Vector2};
 
+    fn set_offset(l: &mut Link, v: f64) {
+        if let Geometry::Dh { offset, .. } = &mut l.geometry {
+            *offset = v;
+        }
+    }
+
+    /// A DH arm written with URDF joints instead: A_i = P_i M(q) Q_i (P
+    /// the joint offset's Rz, M the motion, Q = Tz(d) Tx(a) Rx(α)) becomes
+    /// origin_i = Q_{i−1} P_i, a motion about or along z, and the last
+    /// link's Q as `after`; each link's frame is then frame i · Q_i⁻¹, so
+    /// its centre of mass and inertia move with it. The joint axes no
+    /// longer pass through the frames' origins.
+    fn as_axis_joints(arm: &SerialArm) -> SerialArm {
+        let split = |l: &Link| -> (Isometry3<f64>, Isometry3<f64>) {
+            let Geometry::Dh {
+                a,
+                alpha,
+                d,
+                offset,
+            } = l.geometry
+            else {
+                unreachable!()
+            };
+            let (theta, d) = match l.kind {
+                JointKind::Revolute => (offset, d),
+                JointKind::Prismatic => (offset, offset + d),
+            };
+            let p = Isometry3::rotation(Vector3::z() * theta);
+            let q = Isometry3::translation(0.0, 0.0, d)
+                * Isometry3::translation(a, 0.0, 0.0)
+                * Isometry3::rotation(Vector3::x() * alpha);
+            (p, q)
+        };
+        let n = arm.n();
+        let mut prev_q = Isometry3::identity();
+        let mut links = Vec::new();
+        for (i, l) in arm.links().iter().enumerate() {
+            let (p, q) = split(l);
+            let last = i + 1 == n;
+            // The link's own frame is frame i · Q⁻¹, but for the last one.
+            let to_own = if last { Isometry3::identity() } else { q };
+            let rot = to_own.rotation.to_rotation_matrix();
+            links.push(Link {
+                geometry: Geometry::Axis {
+                    origin: prev_q * p,
+                    axis: Vector3::z_axis(),
+                    after: if last { q } else { Isometry3::identity() },
+                },
+                com: (to_own * nalgebra::Point3::from(l.com)).coords,
+                inertia: rot.matrix() * l.inertia * rot.matrix().transpose(),
+                ..*l
+            });
+            prev_q = q;
+        }
+        SerialArm::new(links, arm.base, arm.gravity).unwrap()
+    }
+
+    /// The same arm as DH rows and as URDF joints: the same flange, the
+    /// same Jacobian and the same dynamics, to rounding.
+    #[test]
+    fn urdf_joints_give_the_dh_arm_they_describe() {
+        let puma = SerialArm::puma560();
+        let mut links = puma.links().to_vec();
+        links[2].kind = JointKind::Prismatic;
+        set_offset(&mut links[2], 0.3);
+        set_offset(&mut links[4], 0.2);
+        links[3].friction = 0.4;
+        let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
+        for dh in [
+            puma,
+            SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap(),
+        ] {
+            let ax = as_axis_joints(&dh);
+            let tool = Isometry3::translation(0.01, 0.02, 0.05);
+            for (q, qd) in states(dh.n()) {
+                let (a, b) = (dh.flange(&q), ax.flange(&q));
+                assert!((a.translation.vector - b.translation.vector).norm() < 1e-12);
+                assert!((a.rotation.inverse() * b.rotation).angle() < 1e-12);
+                let dj = dh.jacobian(&q, &tool) - ax.jacobian(&q, &tool);
+                assert!(dj.abs().max() < 1e-12, "J {dj}");
+                let dm = dh.mass_matrix(&q) - ax.mass_matrix(&q);
+                assert!(dm.abs().max() < 1e-11, "M {dm}");
+                let dc = dh.bias_torque(&q, &qd) - ax.bias_torque(&q, &qd);
+                assert!(dc.abs().max() < 1e-10, "c + g {dc}");
+                let qdd = qd * 0.7;
+                let dr = dh.rne(&q, &qd, &qdd, true) - ax.rne(&q, &qd, &qdd, true);
+                assert!(dr.abs().max() < 1e-10, "rne {dr}");
+            }
+        }
+    }
+
     fn jv(v: &[f64]) -> JointVector {
         let mut q = JointVector::zeros();
         q.as_mut_slice()[..v.len()].copy_from_slice(v);
@@ -642,11 +834,12 @@ mod tests {
         let puma = SerialArm::puma560();
         let mut links = puma.links().to_vec();
         links[2].kind = JointKind::Prismatic;
-        links[2].offset = 0.3;
-        links[4].offset = 0.2;
+        set_offset(&mut links[2], 0.3);
+        set_offset(&mut links[4], 0.2);
         let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
         let odd = SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap();
-        for arm in [puma, odd] {
+        let axis = as_axis_joints(&odd);
+        for arm in [puma, odd, axis] {
             for (q, _) in states(arm.n()) {
                 let (crba, rne) = (arm.mass_matrix(&q), arm.mass_matrix_by_columns(&q));
                 let err = (crba - rne).abs().max() / rne.abs().max();

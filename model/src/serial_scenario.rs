@@ -13,7 +13,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use crate::Scenario;
 use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use crate::link_config::{JointName, LinkConfig};
-use crate::serial::{DhLink, JointKind, JointVector, MAX_JOINTS, SerialArm};
+use crate::serial::{Geometry, JointKind, JointVector, Link, MAX_JOINTS, SerialArm};
 
 /// A serial arm's joint limits, joint by joint (infinite where none).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,18 +48,20 @@ pub fn pose(p: &[f64; 6]) -> Isometry3<f64> {
 }
 
 impl LinkConfig {
-    fn dh(&self) -> DhLink {
+    fn dh(&self) -> Link {
         let [ixx, iyy, izz, ixy, iyz, ixz] = self.inertia;
         let (kind, offset) = match self.joint {
             JointName::Revolute => (JointKind::Revolute, self.offset.to_radians()),
             JointName::Prismatic => (JointKind::Prismatic, self.offset),
         };
-        DhLink {
+        Link {
             kind,
-            a: self.a,
-            alpha: self.alpha_deg.to_radians(),
-            d: self.d,
-            offset,
+            geometry: Geometry::Dh {
+                a: self.a,
+                alpha: self.alpha_deg.to_radians(),
+                d: self.d,
+                offset,
+            },
             mass: self.mass,
             com: Vector3::from(self.com),
             inertia: Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz),
@@ -535,10 +537,12 @@ mod tests {
             assert_eq!(arm.n(), 6);
             for (a, b) in arm.links().iter().zip(want.links()) {
                 // α is written in degrees: ±90° is π/2 to within an ulp.
-                assert!((a.alpha - b.alpha).abs() < 1e-15, "{name}");
                 let (mut a, mut b) = (*a, *b);
-                a.alpha = 0.0;
-                b.alpha = 0.0;
+                for l in [&mut a, &mut b] {
+                    if let Geometry::Dh { alpha, .. } = &mut l.geometry {
+                        *alpha = (*alpha * 1e12).round() / 1e12;
+                    }
+                }
                 assert_eq!(a, b, "{name}");
             }
             assert_eq!(arm.base, want.base);
