@@ -43,7 +43,7 @@ use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
 pub enum Controller {
     /// The two-link planar arm of the paper.
     Planar(PlanarController),
-    /// A serial arm from a DH table.
+    /// A serial arm (a DH table or a URDF chain).
     Serial {
         /// Its laws.
         core: serial::SerialController,

@@ -15,10 +15,12 @@ mod exact;
 pub mod eye_in_hand;
 pub mod linalg;
 pub mod link_config;
+mod names;
 pub mod scenario;
 pub mod serial;
 pub mod serial_scenario;
 mod trajectory;
+pub mod urdf;
 
 pub use arm::{ArmParams, ArmState, rk4_step};
 pub use camera::{

@@ -12,7 +12,23 @@ use serde::Deserialize;
 use crate::link_config::LinkConfig;
 use crate::{ArmParams, Camera, FeatureSet, MasterTrajectory, Target};
 
-/// Built-in scenarios, by name.
+/// The URDF files the built-in scenarios name, as `arm.urdf` names them.
+pub const BUILTIN_ROBOTS: &[(&str, &str)] = &[
+    (
+        "robots/panda.urdf",
+        include_str!("../../scenarios/robots/panda.urdf"),
+    ),
+    (
+        "robots/ur5_robot.urdf",
+        include_str!("../../scenarios/robots/ur5_robot.urdf"),
+    ),
+    (
+        "robots/so101.urdf",
+        include_str!("../../scenarios/robots/so101.urdf"),
+    ),
+];
+
+/// The built-in scenarios: name and TOML text.
 pub const BUILTIN: &[(&str, &str)] = &[
     ("paper", include_str!("../../scenarios/paper.toml")),
     ("certified", include_str!("../../scenarios/certified.toml")),
@@ -24,6 +40,9 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "puma560-4pt",
         include_str!("../../scenarios/puma560-4pt.toml"),
     ),
+    ("ur5-3pt", include_str!("../../scenarios/ur5-3pt.toml")),
+    ("panda-3pt", include_str!("../../scenarios/panda-3pt.toml")),
+    ("so101-3pt", include_str!("../../scenarios/so101-3pt.toml")),
 ];
 
 /// A scenario that could not be loaded.
@@ -40,15 +59,7 @@ pub struct ScenarioError {
     pub message: String,
 }
 
-/// ", did you mean `NAME`?" for the one of `names` nearest a mistyped `s`
-/// (Jaro–Winkler similarity 0.8 or more), or nothing.
-pub fn did_you_mean<'a>(s: &str, names: impl Iterator<Item = &'a str>) -> String {
-    names
-        .map(|n| (strsim::jaro_winkler(s, n), n))
-        .filter(|(d, _)| *d >= 0.8)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map_or(String::new(), |(_, n)| format!(", did you mean `{n}`?"))
-}
+pub use crate::names::did_you_mean;
 
 /// Declares [`Law`] and the lists that must name every law, its report
 /// order ([`Law::ALL`]), its names ([`Law::name`]) and the paper's theorem
@@ -238,6 +249,28 @@ pub struct ArmConfig {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     #[serde(deserialize_with = "non_empty")]
     pub links: Vec<LinkConfig>,
+    /// A serial arm from a URDF file (relative to the scenario file; for a
+    /// built-in, one of [`BUILTIN_ROBOTS`]): the chain from `base_link` to
+    /// `tip_link`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<String>,
+    /// The URDF link the arm stands on (default: the file's root link).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base_link: Option<String>,
+    /// The URDF link that carries the camera.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_link: Option<String>,
+    /// Motor inertia reflected through the gears, J_m G² (kg m²), one per
+    /// joint of a URDF arm (URDF has none); absent: zero.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub armature: Vec<f64>,
+    /// The URDF file's text, as read when the scenario was loaded: the
+    /// run's scenario carries it so that every stage reads the same arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub urdf_xml: Option<String>,
+    /// The chain read from `urdf_xml`.
+    #[serde(skip)]
+    pub chain: Option<std::sync::Arc<crate::urdf::UrdfChain>>,
 }
 
 impl Default for ArmConfig {
@@ -250,6 +283,12 @@ impl Default for ArmConfig {
             torque_limit: 50.0,
             base: None,
             links: Vec::new(),
+            urdf: None,
+            base_link: None,
+            tip_link: None,
+            armature: Vec::new(),
+            urdf_xml: None,
+            chain: None,
         }
     }
 }
@@ -974,6 +1013,12 @@ impl Scenario {
                 key: key_of_toml_error(src, &e),
                 message: e.message().trim().to_string(),
             }
+        })?;
+        sc.arm.read_urdf(file).map_err(|mut e| {
+            if e.file == file {
+                e.line = locate_key(src, &e.key);
+            }
+            e
         })?;
         let checked = sc.controller.resolve_law_tables().and_then(|moved| {
             sc.validate().map_err(|(key, message)| {

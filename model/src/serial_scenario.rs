@@ -1,5 +1,6 @@
 //! The scenario keys of a serial arm (SPEC §9): `[[arm.links]]`, a DH
-//! table with each link's inertial parameters, `arm.base`, the hand–eye
+//! table with each link's inertial parameters, or `arm.urdf` with
+//! `arm.base_link` and `arm.tip_link`, a chain of a URDF file; `arm.base`, the hand–eye
 //! transform `camera.hand_eye`, the target's points `target.points` and
 //! pose `target.pose`, and the SLAVE's start `slave.q0_deg`.
 //!
@@ -13,6 +14,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use crate::Scenario;
 use crate::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use crate::link_config::{JointName, LinkConfig};
+use crate::scenario::{ArmConfig, BUILTIN_ROBOTS, ScenarioError};
 use crate::serial::{Geometry, JointKind, JointVector, Link, MAX_JOINTS, SerialArm};
 
 /// A serial arm's joint limits, joint by joint (infinite where none).
@@ -33,6 +35,96 @@ impl JointLimits {
     /// outside them; infinite without limits).
     pub fn margin(&self, i: usize, q: f64) -> f64 {
         (q - self.lower[i]).min(self.upper[i] - q)
+    }
+}
+
+/// Largest URDF file read (bytes).
+pub const MAX_URDF_BYTES: u64 = 4 << 20;
+
+/// One joint of a serial arm as the scenario gives it, in SI units
+/// (infinite where no limit is given).
+struct JointSpec {
+    prismatic: bool,
+    lower: f64,
+    upper: f64,
+    velocity: f64,
+    effort: f64,
+}
+
+impl ArmConfig {
+    /// Reads the URDF arm, `arm.urdf` (relative to `file`, the scenario's
+    /// path or `builtin:<name>`) or the text already in `arm.urdf_xml`,
+    /// into `urdf_xml` and `chain`. A file the chain cannot be read from is
+    /// an error naming the file, the element and what was expected.
+    pub(crate) fn read_urdf(&mut self, file: &str) -> Result<(), ScenarioError> {
+        if self.urdf.is_none() && self.urdf_xml.is_none() {
+            return Ok(());
+        }
+        let key_error = |key: &str, message: String| ScenarioError {
+            file: file.to_string(),
+            line: None,
+            key: key.to_string(),
+            message,
+        };
+        if !self.links.is_empty() {
+            return Err(key_error(
+                "arm.urdf",
+                "give the arm as a DH table, [[arm.links]], or as a URDF file, not both".into(),
+            ));
+        }
+        let Some(tip) = self.tip_link.clone() else {
+            return Err(key_error(
+                "arm.tip_link",
+                "a URDF arm names the link that carries the camera, e.g. tip_link = \"tool0\""
+                    .into(),
+            ));
+        };
+        let name = self.urdf.clone().unwrap_or_else(|| "arm.urdf_xml".into());
+        let (shown, xml) = match (&self.urdf_xml, file.strip_prefix("builtin:")) {
+            (Some(x), _) => (name, x.clone()),
+            (None, Some(_)) => {
+                let Some((_, x)) = BUILTIN_ROBOTS.iter().find(|(n, _)| *n == name) else {
+                    let names: Vec<&str> = BUILTIN_ROBOTS.iter().map(|(n, _)| *n).collect();
+                    return Err(key_error(
+                        "arm.urdf",
+                        format!("a built-in scenario's robot is one of {}", names.join(", ")),
+                    ));
+                };
+                (format!("builtin:{name}"), x.to_string())
+            }
+            (None, None) => {
+                let dir = std::path::Path::new(file)
+                    .parent()
+                    .unwrap_or(std::path::Path::new("."));
+                let path = dir.join(&name);
+                let text =
+                    crate::bounded::read_text_bounded(&path, MAX_URDF_BYTES).map_err(|e| {
+                        key_error(
+                            "arm.urdf",
+                            format!(
+                                "cannot read {} (relative to the scenario file): {e}",
+                                path.display()
+                            ),
+                        )
+                    })?;
+                (path.display().to_string(), text)
+            }
+        };
+        let chain = crate::urdf::chain(&xml, self.base_link.as_deref(), &tip).map_err(|e| {
+            if e.element.starts_with("arm.") {
+                key_error(&e.element, format!("{shown}: {}", e.message))
+            } else {
+                ScenarioError {
+                    file: shown.clone(),
+                    line: e.line,
+                    key: e.element,
+                    message: e.message,
+                }
+            }
+        })?;
+        self.urdf_xml = Some(xml);
+        self.chain = Some(std::sync::Arc::new(chain));
+        Ok(())
     }
 }
 
@@ -83,13 +175,80 @@ impl Scenario {
     /// Whether the scenario's arm is a serial arm from a DH table
     /// (`[[arm.links]]`) rather than the paper's planar two-link arm.
     pub fn is_serial(&self) -> bool {
-        !self.arm.links.is_empty()
+        !self.arm.links.is_empty() || self.arm.chain.is_some()
+    }
+
+    /// The serial arm's number of joints (0 for the planar arm).
+    pub fn serial_n(&self) -> usize {
+        match &self.arm.chain {
+            Some(c) => c.joints.len(),
+            None => self.arm.links.len(),
+        }
+    }
+
+    /// Each joint's kind and limits, in SI units.
+    fn joint_specs(&self) -> Vec<JointSpec> {
+        let fallback = |e: f64| {
+            if e > 0.0 && e.is_finite() {
+                e
+            } else if self.arm.torque_limit > 0.0 {
+                self.arm.torque_limit
+            } else {
+                f64::INFINITY
+            }
+        };
+        if let Some(c) = &self.arm.chain {
+            return c
+                .joints
+                .iter()
+                .map(|j| JointSpec {
+                    prismatic: j.kind == JointKind::Prismatic,
+                    lower: j.lower,
+                    upper: j.upper,
+                    velocity: j.velocity,
+                    effort: fallback(j.effort),
+                })
+                .collect();
+        }
+        self.arm
+            .links
+            .iter()
+            .map(|c| {
+                let unit = |v: f64| match c.joint {
+                    JointName::Revolute => v.to_radians(),
+                    JointName::Prismatic => v,
+                };
+                let [lower, upper] = c
+                    .limits
+                    .map_or([f64::NEG_INFINITY, f64::INFINITY], |l| l.map(unit));
+                JointSpec {
+                    prismatic: c.joint == JointName::Prismatic,
+                    lower,
+                    upper,
+                    velocity: if c.velocity_limit > 0.0 {
+                        unit(c.velocity_limit)
+                    } else {
+                        f64::INFINITY
+                    },
+                    effort: fallback(c.torque_limit),
+                }
+            })
+            .collect()
     }
 
     /// The serial arm of `[[arm.links]]`, gravity `arm.gravity` along the
     /// world's −z; None for a planar scenario.
     pub fn serial_arm(&self) -> Option<SerialArm> {
-        let links = self.arm.links.iter().map(LinkConfig::dh).collect();
+        let links = match &self.arm.chain {
+            Some(c) => {
+                let mut links = c.links.clone();
+                for (l, a) in links.iter_mut().zip(&self.arm.armature) {
+                    l.armature = *a;
+                }
+                links
+            }
+            None => self.arm.links.iter().map(LinkConfig::dh).collect(),
+        };
         SerialArm::new(
             links,
             pose(&self.arm.base.unwrap_or_default()),
@@ -100,12 +259,8 @@ impl Scenario {
     /// Each joint's torque limit (N m; 0: none), link by link.
     pub fn serial_torque_limits(&self) -> JointVector {
         let mut u = JointVector::zeros();
-        for (i, l) in self.arm.links.iter().enumerate() {
-            u[i] = if l.torque_limit > 0.0 {
-                l.torque_limit
-            } else {
-                self.arm.torque_limit
-            };
+        for (i, j) in self.joint_specs().iter().enumerate() {
+            u[i] = if j.effort.is_finite() { j.effort } else { 0.0 };
         }
         u
     }
@@ -115,13 +270,14 @@ impl Scenario {
     pub fn joint_limit_margins(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {
         let (mut warn, mut hold) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
         let s = &self.supervisor;
-        for (i, c) in self.arm.links.iter().enumerate() {
-            (warn[i], hold[i]) = match c.joint {
-                JointName::Revolute => (
+        for (i, j) in self.joint_specs().iter().enumerate() {
+            (warn[i], hold[i]) = if j.prismatic {
+                (s.joint_limit_warn * 1e-3, s.joint_limit_hold * 1e-3)
+            } else {
+                (
                     s.joint_limit_warn.to_radians(),
                     s.joint_limit_hold.to_radians(),
-                ),
-                JointName::Prismatic => (s.joint_limit_warn * 1e-3, s.joint_limit_hold * 1e-3),
+                )
             };
         }
         (warn, hold)
@@ -136,22 +292,9 @@ impl Scenario {
             velocity: [f64::INFINITY; MAX_JOINTS],
             effort: [f64::INFINITY; MAX_JOINTS],
         };
-        let effort = self.serial_torque_limits();
-        for (i, c) in self.arm.links.iter().enumerate() {
-            let unit = |v: f64| match c.joint {
-                JointName::Revolute => v.to_radians(),
-                JointName::Prismatic => v,
-            };
-            if let Some([lo, hi]) = c.limits {
-                l.lower[i] = unit(lo);
-                l.upper[i] = unit(hi);
-            }
-            if c.velocity_limit > 0.0 {
-                l.velocity[i] = unit(c.velocity_limit);
-            }
-            if effort[i] > 0.0 {
-                l.effort[i] = effort[i];
-            }
+        for (i, j) in self.joint_specs().iter().enumerate() {
+            (l.lower[i], l.upper[i]) = (j.lower, j.upper);
+            (l.velocity[i], l.effort[i]) = (j.velocity, j.effort);
         }
         l
     }
@@ -188,11 +331,8 @@ impl Scenario {
     /// prismatic joint).
     pub fn serial_q0(&self) -> JointVector {
         let mut q = JointVector::zeros();
-        for (i, (v, l)) in self.slave.q0_deg.iter().zip(&self.arm.links).enumerate() {
-            q[i] = match l.joint {
-                JointName::Revolute => v.to_radians(),
-                JointName::Prismatic => *v,
-            };
+        for (i, (v, j)) in self.slave.q0_deg.iter().zip(self.joint_specs()).enumerate() {
+            q[i] = if j.prismatic { *v } else { v.to_radians() };
         }
         q
     }
@@ -212,6 +352,9 @@ impl Scenario {
                     self.target.desired_camera.is_some(),
                 ),
                 ("slave.q0_deg", !self.slave.q0_deg.is_empty()),
+                ("arm.base_link", self.arm.base_link.is_some()),
+                ("arm.tip_link", self.arm.tip_link.is_some()),
+                ("arm.armature", !self.arm.armature.is_empty()),
                 (
                     "controller.depth",
                     self.controller.depth != crate::scenario::DepthSource::Desired,
@@ -220,13 +363,13 @@ impl Scenario {
             if let Some((k, _)) = set.iter().find(|(_, s)| *s) {
                 return err(
                     k.to_string(),
-                    "applies to a serial arm only: give the arm as a DH table, [[arm.links]]"
+                    "applies to a serial arm only: give the arm as a DH table, [[arm.links]], or a URDF file, arm.urdf"
                         .into(),
                 );
             }
             return Ok(());
         }
-        let n = self.arm.links.len();
+        let n = self.serial_n();
         if n > MAX_JOINTS {
             return err(
                 "arm.links".into(),
@@ -235,6 +378,9 @@ impl Scenario {
         }
         for (i, l) in self.arm.links.iter().enumerate() {
             validate_link(i, l)?;
+        }
+        if self.arm.chain.is_some() {
+            self.validate_urdf_keys()?;
         }
         for (k, p) in [
             ("arm.base", self.arm.base),
@@ -345,15 +491,62 @@ impl Scenario {
             }
         }
         let (l, q0) = (self.serial_limits(), self.serial_q0());
-        if let Some(i) = (0..self.arm.links.len()).find(|&i| l.margin(i, q0[i]) < 0.0) {
-            let [lo, hi] = self.arm.links[i].limits.unwrap_or_default();
+        if let Some(i) = (0..self.serial_n()).find(|&i| l.margin(i, q0[i]) < 0.0) {
+            let (lo, hi, from) = match (&self.arm.chain, self.arm.links.get(i)) {
+                (Some(c), _) => {
+                    let (lo, hi) = (l.lower[i], l.upper[i]);
+                    let deg = |v: f64| {
+                        if c.joints[i].kind == JointKind::Prismatic {
+                            v
+                        } else {
+                            v.to_degrees()
+                        }
+                    };
+                    (
+                        deg(lo),
+                        deg(hi),
+                        format!("joint \"{}\" <limit> of the URDF", c.joints[i].name),
+                    )
+                }
+                (None, Some(c)) => {
+                    let [lo, hi] = c.limits.unwrap_or_default();
+                    (lo, hi, format!("arm.links[{i}].limits"))
+                }
+                (None, None) => unreachable!("a joint past the arm"),
+            };
             return err(
                 "slave.q0_deg".into(),
                 format!(
-                    "joint {} starts at {} outside its limits [{lo}, {hi}] (arm.links[{i}].limits)",
+                    "joint {} starts at {} outside its limits [{lo}, {hi}] ({from})",
                     i + 1,
                     self.slave.q0_deg[i]
                 ),
+            );
+        }
+        Ok(())
+    }
+
+    /// A URDF arm's own keys: no DH-only key, and one armature per joint.
+    fn validate_urdf_keys(&self) -> Result<(), (String, String)> {
+        let n = self.serial_n();
+        if !(self.arm.armature.is_empty() || self.arm.armature.len() == n) {
+            return err(
+                "arm.armature".into(),
+                format!(
+                    "expected {n} values (kg m², one per joint of the chain), got {}",
+                    self.arm.armature.len()
+                ),
+            );
+        }
+        if let Some(a) = self
+            .arm
+            .armature
+            .iter()
+            .find(|a| !(a.is_finite() && (0.0..=1e3).contains(*a)))
+        {
+            return err(
+                "arm.armature".into(),
+                format!("expected values in [0, 1000] kg m², got {a}"),
             );
         }
         Ok(())

@@ -4,7 +4,7 @@
 //! [`Plant`] is a plain struct with no IPC: `vservo sim` calls it directly,
 //! and the `plant` process of `vservo-runtime` wraps it. Its clock, safe
 //! hold, torque rule and renderer serve every arm; the arm itself is the
-//! two-link one of the paper or a serial arm from a DH table.
+//! two-link one of the paper or a serial arm (a DH table or a URDF chain).
 
 mod render;
 mod serial;
@@ -41,7 +41,7 @@ pub struct Plant {
 enum Body {
     /// The paper's two-link arm under the MASTER's segment.
     Planar(PlanarBody),
-    /// A serial arm from the scenario's DH table and its target's points.
+    /// A serial arm from the scenario (a DH table or a URDF chain) and its target's points.
     Serial(serial::SerialBody),
 }
 

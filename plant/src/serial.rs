@@ -1,4 +1,4 @@
-//! The plant of a serial arm from a scenario's DH table (SPEC §9): the
+//! The plant of a serial arm from a scenario's DH table or URDF file (SPEC §9): the
 //! SLAVE integrated by RK4 with Newton–Euler dynamics and the torque held
 //! over the step, the target's points moved along their pose trajectory,
 //! and the eye-in-hand camera's view of them.

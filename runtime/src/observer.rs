@@ -31,7 +31,7 @@ impl Observer {
         let feature_set = sc.feature_set();
         let metrics = if sc.is_serial() {
             Metrics::serial(&sc.desired_view().0, 1.0, sc.dt())
-                .with_limits(sc.serial_limits(), sc.arm.links.len())
+                .with_limits(sc.serial_limits(), sc.serial_n())
         } else {
             Metrics::new(
                 vservo_controller::desired_features(sc),

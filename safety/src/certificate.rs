@@ -625,9 +625,14 @@ pub fn certify_sized(
         ));
     }
     if f > n {
+        // The extremes are NaN when the nominal path could not be followed.
+        let measured = if e.delta_max.is_finite() {
+            format!(" (measured max {:.6}) > γ = {gamma:.6}", e.delta_max)
+        } else {
+            String::new()
+        };
         failed.push(format!(
-            "Assumption 3 fails: with f = {f} features and n = {n} joints, Δ = I − J_R J_R# has a null direction of J_Rᵀ, so ‖Δ‖ = 1 (measured max {:.6}) > γ = {gamma:.6}; no certificate exists for the `{}` set",
-            e.delta_max,
+            "Assumption 3 fails: with f = {f} features and n = {n} joints, Δ = I − J_R J_R# has a null direction of J_Rᵀ, so ‖Δ‖ = 1{measured}; no certificate exists for the `{}` set",
             set.name()
         ));
     }
@@ -639,7 +644,7 @@ pub fn certify_sized(
     }
     let (hinf, peak) = hinf_norm(kappa01, kappa02);
     let hinf_ok = cond8 && hinf * gamma < 1.0;
-    if cond8 && !hinf_ok {
+    if cond8 && !hinf_ok && gamma.is_finite() {
         failed.push(format!(
             "the H∞ condition fails: ‖t‖∞ = {hinf:.6} (peak at {peak:.4} rad/s) ≥ 1/γ = {:.6}",
             1.0 / gamma
@@ -763,27 +768,40 @@ pub fn render(c: &Certificate, scenario: &str) -> String {
         "  inputs: β = {}, κ01 = {}, κ02 = {}, ς = {} px/rad\n",
         i.beta, i.kappa01, i.kappa02, i.varsigma
     );
+    // The extremes are NaN where the nominal path could not be followed.
+    let v = |x: f64| {
+        if x.is_finite() {
+            format!("{x:.6}")
+        } else {
+            "n/a".to_string()
+        }
+    };
     s += &format!(
-        "  σ_Rm = {:.6} px/rad   γ = {:.6}   max ‖Δ‖ = {:.6}\n",
-        e.sigma_rm, c.gamma, e.delta_max
+        "  σ_Rm = {} px/rad   γ = {}   max ‖Δ‖ = {}\n",
+        v(e.sigma_rm),
+        v(c.gamma),
+        v(e.delta_max)
     );
     s += &format!(
-        "  σ_m = {:.6}   σ_TM = {:.6} px/m   χ_M = {:.6} m/s²   ν = {:.6}\n",
-        e.sigma_m, e.sigma_tm, e.chi_m, e.nu
+        "  σ_m = {}   σ_TM = {} px/m   χ_M = {} m/s²   ν = {}\n",
+        v(e.sigma_m),
+        v(e.sigma_tm),
+        v(e.chi_m),
+        v(e.nu)
     );
     s += &format!("  [{}] condition (8): A_o + I Hurwitz\n", pf(c.cond8));
     s += &format!(
-        "  [{}] Assumption 3: ‖Δ‖ ≤ γ ({:.6} vs {:.6})\n",
+        "  [{}] Assumption 3: ‖Δ‖ ≤ γ ({} vs {})\n",
         pf(e.delta_max <= c.gamma + 1e-12),
-        e.delta_max,
-        c.gamma
+        v(e.delta_max),
+        v(c.gamma)
     );
     s += &format!(
-        "  [{}] ‖t‖∞ = {:.6} (peak at {:.4} rad/s) < 1/γ = {:.6}\n",
+        "  [{}] ‖t‖∞ = {:.6} (peak at {:.4} rad/s) < 1/γ = {}\n",
         pf(c.hinf_norm * c.gamma < 1.0),
         c.hinf_norm,
         c.hinf_peak_rad_s,
-        1.0 / c.gamma
+        v(1.0 / c.gamma)
     );
     if let (Some(p), Some(r), Some((l1, l2))) = (c.p_o, c.riccati_residual, c.p_o_eigenvalues) {
         s += &format!(

@@ -457,7 +457,7 @@ pub struct JointEvent {
 impl JointWatch {
     fn new(sc: &Scenario) -> Option<Self> {
         let limits = sc.serial_limits();
-        let n = sc.arm.links.len();
+        let n = sc.serial_n();
         let any = (0..n).any(|i| limits.lower[i].is_finite() || limits.upper[i].is_finite());
         let (warn, hold) = sc.joint_limit_margins();
         any.then_some(Self {

@@ -140,7 +140,7 @@ pub fn initial_error(sc: &Scenario) -> DVector<f64> {
 pub fn certify(sc: &Scenario) -> Certificate {
     let inputs = inputs_of(sc);
     let f = 2 * sc.target.points.len();
-    let n = sc.arm.links.len();
+    let n = sc.serial_n();
     match extremes(sc) {
         Ok(e) => {
             let mut c = certify_sized(inputs, FeatureSet::Points, f, n, e);

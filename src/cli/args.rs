@@ -14,7 +14,7 @@ use super::error::BadInput;
 /// The scenario and its overrides, shared by `sim`, `run`, `certify` and the stages.
 #[derive(clap::Args, Clone)]
 pub struct ScenarioArgs {
-    /// Built-in scenario name (paper, certified, puma560-3pt, puma560-4pt) or path to a TOML file.
+    /// Built-in scenario name (paper, certified, puma560-3pt, puma560-4pt, ur5-3pt, panda-3pt, so101-3pt) or path to a TOML file.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
     /// Control law (default: the scenario's); the help names every law.
@@ -185,9 +185,9 @@ pub fn load_scenario(name: &str, maneuver_time: Option<f64>) -> Result<Scenario>
 fn refuse_serial(sc: &Scenario, name: &str) -> Result<()> {
     if sc.is_serial() {
         return Err(BadInput(format!(
-            "scenario {name}: arm.links: a serial arm from a DH table ({} joints) runs in \
+            "scenario {name}: a serial arm ({} joints, from a DH table or a URDF file) runs in \
              `vservo sim`, `vservo run`, `vservo sweep`, `vservo model` and `vservo certify`",
-            sc.arm.links.len()
+            sc.serial_n()
         ))
         .into());
     }

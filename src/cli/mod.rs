@@ -29,7 +29,7 @@ use tools::{
 };
 
 #[derive(Parser)]
-#[command(name = "vservo", version, about = "Image-based visual servoing of a robot arm (Bascetta & Rocco 2005): the paper's two-link arm or a serial arm from a DH table, as four processes over iceoryx2", long_about = None)]
+#[command(name = "vservo", version, about = "Image-based visual servoing of a robot arm (Bascetta & Rocco 2005): the paper's two-link arm or a serial arm from a DH table or a URDF file, as four processes over iceoryx2", long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

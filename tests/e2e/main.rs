@@ -18,5 +18,6 @@ mod recording;
 mod security;
 mod serial;
 mod support;
+mod urdf;
 #[cfg(feature = "zenoh")]
 mod zenoh;

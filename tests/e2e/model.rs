@@ -461,3 +461,101 @@ fn the_adaptive_gain_ibvs_serves_both_arms() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(run["trajectory_digest"], sim["trajectory_digest"]);
 }
+
+/// The venv with Pinocchio and the robots it is written for, made once per
+/// build folder.
+fn pinocchio_venv() -> std::path::PathBuf {
+    crate::support::python_venv("py-pin", &["pin==4.1.0", "example-robot-data==6.0.0"])
+}
+
+/// Each shipped URDF robot at 20 random states within its limits: M, c, g,
+/// the tip's placement and its world Jacobian from `vservo model` against
+/// Pinocchio's crba, rnea, computeGeneralizedGravity, framesForwardKinematics
+/// and computeFrameJacobian on the same file, to 1e-9 relative; its limits
+/// are the file's.
+#[test]
+fn the_urdf_robots_are_pinocchio_s() {
+    let py = pinocchio_venv();
+    let dir = scratch("model-urdf");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let script = root.join("tests/e2e/py/pinocchio_reference.py");
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:e}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    for (k, (scenario, file, tip, locked)) in [
+        ("ur5-3pt", "ur5_robot.urdf", "tool0", &[][..]),
+        (
+            "panda-3pt",
+            "panda.urdf",
+            "panda_hand",
+            &["panda_finger_joint1", "panda_finger_joint2"][..],
+        ),
+        (
+            "so101-3pt",
+            "so101.urdf",
+            "gripper_frame_link",
+            &["gripper"][..],
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = std::process::Command::new(&py)
+            .arg(&script)
+            .arg(root.join("scenarios/robots").join(file))
+            .args([tip, "20", &(17 + k).to_string()])
+            .bounded_output()
+            .unwrap();
+        assert_success(&out);
+        let theirs: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(theirs["locked"], serde_json::json!(locked), "{scenario}");
+        let mut worst = std::collections::BTreeMap::new();
+        for (i, s) in theirs["states"].as_array().unwrap().iter().enumerate() {
+            let (q, qd) = (flat(&s["q"]), flat(&s["qd"]));
+            let (ours, _) = json_of(
+                &dir,
+                &format!("{scenario}-{i}.json"),
+                &[
+                    "model",
+                    "--scenario",
+                    scenario,
+                    &format!("--q={}", list(&q)),
+                    &format!("--qd={}", list(&qd)),
+                ],
+            );
+            for (key, theirs_key) in [
+                ("m", "m"),
+                ("c", "c"),
+                ("g", "g"),
+                ("flange_pose", "tip"),
+                ("flange_jacobian", "jacobian"),
+            ] {
+                let (x, y) = (flat(&ours[key]), flat(&s[theirs_key]));
+                assert_eq!(x.len(), y.len(), "{scenario} {key}");
+                let scale = y.iter().fold(1e-9f64, |m, v| m.max(v.abs()));
+                let err = x
+                    .iter()
+                    .zip(&y)
+                    .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()))
+                    / scale;
+                let w = worst.entry(key).or_insert(0.0f64);
+                *w = w.max(err);
+                assert!(
+                    err <= 1e-9,
+                    "{scenario} {key} at state {i}: relative error {err:e}\nours   {x:?}\nPinocchio {y:?}"
+                );
+            }
+            if i == 0 {
+                for key in ["lower", "upper", "velocity", "effort"] {
+                    let want = flat(&theirs["limits"][key]);
+                    let got = flat(&ours["limits"][key]);
+                    assert_eq!(got, want, "{scenario} limits.{key}");
+                }
+            }
+        }
+        eprintln!("{scenario}: worst relative error over 20 states {worst:?}");
+    }
+}

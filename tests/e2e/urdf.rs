@@ -1,0 +1,132 @@
+//! Arms from their URDF files: the shipped UR5, Panda and SO-101 servoing
+//! in four processes as in one, and malformed files refused before anything
+//! runs, naming the file and the element.
+
+use crate::support::{Bounded, assert_stages_gone, run_vservo, scratch, sim_report, vservo};
+
+/// Each shipped robot's scenario in four processes in lockstep: exit 0,
+/// the trajectory of `sim` bit for bit, every frame's dots found; the two
+/// certified ones (f = n on the UR5, f < n on the Panda) enter R1 from
+/// between R1 and R2 and never leave R2, and the SO-101 (f > n, no
+/// certificate) is watched on its raw feature error.
+#[test]
+fn the_urdf_robots_servo_in_four_processes_as_in_one() {
+    let dir = scratch("urdf-run");
+    for (scenario, law, certified) in [
+        ("ur5-3pt", "simplified", true),
+        ("panda-3pt", "simplified", true),
+        ("so101-3pt", "ibvs", false),
+    ] {
+        let args = ["--scenario", scenario, "--law", law];
+        let (code, sim, err) = sim_report(&dir, scenario, &args);
+        assert_eq!(code, Some(0), "{err}");
+        let (code, run, err) = run_vservo(&dir, &format!("{scenario}-run"), &args);
+        assert_eq!(code, 0, "{scenario}: {err}");
+        assert_stages_gone(&run);
+        assert_eq!(run["mode"], "lockstep");
+        assert_eq!(
+            run["trajectory_digest"], sim["trajectory_digest"],
+            "{scenario}"
+        );
+        assert_eq!(run["invalid_features"], 0, "{scenario}: {run}");
+        let psi = &run["psi"];
+        if certified {
+            let (r1, r2) = (psi["r1"].as_f64().unwrap(), psi["r2"].as_f64().unwrap());
+            let initial = psi["initial"].as_f64().unwrap();
+            assert!(r1 < initial && initial < r2, "{scenario}: {psi}");
+            assert!(psi["entered_r1_s"].as_f64().is_some(), "{scenario}: {psi}");
+            assert_eq!(psi["left_r2"], false, "{scenario}: {psi}");
+            assert_eq!(run["monitor"]["watches"], "lyapunov-ball", "{scenario}");
+        } else {
+            assert!(psi["r1"].is_null(), "{scenario}: {psi}");
+            assert_eq!(run["monitor"]["watches"], "feature-error", "{scenario}");
+        }
+        assert_eq!(run["monitor"]["final_state"], "ok", "{}", run["monitor"]);
+        // Within half a millimetre of the desired view once the start's
+        // offset is gone (0.12–0.56 mm measured).
+        assert!(
+            run["tip_error_mm"]["steady_max"].as_f64().unwrap() < 1.0,
+            "{scenario}: {}",
+            run["tip_error_mm"]
+        );
+        eprintln!(
+            "{scenario} {law}: digest {} psi {psi} tip {}",
+            run["trajectory_digest"], run["tip_error_mm"]
+        );
+    }
+}
+
+/// Five broken copies of the Panda's file, each refused with exit 2 and a
+/// message naming the file, the element and what was expected.
+#[test]
+fn a_malformed_urdf_file_is_refused_naming_the_file_and_the_element() {
+    let dir = scratch("urdf-bad");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let panda = std::fs::read_to_string(root.join("scenarios/robots/panda.urdf")).unwrap();
+    let scenario = std::fs::read_to_string(root.join("scenarios/panda-3pt.toml")).unwrap();
+    let without_joint4 = {
+        let a = panda.find("<joint name=\"panda_joint4\"").unwrap();
+        let b = a + panda[a..].find("</joint>").unwrap() + "</joint>".len();
+        format!("{}{}", &panda[..a], &panda[b..])
+    };
+    let cases = [
+        (
+            "missing-joint",
+            without_joint4,
+            "panda_hand",
+            vec!["missing-joint.toml", "arm.tip_link", "missing-joint.urdf", "\"panda_link4\"", "no joint has"],
+        ),
+        (
+            "loop",
+            panda.replace(
+                "</robot>",
+                "<joint name=\"back\" type=\"fixed\"><parent link=\"panda_link5\"/><child link=\"panda_link2\"/></joint></robot>",
+            ),
+            "panda_hand",
+            vec!["loop.urdf", "joint \"back\" <child link>", "already the child of joint \"panda_joint2\"", "loop"],
+        ),
+        (
+            "floating",
+            panda.replace(
+                "<joint name=\"panda_joint3\" type=\"revolute\">",
+                "<joint name=\"panda_joint3\" type=\"floating\">",
+            ),
+            "panda_hand",
+            vec!["floating.urdf", "joint \"panda_joint3\" type", "floating joint on the chain", "expected revolute, continuous, prismatic or fixed"],
+        ),
+        (
+            "no-tip",
+            panda.clone(),
+            "panda_palm",
+            vec!["no-tip.toml", "arm.tip_link", "no link named \"panda_palm\"", "panda_hand"],
+        ),
+        (
+            "not-a-number",
+            panda.replace("xyz=\"0 -0.316 0\"", "xyz=\"0 -0.3l6 0\""),
+            "panda_hand",
+            vec!["not-a-number.urdf:94", "joint \"panda_joint3\" <origin>", "expected numbers", "\"0 -0.3l6 0\""],
+        ),
+    ];
+    for (name, urdf, tip, says) in cases {
+        std::fs::write(dir.join(format!("{name}.urdf")), urdf).unwrap();
+        let sc = scenario
+            .replace("robots/panda.urdf", &format!("{name}.urdf"))
+            .replace(
+                "tip_link = \"panda_hand\"",
+                &format!("tip_link = \"{tip}\""),
+            );
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, sc).unwrap();
+        let out = vservo()
+            .args(["model", "--scenario"])
+            .arg(&file)
+            .bounded_output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        for s in says {
+            assert!(err.contains(s), "{name}: expected {s:?} in {err}");
+        }
+        assert!(out.stdout.is_empty(), "{name}: nothing computed");
+    }
+}
