@@ -54,6 +54,12 @@ fn print(h: &Header, m: &MetricsReport, run: Option<&RunReport>) {
             each.join(" ")
         );
     }
+    if let Some(s) = &m.self_motion {
+        println!(
+            "  self-motion (joint motion the camera does not see): largest {:.4} rad/s, posture drift largest {:.4} rad, final {:.4} rad",
+            s.largest_rate_rad_s, s.largest_drift_rad, s.final_drift_rad
+        );
+    }
     let num = |v: Option<f64>| v.unwrap_or(f64::NAN);
     if let Some(r) = run {
         let l = &r.latency_us;

@@ -66,6 +66,35 @@ pub struct SerialController {
     feature_rate: FeatureRate,
     estimator: CaKalman,
     task: Option<TaskSpace>,
+    null_space: NullSpace,
+}
+
+/// The term that keeps a redundant arm's self-motion bounded: q̈ += N
+/// (−K_n q̇ − K_p,n (q − q_0)), N the projector onto the null space of the
+/// Jacobian the law servoes (J_R, or the camera's pose Jacobian for
+/// `task-ct`). J N = 0, so the features (or the task) move as without it;
+/// it acts only where that Jacobian has fewer rows than the arm has joints.
+#[derive(Debug, Clone, Copy)]
+struct NullSpace {
+    damping: f64,
+    stiffness: f64,
+    q0: JointVector,
+}
+
+/// v − Aᵀ (A Aᵀ)⁻¹ A v, the part of `v` that A (its first `rows` rows)
+/// does not see; zero where A A ᵀ is singular (a Jacobian short of rank).
+fn null_space_part<const R: usize>(
+    a: &nalgebra::SMatrix<f64, R, { vservo_model::serial::MAX_JOINTS }>,
+    rows: usize,
+    v: &JointVector,
+) -> JointVector {
+    let mut g = a * a.transpose();
+    for i in rows..R {
+        g[(i, i)] = 1.0;
+    }
+    g.cholesky().map_or(JointVector::zeros(), |c| {
+        v - a.transpose() * c.solve(&(a * v))
+    })
 }
 
 /// What `task-ct` works with.
@@ -143,6 +172,11 @@ impl SerialController {
                 c.estimator_meas_sigma,
             ),
             task,
+            null_space: NullSpace {
+                damping: c.null_space_damping,
+                stiffness: c.null_space_stiffness,
+                q0: sc.serial_q0(),
+            },
         })
     }
 
@@ -444,6 +478,23 @@ impl SerialStep<'_> {
         out
     }
 
+    /// The null-space term's acceleration at this step; None unless the
+    /// arm is redundant to what the law servoes (so that elsewhere not even
+    /// the sign of a zero changes).
+    fn null_space_acceleration(&self) -> Option<JointVector> {
+        let (c, ns) = (self.core, &self.core.null_space);
+        let demand = -(self.qd * ns.damping) - (self.q - ns.q0) * ns.stiffness;
+        match (&self.image, &c.task) {
+            (Some(_), _) if c.f < c.n => Some(null_space_part(&self.jr, c.f, &demand)),
+            (None, Some(task)) if c.n > 6 => Some(null_space_part(
+                &task.kin.jacobian(&self.q, &c.camera.hand_eye),
+                6,
+                &demand,
+            )),
+            _ => None,
+        }
+    }
+
     /// Zero past n, so that the padding never carries torque.
     fn joints(&self, mut u: JointVector) -> JointVector {
         for i in self.core.n..u.nrows() {
@@ -511,7 +562,8 @@ impl ArmStep for SerialStep<'_> {
     }
 
     fn computed_torque(&self, acc: &Joints) -> Joints {
-        self.joints(self.core.arm.computed_torque(&self.q, &self.qd, acc))
+        let acc = self.null_space_acceleration().map_or(*acc, |n| acc + n);
+        self.joints(self.core.arm.computed_torque(&self.q, &self.qd, &acc))
     }
 
     fn gravity(&self) -> Joints {

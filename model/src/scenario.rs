@@ -474,6 +474,13 @@ pub struct ControllerConfig {
     pub task_ct_length_error: f64,
     /// `task-ct`: damping of its inverse (m/rad).
     pub task_ct_damping: f64,
+    /// A redundant arm's self-motion, the joint motion the image does not
+    /// see (f < n): its damping K_n (1/s) in the null-space term q̈ += N
+    /// (−K_n q̇ − K_p,n (q − q_0)) of every computed-torque law.
+    pub null_space_damping: f64,
+    /// The null-space term's stiffness toward the start posture, K_p,n
+    /// (1/s²); 0 leaves the posture free.
+    pub null_space_stiffness: f64,
     /// `kelly-pd`: K_p (N·m/px²).
     pub kelly_kp: f64,
     /// `kelly-pd`: K_v (N·m·s/rad).
@@ -682,6 +689,8 @@ impl Default for ControllerConfig {
             model_length_scale: 1.0,
             task_ct_length_error: 0.10,
             task_ct_damping: 0.01,
+            null_space_damping: 10.0,
+            null_space_stiffness: 0.0,
             kelly_kp: 2e-4,
             kelly_kv: 10.0,
             ibvs_lambda: 10.0,
@@ -1325,6 +1334,14 @@ impl Scenario {
         ] {
             if !finite_pos(v) {
                 return err(key, format!("expected a positive value, got {v}"));
+            }
+        }
+        for (key, v) in [
+            ("controller.null_space_damping", k.null_space_damping),
+            ("controller.null_space_stiffness", k.null_space_stiffness),
+        ] {
+            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                return err(key, format!("expected a value in [0, 1e6], got {v}"));
             }
         }
         let a = &k.ibvs_adaptive;

@@ -75,6 +75,58 @@ pub struct Metrics {
     pub limits: Option<(JointLimits, JointMargins)>,
     /// Per joint: steps on a position stop, steps at the torque limit.
     pub joint_counts: Option<JointCounts>,
+    /// A redundant arm's self-motion so far.
+    pub self_motion: Option<SelfMotion>,
+}
+
+/// The self-motion of an arm with more joints than its camera's pose has
+/// degrees of freedom: the part N q̇ of the joint rates that leaves the
+/// camera still (N the projector onto the null space of the camera's
+/// geometric Jacobian), and its integral, the posture drift.
+#[derive(Debug, Clone)]
+pub struct SelfMotion {
+    arm: vservo_model::serial::SerialArm,
+    hand_eye: nalgebra::Isometry3<f64>,
+    drift: vservo_model::serial::JointVector,
+    /// Largest ‖N q̇‖ (rad/s).
+    pub largest_rate: f64,
+    /// Largest ‖∫ N q̇ dt‖ (rad).
+    pub largest_drift: f64,
+}
+
+impl SelfMotion {
+    /// Watches `arm`'s self-motion with the camera at `hand_eye`.
+    pub fn new(arm: vservo_model::serial::SerialArm, hand_eye: nalgebra::Isometry3<f64>) -> Self {
+        Self {
+            arm,
+            hand_eye,
+            drift: Default::default(),
+            largest_rate: 0.0,
+            largest_drift: 0.0,
+        }
+    }
+
+    /// Takes one step's joint positions and rates.
+    fn record(&mut self, q: &[f64], qd: &[f64], dt: f64) {
+        use vservo_model::serial::JointVector;
+        let n = self.arm.n();
+        let (mut qv, mut qdv) = (JointVector::zeros(), JointVector::zeros());
+        qv.as_mut_slice()[..n].copy_from_slice(&q[..n]);
+        qdv.as_mut_slice()[..n].copy_from_slice(&qd[..n]);
+        let j = self.arm.jacobian(&qv, &self.hand_eye);
+        let Some(c) = (j * j.transpose()).cholesky() else {
+            return;
+        };
+        let null = qdv - j.transpose() * c.solve(&(j * qdv));
+        self.drift += null * dt;
+        self.largest_rate = self.largest_rate.max(null.norm());
+        self.largest_drift = self.largest_drift.max(self.drift.norm());
+    }
+
+    /// ‖∫ N q̇ dt‖ at the last step (rad).
+    pub fn final_drift(&self) -> f64 {
+        self.drift.norm()
+    }
 }
 
 /// A count per joint, written as a list of n.
@@ -149,6 +201,7 @@ impl Metrics {
             serial_xi_d: None,
             limits: None,
             joint_counts: None,
+            self_motion: None,
         }
     }
 
@@ -174,6 +227,20 @@ impl Metrics {
             saturations: [0; MAX_JOINTS],
         });
         self
+    }
+
+    /// Watches the self-motion of a redundant arm.
+    pub fn with_self_motion(mut self, watch: SelfMotion) -> Self {
+        self.self_motion = Some(watch);
+        self
+    }
+
+    /// Takes a step's joint positions and rates into the self-motion.
+    pub fn record_self_motion(&mut self, q: &[f64], qd: &[f64]) {
+        let dt = self.dt;
+        if let Some(s) = self.self_motion.as_mut() {
+            s.record(q, qd, dt);
+        }
     }
 
     /// Takes the encoders and the torque of a step into the joints'

@@ -30,8 +30,15 @@ impl Observer {
     pub fn new(sc: &Scenario, law: Law, keep_trace: bool, monitor: bool) -> Self {
         let feature_set = sc.feature_set();
         let metrics = if sc.is_serial() {
-            Metrics::serial(&sc.desired_view().0, 1.0, sc.dt())
-                .with_limits(sc.serial_limits(), sc.serial_n())
+            let m = Metrics::serial(&sc.desired_view().0, 1.0, sc.dt())
+                .with_limits(sc.serial_limits(), sc.serial_n());
+            match sc.serial_arm().filter(|a| a.n() > 6) {
+                Some(arm) => m.with_self_motion(crate::metrics::SelfMotion::new(
+                    arm,
+                    sc.eye_camera().hand_eye,
+                )),
+                None => m,
+            }
         } else {
             Metrics::new(
                 vservo_controller::desired_features(sc),
@@ -65,6 +72,7 @@ impl Observer {
         self.metrics.rejected_torques = state.rejected_torques;
         self.metrics.record(t, truth, features, torque);
         self.metrics.record_joints(&state.q, &torque.tau);
+        self.metrics.record_self_motion(&state.q, &state.qd);
         self.digest.add(state, torque);
         let verdict = self
             .monitor

@@ -103,6 +103,21 @@ pub struct MetricsReport {
     /// A serial arm's steps at the torque limit, per joint.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint_saturations: Option<crate::metrics::PerJoint>,
+    /// A redundant arm's self-motion (more joints than the camera's six
+    /// degrees of freedom).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_motion: Option<SelfMotionReport>,
+}
+
+/// The joint motion of a redundant arm that leaves its camera still.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SelfMotionReport {
+    /// Largest ‖N q̇‖ over the run (rad/s).
+    pub largest_rate_rad_s: f64,
+    /// Largest ‖∫ N q̇ dt‖, the posture's drift (rad).
+    pub largest_drift_rad: f64,
+    /// ‖∫ N q̇ dt‖ at the end (rad).
+    pub final_drift_rad: f64,
 }
 
 impl From<&Metrics> for MetricsReport {
@@ -137,6 +152,11 @@ impl From<&Metrics> for MetricsReport {
             joint_saturations: m.joint_counts.map(|c| crate::metrics::PerJoint {
                 n: c.n,
                 counts: c.saturations,
+            }),
+            self_motion: m.self_motion.as_ref().map(|s| SelfMotionReport {
+                largest_rate_rad_s: s.largest_rate,
+                largest_drift_rad: s.largest_drift,
+                final_drift_rad: s.final_drift(),
             }),
         }
     }

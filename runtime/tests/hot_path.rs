@@ -33,10 +33,13 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn in_process_steps_do_not_allocate() {
-    // Every law on both arms, so that a law added to the list is covered.
+    // Every law on both arms, so that a law added to the list is covered,
+    // and on a URDF arm with a null space (its term and the self-motion
+    // watch run every step).
     let runs = [
         ("paper", Law::ALL.as_slice()),
         ("puma560-3pt", Law::ALL.as_slice()),
+        ("panda-3pt", Law::ALL.as_slice()),
     ]
     .into_iter()
     .flat_map(|(name, laws)| laws.iter().map(move |l| (name, *l)))

@@ -130,3 +130,53 @@ fn a_malformed_urdf_file_is_refused_naming_the_file_and_the_element() {
         assert!(out.stdout.is_empty(), "{name}: nothing computed");
     }
 }
+
+/// The Panda's self-motion, the joint direction three points do not see:
+/// law (5) with the null-space term keeps it at least ten times smaller
+/// than without (66 times measured), and the features track alike.
+#[test]
+fn the_null_space_term_holds_the_panda_s_self_motion() {
+    let dir = scratch("urdf-null");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let plain = std::fs::read_to_string(root.join("scenarios/panda-3pt.toml"))
+        .unwrap()
+        .replace(
+            "robots/panda.urdf",
+            root.join("scenarios/robots/panda.urdf").to_str().unwrap(),
+        )
+        .replace("[controller]\n", "[controller]\nnull_space_damping = 0.0\n");
+    let file = dir.join("no-term.toml");
+    std::fs::write(&file, plain).unwrap();
+    let (code, with, err) = sim_report(&dir, "with", &["--scenario", "panda-3pt"]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, without, err) = sim_report(&dir, "without", &["--scenario", file.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let rate = |r: &serde_json::Value| r["self_motion"]["largest_rate_rad_s"].as_f64().unwrap();
+    let drift = |r: &serde_json::Value| r["self_motion"]["largest_drift_rad"].as_f64().unwrap();
+    assert!(
+        rate(&with) * 10.0 < rate(&without),
+        "{} vs {}",
+        with["self_motion"],
+        without["self_motion"]
+    );
+    assert!(
+        drift(&with) * 10.0 < drift(&without),
+        "{} vs {}",
+        with["self_motion"],
+        without["self_motion"]
+    );
+    for r in [&with, &without] {
+        assert!(
+            r["tip_error_mm"]["steady_max"].as_f64().unwrap() < 0.2,
+            "{}",
+            r["tip_error_mm"]
+        );
+    }
+    // A six-joint arm has no self-motion to report.
+    let (_, ur5, _) = sim_report(
+        &dir,
+        "ur5",
+        &["--scenario", "ur5-3pt", "--maneuver-time", "1"],
+    );
+    assert!(ur5.get("self_motion").is_none(), "{ur5}");
+}
