@@ -34,9 +34,65 @@ pub struct ChainJoint {
     pub effort: f64,
 }
 
+/// How a URDF joint below the base moves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// A fixed joint.
+    Fixed,
+    /// Joint `index` of the chain.
+    Chain(usize),
+    /// A joint off the chain, held at `q`.
+    Held(f64),
+}
+
+/// One joint of the file below the base, for drawing the whole robot:
+/// child = parent · origin · motion about (or along) `axis`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TreeJoint {
+    /// The parent link's name.
+    pub parent: String,
+    /// The child link's name.
+    pub child: String,
+    /// URDF `<origin>`.
+    pub origin: Isometry3<f64>,
+    /// URDF `<axis>` (unit length; any for a fixed joint).
+    pub axis: Vector3<f64>,
+    /// Revolute (revolute, continuous) or prismatic (ignored when fixed).
+    pub kind: JointKind,
+    /// How it moves.
+    pub motion: Motion,
+}
+
+impl TreeJoint {
+    /// The child link's pose in the parent link's frame with the chain at `q`.
+    pub fn transform(&self, q: &[f64]) -> Isometry3<f64> {
+        let v = match self.motion {
+            Motion::Fixed => return self.origin,
+            Motion::Chain(i) => q[i],
+            Motion::Held(v) => v,
+        };
+        let moved = match self.kind {
+            JointKind::Revolute => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_scaled_axis(self.axis * v),
+            ),
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(self.axis * v),
+                UnitQuaternion::identity(),
+            ),
+        };
+        self.origin * moved
+    }
+}
+
 /// The arm a URDF file describes between two of its links.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UrdfChain {
+    /// The link the arm stands on.
+    pub base_link: String,
+    /// Every joint below `base_link`, parents before children: what a
+    /// viewer needs to place each of the file's links.
+    pub tree: Vec<TreeJoint>,
     /// The moving links, base outwards, armature zero (the scenario gives it).
     pub links: Vec<Link>,
     /// Their joints.
@@ -273,13 +329,7 @@ impl<'a> Tree<'a> {
             if Some(j.name.as_str()) == skip {
                 continue;
             }
-            let q = match j.joint_type {
-                urdf_rs::JointType::Fixed => None,
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic => {
-                    Some(0.0_f64.clamp(j.limit.lower.min(j.limit.upper), j.limit.upper))
-                }
-                _ => Some(0.0),
-            };
+            let q = held_at(j);
             let mut motion = Isometry3::identity();
             if let Some(q) = q {
                 held.push((j.name.clone(), q));
@@ -308,6 +358,53 @@ impl<'a> Tree<'a> {
     }
 }
 
+/// Where a joint off the chain is held: zero, or the nearer limit when
+/// zero is outside them; None for a fixed joint.
+fn held_at(j: &urdf_rs::Joint) -> Option<f64> {
+    match j.joint_type {
+        urdf_rs::JointType::Fixed => None,
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic => {
+            Some(0.0_f64.clamp(j.limit.lower.min(j.limit.upper), j.limit.upper))
+        }
+        _ => Some(0.0),
+    }
+}
+
+impl Tree<'_> {
+    /// Every joint below `base`, parents first, with how it moves.
+    fn below(&self, base: &str, path: &[&urdf_rs::Joint], moving: &[usize]) -> Vec<TreeJoint> {
+        let mut out = Vec::new();
+        let mut stack = vec![base];
+        while let Some(link) = stack.pop() {
+            for j in self.children.get(link).into_iter().flatten() {
+                let on_chain = path.iter().position(|p| p.name == j.name);
+                let motion = match (on_chain, held_at(j)) {
+                    (_, None) => Motion::Fixed,
+                    (Some(k), Some(_)) => {
+                        Motion::Chain(moving.iter().position(|m| *m == k).unwrap_or(0))
+                    }
+                    (None, Some(q)) => Motion::Held(q),
+                };
+                let axis = Vector3::from(*j.axis.xyz);
+                out.push(TreeJoint {
+                    parent: j.parent.link.clone(),
+                    child: j.child.link.clone(),
+                    origin: pose(&j.origin),
+                    axis: axis.try_normalize(1e-12).unwrap_or(Vector3::z()),
+                    kind: if j.joint_type == urdf_rs::JointType::Prismatic {
+                        JointKind::Prismatic
+                    } else {
+                        JointKind::Revolute
+                    },
+                    motion,
+                });
+                stack.push(j.child.link.as_str());
+            }
+        }
+        out
+    }
+}
+
 /// Whether a link has geometry but no inertial: a mesh-only link.
 fn mesh_only(l: &urdf_rs::Link) -> bool {
     let i = &l.inertial;
@@ -317,11 +414,12 @@ fn mesh_only(l: &urdf_rs::Link) -> bool {
         && [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz] == [0.0; 6]
 }
 
-/// The arm of `src` (a URDF file's text) from `base` (default: the
-/// file's root link) to `tip`.
-pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, UrdfError> {
-    let robot = urdf_rs::read_from_string(src).map_err(|e| parse_error(src, e))?;
-    let tree = Tree::new(&robot)?;
+/// The link the arm stands on: `base`, or the file's one root link.
+fn base_of<'a>(
+    robot: &'a urdf_rs::Robot,
+    tree: &Tree<'_>,
+    base: Option<&'a str>,
+) -> Result<&'a str, UrdfError> {
     let roots: Vec<&str> = robot
         .links
         .iter()
@@ -342,11 +440,19 @@ pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, Urdf
             );
         }
     };
-    let path = tree.chain(base, tip)?;
-    let moving: Vec<usize> = (0..path.len())
-        .filter(|&k| path[k].joint_type != urdf_rs::JointType::Fixed)
-        .collect();
-    for j in &path {
+    Ok(base)
+}
+
+/// The chain's joints are of kinds an arm has, 1 to 7 of them move, and
+/// none of its links is a mesh without inertia.
+fn check_path(
+    tree: &Tree<'_>,
+    path: &[&urdf_rs::Joint],
+    moving: usize,
+    base: &str,
+    tip: &str,
+) -> Result<(), UrdfError> {
+    for j in path {
         let kind = match j.joint_type {
             urdf_rs::JointType::Revolute
             | urdf_rs::JointType::Continuous
@@ -363,16 +469,16 @@ pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, Urdf
             ),
         );
     }
-    if !(1..=MAX_JOINTS).contains(&moving.len()) {
+    if !(1..=MAX_JOINTS).contains(&moving) {
         return fail(
             "arm.tip_link",
             format!(
                 "the chain from \"{base}\" to \"{tip}\" has {} moving joints: expected 1 to {MAX_JOINTS}",
-                moving.len()
+                moving
             ),
         );
     }
-    for j in &path {
+    for j in path {
         if let Some(l) = Some(tree.links[j.child.link.as_str()]).filter(|l| mesh_only(l)) {
             return fail(
                 format!("link \"{}\" <inertial>", l.name),
@@ -380,7 +486,111 @@ pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, Urdf
             );
         }
     }
+    Ok(())
+}
+
+/// A moving joint's kind and position limits (infinite for a continuous
+/// joint).
+fn kind_and_limits(j: &urdf_rs::Joint) -> Result<(JointKind, f64, f64), UrdfError> {
+    let element = |e: &str| format!("joint \"{}\" {e}", j.name);
+    Ok(match &j.joint_type {
+        urdf_rs::JointType::Continuous => (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY),
+        t => {
+            let l = &j.limit;
+            if !(l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper) {
+                return fail(
+                    element("<limit lower upper>"),
+                    format!(
+                        "expected finite limits, lower below upper, got [{}, {}] (a joint without stops is type continuous)",
+                        l.lower, l.upper
+                    ),
+                );
+            }
+            let kind = if *t == urdf_rs::JointType::Prismatic {
+                JointKind::Prismatic
+            } else {
+                JointKind::Revolute
+            };
+            (kind, l.lower, l.upper)
+        }
+    })
+}
+
+/// The moving link of the chain's joint `k` and all that rides on it up to
+/// the chain's next moving joint: mass, centre of mass and inertia in the
+/// link's own frame (the last one in tip_link's), and the fixed transform
+/// from the moved frame to the link's frame (tip_link's after the last
+/// joint, the identity before).
+fn moving_body(
+    tree: &Tree<'_>,
+    path: &[&urdf_rs::Joint],
+    k: usize,
+    last: bool,
+    held: &mut Vec<(String, f64)>,
+) -> (f64, Vector3<f64>, Matrix3<f64>, Isometry3<f64>) {
+    let j = path[k];
+    // The moving link and all that rides on it up to the chain's next
+    // joint, in the link's own frame; the last one in tip_link's.
+    let next = path[k + 1..]
+        .iter()
+        .find(|j| j.joint_type != urdf_rs::JointType::Fixed)
+        .map(|j| j.name.as_str());
+    let mut body = Body::default();
+    let first_on_chain = path[k + 1..].first().map(|j| j.name.as_str());
+    tree.gather(
+        &j.child.link,
+        Isometry3::identity(),
+        first_on_chain,
+        &mut body,
+        held,
+    );
+    // The chain's own fixed links up to the next moving joint.
+    let mut at = Isometry3::identity();
+    let mut after = Isometry3::identity();
+    for f in path[k + 1..]
+        .iter()
+        .take_while(|f| Some(f.name.as_str()) != next)
+    {
+        at *= pose(&f.origin);
+        let skip = path
+            .iter()
+            .skip_while(|p| p.name != f.name)
+            .nth(1)
+            .map(|p| p.name.as_str());
+        let mut part = Body::default();
+        tree.gather(&f.child.link, at, skip, &mut part, held);
+        body.mass += part.mass;
+        body.first_moment += part.first_moment;
+        body.about_origin += part.about_origin;
+        if last {
+            after = at;
+        }
+    }
+    let (mass, mut com, mut inertia) = body.finish();
+    if last {
+        // Into tip_link's frame.
+        let back = after.inverse();
+        com = (back * Point3::from(com)).coords;
+        let r = back.rotation.to_rotation_matrix();
+        inertia = r.matrix() * inertia * r.matrix().transpose();
+    }
+    (mass, com, inertia, after)
+}
+
+/// The arm of `src` (a URDF file's text) from `base` (default: the
+/// file's root link) to `tip`.
+pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, UrdfError> {
+    let robot = urdf_rs::read_from_string(src).map_err(|e| parse_error(src, e))?;
+    let tree = Tree::new(&robot)?;
+    let base = base_of(&robot, &tree, base)?;
+    let path = tree.chain(base, tip)?;
+    let moving: Vec<usize> = (0..path.len())
+        .filter(|&k| path[k].joint_type != urdf_rs::JointType::Fixed)
+        .collect();
+    check_path(&tree, &path, moving.len(), base, tip)?;
     let mut out = UrdfChain {
+        base_link: base.to_string(),
+        tree: tree.below(base, &path, &moving),
         links: Vec::new(),
         joints: Vec::new(),
         held: Vec::new(),
@@ -398,75 +608,9 @@ pub fn chain(src: &str, base: Option<&str>, tip: &str) -> Result<UrdfChain, Urdf
         let Some(axis) = nalgebra::Unit::try_new(Vector3::from(*j.axis.xyz), 1e-9) else {
             return fail(element("<axis xyz>"), "expected a non-zero axis");
         };
-        let (kind, lower, upper) = match &j.joint_type {
-            urdf_rs::JointType::Continuous => {
-                (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY)
-            }
-            t => {
-                let l = &j.limit;
-                if !(l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper) {
-                    return fail(
-                        element("<limit lower upper>"),
-                        format!(
-                            "expected finite limits, lower below upper, got [{}, {}] (a joint without stops is type continuous)",
-                            l.lower, l.upper
-                        ),
-                    );
-                }
-                let kind = if *t == urdf_rs::JointType::Prismatic {
-                    JointKind::Prismatic
-                } else {
-                    JointKind::Revolute
-                };
-                (kind, l.lower, l.upper)
-            }
-        };
+        let (kind, lower, upper) = kind_and_limits(j)?;
         let positive = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
-        // The moving link and all that rides on it up to the chain's next
-        // joint, in the link's own frame; the last one in tip_link's.
-        let next = path[k + 1..]
-            .iter()
-            .find(|j| j.joint_type != urdf_rs::JointType::Fixed)
-            .map(|j| j.name.as_str());
-        let mut body = Body::default();
-        let first_on_chain = path[k + 1..].first().map(|j| j.name.as_str());
-        tree.gather(
-            &j.child.link,
-            Isometry3::identity(),
-            first_on_chain,
-            &mut body,
-            &mut out.held,
-        );
-        // The chain's own fixed links up to the next moving joint.
-        let mut at = Isometry3::identity();
-        let mut after = Isometry3::identity();
-        for f in path[k + 1..]
-            .iter()
-            .take_while(|f| Some(f.name.as_str()) != next)
-        {
-            at *= pose(&f.origin);
-            let skip = path
-                .iter()
-                .skip_while(|p| p.name != f.name)
-                .nth(1)
-                .map(|p| p.name.as_str());
-            let mut part = Body::default();
-            tree.gather(&f.child.link, at, skip, &mut part, &mut out.held);
-            body.mass += part.mass;
-            body.first_moment += part.first_moment;
-            body.about_origin += part.about_origin;
-            if last {
-                after = at;
-            }
-        }
-        let (mass, mut com, mut inertia) = body.finish();
-        if last {
-            // Into tip_link's frame.
-            let back = after.inverse();
-            com = (back * Point3::from(com)).coords;
-            let r = back.rotation.to_rotation_matrix();
-            inertia = r.matrix() * inertia * r.matrix().transpose();
-        }
+        let (mass, com, inertia, after) = moving_body(&tree, &path, k, last, &mut out.held);
         if let Some(d) = j.dynamics.as_ref()
             && d.friction != 0.0
         {

@@ -180,3 +180,98 @@ fn the_null_space_term_holds_the_panda_s_self_motion() {
     );
     assert!(ur5.get("self_motion").is_none(), "{ur5}");
 }
+
+/// A recording of a URDF arm carries the file (an attachment and one
+/// `/robot_description` message) and /tf frames named after its links,
+/// each from its parent link; composed from the world they put `tip_link`
+/// where the arm's own last frame is, and the held fingers on the hand.
+#[test]
+fn a_urdf_arm_s_recording_carries_its_file_and_its_links() {
+    use prost::Message;
+    let dir = scratch("urdf-rec");
+    let rec = dir.join("panda.mcap");
+    let out = vservo()
+        .args([
+            "sim",
+            "--scenario",
+            "panda-3pt",
+            "--maneuver-time",
+            "1",
+            "--record",
+        ])
+        .arg(&rec)
+        .bounded_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = std::fs::read_to_string(root.join("scenarios/robots/panda.urdf")).unwrap();
+    let bytes = std::fs::read(&rec).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let index = summary
+        .attachment_indexes
+        .iter()
+        .find(|a| a.name == "robot_description.urdf")
+        .expect("the URDF attached");
+    let attached = mcap::read::attachment(&bytes, index).unwrap();
+    assert_eq!(attached.media_type, "application/xml");
+    assert_eq!(attached.data.as_ref(), file.as_bytes());
+    let msgs = crate::support::messages(&rec);
+    let described: Vec<_> = msgs
+        .iter()
+        .filter(|m| m.0 == "/robot_description")
+        .collect();
+    assert_eq!(described.len(), 1);
+    let v: serde_json::Value = serde_json::from_slice(&described[0].2).unwrap();
+    assert_eq!(v["data"].as_str(), Some(file.as_str()));
+    let mut checked = 0;
+    for m in msgs.iter().filter(|m| m.0 == "/tf") {
+        let tf = foxglove::messages::FrameTransforms::decode(m.2.as_slice()).unwrap();
+        let parent_of = |child: &str| {
+            tf.transforms
+                .iter()
+                .find(|f| f.child_frame_id == child)
+                .unwrap_or_else(|| panic!("no transform to {child}"))
+        };
+        let pose = |f: &foxglove::messages::FrameTransform| {
+            let t = f.translation.as_ref().unwrap();
+            let r = f.rotation.as_ref().unwrap();
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(t.x, t.y, t.z),
+                nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(
+                    r.w, r.x, r.y, r.z,
+                )),
+            )
+        };
+        // Up the tree from a link to the world.
+        let world = |link: &str| {
+            let mut at = nalgebra::Isometry3::identity();
+            let mut name = link.to_string();
+            while name != "world" {
+                let f = parent_of(&name);
+                at = pose(f) * at;
+                name = f.parent_frame_id.clone();
+            }
+            at
+        };
+        let (hand, last) = (world("panda_hand"), pose(parent_of("slave_link7")));
+        assert_eq!(parent_of("slave_link7").parent_frame_id, "world");
+        assert!(
+            (hand.translation.vector - last.translation.vector).norm() < 1e-12
+                && (hand.rotation.inverse() * last.rotation).angle() < 1e-12,
+            "panda_hand {hand} against the arm's frame {last}"
+        );
+        // The held fingers and the tool point hang on the hand.
+        for link in ["panda_leftfinger", "panda_rightfinger", "panda_hand_tcp"] {
+            let d = (world(link).translation.vector - hand.translation.vector).norm();
+            assert!(d < 0.2, "{link} {d} m from the hand");
+        }
+        assert_eq!(parent_of("panda_link0").parent_frame_id, "world");
+        assert_eq!(parent_of("panda_leftfinger").parent_frame_id, "panda_hand");
+        checked += 1;
+    }
+    assert!(checked > 10, "{checked} /tf messages");
+}

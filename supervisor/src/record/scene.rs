@@ -587,8 +587,11 @@ fn joints_of(st: &PlantState) -> JointVector {
 }
 
 /// A serial arm's frame tree, each frame given in the world: slave_base,
-/// slave_link1 … slave_link{n} (the DH frames), slave_camera, the target's
-/// frame and the camera's desired pose relative to it.
+/// slave_link1 … slave_link{n} (the arm's link frames), slave_camera, the
+/// target's frame and the camera's desired pose relative to it; for an
+/// arm from a URDF file also every link of the file below `base_link`,
+/// named as in the file, each from its parent link as robot_state_publisher
+/// gives them (so that a viewer's URDF layer can draw the robot).
 fn serial_transforms(
     g: &SerialGeometry,
     dt: f64,
@@ -615,6 +618,14 @@ fn serial_transforms(
     out.push(tf(ts, "world", "target", t, r));
     let (t, r) = pose_of(&g.scenario.desired_camera_in_target());
     out.push(tf(ts, "target", "desired_camera", t, r));
+    if let Some(chain) = g.scenario.arm.chain.as_deref() {
+        let (t, r) = pose_of(&frames[0]);
+        out.push(tf(ts, "world", &chain.base_link, t, r));
+        for j in &chain.tree {
+            let (t, r) = pose_of(&j.transform(q.as_slice()));
+            out.push(tf(ts, &j.parent, &j.child, t, r));
+        }
+    }
     FrameTransforms { transforms: out }
 }
 

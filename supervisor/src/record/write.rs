@@ -364,6 +364,11 @@ fn add_proto<M: Encode>(w: &mut mcap::Writer<Box<dyn Sink>>, topic: &str) -> Res
     Ok(w.add_channel(sid, topic, &M::get_message_encoding(), &BTreeMap::new())?)
 }
 
+/// The attachment that carries an arm's URDF file.
+pub const ROBOT_DESCRIPTION_FILE: &str = "robot_description.urdf";
+/// The channel that carries it once, as ROS's `robot_description` does.
+pub const ROBOT_DESCRIPTION_TOPIC: &str = "/robot_description";
+
 /// The foxglove channels: (key, topic).
 pub(super) const FOXGLOVE_TOPICS: &[(&str, &str)] = &[
     ("annotations", "/vservo/camera/annotations"),
@@ -424,6 +429,27 @@ pub(super) fn write_loop(
         name: "vservo.run".into(),
         metadata,
     })?;
+    // An arm from a URDF file: the file itself, for a viewer's URDF layer.
+    let urdf = ctx
+        .as_ref()
+        .and_then(|c| c.serial.as_ref())
+        .and_then(|g| g.scenario.arm.urdf_xml.clone());
+    if let Some(xml) = &urdf {
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: ROBOT_DESCRIPTION_FILE.into(),
+            media_type: "application/xml".into(),
+            data: std::borrow::Cow::Borrowed(xml.as_bytes()),
+        })?;
+        let sid = w.add_schema(
+            "std_msgs/String",
+            "jsonschema",
+            br#"{"type":"object","properties":{"data":{"type":"string"}},"required":["data"]}"#,
+        )?;
+        let cid = w.add_channel(sid, ROBOT_DESCRIPTION_TOPIC, "json", &BTreeMap::new())?;
+        ids.insert("robot_description", cid);
+    }
     let derived = ctx.map(|ctx| Derived {
         ctx,
         scale,
@@ -459,6 +485,12 @@ pub(super) fn write_loop(
         newest_step: 0,
         last_flush: std::time::Instant::now(),
     };
+    if let Some(xml) = &urdf {
+        // Once, at the run's first instant.
+        let msg = serde_json::to_vec(&serde_json::json!({ "data": xml }))?;
+        let at = wr.base;
+        wr.out.put("robot_description", at, at, &msg)?;
+    }
     for mut batch in rx {
         for r in batch.drain(..) {
             wr.write(r)?;
