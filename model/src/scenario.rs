@@ -765,6 +765,9 @@ pub struct SupervisorConfig {
     /// This close, a fault: the safe hold before the stop is reached
     /// (deg; mm for a prismatic joint).
     pub joint_limit_hold: f64,
+    /// A serial arm's joint faster than this fraction of its velocity
+    /// limit is a warning; faster than the limit, a fault.
+    pub joint_velocity_warn: f64,
 }
 
 impl Default for SupervisorConfig {
@@ -775,6 +778,7 @@ impl Default for SupervisorConfig {
             feature_age_limit_ms: 50.0,
             joint_limit_warn: 5.0,
             joint_limit_hold: 1.0,
+            joint_velocity_warn: 0.9,
         }
     }
 }
@@ -1055,6 +1059,7 @@ impl Scenario {
         self.validate_serial()?;
         self.validate_camera()?;
         self.validate_controller()?;
+        self.validate_null_space()?;
         self.validate_faults()?;
         self.validate_bounds()
     }
@@ -1286,6 +1291,20 @@ impl Scenario {
         Ok(())
     }
 
+    /// The null-space term's gains: finite and not negative.
+    fn validate_null_space(&self) -> Result<(), (String, String)> {
+        let k = &self.controller;
+        for (key, v) in [
+            ("controller.null_space_damping", k.null_space_damping),
+            ("controller.null_space_stiffness", k.null_space_stiffness),
+        ] {
+            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                return err(key, format!("expected a value in [0, 1e6], got {v}"));
+            }
+        }
+        Ok(())
+    }
+
     /// `[controller]` and `[supervisor]`.
     fn validate_controller(&self) -> Result<(), (String, String)> {
         let k = &self.controller;
@@ -1334,14 +1353,6 @@ impl Scenario {
         ] {
             if !finite_pos(v) {
                 return err(key, format!("expected a positive value, got {v}"));
-            }
-        }
-        for (key, v) in [
-            ("controller.null_space_damping", k.null_space_damping),
-            ("controller.null_space_stiffness", k.null_space_stiffness),
-        ] {
-            if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
-                return err(key, format!("expected a value in [0, 1e6], got {v}"));
             }
         }
         let a = &k.ibvs_adaptive;
@@ -1417,6 +1428,15 @@ impl Scenario {
                 format!(
                     "expected a margin ≥ supervisor.joint_limit_hold = {}, got {}",
                     s.joint_limit_hold, s.joint_limit_warn
+                ),
+            );
+        }
+        if !(s.joint_velocity_warn > 0.0 && s.joint_velocity_warn <= 1.0) {
+            return err(
+                "supervisor.joint_velocity_warn",
+                format!(
+                    "expected a fraction of the velocity limit in (0, 1], got {}",
+                    s.joint_velocity_warn
                 ),
             );
         }

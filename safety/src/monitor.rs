@@ -102,6 +102,11 @@ pub enum Reason {
     /// A joint came within `supervisor.joint_limit_hold` of a position
     /// limit: held before the stop.
     JointLimit = 15,
+    /// A joint moved faster than `supervisor.joint_velocity_warn` of its
+    /// velocity limit.
+    JointVelocityNear = 16,
+    /// A joint moved faster than its velocity limit: held.
+    JointVelocity = 17,
 }
 
 impl Reason {
@@ -130,6 +135,8 @@ impl Reason {
             }
             Reason::JointLimitNear => "a joint is near a position limit",
             Reason::JointLimit => "a joint reached the hold margin of a position limit",
+            Reason::JointVelocityNear => "a joint is near its velocity limit",
+            Reason::JointVelocity => "a joint exceeded its velocity limit",
         }
     }
 }
@@ -441,6 +448,25 @@ struct JointWatch {
     first_warn: Option<JointEvent>,
     /// The hold: time, joint, margin.
     at_hold: Option<JointEvent>,
+    /// Fraction of each velocity limit that is a warning.
+    velocity_warn: f64,
+    /// First time above it.
+    first_fast: Option<JointRate>,
+    /// First time above the limit itself.
+    too_fast: Option<JointRate>,
+}
+
+/// A joint's rate at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointRate {
+    /// Time (s).
+    pub t_s: f64,
+    /// The joint, from 1.
+    pub joint: usize,
+    /// |q̇| (rad/s; m/s for a prismatic joint).
+    pub rate: f64,
+    /// Its velocity limit.
+    pub limit: f64,
 }
 
 /// A joint's distance to its nearer position limit at a time.
@@ -458,7 +484,11 @@ impl JointWatch {
     fn new(sc: &Scenario) -> Option<Self> {
         let limits = sc.serial_limits();
         let n = sc.serial_n();
-        let any = (0..n).any(|i| limits.lower[i].is_finite() || limits.upper[i].is_finite());
+        let any = (0..n).any(|i| {
+            limits.lower[i].is_finite()
+                || limits.upper[i].is_finite()
+                || limits.velocity[i].is_finite()
+        });
         let (warn, hold) = sc.joint_limit_margins();
         any.then_some(Self {
             limits,
@@ -467,7 +497,37 @@ impl JointWatch {
             hold,
             first_warn: None,
             at_hold: None,
+            velocity_warn: sc.supervisor.joint_velocity_warn,
+            first_fast: None,
+            too_fast: None,
         })
+    }
+
+    /// (near, over) the velocity limits at q̇, recorded at the first of each.
+    fn check_rates(&mut self, t: f64, qd: &[f64]) -> (bool, bool) {
+        let (mut near, mut over) = (None, None);
+        for (i, &v) in qd.iter().enumerate().take(self.n) {
+            let limit = self.limits.velocity[i];
+            let e = JointRate {
+                t_s: t,
+                joint: i + 1,
+                rate: v.abs(),
+                limit,
+            };
+            if v.abs() > limit && over.is_none() {
+                over = Some(e);
+            }
+            if v.abs() > self.velocity_warn * limit && near.is_none() {
+                near = Some(e);
+            }
+        }
+        if let Some(e) = near {
+            self.first_fast.get_or_insert(e);
+        }
+        if let Some(e) = over {
+            self.too_fast.get_or_insert(e);
+        }
+        (near.is_some(), over.is_some())
     }
 
     /// (near, hold) at q, with the joint nearest its limit relative to its
@@ -771,12 +831,14 @@ impl Monitor {
     ) -> Verdict {
         let stale_for = self.last_valid_step.map_or(st.step + 1, |s| st.step - s);
         // Near a joint's limit, `ok` is a warning; at its hold margin, a fault.
-        let (near, at_hold) = match self.joints.as_mut() {
-            Some(j) => j.check(t, &st.q),
-            None => (false, false),
+        let ((near, at_hold), (fast, too_fast)) = match self.joints.as_mut() {
+            Some(j) => (j.check(t, &st.q), j.check_rates(t, &st.qd)),
+            None => ((false, false), (false, false)),
         };
         let ok = if near {
             (State::Warn, Reason::JointLimitNear)
+        } else if fast {
+            (State::Warn, Reason::JointVelocityNear)
         } else {
             (State::Ok, Reason::Nominal)
         };
@@ -821,6 +883,8 @@ impl Monitor {
         }
         if at_hold {
             self.set_state(t, State::Fault, Reason::JointLimit);
+        } else if too_fast {
+            self.set_state(t, State::Fault, Reason::JointVelocity);
         }
         if !valid {
             if stale_for > self.age_limit_steps {
@@ -1103,6 +1167,8 @@ impl Monitor {
             joint_limits: self.joints.as_ref().map(|j| JointLimitsReport {
                 first_warn: j.first_warn,
                 at_hold: j.at_hold,
+                first_fast: j.first_fast,
+                too_fast: j.too_fast,
             }),
         };
         (psi, monitor)
@@ -1317,6 +1383,11 @@ pub struct JointLimitsReport {
     pub first_warn: Option<JointEvent>,
     /// The step inside `supervisor.joint_limit_hold`: the fault.
     pub at_hold: Option<JointEvent>,
+    /// The first step above `supervisor.joint_velocity_warn` of a velocity
+    /// limit.
+    pub first_fast: Option<JointRate>,
+    /// The first step above a velocity limit: the fault.
+    pub too_fast: Option<JointRate>,
 }
 
 /// Largest singular value by power iteration on AᵀA (allocation-free).

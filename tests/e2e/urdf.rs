@@ -275,3 +275,48 @@ fn a_urdf_arm_s_recording_carries_its_file_and_its_links() {
     }
     assert!(checked > 10, "{checked} /tf messages");
 }
+
+/// A UR5 whose file lets its base joint turn at 0.04 rad/s only: the
+/// supervisor warns above 90 % of the limit and holds the arm when the
+/// servo first drives past it, in one process and in four alike.
+#[test]
+fn a_joint_faster_than_its_velocity_limit_is_held() {
+    let dir = scratch("urdf-velocity");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let urdf = std::fs::read_to_string(root.join("scenarios/robots/ur5_robot.urdf")).unwrap();
+    let at = urdf.find("velocity=\"3.15\"").unwrap();
+    let slow = format!("{}velocity=\"0.04\"{}", &urdf[..at], &urdf[at + 15..]);
+    std::fs::create_dir_all(dir.join("robots")).unwrap();
+    std::fs::write(dir.join("robots/ur5_robot.urdf"), slow).unwrap();
+    let file = dir.join("ur5-slow.toml");
+    std::fs::copy(root.join("scenarios/ur5-3pt.toml"), &file).unwrap();
+    let args = ["--scenario", file.to_str().unwrap(), "--maneuver-time", "4"];
+    let (code, sim, err) = sim_report(&dir, "slow", &args);
+    assert_eq!(code, Some(3), "{err}");
+    let (code, run, err) = run_vservo(&dir, "ur5-slow", &args);
+    assert_eq!(code, 3, "{err}");
+    assert_stages_gone(&run);
+    for r in [&sim, &run] {
+        let m = &r["monitor"];
+        assert_eq!(
+            m["fault"]["reason"], "a joint exceeded its velocity limit",
+            "{m}"
+        );
+        let (warn, over) = (
+            &m["joint_limits"]["first_fast"],
+            &m["joint_limits"]["too_fast"],
+        );
+        assert_eq!(over["joint"], 1, "{m}");
+        assert_eq!(over["limit"], 0.04, "{m}");
+        assert!(over["rate"].as_f64().unwrap() > 0.04, "{m}");
+        assert!(
+            warn["t_s"].as_f64().unwrap() < over["t_s"].as_f64().unwrap(),
+            "{m}"
+        );
+        assert_eq!(m["fault"]["t_s"], over["t_s"], "{m}");
+    }
+    assert_eq!(
+        sim["monitor"]["joint_limits"],
+        run["monitor"]["joint_limits"]
+    );
+}
