@@ -136,19 +136,7 @@ impl Link {
                 origin,
                 axis,
                 after,
-            } => {
-                let moved = match self.kind {
-                    JointKind::Revolute => Isometry3::from_parts(
-                        Translation3::identity(),
-                        UnitQuaternion::from_axis_angle(&axis, q),
-                    ),
-                    JointKind::Prismatic => Isometry3::from_parts(
-                        Translation3::from(axis.into_inner() * q),
-                        UnitQuaternion::identity(),
-                    ),
-                };
-                origin * moved * after
-            }
+            } => origin * motion(self.kind, &axis, q) * after,
         }
     }
 
@@ -194,6 +182,21 @@ impl Link {
             }
         };
         Self { geometry, ..*self }
+    }
+}
+
+/// A joint's motion by q: a rotation about `axis` (revolute) or a
+/// translation along it (prismatic).
+pub fn motion(kind: JointKind, axis: &nalgebra::Unit<Vector3<f64>>, q: f64) -> Isometry3<f64> {
+    match kind {
+        JointKind::Revolute => Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(axis, q),
+        ),
+        JointKind::Prismatic => Isometry3::from_parts(
+            Translation3::from(axis.into_inner() * q),
+            UnitQuaternion::identity(),
+        ),
     }
 }
 

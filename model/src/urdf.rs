@@ -56,7 +56,7 @@ pub struct TreeJoint {
     /// URDF `<origin>`.
     pub origin: Isometry3<f64>,
     /// URDF `<axis>` (unit length; any for a fixed joint).
-    pub axis: Vector3<f64>,
+    pub axis: nalgebra::Unit<Vector3<f64>>,
     /// Revolute (revolute, continuous) or prismatic (ignored when fixed).
     pub kind: JointKind,
     /// How it moves.
@@ -71,17 +71,7 @@ impl TreeJoint {
             Motion::Chain(i) => q[i],
             Motion::Held(v) => v,
         };
-        let moved = match self.kind {
-            JointKind::Revolute => Isometry3::from_parts(
-                Translation3::identity(),
-                UnitQuaternion::from_scaled_axis(self.axis * v),
-            ),
-            JointKind::Prismatic => Isometry3::from_parts(
-                Translation3::from(self.axis * v),
-                UnitQuaternion::identity(),
-            ),
-        };
-        self.origin * moved
+        self.origin * crate::serial::motion(self.kind, &self.axis, v)
     }
 }
 
@@ -333,18 +323,8 @@ impl<'a> Tree<'a> {
             let mut motion = Isometry3::identity();
             if let Some(q) = q {
                 held.push((j.name.clone(), q));
-                let axis = Vector3::from(*j.axis.xyz);
-                if let Some(axis) = nalgebra::Unit::try_new(axis, 1e-12) {
-                    motion = match j.joint_type {
-                        urdf_rs::JointType::Prismatic => Isometry3::from_parts(
-                            (axis.into_inner() * q).into(),
-                            Default::default(),
-                        ),
-                        _ => Isometry3::from_parts(
-                            Translation3::identity(),
-                            UnitQuaternion::from_axis_angle(&axis, q),
-                        ),
-                    };
+                if let Some(axis) = nalgebra::Unit::try_new(Vector3::from(*j.axis.xyz), 1e-12) {
+                    motion = crate::serial::motion(kind_of(j), &axis, q);
                 }
             }
             self.gather(
@@ -355,6 +335,15 @@ impl<'a> Tree<'a> {
                 held,
             );
         }
+    }
+}
+
+/// A moving joint's kind: prismatic, or revolute (revolute, continuous).
+fn kind_of(j: &urdf_rs::Joint) -> JointKind {
+    if j.joint_type == urdf_rs::JointType::Prismatic {
+        JointKind::Prismatic
+    } else {
+        JointKind::Revolute
     }
 }
 
@@ -390,12 +379,8 @@ impl Tree<'_> {
                     parent: j.parent.link.clone(),
                     child: j.child.link.clone(),
                     origin: pose(&j.origin),
-                    axis: axis.try_normalize(1e-12).unwrap_or(Vector3::z()),
-                    kind: if j.joint_type == urdf_rs::JointType::Prismatic {
-                        JointKind::Prismatic
-                    } else {
-                        JointKind::Revolute
-                    },
+                    axis: nalgebra::Unit::try_new(axis, 1e-12).unwrap_or(Vector3::z_axis()),
+                    kind: kind_of(j),
                     motion,
                 });
                 stack.push(j.child.link.as_str());
@@ -495,7 +480,7 @@ fn kind_and_limits(j: &urdf_rs::Joint) -> Result<(JointKind, f64, f64), UrdfErro
     let element = |e: &str| format!("joint \"{}\" {e}", j.name);
     Ok(match &j.joint_type {
         urdf_rs::JointType::Continuous => (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY),
-        t => {
+        _ => {
             let l = &j.limit;
             if !(l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper) {
                 return fail(
@@ -506,12 +491,7 @@ fn kind_and_limits(j: &urdf_rs::Joint) -> Result<(JointKind, f64, f64), UrdfErro
                     ),
                 );
             }
-            let kind = if *t == urdf_rs::JointType::Prismatic {
-                JointKind::Prismatic
-            } else {
-                JointKind::Revolute
-            };
-            (kind, l.lower, l.upper)
+            (kind_of(j), l.lower, l.upper)
         }
     })
 }

@@ -215,7 +215,32 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
                 "effort": &l.effort[..n],
             });
         }
-        return report(&a, &label, v, &arm, &q, &qd, Some(&seen));
+        if let Some(c) = sc.arm.chain.as_deref() {
+            // What of the URDF file the arm's model leaves out or holds.
+            let held: Vec<_> = c
+                .held
+                .iter()
+                .map(|(joint, at)| json!({"joint": joint, "position": at}))
+                .collect();
+            v["urdf"] = json!({
+                "base_link": c.base_link,
+                "joints": c.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
+                "held": held,
+                "notes": c.notes,
+            });
+        }
+        let done = report(&a, &label, v, &arm, &q, &qd, Some(&seen));
+        if let Some(c) = sc.arm.chain.as_deref() {
+            for (joint, at) in &c.held {
+                println!(
+                    "held off the chain: joint \"{joint}\" at {at}, its links load of the link it hangs on"
+                );
+            }
+            for note in &c.notes {
+                println!("not modelled: {note}");
+            }
+        }
+        return done;
     }
     let arm = match a.arm.as_str() {
         "puma560" => SerialArm::puma560(),

@@ -549,6 +549,18 @@ fn the_urdf_robots_are_pinocchio_s() {
                 );
             }
             if i == 0 {
+                // The joints vservo holds off the chain are those Pinocchio
+                // locked, each at zero.
+                let held: Vec<_> = ours["urdf"]["held"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|h| {
+                        assert_eq!(h["position"], 0.0, "{scenario} {h}");
+                        h["joint"].as_str().unwrap().to_string()
+                    })
+                    .collect();
+                assert_eq!(held, locked, "{scenario}");
                 for key in ["lower", "upper", "velocity", "effort"] {
                     let want = flat(&theirs["limits"][key]);
                     let got = flat(&ours["limits"][key]);
