@@ -103,7 +103,8 @@ pub trait ArmStep {
     fn jdot_terms(&self) -> [Feats; 2];
     /// J_Rᵀ b.
     fn jr_transpose_times(&self, b: &Feats) -> Joints;
-    /// u = f̂1(q, q̇) + M̂(q) v with the controller's model.
+    /// u = f̂1(q, q̇) + M̂(q) v with the controller's model; on an arm
+    /// redundant to what the law servoes, v plus the arm's null-space term.
     fn computed_torque(&self, acc: &Joints) -> Joints;
     /// ĝ(q).
     fn gravity(&self) -> Joints;

@@ -82,7 +82,7 @@ struct NullSpace {
 }
 
 /// v − Aᵀ (A Aᵀ)⁻¹ A v, the part of `v` that A (its first `rows` rows)
-/// does not see; zero where A A ᵀ is singular (a Jacobian short of rank).
+/// does not see; zero where A Aᵀ is singular (a Jacobian short of rank).
 fn null_space_part<const R: usize>(
     a: &nalgebra::SMatrix<f64, R, { vservo_model::serial::MAX_JOINTS }>,
     rows: usize,
