@@ -723,6 +723,18 @@ mod tests {
         }
     }
 
+    /// The Puma with a prismatic third joint, joint offsets, friction and
+    /// a base off the origin: where the world-frame algebra could slip.
+    fn odd_puma() -> SerialArm {
+        let mut links = SerialArm::puma560().links().to_vec();
+        links[2].kind = JointKind::Prismatic;
+        set_offset(&mut links[2], 0.3);
+        set_offset(&mut links[4], 0.2);
+        links[3].friction = 0.4;
+        let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
+        SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap()
+    }
+
     /// A DH arm written with URDF joints instead: A_i = P_i M(q) Q_i (P
     /// the joint offset's Rz, M the motion, Q = Tz(d) Tx(a) Rx(α)) becomes
     /// origin_i = Q_{i−1} P_i, a motion about or along z, and the last
@@ -778,17 +790,7 @@ mod tests {
     /// same Jacobian and the same dynamics, to rounding.
     #[test]
     fn urdf_joints_give_the_dh_arm_they_describe() {
-        let puma = SerialArm::puma560();
-        let mut links = puma.links().to_vec();
-        links[2].kind = JointKind::Prismatic;
-        set_offset(&mut links[2], 0.3);
-        set_offset(&mut links[4], 0.2);
-        links[3].friction = 0.4;
-        let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
-        for dh in [
-            puma,
-            SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap(),
-        ] {
+        for dh in [SerialArm::puma560(), odd_puma()] {
             let ax = as_axis_joints(&dh);
             let tool = Isometry3::translation(0.01, 0.02, 0.05);
             for (q, qd) in states(dh.n()) {
@@ -834,13 +836,7 @@ mod tests {
     /// the origin (where the world-frame spatial algebra could slip).
     #[test]
     fn the_composite_rigid_body_mass_matrix_is_the_newton_euler_one() {
-        let puma = SerialArm::puma560();
-        let mut links = puma.links().to_vec();
-        links[2].kind = JointKind::Prismatic;
-        set_offset(&mut links[2], 0.3);
-        set_offset(&mut links[4], 0.2);
-        let base = Isometry3::new(Vector3::new(0.4, -1.1, 0.7), Vector3::new(0.3, -0.2, 0.9));
-        let odd = SerialArm::new(links, base, Vector3::new(0.0, 0.0, -9.81)).unwrap();
+        let (puma, odd) = (SerialArm::puma560(), odd_puma());
         let axis = as_axis_joints(&odd);
         for arm in [puma, odd, axis] {
             for (q, _) in states(arm.n()) {
