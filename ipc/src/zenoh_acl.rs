@@ -14,7 +14,11 @@
 //! call site after the first of each, and formats nothing for them). It
 //! counts the messages Zenoh judges by its per-link cache, which is how it
 //! judges those of declared publishers and subscribers, Zenoh's usual way
-//! to send; a message it judges afresh is refused the same, uncounted.
+//! to send; a message it judges afresh (a `put` on a key expression the
+//! client never declared) is refused the same, uncounted. A client's own
+//! session seldom sends what the router refuses: Zenoh's write-side
+//! filtering stops a declared publisher once the router has shown it no
+//! subscriber, and the access control hides those it may not reach.
 
 use std::fmt::Write as _;
 use std::sync::Mutex;

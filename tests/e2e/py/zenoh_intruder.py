@@ -6,6 +6,16 @@ certificate, then puts tau = (50, -50) on controller/torque every
 millisecond and listens to plant/state, until the run's router goes or
 `--seconds` pass. It prints one JSON line: whether it connected, how many
 torques it put and how many states it read.
+
+It declares a publisher for each torque and puts at once: a publisher
+kept declared stops sending once the router has told its session that no
+subscriber it may see matches (Zenoh's write-side filtering, which the
+router's access control feeds by hiding the plant's subscriber from it),
+so its torques would reach the router only in its first milliseconds. A
+fresh publisher sends before that answer comes, so every torque reaches
+the router, as a client that ignores the filtering would send them, and
+on the declared key expression the router judges them by its per-link
+cache, where the run counts refusals.
 """
 
 import argparse
@@ -56,7 +66,7 @@ def main() -> int:
     read = [0]
     key = f"vservo/{a.instance}"
     sub = s.declare_subscriber(f"{key}/plant/state", lambda _s: read.__setitem__(0, read[0] + 1))
-    pub = s.declare_publisher(f"{key}/controller/torque")
+    torque = f"{key}/controller/torque"
     t = Torque(joints=2)
     t.tau[0], t.tau[1] = 50.0, -50.0
     put, k = 0, 0
@@ -66,7 +76,9 @@ def main() -> int:
         t.step = k
         k += 1
         try:
+            pub = s.declare_publisher(torque)
             pub.put(bytes(t))
+            pub.undeclare()
         except Exception:
             break
         put += 1
