@@ -25,6 +25,8 @@ pub mod planar;
 
 pub mod serial;
 
+mod limits;
+
 mod torque;
 
 pub use info::ControllerInfo;

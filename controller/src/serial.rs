@@ -33,6 +33,7 @@ use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, padded};
 
 use crate::law::{ArmStep, Feats, Gains, Image, Joints, TaskTerms};
 use crate::laws::AnyLaw;
+use crate::limits::LimitGuard;
 use crate::target::CaKalman;
 
 /// A feature vector of a serial arm (u, v per point, zero past f).
@@ -67,10 +68,12 @@ pub struct SerialController {
     estimator: CaKalman,
     task: Option<TaskSpace>,
     null_space: NullSpace,
+    guard: LimitGuard,
 }
 
-/// The term that keeps a redundant arm's self-motion bounded: q̈ += N
-/// (−K_n q̇ − K_p,n (q − q_0)), N the projector onto the null space of the
+/// The term that keeps a redundant arm's self-motion bounded and its
+/// joints off their position limits: q̈ += N (−K_n q̇ − K_p,n (q − q_0) +
+/// K_l d), d the depth inside a limit's band ([`LimitGuard::push`]), N the projector onto the null space of the
 /// Jacobian the law servoes (J_R, or the camera's pose Jacobian for
 /// `task-ct`). J N = 0, so the features (or the task) move as without it;
 /// it acts only where that Jacobian has fewer rows than the arm has joints.
@@ -177,6 +180,7 @@ impl SerialController {
                 stiffness: c.null_space_stiffness,
                 q0: sc.serial_q0(),
             },
+            guard: LimitGuard::new(sc),
         })
     }
 
@@ -323,7 +327,7 @@ impl SerialController {
             for i in n..u.nrows() {
                 u[i] = 0.0;
             }
-            u
+            self.guard.brake(&self.arm, &q, &qd, u)
         });
         *out = crate::torque::command(
             raw.as_ref().map(|u| u.as_slice()),
@@ -483,7 +487,10 @@ impl SerialStep<'_> {
     /// the sign of a zero changes).
     fn null_space_acceleration(&self) -> Option<JointVector> {
         let (c, ns) = (self.core, &self.core.null_space);
-        let demand = -(self.qd * ns.damping) - (self.q - ns.q0) * ns.stiffness;
+        let mut demand = -(self.qd * ns.damping) - (self.q - ns.q0) * ns.stiffness;
+        if let Some(push) = c.guard.push(&self.q) {
+            demand += push;
+        }
         match (&self.image, &c.task) {
             (Some(_), _) if c.f < c.n => Some(null_space_part(&self.jr, c.f, &demand)),
             (None, Some(task)) if c.n > 6 => Some(null_space_part(

@@ -481,6 +481,19 @@ pub struct ControllerConfig {
     /// The null-space term's stiffness toward the start posture, K_p,n
     /// (1/s²); 0 leaves the posture free.
     pub null_space_stiffness: f64,
+    /// A serial arm's joint closer than this to a position limit (deg, or
+    /// mm for a prismatic joint) is pushed back in the null-space term, q̈
+    /// += N K_l d, d how deep it is inside that band; only a redundant arm
+    /// has the room to do so without moving the features.
+    pub limit_margin: f64,
+    /// That push's stiffness K_l (1/s²); 0 turns it off.
+    pub limit_stiffness: f64,
+    /// The fraction of a joint's velocity limit above which the controller
+    /// brakes the joint (any serial arm).
+    pub velocity_margin: f64,
+    /// That brake's rate K_v (1/s): τ_i −= M_ii K_v (|q̇_i| − v_b,i) sign
+    /// q̇_i, v_b,i = velocity_margin × the limit; 0 turns it off.
+    pub velocity_brake: f64,
     /// `kelly-pd`: K_p (N·m/px²).
     pub kelly_kp: f64,
     /// `kelly-pd`: K_v (N·m·s/rad).
@@ -691,6 +704,10 @@ impl Default for ControllerConfig {
             task_ct_damping: 0.01,
             null_space_damping: 10.0,
             null_space_stiffness: 0.0,
+            limit_margin: 10.0,
+            limit_stiffness: 50.0,
+            velocity_margin: 0.8,
+            velocity_brake: 200.0,
             kelly_kp: 2e-4,
             kelly_kv: 10.0,
             ibvs_lambda: 10.0,
@@ -1291,16 +1308,29 @@ impl Scenario {
         Ok(())
     }
 
-    /// The null-space term's gains: finite and not negative.
+    /// The null-space term's and the limit guard's gains: finite and not
+    /// negative.
     fn validate_null_space(&self) -> Result<(), (String, String)> {
         let k = &self.controller;
         for (key, v) in [
             ("controller.null_space_damping", k.null_space_damping),
             ("controller.null_space_stiffness", k.null_space_stiffness),
+            ("controller.limit_margin", k.limit_margin),
+            ("controller.limit_stiffness", k.limit_stiffness),
+            ("controller.velocity_brake", k.velocity_brake),
         ] {
             if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
                 return err(key, format!("expected a value in [0, 1e6], got {v}"));
             }
+        }
+        if !(k.velocity_margin > 0.0 && k.velocity_margin <= 1.0) {
+            return err(
+                "controller.velocity_margin",
+                format!(
+                    "expected a fraction of the velocity limit in (0, 1], got {}",
+                    k.velocity_margin
+                ),
+            );
         }
         Ok(())
     }
@@ -1767,6 +1797,22 @@ mod tests {
         let l = Scenario::parse(src, "p.toml").unwrap().serial_limits();
         assert_eq!(l.upper[2], 45f64.to_radians());
         assert!(l.velocity[2].is_infinite() && l.effort[2].is_infinite());
+    }
+
+    /// The limit guard's gains and margins are refused out of range, naming
+    /// the key.
+    #[test]
+    fn the_limit_guard_s_keys_are_checked() {
+        for (line, key) in [
+            ("limit_stiffness = -1.0", "controller.limit_stiffness"),
+            ("limit_margin = nan", "controller.limit_margin"),
+            ("velocity_brake = 1e9", "controller.velocity_brake"),
+            ("velocity_margin = 0.0", "controller.velocity_margin"),
+            ("velocity_margin = 1.5", "controller.velocity_margin"),
+        ] {
+            let e = Scenario::parse(&format!("[controller]\n{line}\n"), "g.toml").unwrap_err();
+            assert_eq!(e.key, key, "{line}: {e}");
+        }
     }
 
     #[test]

@@ -265,6 +265,21 @@ impl Scenario {
         u
     }
 
+    /// `controller.limit_margin` in each joint's unit (rad; m for a
+    /// prismatic joint).
+    pub fn controller_limit_margins(&self) -> [f64; MAX_JOINTS] {
+        let mut m = [0.0; MAX_JOINTS];
+        let band = self.controller.limit_margin;
+        for (m, j) in m.iter_mut().zip(self.joint_specs().iter()) {
+            *m = if j.prismatic {
+                band * 1e-3
+            } else {
+                band.to_radians()
+            };
+        }
+        m
+    }
+
     /// `supervisor.joint_limit_warn` and `joint_limit_hold` in each
     /// joint's unit (rad; m for a prismatic joint).
     pub fn joint_limit_margins(&self) -> ([f64; MAX_JOINTS], [f64; MAX_JOINTS]) {

@@ -320,3 +320,148 @@ fn a_joint_faster_than_its_velocity_limit_is_held() {
         run["monitor"]["joint_limits"]
     );
 }
+
+/// A copy of a shipped robot's file with `edit` applied, beside a copy of
+/// its scenario with `scenario_edit` applied, in `dir`: the scenario's path.
+fn edited_robot(
+    dir: &std::path::Path,
+    robot: &str,
+    scenario: &str,
+    edit: impl Fn(&str) -> String,
+    scenario_edit: impl Fn(&str) -> String,
+    name: &str,
+) -> String {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let urdf = std::fs::read_to_string(root.join("scenarios/robots").join(robot)).unwrap();
+    std::fs::create_dir_all(dir.join("robots")).unwrap();
+    std::fs::write(dir.join("robots").join(robot), edit(&urdf)).unwrap();
+    let src = std::fs::read_to_string(root.join(format!("scenarios/{scenario}.toml"))).unwrap();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, scenario_edit(&src)).unwrap();
+    file.display().to_string()
+}
+
+/// `src` with `line` added under its `[controller]` table.
+fn with_controller_key(src: &str, line: &str) -> String {
+    assert!(src.contains("\n[controller]\n"));
+    src.replacen("\n[controller]\n", &format!("\n[controller]\n{line}\n"), 1)
+}
+
+/// A Panda whose last joint may turn only to 67° (of 166°), on a target
+/// that rolls 30° about the line of sight, which turns that joint toward
+/// its limit. Without the controller's push (`limit_stiffness = 0`) the
+/// joint comes within 2.6° of it and the supervisor warns; with it (the
+/// default) the null space turns the other joints instead, the joint
+/// stays more than the warning's 5° off, the tip as accurate, and four
+/// processes give the trajectory of one.
+#[test]
+fn a_redundant_arm_keeps_a_joint_off_its_limit_through_its_null_space() {
+    let dir = scratch("urdf-push");
+    let narrow = |u: &str| {
+        let at = u.find("name=\"panda_joint7\"").unwrap();
+        let lim = at + u[at..].find("upper=\"2.8973\"").unwrap();
+        format!("{}upper=\"1.1694\"{}", &u[..lim], &u[lim + 14..])
+    };
+    let roll = |s: &str| {
+        s.replace(
+            "pose_final = [0.85445, 0.2, 0.72, 0.0, 0.0, 15.0]",
+            "pose_final = [0.85445, 0.0, 0.81841, 30.0, 0.0, 0.0]",
+        )
+    };
+    let on = edited_robot(&dir, "panda.urdf", "panda-3pt", narrow, roll, "on");
+    let off = edited_robot(
+        &dir,
+        "panda.urdf",
+        "panda-3pt",
+        narrow,
+        |s| with_controller_key(&roll(s), "limit_stiffness = 0.0"),
+        "off",
+    );
+    let warn = 5f64.to_radians();
+    let (code, without, err) = sim_report(&dir, "off", &["--scenario", &off]);
+    assert_eq!(code, Some(0), "{err}");
+    let w = &without["monitor"]["joint_limits"]["first_warn"];
+    assert_eq!(w["joint"], 7, "{without}");
+    let m7 = |r: &serde_json::Value| r["joint_limit_margin"][6].as_f64().unwrap();
+    assert!(m7(&without) < warn, "{}", without["joint_limit_margin"]);
+    let (code, with, err) = sim_report(&dir, "on", &["--scenario", &on]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        with["monitor"]["joint_limits"]["first_warn"].is_null(),
+        "{}",
+        with["monitor"]
+    );
+    assert!(m7(&with) > warn, "{}", with["joint_limit_margin"]);
+    assert_eq!(with["monitor"]["final_state"], "ok");
+    // The push moves the arm along its self-motion, not the camera.
+    let drift = |r: &serde_json::Value| r["self_motion"]["largest_drift_rad"].as_f64().unwrap();
+    assert!(drift(&with) > 10.0 * drift(&without), "{with}");
+    for r in [&with, &without] {
+        assert!(
+            r["tip_error_mm"]["steady_max"].as_f64().unwrap() < 1.0,
+            "{}",
+            r["tip_error_mm"]
+        );
+    }
+    let (code, run, err) = run_vservo(&dir, "urdf-push", &["--scenario", &on]);
+    assert_eq!(code, 0, "{err}");
+    assert_stages_gone(&run);
+    assert_eq!(run["trajectory_digest"], with["trajectory_digest"]);
+    eprintln!(
+        "joint 7's smallest margin: {:.3}° without the push, {:.3}° with; drift {:.4} / {:.4} rad",
+        m7(&without).to_degrees(),
+        m7(&with).to_degrees(),
+        drift(&without),
+        drift(&with)
+    );
+}
+
+/// A UR5 whose base may turn at 0.06 rad/s, a little above what the servo
+/// asks of it: without the controller's brake (`velocity_brake = 0`) the
+/// joint passes 90 % of its limit and the supervisor warns; with it (the
+/// default) the joint is slowed from 80 % on, no warning comes, and the
+/// run completes, the tip some tenths of a millimetre further off while
+/// it brakes.
+#[test]
+fn a_joint_near_its_velocity_limit_is_slowed_by_the_controller() {
+    let dir = scratch("urdf-brake");
+    let slow = |u: &str| {
+        let at = u.find("velocity=\"3.15\"").unwrap();
+        format!("{}velocity=\"0.06\"{}", &u[..at], &u[at + 15..])
+    };
+    let on = edited_robot(
+        &dir,
+        "ur5_robot.urdf",
+        "ur5-3pt",
+        slow,
+        str::to_string,
+        "on",
+    );
+    let off = edited_robot(
+        &dir,
+        "ur5_robot.urdf",
+        "ur5-3pt",
+        slow,
+        |s| with_controller_key(s, "velocity_brake = 0.0"),
+        "off",
+    );
+    let (code, without, err) = sim_report(&dir, "off", &["--scenario", &off]);
+    assert_eq!(code, Some(0), "{err}");
+    let fast = &without["monitor"]["joint_limits"]["first_fast"];
+    assert_eq!(fast["joint"], 1, "{without}");
+    assert!(fast["rate"].as_f64().unwrap() > 0.9 * 0.06, "{fast}");
+    let (code, with, err) = sim_report(&dir, "on", &["--scenario", &on]);
+    assert_eq!(code, Some(0), "{err}");
+    let m = &with["monitor"];
+    assert!(m["joint_limits"]["first_fast"].is_null(), "{m}");
+    assert_eq!(m["final_state"], "ok", "{m}");
+    let tip = |r: &serde_json::Value| r["tip_error_mm"]["steady_max"].as_f64().unwrap();
+    assert!(tip(&with) > tip(&without), "braking costs tracking");
+    eprintln!(
+        "base at 0.06 rad/s: without the brake warned at {} s ({} rad/s); with it no warning, steady tip error {:.3} mm against {:.3}",
+        fast["t_s"],
+        fast["rate"],
+        tip(&with),
+        tip(&without)
+    );
+}
