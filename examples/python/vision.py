@@ -13,37 +13,17 @@ shared memory, through a numpy view, never copied into Python objects.
 
 import argparse
 import ctypes
-import glob
-import os
 import sys
-import time
-import tomllib
 
 import numpy as np
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 6
-ROLE_VISION = 2
-HELLO_READY, HELLO_ALIVE, HELLO_EXIT = 1, 2, 3
-CMD_START, CMD_STOP, CMD_REFUSE = 1, 3, 6
+from vservo_wire import (
+    ROLE_VISION, Command, Features, FrameHeader, Hello, Link, Services, fingerprint, layout,
+    now_ns, run_scenario, u32,
+)
+
 LAYOUT = []
-
-u32, u64, f64 = ctypes.c_uint32, ctypes.c_uint64, ctypes.c_double
-
-
-def run_scenario(instance):
-    """The run's validated scenario, from the run folder of this account
-    (docs/wire.md, "Where a run's files are"), or None where it cannot be
-    read (a stage of another account, or a supervisor of another version)."""
-    base = os.path.join(os.environ.get("TMPDIR") or "/tmp", f"vservo-{os.getuid()}")
-    found = glob.glob(os.path.join(base, f"run-{instance}-*", "scenario.toml"))
-    if not found:
-        return None
-    try:
-        with open(max(found, key=os.path.getmtime), "rb") as f:
-            return tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError):
-        return None
 
 
 def unsupported(sc):
@@ -58,115 +38,6 @@ def unsupported(sc):
                 f"joints watching {n} points; this example extracts the two dots of the "
                 "paper's two-link arm only")
     return None
-
-
-def vservo_config():
-    """The iceoryx2 configuration of this account's runs (docs/wire.md,
-    "Where a run's files are"): the root folder in the account's own
-    folder, and the account in the segments' prefix."""
-    uid = os.geteuid()
-    root = os.path.join(os.environ.get("TMPDIR") or "/tmp", f"vservo-{uid}", "iceoryx2")
-    c = iox2.config.default()
-    c.global_cfg.root_path = iox2.Path.new(root + "/")
-    c.global_cfg.prefix = iox2.FileName.new(f"iox2u{uid}_")
-    return c
-
-
-class FrameHeader(ctypes.Structure):
-    """The camera frame's header (user header of camera/frame)."""
-
-    _fields_ = [
-        ("step", u64),
-        ("t_pub_ns", u64),
-        ("capture_step", u64),
-        ("width", u32),
-        ("height", u32),
-        ("dropped", u32),
-        ("reserved", u32),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "vservo::CameraFrame::v3"
-
-
-class Features(ctypes.Structure):
-    """Image features of step k (vision → controller, supervisor)."""
-
-    _fields_ = [
-        ("step", u64),
-        ("t_pub_ns", u64),
-        ("t_frame_rx_ns", u64),
-        ("t_vision_ns", u64),
-        # Two entries per point, for up to 8 points: this stage fills 4.
-        ("points", f64 * 16),
-        ("depth", f64),
-        ("valid", u32),
-        ("blobs", u32),
-        ("count", u32),
-        ("reserved", u32),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "vservo::Features::v2"
-
-
-class Command(ctypes.Structure):
-    """Supervisor commands."""
-
-    _fields_ = [("seq", u64), ("kind", u32), ("reason", u32)]
-
-    @staticmethod
-    def type_name() -> str:
-        return "vservo::Command::v1"
-
-
-class Hello(ctypes.Structure):
-    """Readiness and liveness of a stage."""
-
-    _fields_ = [
-        ("role", u32),
-        ("pid", u32),
-        ("protocol", u32),
-        ("state", u32),
-        ("step", u64),
-        ("t_ns", u64),
-        ("deadline_misses", u64),
-        ("cpu_ns", u64),
-        ("published", u64 * 4),
-        ("layout", u64 * 8),
-        # The scenario's fingerprint; 0: this stage does not read scenarios.
-        ("scenario", u64),
-    ]
-
-    @staticmethod
-    def type_name() -> str:
-        return "vservo::Hello::v3"
-
-
-def fingerprint(cls) -> int:
-    """FNV-1a (64-bit) over `name:offset:size;` of each field of a ctypes
-    structure, from its own declaration (docs/wire.md, the layout
-    fingerprint)."""
-    h = 0xCBF29CE484222325
-    for name, _ in cls._fields_:
-        f = getattr(cls, name)
-        for b in f"{name}:{f.offset}:{f.size};".encode():
-            h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return h
-
-
-def layout() -> list:
-    """The fingerprints of the samples this stage uses, in the wire's
-    order (PlantState, GroundTruth, FrameHeader, Features, Torque, Command,
-    SupervisorStatus, Hello); 0 for the others."""
-    return [0, 0, fingerprint(FrameHeader), fingerprint(Features), 0,
-            fingerprint(Command), 0, fingerprint(Hello)]
-
-
-def now_ns() -> int:
-    return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
 
 
 class Dots:
@@ -280,7 +151,7 @@ def main() -> int:
     ap.add_argument("--swap-fields", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     global LAYOUT
-    LAYOUT = layout()
+    LAYOUT = layout(FrameHeader, Features, Command, Hello)
     if a.swap_fields:
         # A test of the supervisor's layout check: Features declared with
         # `valid` and `blobs` swapped, as a mistaken port of the header would.
@@ -288,97 +159,25 @@ def main() -> int:
             _fields_ = Features._fields_[:-4] + [("blobs", u32), ("valid", u32)] + Features._fields_[-2:]
         LAYOUT[3] = fingerprint(Swapped)
 
-    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-    node = iox2.NodeBuilder.new().config(vservo_config()).create(iox2.ServiceType.Ipc)
-    name = lambda s: iox2.ServiceName.new(f"vservo/{a.instance}/{s}")  # noqa: E731
-
-    def publishers(s):
-        # Only the publishers the loop needs (docs/wire.md): the
-        # supervisor's services one, hello six, the others two.
-        return 1 if s.startswith("supervisor/") else 6 if s == "hello" else 2
-
-    def pubsub(s, payload, header=None, depth=1024):
-        b = node.service_builder(name(s)).publish_subscribe(payload)
-        if header is not None:
-            b = b.user_header(header)
-        # The settings the run created its services with (docs/wire.md):
-        # frame services have room for fewer subscribers than the others.
-        return (
-            b.max_publishers(publishers(s))
-            .max_subscribers(6 if header is not None else 12)
-            .max_nodes(16)
-            .subscriber_max_buffer_size(depth)
-            .subscriber_max_borrowed_samples(2)
-            .history_size(0)
-            .enable_safe_overflow(True)
-            .open_or_create()
-        )
-
-    def event(s):
-        return (
-            node.service_builder(name(s))
-            .event()
-            .max_notifiers(publishers(s) + 2)
-            .max_listeners(12)
-            .max_nodes(16)
-            .open_or_create()
-        )
+    run = Services(a.instance)
+    pubsub, event = run.pubsub, run.event
 
     frames = pubsub("camera/frame", iox2.Slice[ctypes.c_uint8], FrameHeader, 4)
     frames_in = frames.subscriber_builder().buffer_size(4).create()
     frame_wake = event("camera/frame").listener_builder().create()
     features_out = pubsub("vision/features", Features).publisher_builder().create()
     features_wake = event("vision/features").notifier_builder().create()
-    hello_out = pubsub("hello", Hello).publisher_builder().create()
-    hello_wake = event("hello").notifier_builder().create()
-    commands = pubsub("supervisor/command", Command).subscriber_builder().buffer_size(16).create()
-    command_wake = event("supervisor/command").listener_builder().create()
+    link = Link(run, ROLE_VISION, "vision.py", LAYOUT)
 
-    sent = 0
-
-    def hello(state, step):
-        h = Hello(role=ROLE_VISION, pid=os.getpid(), protocol=PROTOCOL_VERSION, state=state,
-                  step=step, t_ns=now_ns(), cpu_ns=time.process_time_ns())
-        h.published[0] = sent
-        h.layout[:] = LAYOUT
-        hello_out.loan_uninit().write_payload(h).send()
-        hello_wake.notify()
-
-    def command():
-        s = commands.receive()
-        if s is None:
-            return None
-        c = s.payload().contents
-        if c.kind == CMD_REFUSE and c.reason == os.getpid():
-            # The supervisor will not run with this stage (docs/wire.md).
-            print("vision.py: refused by the supervisor: another scenario or sample layout "
-                  "than the run's, or the run has a vision stage already", file=sys.stderr)
-            sys.exit(1)
-        return c.kind
-
-    # Ready, repeated every 100 ms until the supervisor says start.
-    t0, last_ready = time.monotonic(), 0.0
-    started = False
-    while not started:
-        if time.monotonic() - last_ready >= 0.1:
-            hello(HELLO_READY, 0)
-            last_ready = time.monotonic()
-        command_wake.timed_wait(iox2.Duration.from_millis(20))
-        while (k := command()) is not None:
-            if k == CMD_START:
-                started = True
-            elif k == CMD_STOP:
-                return 0
-        sc = run_scenario(a.instance) if started else None
-        why = sc and unsupported(sc)
-        if why:
-            # Refused before the first frame, rather than publishing features
-            # the run cannot use.
-            print(f"vision.py: {why}", file=sys.stderr)
-            return 2
-        if time.monotonic() - t0 > a.ready_timeout:
-            print("vision.py: no start from the supervisor", file=sys.stderr)
-            return 1
+    if not link.wait_start(a.ready_timeout):
+        return 0
+    sc = run_scenario(a.instance)
+    why = sc and unsupported(sc)
+    if why:
+        # Refused before the first frame, rather than publishing features
+        # the run cannot use.
+        print(f"vision.py: {why}", file=sys.stderr)
+        return 2
 
     dots = Dots(a.threshold, a.window, a.radius)
     last_beat, step, last_capture = 0.0, 0, None
@@ -412,14 +211,10 @@ def main() -> int:
             f.t_vision_ns = now_ns()
             features_out.loan_uninit().write_payload(f).send()
             features_wake.notify()
-            sent += 1
-        if time.monotonic() - last_beat >= 0.05:
-            hello(HELLO_ALIVE, step)
-            last_beat = time.monotonic()
-        while (k := command()) is not None:
-            if k == CMD_STOP:
-                hello(HELLO_EXIT, step)
-                return 0
+            link.published[0] += 1
+        stopped, last_beat = link.beat_or_stop(step, last_beat)
+        if stopped:
+            return 0
 
 
 if __name__ == "__main__":

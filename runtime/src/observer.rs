@@ -60,6 +60,14 @@ impl Observer {
         }
     }
 
+    /// Watches a controller that runs a law of its own: no guarantee, the
+    /// raw feature error (before the first step).
+    pub fn watch_external_law(&mut self) {
+        if let Some((_, m)) = self.monitor.as_mut() {
+            m.watch_external_law();
+        }
+    }
+
     /// Takes step k; the monitor's verdict, when monitored.
     pub fn observe(
         &mut self,

@@ -40,18 +40,20 @@ impl Guarantee {
 
     /// One sentence on what the guarantee is.
     pub fn describe(self, law: Law) -> String {
+        self.describe_named(law.name())
+    }
+
+    /// The same for a law by name (`external`: a controller's own).
+    pub fn describe_named(self, law: &str) -> String {
         match self {
-            Guarantee::Theorem1 => format!(
-                "law {} is law (4): Theorem 1 makes ‖ψ‖ < ρ a region of attraction",
-                law.name()
-            ),
+            Guarantee::Theorem1 => {
+                format!("law {law} is law (4): Theorem 1 makes ‖ψ‖ < ρ a region of attraction")
+            }
             Guarantee::Theorem2 => format!(
-                "law {} is law (5): Theorem 2 brings ‖ψ‖ inside R1 from anywhere inside R2",
-                law.name()
+                "law {law} is law (5): Theorem 2 brings ‖ψ‖ inside R1 from anywhere inside R2"
             ),
             Guarantee::None => format!(
-                "law {} has no Lyapunov-ball guarantee (Theorems 1 and 2 cover laws (4) and (5))",
-                law.name()
+                "law {law} has no Lyapunov-ball guarantee (Theorems 1 and 2 cover laws (4) and (5))"
             ),
         }
     }

@@ -394,6 +394,8 @@ pub struct Monitor {
     serial: Option<SerialWatch>,
     joints: Option<JointWatch>,
     law: Law,
+    /// The controller runs a law of its own, not `law`.
+    external: bool,
     guarantee: Guarantee,
     bounds: Option<Bounds>,
     envelope: Option<Envelope>,
@@ -618,6 +620,7 @@ impl Monitor {
             serial,
             joints: JointWatch::new(sc),
             law,
+            external: false,
             guarantee,
             bounds,
             envelope,
@@ -653,6 +656,26 @@ impl Monitor {
             violations: Violations::default(),
             fault: None,
             hold_at: None,
+        }
+    }
+
+    /// Watches a controller that runs a law of its own instead of the
+    /// run's: no theorem covers it, so no bound, only the raw feature
+    /// error. Called before the first step.
+    pub fn watch_external_law(&mut self) {
+        self.external = true;
+        self.guarantee = Guarantee::None;
+        self.bounds = None;
+        self.envelope = None;
+    }
+
+    /// The name of the law the monitor holds the run to: the run's, or
+    /// `external`.
+    pub fn law_name(&self) -> &'static str {
+        if self.external {
+            "external"
+        } else {
+            self.law.name()
         }
     }
 
@@ -1068,7 +1091,7 @@ impl Monitor {
             let note = match self.guarantee {
                 Guarantee::None => format!(
                     "{}: ‖ψ‖ has no bound to be held against",
-                    self.guarantee.describe(self.law)
+                    self.guarantee.describe_named(self.law_name())
                 ),
                 _ => "no certificate for this scenario: ‖ψ‖ has no bound to be held against"
                     .to_string(),
@@ -1120,15 +1143,15 @@ impl Monitor {
                 (true, true) => "region-of-attraction",
                 (false, _) => "feature-error",
             },
-            law: self.law.name(),
+            law: self.law_name(),
             guarantee: self.guarantee.name(),
-            guarantee_note: self.guarantee.describe(self.law),
+            guarantee_note: self.guarantee.describe_named(self.law_name()),
             note: match (bounded, theorem1) {
                 (true, false) => "‖ψ‖ against R1 and R2 of Theorem 2".to_string(),
                 (true, true) => "‖ψ‖ against ρ of Theorem 1".to_string(),
                 (false, _) if self.guarantee == Guarantee::None => format!(
                     "{}: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)",
-                    self.guarantee.describe(self.law)
+                    self.guarantee.describe_named(self.law_name())
                 ),
                 (false, _) => format!(
                     "not certified: watching the raw feature error only (warn ≥ {RAW_WARN_PX} px, fault ≥ {RAW_FAULT_PX} px)"

@@ -163,27 +163,102 @@ fn the_python_vision_stage_computes_the_run_rust_vision_does() {
     // leaves with exit 2 at the start, before the first frame; the run
     // holds for the dead stage.
     let name = "py-puma";
-    let inst = instance(name);
-    let mut vision = spawn_vision(&["--instance", &inst]);
+    let vision = spawn_vision(&["--instance", &instance(name)]);
+    let said = refuses_the_puma(&dir, name, "vision", vision);
+    assert!(
+        said.contains("serial arm of 6 joints watching 3 points")
+            && said.contains("two-link arm only"),
+        "{said}"
+    );
+}
+
+/// A Python stage of `role` on `puma560-3pt`, which it cannot serve: it
+/// leaves with exit 2 at the start and the run holds for the dead stage
+/// (exit 3). What the stage said.
+fn refuses_the_puma(
+    dir: &std::path::Path,
+    name: &str,
+    role: &str,
+    mut stage: std::process::Child,
+) -> String {
     let run_args = [
         "--scenario",
         "puma560-3pt",
         "--maneuver-time",
         "1",
         "--external",
-        "vision",
+        role,
     ];
-    let (code, _, err) = run_vservo(&dir, name, &run_args);
-    let status = wait_bounded(&mut vision);
+    let (code, _, err) = run_vservo(dir, name, &run_args);
+    let status = wait_bounded(&mut stage);
     let mut said = String::new();
-    std::io::Read::read_to_string(&mut vision.stderr.take().unwrap(), &mut said).unwrap();
+    std::io::Read::read_to_string(&mut stage.stderr.take().unwrap(), &mut said).unwrap();
     assert_eq!(status.code(), Some(2), "{said}");
-    assert!(
-        said.contains("serial arm of 6 joints watching 3 points")
-            && said.contains("two-link arm only"),
-        "{said}"
-    );
     assert_eq!(code, 3, "{err}");
+    said
+}
+
+/// The Python controller of `examples/python/` (Kelly's visual PD, written
+/// from docs/wire.md) in the controller role of a lockstep run on
+/// `certified`: its hello declares its law `external`, so the report names
+/// that law and the monitor watches the raw feature error under no
+/// guarantee instead of Theorem 2; its run is vservo's own `kelly-pd` to
+/// rounding (the same sums in another order). On a serial arm's scenario it
+/// says why and exits 2 at the start, and the run holds for the dead stage.
+#[test]
+fn the_python_controller_runs_under_its_own_law() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let req = root.join("examples/python/requirements.txt");
+    let py = crate::support::python_venv("py-vision", &["-r", req.to_str().unwrap()]);
+    let dir = scratch("python-controller");
+    let spawn = |inst: &str| {
+        std::process::Command::new(&py)
+            .arg(root.join("examples/python/controller.py"))
+            .args(["--instance", inst])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("starting examples/python/controller.py")
+    };
+    let name = "py-kelly";
+    let mut ctl = spawn(&instance(name));
+    let args = ["--scenario", "certified", "--maneuver-time", "5"];
+    let mut run_args = args.to_vec();
+    run_args.extend(["--external", "controller", "--stall-ms", "5000"]);
+    let (code, v, err) = run_vservo(&dir, name, &run_args);
+    let status = wait_bounded(&mut ctl);
+    assert_eq!(code, 0, "{err}");
+    assert!(status.success(), "controller.py left cleanly");
+    assert_eq!(process(&v, "controller")["external"], true);
+    assert_eq!(v["law"], "external");
+    let m = &v["monitor"];
+    assert_eq!(
+        (&m["law"], &m["guarantee"], &m["watches"]),
+        (&"external".into(), &"none".into(), &"feature-error".into()),
+        "{m}"
+    );
+    assert!(v["psi"]["r1"].is_null(), "{}", v["psi"]);
+    let mut sim_args = args.to_vec();
+    sim_args.extend(["--law", "kelly-pd"]);
+    let (_, sim, _) = crate::support::sim_report(&dir, "kelly", &sim_args);
+    assert_eq!(sim["monitor"]["guarantee"], "none");
+    for (block, k) in [
+        ("tip_error_mm", "max"),
+        ("tip_error_mm", "final"),
+        ("feature_error_px", "rms"),
+    ] {
+        let (a, b) = (
+            v[block][k].as_f64().unwrap(),
+            sim[block][k].as_f64().unwrap(),
+        );
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs(),
+            "{block}.{k}: Python {a}, vservo's kelly-pd {b}"
+        );
+    }
+    let name = "py-kelly-puma";
+    let said = refuses_the_puma(&dir, name, "controller", spawn(&instance(name)));
+    assert!(said.contains("is a serial arm"), "{said}");
 }
 
 /// The report's entry for the process of `role`.

@@ -822,7 +822,7 @@ pub fn progress_bar(steps: u64) -> indicatif::ProgressBar {
 /// Records a supervisor event and sends it to the operator's log as a
 /// structured `tracing` event (journald or a collector gets it under the
 /// systemd unit, not only the recording).
-fn event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
+pub(crate) fn event(rec: &mut Option<Recorder>, kind: &str, detail: String) {
     tracing::warn!(target: "vservo::supervisor", event = kind, detail = %detail, "supervisor event");
     record_event(rec, kind, detail);
 }

@@ -119,7 +119,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let _instance = instance::claim(&opts.instance)?;
     // The certificate is computed before the handlers go in: until then a
     // signal ends the process at once, with nothing yet to clean up.
-    let observer = Observer::new(sc, law, opts.keep_trace, true);
+    let mut observer = Observer::new(sc, law, opts.keep_trace, true);
     vservo_ipc::install_signal_handlers();
     let node = vservo_ipc::node("vservo-supervisor")?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
@@ -135,16 +135,27 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
-    let started = start_stages(sc, law, opts, &dir, &ports, &mut stages, &mut recorder);
-    if let Err(e) = started {
-        if let Some(r) = e.downcast_ref::<stages::Refused>() {
-            let _ = cmd.send(vservo_shm_types::CMD_REFUSE, r.pid, &mut recorder);
+    let own_law = match start_stages(sc, law, opts, &dir, &ports, &mut stages, &mut recorder) {
+        Ok(own) => own,
+        Err(e) => {
+            if let Some(r) = e.downcast_ref::<stages::Refused>() {
+                let _ = cmd.send(vservo_shm_types::CMD_REFUSE, r.pid, &mut recorder);
+            }
+            stages::shutdown(&mut stages, &mut cmd, &mut recorder);
+            if let Some(r) = recorder {
+                let _ = r.finish();
+            }
+            return Err(e);
         }
-        stages::shutdown(&mut stages, &mut cmd, &mut recorder);
-        if let Some(r) = recorder {
-            let _ = r.finish();
-        }
-        return Err(e);
+    };
+    if own_law {
+        // No theorem covers a law vservo does not know.
+        observer.watch_external_law();
+        follow::event(
+            &mut recorder,
+            "controller_law",
+            "the controller runs a law of its own (`external`): watched on the raw feature error, without a Lyapunov guarantee".into(),
+        );
     }
     // The supervisor's own loop goes real-time last: the stages and the
     // recorder thread were started time-shared.
@@ -224,6 +235,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         sc,
         opts,
         law,
+        own_law,
         stages: &stages,
         supervisor_sched,
         wall,
@@ -241,7 +253,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     })
 }
 
-/// Spawns the three stages and waits until each is ready.
+/// Spawns the three stages and waits until each is ready; whether the
+/// controller runs a law of its own.
 fn start_stages(
     sc: &Scenario,
     law: vservo_model::Law,
@@ -250,7 +263,7 @@ fn start_stages(
     ports: &Ports,
     stages: &mut Vec<Stage>,
     recorder: &mut Option<Recorder>,
-) -> Result<()> {
+) -> Result<bool> {
     for (role, name) in stages::ROLES {
         stages.push(if opts.external[stages::role_index(role)] {
             stages::external(role, name, opts.transport == vservo_ipc::Transport::Zenoh)
@@ -268,6 +281,10 @@ fn start_stages(
             vservo_runtime::stage::scenario_fingerprint(sc),
             vservo_runtime::stage::controller_fingerprint(sc, law),
         ],
+        vservo_runtime::stage::controller_fingerprint_named(
+            sc,
+            vservo_runtime::stage::EXTERNAL_LAW,
+        ),
     )
 }
 
@@ -320,6 +337,8 @@ struct ReportContext<'a> {
     sc: &'a Scenario,
     opts: &'a RunOptions,
     law: vservo_model::Law,
+    /// The controller runs a law of its own, not `law`.
+    own_law: bool,
     stages: &'a [Stage],
     supervisor_sched: Option<vservo_ipc::Sched>,
     wall: f64,
@@ -379,11 +398,20 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
     RunReport {
         header: Header {
             scenario: sc.name.clone(),
-            law: info.law.name().into(),
+            law: if c.own_law {
+                vservo_runtime::stage::EXTERNAL_LAW.into()
+            } else {
+                info.law.name().into()
+            },
             feature_set: info.feature_set.name().into(),
-            target_motion: info.target_motion.into(),
+            // What a foreign law feeds forward is its own business.
+            target_motion: if c.own_law {
+                "unknown".into()
+            } else {
+                info.target_motion.into()
+            },
             vision: "pixels".into(),
-            depth: info.depth.map(Into::into),
+            depth: info.depth.filter(|_| !c.own_law).map(Into::into),
             mode: opts.mode.name().into(),
             maneuver_time_s: sc.master.maneuver_time,
             gap_policy: sc.controller.gap_policy.name().into(),

@@ -377,15 +377,19 @@ pub struct Refused {
 
 /// Waits until every stage reports ready, or says which did not and why
 /// (an early exit with its stderr, the ready timeout, a signal, a protocol
-/// mismatch).
+/// mismatch). `scenarios` are the fingerprints each role must send (or 0);
+/// a controller may instead send `external`, the fingerprint of a law of
+/// its own, or 0. Returns whether the controller runs a law of its own.
 pub fn wait_ready(
     stages: &mut [Stage],
     hello_in: &Inbox<Hello>,
     recorder: &mut Option<Recorder>,
     timeout: Duration,
     scenarios: [u64; 3],
-) -> Result<()> {
+    external: u64,
+) -> Result<bool> {
     let started = Instant::now();
+    let mut own_law = false;
     while !stages.iter().all(|s| s.ready) {
         hello_in.wait(Duration::from_millis(10))?;
         while let Some(h) = hello_in.take()? {
@@ -414,7 +418,10 @@ pub fn wait_ready(
                     ))
                     .into());
                 }
-                if h.scenario != 0 && h.scenario != scenarios[role_index(s.role)] {
+                // A controller that says nothing of its law runs its own.
+                let declares_own = s.role == vservo_shm_types::ROLE_CONTROLLER
+                    && (h.scenario == 0 || h.scenario == external);
+                if !declares_own && h.scenario != 0 && h.scenario != scenarios[role_index(s.role)] {
                     return Err(refuse(format!(
                         "stage {} (pid {}) runs another scenario than the run's: refused (start it with the run's --scenario and the same overrides, e.g. --maneuver-time, and a controller with the run's --law)",
                         s.name, h.pid
@@ -423,6 +430,9 @@ pub fn wait_ready(
                 }
                 if h.state == HELLO_READY {
                     s.set_ready(&h);
+                    if s.role == vservo_shm_types::ROLE_CONTROLLER {
+                        own_law = declares_own;
+                    }
                 }
             }
         }
@@ -449,7 +459,7 @@ pub fn wait_ready(
             ));
         }
     }
-    Ok(())
+    Ok(own_law)
 }
 
 /// Waits until one restarted stage reports ready.
