@@ -24,6 +24,7 @@ import math
 import sys
 
 from mcap.reader import make_reader
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from jsonschema import Draft202012Validator
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
@@ -33,6 +34,7 @@ PROTO = {
     "foxglove.ImageAnnotations": ImageAnnotations,
     "foxglove.FrameTransforms": FrameTransforms,
     "foxglove.SceneUpdate": SceneUpdate,
+    "foxglove.CameraCalibration": CameraCalibration,
 }
 
 

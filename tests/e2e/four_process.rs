@@ -9,18 +9,10 @@ use crate::support::{alive, instance, report, scratch, vservo};
 
 fn sim_digest(dir: &std::path::Path, args: &[&str]) -> serde_json::Value {
     let r = dir.join("sim.json");
-    let out = vservo()
-        .arg("sim")
-        .args(args)
-        .arg("--report")
-        .arg(&r)
-        .bounded_output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let mut all: Vec<&std::ffi::OsStr> = vec!["sim".as_ref()];
+    all.extend(args.iter().map(std::ffi::OsStr::new));
+    all.extend([std::ffi::OsStr::new("--report"), r.as_os_str()]);
+    crate::support::vservo_succeeds(&all);
     report(&r)
 }
 

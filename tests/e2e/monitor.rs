@@ -38,16 +38,13 @@ fn check_certified(v: &serde_json::Value) {
 fn certified_scenario_enters_r1_and_stays_in_sim_and_four_processes() {
     let dir = scratch("certified");
     let sim = dir.join("sim.json");
-    let out = vservo()
-        .args(["sim", "--scenario", "certified", "--report"])
-        .arg(&sim)
-        .bounded_output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::support::vservo_succeeds(&[
+        "sim".as_ref(),
+        "--scenario".as_ref(),
+        "certified".as_ref(),
+        "--report".as_ref(),
+        sim.as_os_str(),
+    ]);
     check_certified(&report(&sim));
     let run = dir.join("run.json");
     let out = vservo()

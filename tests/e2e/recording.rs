@@ -534,6 +534,7 @@ fn the_live_view_serves_every_channel_and_a_stalled_viewer_holds_nothing_up() {
         "/vservo/hello",
         "/vservo/camera/image",
         "/vservo/camera/annotations",
+        "/vservo/camera/calibration",
         "/tf",
         "/vservo/scene",
         "/vservo/plot",
@@ -610,4 +611,121 @@ fn a_full_disk_ends_the_recording_not_the_report() {
     let e = v["recording"]["error"].as_str().unwrap_or("");
     assert!(e.contains("No space left on device"), "{}", v["recording"]);
     assert!(v["steps"].as_u64().unwrap() > 0);
+}
+
+/// The pose in the world of `frame` from one `/tf` message, walking its
+/// parents up to `world`; None where the chain breaks.
+fn world_pose(
+    tf: &foxglove::messages::FrameTransforms,
+    frame: &str,
+) -> Option<nalgebra::Isometry3<f64>> {
+    let mut pose = nalgebra::Isometry3::identity();
+    let mut at = frame.to_string();
+    for _ in 0..64 {
+        if at == "world" {
+            return Some(pose);
+        }
+        let f = tf.transforms.iter().find(|f| f.child_frame_id == at)?;
+        let t = f.translation.unwrap_or_default();
+        let r = f.rotation?;
+        let local = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(t.x, t.y, t.z),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r.w, r.x, r.y, r.z,
+            )),
+        );
+        pose = local * pose;
+        at = f.parent_frame_id.clone();
+    }
+    None
+}
+
+/// What Foxglove's 3-D and image panels do with a recording, written from
+/// its published schemas: every image names a frame that `/tf` has at the
+/// image's time, a `foxglove.CameraCalibration` of that frame comes with
+/// it, and the target's points (the ground truth, in the world) carried
+/// through `/tf` into that frame and projected through the calibration's K
+/// land on the overlay's circles within 0.5 px, on the paper's mirrored
+/// camera and on the Puma's.
+#[test]
+fn the_target_projected_through_the_calibration_lands_on_the_overlay() {
+    let dir = scratch("rec-calibration");
+    for sc in ["paper", "puma560-3pt"] {
+        let rec = dir.join(format!("{sc}.mcap"));
+        let rec_s = rec.to_str().unwrap();
+        crate::support::vservo_succeeds(&[
+            "sim",
+            "--scenario",
+            sc,
+            "--maneuver-time",
+            "2",
+            "--record",
+            rec_s,
+        ]);
+        let msgs = messages(&rec);
+        let lo = msgs.iter().map(|m| m.1).min().unwrap();
+        let at = |topic: &str| -> BTreeMap<u64, &Vec<u8>> {
+            msgs.iter()
+                .filter(|m| m.0 == topic)
+                .map(|m| (m.1, &m.2))
+                .collect()
+        };
+        let (tfs, cals, notes) = (
+            at("/tf"),
+            at("/vservo/camera/calibration"),
+            at("/vservo/camera/annotations"),
+        );
+        let truths: BTreeMap<u64, Value> = msgs
+            .iter()
+            .filter(|m| m.0 == "/vservo/plant/truth")
+            .map(|m| {
+                let g = json_of(&m.2);
+                (g["step"].as_u64().unwrap(), g)
+            })
+            .collect();
+        let h = 0.8; // the paper's MASTER plane
+        let (mut checked, mut worst) = (0, 0.0f64);
+        for (_, t, img) in msgs.iter().filter(|m| m.0 == "/vservo/camera/image") {
+            let frame = json_of(img)["frame_id"].as_str().unwrap().to_string();
+            let tf = foxglove::messages::FrameTransforms::decode(tfs[t].as_slice()).unwrap();
+            let cam = world_pose(&tf, &frame)
+                .unwrap_or_else(|| panic!("{sc}: {frame} not in /tf at {t}"));
+            let cal = foxglove::messages::CameraCalibration::decode(cals[t].as_slice()).unwrap();
+            assert_eq!(cal.frame_id, frame);
+            let k = &cal.k;
+            let a = foxglove::messages::ImageAnnotations::decode(notes[t].as_slice()).unwrap();
+            let g = &truths[&((t - lo) / 1_000_000)];
+            let pi: Vec<f64> = g["pi"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let points: Vec<nalgebra::Point3<f64>> = if sc == "paper" {
+                vec![
+                    nalgebra::Point3::new(pi[0], pi[1], h),
+                    nalgebra::Point3::new(pi[2], pi[3], h),
+                ]
+            } else {
+                pi.chunks(3)
+                    .map(|p| nalgebra::Point3::new(p[0], p[1], p[2]))
+                    .collect()
+            };
+            if a.circles.len() != points.len() {
+                continue; // no valid features at this image
+            }
+            for (p, c) in points.iter().zip(&a.circles) {
+                let q = cam.inverse() * p;
+                assert!(q.z > 0.0, "{sc}: the target is in front of the lens");
+                let (u, v) = (k[0] * q.x / q.z + k[2], k[4] * q.y / q.z + k[5]);
+                let c = c.position.as_ref().unwrap();
+                let e = (u - c.x).hypot(v - c.y);
+                worst = worst.max(e);
+                checked += 1;
+            }
+        }
+        eprintln!("{sc}: {checked} points projected, worst {worst:.4} px off the overlay");
+        assert!(checked > 100, "{sc}: {checked}");
+        assert!(worst < 0.5, "{sc}: {worst} px");
+    }
 }

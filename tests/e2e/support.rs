@@ -72,6 +72,18 @@ pub fn vservo() -> Command {
     Command::new(vservo_bin())
 }
 
+/// Runs `vservo ARGS` to its end (bounded) and asserts it succeeded,
+/// showing its stderr otherwise.
+pub fn vservo_succeeds<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
+    let out = vservo().args(args).bounded_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// A fresh scratch folder for one test.
 pub fn scratch(test: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vservo-e2e-{}-{test}", std::process::id()));

@@ -190,23 +190,15 @@ fn a_urdf_arm_s_recording_carries_its_file_and_its_links() {
     use prost::Message;
     let dir = scratch("urdf-rec");
     let rec = dir.join("panda.mcap");
-    let out = vservo()
-        .args([
-            "sim",
-            "--scenario",
-            "panda-3pt",
-            "--maneuver-time",
-            "1",
-            "--record",
-        ])
-        .arg(&rec)
-        .bounded_output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    crate::support::vservo_succeeds(&[
+        "sim",
+        "--scenario",
+        "panda-3pt",
+        "--maneuver-time",
+        "1",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let file = std::fs::read_to_string(root.join("scenarios/robots/panda.urdf")).unwrap();
     let bytes = std::fs::read(&rec).unwrap();

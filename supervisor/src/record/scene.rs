@@ -7,9 +7,10 @@
 //! target's frame and points and the camera's desired pose.
 
 use foxglove::messages::{
-    CircleAnnotation, Color, FrameTransform, FrameTransforms, ImageAnnotations, KeyValuePair,
-    LinePrimitive, Point2, Point3, PointsAnnotation, Pose, Quaternion, SceneEntity, SceneUpdate,
-    SpherePrimitive, TextAnnotation, Timestamp, Vector3, line_primitive, points_annotation,
+    CameraCalibration, CircleAnnotation, Color, FrameTransform, FrameTransforms, ImageAnnotations,
+    KeyValuePair, LinePrimitive, Point2, Point3, PointsAnnotation, Pose, Quaternion, SceneEntity,
+    SceneUpdate, SpherePrimitive, TextAnnotation, Timestamp, Vector3, line_primitive,
+    points_annotation,
 };
 use vservo_model::FeatureSet;
 use vservo_model::Scenario;
@@ -194,6 +195,41 @@ impl RecordContext {
     }
 }
 
+/// The camera's frame in /tf, which the image and its calibration name.
+pub const CAMERA_FRAME: &str = "slave_camera";
+
+/// The camera's calibration for its image downsampled by `scale`, in
+/// [`CAMERA_FRAME`] (z forward from the lens): a point given in that frame
+/// projected through K lands where the overlay draws it (pixel coordinates
+/// whose origin is the top-left corner of the top-left pixel, as the
+/// annotations'). A serial arm's camera is a plain pinhole, x right and y
+/// down. The paper's image is the mirror of what a lens looking at the
+/// target gives (SPEC §1); its frame keeps z toward the target and x
+/// along the last link, so y points up the image and fy is negative.
+pub fn calibration(ctx: &RecordContext, ts: Timestamp, scale: u32) -> CameraCalibration {
+    let s = scale.max(1) as f64;
+    let (fx, fy) = match &ctx.serial {
+        Some(g) => (g.camera.fx, g.camera.fy),
+        None => {
+            let alpha_lambda = ctx.k * ctx.plane_distance;
+            (alpha_lambda, -alpha_lambda)
+        }
+    };
+    let (cx, cy) = ((ctx.principal.0 + 0.5) / s, (ctx.principal.1 + 0.5) / s);
+    let (fx, fy) = (fx / s, fy / s);
+    CameraCalibration {
+        timestamp: Some(ts),
+        frame_id: CAMERA_FRAME.into(),
+        width: ctx.width / scale.max(1),
+        height: ctx.height / scale.max(1),
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: vec![fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+        r: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: vec![fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+    }
+}
+
 /// Foxglove's timestamp of `ns` since the epoch.
 pub fn stamp(ns: u64) -> Timestamp {
     Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
@@ -373,8 +409,9 @@ fn tf(
 }
 
 /// The frame tree of one step: world → slave_link1 → slave_link2 →
-/// slave_camera (the camera frame of SPEC §1: x_c along the last link, z_c
-/// = −z_world, a half turn about the link's x axis), and world →
+/// slave_camera (at the tip, z forward from the lens toward the MASTER's
+/// plane and x along the last link: the link's own axes; the paper's
+/// mirrored image is in the calibration, see [`calibration`]), and world →
 /// master_link1 (at z = h) → master_link2 → master_target.
 pub fn transforms(
     ctx: &RecordContext,
@@ -387,12 +424,6 @@ pub fn transforms(
     }
     let [l1, l2] = ctx.lengths;
     let h = ctx.plane_distance;
-    let half_x = Quaternion {
-        x: 1.0,
-        y: 0.0,
-        z: 0.0,
-        w: 0.0,
-    };
     let none = Quaternion {
         x: 0.0,
         y: 0.0,
@@ -415,7 +446,7 @@ pub fn transforms(
                 v3(l1, 0.0, 0.0),
                 about_z(st.q[1]),
             ),
-            tf(ts, "slave_link2", "slave_camera", v3(l2, 0.0, 0.0), half_x),
+            tf(ts, "slave_link2", CAMERA_FRAME, v3(l2, 0.0, 0.0), none),
             tf(
                 ts,
                 "world",

@@ -284,6 +284,10 @@ impl Live {
                 FOXGLOVE_TOPICS[2],
                 foxglove::messages::SceneUpdate::get_schema(),
             ),
+            (
+                FOXGLOVE_TOPICS[3],
+                foxglove::messages::CameraCalibration::get_schema(),
+            ),
         ];
         for ((key, topic), schema) in proto {
             let ch = foxglove::ChannelBuilder::new(topic)
@@ -374,6 +378,7 @@ pub(super) const FOXGLOVE_TOPICS: &[(&str, &str)] = &[
     ("annotations", "/vservo/camera/annotations"),
     ("tf", "/tf"),
     ("scene", "/vservo/scene"),
+    ("calibration", "/vservo/camera/calibration"),
 ];
 
 pub(super) fn write_loop(
@@ -423,6 +428,10 @@ pub(super) fn write_loop(
         ids.insert(
             "scene",
             add_proto::<foxglove::messages::SceneUpdate>(&mut w, FOXGLOVE_TOPICS[2].1)?,
+        );
+        ids.insert(
+            "calibration",
+            add_proto::<foxglove::messages::CameraCalibration>(&mut w, FOXGLOVE_TOPICS[3].1)?,
         );
     }
     w.write_metadata(&mcap::records::Metadata {
@@ -563,9 +572,10 @@ impl Writer<'_> {
                 use std::io::Write;
                 write!(
                     buf,
-                    "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"frame_id\":\"camera\",\"width\":{ow},\"height\":{oh},\"encoding\":\"mono8\",\"step\":{ow},\"data\":\"",
+                    "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"frame_id\":\"{}\",\"width\":{ow},\"height\":{oh},\"encoding\":\"mono8\",\"step\":{ow},\"data\":\"",
                     log_time / 1_000_000_000,
-                    log_time % 1_000_000_000
+                    log_time % 1_000_000_000,
+                    scene::CAMERA_FRAME,
                 )?;
                 let at = buf.len();
                 let b64 = base64_simd::STANDARD;
@@ -686,7 +696,9 @@ impl Derived {
         let trail: Vec<[f64; vservo_shm_types::MAX_FEATURES]> =
             self.trail.iter().copied().collect();
         let a = scene::annotations(&self.ctx, scene::stamp(ts), self.scale, &f, &prev, &trail);
-        out.put_proto("annotations", ts, ts, &a)
+        out.put_proto("annotations", ts, ts, &a)?;
+        let c = scene::calibration(&self.ctx, scene::stamp(ts), self.scale);
+        out.put_proto("calibration", ts, ts, &c)
     }
 }
 
