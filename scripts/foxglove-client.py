@@ -23,17 +23,24 @@ def main():
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--need", default="")
     ap.add_argument("--stall", action="store_true")
+    # Read until the server closes the connection, and say how it did.
+    ap.add_argument("--until-close", action="store_true")
     a = ap.parse_args()
     need = set(t for t in a.need.split(",") if t)
-    counts, topics, subscribed = {}, {}, False
+    counts, topics, subscribed, closed = {}, {}, False, None
     deadline = time.monotonic() + a.seconds
     with connect(a.url, subprotocols=["foxglove.sdk.v1"], open_timeout=10,
                  max_size=None) as ws:
         while time.monotonic() < deadline:
             try:
                 msg = ws.recv(timeout=max(0.01, deadline - time.monotonic()))
-            except (TimeoutError, ConnectionClosed):
-                # The run ended and its server with it.
+            except TimeoutError:
+                break
+            except ConnectionClosed as e:
+                # The run ended and its server with it: 1006 (abnormal)
+                # when no close frame came.
+                closed = {"code": e.rcvd.code if e.rcvd else 1006,
+                          "reason": e.rcvd.reason if e.rcvd else ""}
                 break
             if isinstance(msg, str):
                 m = json.loads(msg)
@@ -54,9 +61,10 @@ def main():
                 sid, _ts = struct.unpack_from("<IQ", msg, 1)
                 t = topics.get(sid, "?")
                 counts[t] = counts.get(t, 0) + 1
-                if need and all(counts.get(n, 0) > 0 for n in need):
+                if need and all(counts.get(n, 0) > 0 for n in need) and not a.until_close:
                     break
-    print(json.dumps({"subscribed": subscribed, "advertised": sorted(topics.values()), "counts": counts}))
+    print(json.dumps({"subscribed": subscribed, "advertised": sorted(topics.values()), "counts": counts,
+                      "closed": closed}))
     if need and not all(counts.get(n, 0) > 0 for n in need):
         sys.exit(1)
 

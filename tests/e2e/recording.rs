@@ -521,6 +521,34 @@ fn start_live(name: &str, extra: &[&str]) -> (std::process::Child, String) {
     (child, url)
 }
 
+/// At the end of the run the live view closes each viewer's connection
+/// with a WebSocket close frame, not by dropping the socket.
+#[test]
+fn the_live_view_ends_with_a_close_frame() {
+    let py = python_with_checkers();
+    let client = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/foxglove-client.py");
+    let (mut child, url) = start_live("live-close", &[]);
+    let out = std::process::Command::new(&py)
+        .args([client, &url, "--seconds", "60", "--until-close"])
+        .bounded_output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(text.trim()).unwrap();
+    assert_eq!(crate::support::wait_bounded(&mut child).code(), Some(0));
+    let code = v["closed"]["code"]
+        .as_u64()
+        .expect("the server closed the connection");
+    // 1006 is what a client reports when the socket went without a close
+    // frame; a close frame without a status (1005) or with one is a close.
+    assert_ne!(code, 1006, "no close frame: {v}");
+    eprintln!("the live view closed with {}", v["closed"]);
+}
+
 #[test]
 fn the_live_view_serves_every_channel_and_a_stalled_viewer_holds_nothing_up() {
     let py = python_with_checkers();

@@ -508,9 +508,22 @@ pub(super) fn write_loop(
     }
     wr.out.w.finish()?;
     if let Some(l) = wr.out.live.take() {
-        let _ = l.server.stop();
+        stop_live(l);
     }
     Ok(wr.out.counts)
+}
+
+/// Stops the live view, so that every viewer gets a close frame (the
+/// server's tasks send them): waited for at most a second, so that a
+/// viewer that stopped reading cannot hold the end of the run.
+fn stop_live(l: Live) {
+    let handle = l.server.stop();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        handle.wait_blocking();
+        let _ = tx.send(());
+    });
+    let _ = rx.recv_timeout(std::time::Duration::from_secs(1));
 }
 
 fn wall_of(mono: u64, off: i128) -> u64 {
