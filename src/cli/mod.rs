@@ -5,6 +5,7 @@
 mod args;
 mod certify;
 mod error;
+mod layout;
 mod model;
 mod run_cmd;
 mod sim;
@@ -69,6 +70,8 @@ enum Command {
     Sweep(SweepArgs),
     /// An arm's M(q), c(q, q̇), g(q), flange pose and Jacobian at one state (a built-in serial arm).
     Model(model::ModelArgs),
+    /// Write a Foxglove layout for a scenario's recordings, built for its arm (all its torques, ‖ψ‖ on a log scale where certified).
+    Layout(layout::LayoutArgs),
     /// Print the command-line reference as Markdown (docs/cli.md is its output).
     #[command(hide = true)]
     CliReference,
@@ -163,6 +166,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => tools::sweep(a),
         Command::Model(a) => model::run(a),
+        Command::Layout(a) => layout::run(a),
         Command::CliReference => {
             print!("{}", reference_markdown());
             Ok(EXIT_OK)

@@ -138,7 +138,8 @@ fn schemas(d: &super::scene::Dims) -> Vec<(&'static str, &'static str, Vec<u8>)>
             schema(
                 "vservo.Plot",
                 json!({
-            "step": int(), "t": num(), "psi": num(), "r1": num(), "r2": num(), "tip_error_mm": num(),
+            "step": int(), "t": num(), "psi": num(), "r1": num(), "r2": num(),
+            "log10_psi": num(), "log10_r1": num(), "log10_r2": num(), "tip_error_mm": num(),
             "feature_error_px": num(), "tau": arr(d.joints), "deadline_missed": int(), "deadline_misses": int(),
             "state": {"type": "string"}}),
             ),
@@ -526,6 +527,17 @@ fn stop_live(l: Live) {
     let _ = rx.recv_timeout(std::time::Duration::from_secs(1));
 }
 
+/// log10 of a plotted magnitude, no lower than −6, so that ‖ψ‖ decaying
+/// to 1e-116 stays on a readable axis (NaN, written null, where there is
+/// no value).
+fn log10_floored(v: f64) -> f64 {
+    if v.is_nan() {
+        f64::NAN
+    } else {
+        v.max(1e-6).log10()
+    }
+}
+
 fn wall_of(mono: u64, off: i128) -> u64 {
     (mono as i128 + off).max(0) as u64
 }
@@ -654,6 +666,9 @@ impl Derived {
                     psi: s.psi,
                     r1: s.r1,
                     r2: s.r2,
+                    log10_psi: log10_floored(s.psi),
+                    log10_r1: log10_floored(s.r1),
+                    log10_r2: log10_floored(s.r2),
                     tip_error_mm: s.tip_error * 1e3,
                     feature_error_px: s.feature_error,
                     tau: &tau[..self.ctx.dims.joints],
