@@ -1799,6 +1799,54 @@ mod tests {
         assert!(l.velocity[2].is_infinite() && l.effort[2].is_infinite());
     }
 
+    /// Every key of every built-in scenario's validated TOML (what a run
+    /// hands its stages) is in docs/scenarios.md's key list, so that a key
+    /// added to the types cannot go undocumented.
+    #[test]
+    fn every_scenario_key_is_documented() {
+        fn keys(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+            match v {
+                toml::Value::Table(t) => {
+                    for (k, v) in t {
+                        let p = if prefix.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{prefix}.{k}")
+                        };
+                        keys(v, &p, out);
+                    }
+                }
+                toml::Value::Array(a) if a.iter().all(|x| x.is_table()) && !a.is_empty() => {
+                    for x in a {
+                        keys(x, &format!("{prefix}[]"), out);
+                    }
+                }
+                _ => out.push(prefix.to_string()),
+            }
+        }
+        let doc = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenarios.md"),
+        )
+        .unwrap();
+        let list = &doc[doc.find("## Every key").expect("the key list")..];
+        let mut missing = std::collections::BTreeSet::new();
+        for (name, _) in BUILTIN {
+            let text = Scenario::load(name).unwrap().to_toml();
+            let mut all = Vec::new();
+            let table: toml::Table = toml::from_str(&text).unwrap();
+            keys(&toml::Value::Table(table), "", &mut all);
+            for k in all {
+                if k != "name" && k != "description" && !list.contains(&format!("`{k}`")) {
+                    missing.insert(k);
+                }
+            }
+        }
+        assert!(
+            missing.is_empty(),
+            "keys missing from docs/scenarios.md's \"Every key\": {missing:?}"
+        );
+    }
+
     /// The limit guard's gains and margins are refused out of range, naming
     /// the key.
     #[test]
