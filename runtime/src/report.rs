@@ -12,7 +12,7 @@ use serde_json::Value;
 use crate::metrics::Metrics;
 
 /// What ran: the keys every report starts with.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Header {
     /// Scenario name.
     pub scenario: String,
@@ -42,7 +42,7 @@ pub struct Header {
 }
 
 /// Tip error statistics (mm).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct TipError {
     /// Largest.
     pub max: f64,
@@ -60,7 +60,7 @@ pub struct TipError {
 }
 
 /// Feature error statistics (px).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct FeatureError {
     /// Largest.
     pub max: f64,
@@ -72,7 +72,7 @@ pub struct FeatureError {
 }
 
 /// The error metrics and counts of SPEC §7 that both loops share.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct MetricsReport {
     /// Tip error (mm).
     pub tip_error_mm: TipError,
@@ -96,12 +96,15 @@ pub struct MetricsReport {
     /// limit over the run (rad; m for a prismatic joint; null for a joint
     /// without limits, negative beyond one).
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Option<Vec<Option<f64>>>")]
     pub joint_limit_margin: Option<crate::metrics::JointMargins>,
     /// A serial arm's steps on a position stop, per joint.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Option<Vec<u64>>")]
     pub joint_stop_contacts: Option<crate::metrics::PerJoint>,
     /// A serial arm's steps at the torque limit, per joint.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(with = "Option<Vec<u64>>")]
     pub joint_saturations: Option<crate::metrics::PerJoint>,
     /// A redundant arm's self-motion (more joints than the camera's six
     /// degrees of freedom).
@@ -110,7 +113,9 @@ pub struct MetricsReport {
 }
 
 /// The joint motion of a redundant arm that leaves its camera still.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct SelfMotionReport {
     /// Largest ‖N q̇‖ over the run (rad/s).
     pub largest_rate_rad_s: f64,
@@ -163,7 +168,7 @@ impl From<&Metrics> for MetricsReport {
 }
 
 /// The safety sections: the certificate, ‖ψ‖ and the monitor.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SafetyReport {
     /// The certificate of Theorems 1–2 (or the failed assumption).
     pub certificate: vservo_safety::CertificateReport,
@@ -174,7 +179,7 @@ pub struct SafetyReport {
 }
 
 /// The report of `vservo sim`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SimReport {
     /// What ran.
     #[serde(flatten)]
@@ -189,7 +194,7 @@ pub struct SimReport {
 
 /// Latency percentiles (µs); all `null` with `count` 0 when nothing was
 /// measured.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Percentiles {
     /// Median.
     pub p50: Option<f64>,
@@ -204,7 +209,7 @@ pub struct Percentiles {
 }
 
 /// A supervisor event of a run (`events[]`), tagged by `kind`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Event {
     /// The safe hold was commanded.
@@ -271,7 +276,7 @@ pub enum Event {
 }
 
 /// A stage that left: [`Event::StageExit`] or [`Event::StageDied`].
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct StageGone {
     /// Which.
     pub stage: String,
@@ -289,7 +294,7 @@ pub struct StageGone {
 }
 
 /// One stage process of a run (`processes[]`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ProcessReport {
     /// plant, vision or controller.
     pub role: String,
@@ -317,7 +322,7 @@ pub struct ProcessReport {
 }
 
 /// Page faults of a process over the loop.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct PageFaults {
     /// Minor: a page mapped without I/O.
     pub minor: u64,
@@ -327,7 +332,7 @@ pub struct PageFaults {
 
 /// Resident memory of a process over a run (kB), sampled once a second:
 /// growth after the first minute is a leak or an unbounded buffer.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct RssReport {
     /// The first sample.
     pub first: Option<u64>,
@@ -355,7 +360,7 @@ impl RssReport {
 }
 
 /// The scheduling of the run (`sched`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct SchedReport {
     /// `--rt-priority`.
     pub requested_priority: i32,
@@ -366,7 +371,7 @@ pub struct SchedReport {
 }
 
 /// Per-hop latencies (`hops_us`).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, schemars::JsonSchema)]
 pub struct HopsReport {
     /// Plant publish → vision receives the frame.
     pub camera: Percentiles,
@@ -381,7 +386,7 @@ pub struct HopsReport {
 }
 
 /// A run's Zenoh links.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ZenohReport {
     /// Every link was mutual TLS (`--zenoh-tls-*`), the router's access
     /// control on.
@@ -392,7 +397,7 @@ pub struct ZenohReport {
 }
 
 /// The report of `vservo run`: the `sim` keys and what the processes add.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct RunReport {
     /// What ran.
     #[serde(flatten)]
@@ -463,7 +468,7 @@ pub struct RunReport {
 }
 
 /// The recording section of a run report.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Recording {
     /// The MCAP file.
     pub path: Option<String>,

@@ -154,7 +154,7 @@ impl Certificate {
 }
 
 /// The certificate's gains (`certificate.inputs`).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct InputsReport {
     /// β.
     pub beta: f64,
@@ -167,7 +167,7 @@ pub struct InputsReport {
 }
 
 /// The certificate of Theorems 1–2 as a report writes it (`certificate`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct CertificateReport {
     /// The gains it was computed for.
     pub inputs: InputsReport,

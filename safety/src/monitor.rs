@@ -459,7 +459,7 @@ struct JointWatch {
 }
 
 /// A joint's rate at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct JointRate {
     /// Time (s).
     pub t_s: f64,
@@ -472,7 +472,7 @@ pub struct JointRate {
 }
 
 /// A joint's distance to its nearer position limit at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct JointEvent {
     /// Time (s).
     pub t_s: f64,
@@ -1200,7 +1200,7 @@ impl Monitor {
 
 /// ‖ψ‖ over the run (the report's `psi`): against the balls in force, or
 /// without a bound to hold it against.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum PsiReport {
     /// A certificate gave balls (Theorem 2) or a region (Theorem 1).
@@ -1210,7 +1210,7 @@ pub enum PsiReport {
 }
 
 /// ‖ψ‖ against the certificate's bounds.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PsiBounded {
     /// Largest ‖ψ‖.
     pub max: f64,
@@ -1246,7 +1246,7 @@ pub struct PsiBounded {
 }
 
 /// ‖ψ‖ without bounds: every value null, and why.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PsiUnbounded {
     /// Always null.
     pub max: Option<f64>,
@@ -1264,7 +1264,7 @@ pub struct PsiUnbounded {
 }
 
 /// A time and a reason (`fault`, `lost`, a state change's cause).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct Timed {
     /// Simulated time (s).
     pub t_s: f64,
@@ -1273,7 +1273,7 @@ pub struct Timed {
 }
 
 /// The safe hold: when, and the fault behind it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct HoldReport {
     /// Simulated time (s).
     pub t_s: f64,
@@ -1282,7 +1282,7 @@ pub struct HoldReport {
 }
 
 /// One change of the monitor's state.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct StateChange {
     /// Simulated time (s).
     pub t_s: f64,
@@ -1293,7 +1293,7 @@ pub struct StateChange {
 }
 
 /// The certificate's trajectory extremes.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct ExtremesReport {
     /// σ_Rm.
     pub sigma_rm: f64,
@@ -1320,7 +1320,7 @@ impl From<&Extremes> for ExtremesReport {
 }
 
 /// One widening of the extremes.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct WideningReport {
     /// Simulated time (s).
     pub t_s: f64,
@@ -1333,7 +1333,7 @@ pub struct WideningReport {
 }
 
 /// The certificate's extremes as the run widened them.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct EnvelopeReport {
     /// What widening means for this arm.
     pub note: &'static str,
@@ -1350,7 +1350,7 @@ pub struct EnvelopeReport {
 }
 
 /// Counts of online assumption violations.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct ViolationsReport {
     /// ‖Δ‖ > γ.
     pub assumption3_delta: u64,
@@ -1365,7 +1365,7 @@ pub struct ViolationsReport {
 }
 
 /// The monitor's section of a report (`monitor`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct MonitorReport {
     /// The extremes and their widenings (when certified).
     pub envelope: Option<EnvelopeReport>,
@@ -1400,7 +1400,7 @@ pub struct MonitorReport {
 }
 
 /// The monitor's watch of the joints' position limits.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
 pub struct JointLimitsReport {
     /// The first step inside `supervisor.joint_limit_warn`.
     pub first_warn: Option<JointEvent>,

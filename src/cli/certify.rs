@@ -87,8 +87,8 @@ fn certify_verdict(
 
 /// The report of `vservo certify --json`: the certificate and what it means
 /// for the law.
-#[derive(serde::Serialize)]
-struct CertifyReport {
+#[derive(serde::Serialize, schemars::JsonSchema)]
+pub(super) struct CertifyReport {
     /// The certificate's keys, at the top level.
     #[serde(flatten)]
     certificate: vservo_safety::CertificateReport,

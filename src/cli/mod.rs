@@ -7,6 +7,7 @@ mod certify;
 mod error;
 mod layout;
 mod model;
+mod report_schema;
 mod run_cmd;
 mod sim;
 mod stage;
@@ -75,6 +76,14 @@ enum Command {
     /// Print the command-line reference as Markdown (docs/cli.md is its output).
     #[command(hide = true)]
     CliReference,
+    /// Print the reports' JSON Schemas as Markdown (docs/report.md), or one
+    /// schema as JSON.
+    #[command(hide = true)]
+    ReportSchema {
+        /// Print only the schema of this report (run, sim or certify), as JSON.
+        #[arg(long)]
+        json: Option<String>,
+    },
 }
 
 /// The command-line reference as Markdown, from the same definitions
@@ -169,6 +178,22 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
         Command::Layout(a) => layout::run(a),
         Command::CliReference => {
             print!("{}", reference_markdown());
+            Ok(EXIT_OK)
+        }
+        Command::ReportSchema { json } => {
+            match json {
+                None => print!("{}", report_schema::markdown()),
+                Some(kind) => {
+                    let all = report_schema::schemas();
+                    let Some((_, _, s)) = all.iter().find(|(n, _, _)| *n == kind) else {
+                        return Err(error::BadInput(format!(
+                            "--json: expected run, sim or certify, got `{kind}`"
+                        ))
+                        .into());
+                    };
+                    println!("{s}");
+                }
+            }
             Ok(EXIT_OK)
         }
     }

@@ -45,6 +45,94 @@ fn the_command_line_reference_is_current() {
     }
 }
 
+/// docs/report.md is what `vservo report-schema` prints from the report
+/// structs: a field added without the file fails here.
+#[test]
+fn the_report_schemas_are_current() {
+    let out = vservo().arg("report-schema").bounded_output().unwrap();
+    assert!(out.status.success());
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/report.md");
+    let file = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        file == String::from_utf8_lossy(&out.stdout),
+        "docs/report.md is out of date: run `cargo run --release -- report-schema > docs/report.md`"
+    );
+}
+
+/// Real reports of every kind hold the schemas docs/report.md gives:
+/// `sim` on the two-link arm, a URDF arm and a faulting run, `certify`
+/// certified and refused, and a four-process `run`, checked by the
+/// `jsonschema` package; none has a key the schema does not describe.
+#[test]
+fn real_reports_hold_their_schemas() {
+    let dir = tmp("schemas");
+    let py = crate::support::python_with_checkers();
+    let p = |name: &str| dir.join(name).display().to_string();
+    let mut reports: Vec<(&str, Vec<String>)> =
+        vec![("sim", vec![]), ("certify", vec![]), ("run", vec![])];
+    for (i, args) in [
+        vec!["--scenario", "certified", "--maneuver-time", "2"],
+        vec!["--scenario", "panda-3pt", "--maneuver-time", "1"],
+        vec![
+            "--scenario",
+            "paper",
+            "--maneuver-time",
+            "1",
+            "--inject-nan",
+            "features@200",
+        ],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let f = p(&format!("sim{i}.json"));
+        let out = vservo()
+            .arg("sim")
+            .args(&args)
+            .args(["--report", &f])
+            .bounded_output()
+            .unwrap();
+        assert!(out.status.code().is_some(), "{args:?}");
+        reports[0].1.push(f);
+    }
+    for (i, sc) in ["certified", "paper"].into_iter().enumerate() {
+        let f = p(&format!("certify{i}.json"));
+        vservo()
+            .args(["certify", "--scenario", sc, "--json", &f])
+            .bounded_output()
+            .unwrap();
+        reports[1].1.push(f);
+    }
+    let (code, _, err) = crate::support::run_vservo(
+        &dir,
+        "schemas-run",
+        &["--scenario", "certified", "--maneuver-time", "1"],
+    );
+    assert_eq!(code, 0, "{err}");
+    reports[2].1.push(p("schemas-run.json"));
+    for (kind, files) in &reports {
+        let schema = dir.join(format!("{kind}.schema.json"));
+        let out = vservo()
+            .args(["report-schema", "--json", kind])
+            .bounded_output()
+            .unwrap();
+        std::fs::write(&schema, &out.stdout).unwrap();
+        let mut args = vec![schema.display().to_string()];
+        args.extend(files.iter().cloned());
+        let v = crate::support::python_json(
+            &py,
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/tests/e2e/py/validate_reports.py"
+            ),
+            &args,
+        );
+        assert_eq!(v["reports"], files.len(), "{kind}: {v}");
+        assert_eq!(v["violations"], 0, "{kind}: {v}");
+        assert_eq!(v["undescribed"], serde_json::json!([]), "{kind}: {v}");
+    }
+}
+
 #[test]
 fn sim_report_has_the_contract_keys() {
     let dir = tmp("report");

@@ -9,7 +9,9 @@ use std::path::Path;
 use prost::Message;
 use serde_json::Value;
 
-use crate::support::{Bounded, instance, messages, report, run_vservo, scratch, vservo};
+use crate::support::{
+    Bounded, instance, messages, python_with_checkers, report, run_vservo, scratch, vservo,
+};
 
 fn json_of(data: &[u8]) -> Value {
     serde_json::from_slice(data).unwrap()
@@ -334,22 +336,6 @@ fn replay_verify_passes_on_run_and_sim_recordings_and_names_an_altered_torque() 
     assert_eq!(code, 2, "{err}");
 }
 
-/// A Python with the MCAP project's reader and Foxglove's published
-/// protobuf schemas, from PyPI, in a venv under the build's scratch folder
-/// (made once, reused by later runs).
-fn python_with_checkers() -> std::path::PathBuf {
-    crate::support::python_venv(
-        "py-check-recording",
-        &[
-            "mcap==1.6.0",
-            "foxglove-schemas-protobuf==0.4.0",
-            "protobuf==7.37.0",
-            "websockets==15.0.1",
-            "jsonschema==4.25.1",
-        ],
-    )
-}
-
 #[test]
 fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
     let dir = scratch("rec-python");
@@ -528,17 +514,7 @@ fn the_live_view_ends_with_a_close_frame() {
     let py = python_with_checkers();
     let client = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/foxglove-client.py");
     let (mut child, url) = start_live("live-close", &[]);
-    let out = std::process::Command::new(&py)
-        .args([client, &url, "--seconds", "60", "--until-close"])
-        .bounded_output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_str(text.trim()).unwrap();
+    let v = crate::support::python_json(&py, client, &[&url, "--seconds", "60", "--until-close"]);
     assert_eq!(crate::support::wait_bounded(&mut child).code(), Some(0));
     let code = v["closed"]["code"]
         .as_u64()
@@ -570,17 +546,7 @@ fn the_live_view_serves_every_channel_and_a_stalled_viewer_holds_nothing_up() {
     .join(",");
     // No file: the live view alone.
     let (mut child, url) = start_live("live", &[]);
-    let out = std::process::Command::new(&py)
-        .args([client, &url, "--seconds", "20", "--need", &need])
-        .bounded_output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_str(text.trim()).unwrap();
+    let v = crate::support::python_json(&py, client, &[&url, "--seconds", "20", "--need", &need]);
     for t in need.split(',') {
         assert!(v["counts"][t].as_u64().unwrap() > 0, "{t}: {v}");
     }

@@ -396,3 +396,41 @@ pub fn python_venv(name: &str, packages: &[&str]) -> PathBuf {
     }
     py
 }
+
+/// A Python with the independent checkers, from PyPI, in a venv under the
+/// build's scratch folder (made once, reused by later runs): the MCAP
+/// project's reader, Foxglove's published protobuf schemas, a WebSocket
+/// client and `jsonschema`.
+pub fn python_with_checkers() -> std::path::PathBuf {
+    crate::support::python_venv(
+        "py-check-recording",
+        &[
+            "mcap==1.6.0",
+            "foxglove-schemas-protobuf==0.4.0",
+            "protobuf==7.37.0",
+            "websockets==15.0.1",
+            "jsonschema==4.25.1",
+        ],
+    )
+}
+
+/// Runs the Python `script ARGS` with `py` to its end (bounded), asserts it
+/// succeeded and returns the JSON line it printed.
+pub fn python_json<S: AsRef<std::ffi::OsStr>>(
+    py: &std::path::Path,
+    script: &str,
+    args: &[S],
+) -> serde_json::Value {
+    let out = Command::new(py)
+        .arg(script)
+        .args(args)
+        .bounded_output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("{script}: {e}: {text}"))
+}
