@@ -73,10 +73,11 @@ pub struct SerialController {
 
 /// The term that keeps a redundant arm's self-motion bounded and its
 /// joints off their position limits: q̈ += N (−K_n q̇ − K_p,n (q − q_0) +
-/// K_l d), d the depth inside a limit's band ([`LimitGuard::push`]), N the projector onto the null space of the
-/// Jacobian the law servoes (J_R, or the camera's pose Jacobian for
-/// `task-ct`). J N = 0, so the features (or the task) move as without it;
-/// it acts only where that Jacobian has fewer rows than the arm has joints.
+/// K_l d), d the depth inside a limit's band ([`LimitGuard::push`]), N the
+/// projector onto the null space of the Jacobian the law servoes (J_R, or
+/// the camera's pose Jacobian for `task-ct`). J N = 0, so the features
+/// (or the task) move as without it; it acts only where that Jacobian has
+/// fewer rows than the arm has joints.
 #[derive(Debug, Clone, Copy)]
 struct NullSpace {
     damping: f64,
