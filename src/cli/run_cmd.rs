@@ -335,7 +335,7 @@ pub(super) fn compression(s: &str) -> Result<record::Compression, BadInput> {
 
 /// `--foxglove HOST:PORT`: an address, or a host name resolved here (the
 /// first address it has; `localhost:8765` is 127.0.0.1:8765 or [::1]:8765).
-fn foxglove_address(s: &str) -> Result<std::net::SocketAddr, BadInput> {
+pub(super) fn foxglove_address(s: &str) -> Result<std::net::SocketAddr, BadInput> {
     use std::net::ToSocketAddrs;
     let bad = |why: String| {
         BadInput(format!(

@@ -38,6 +38,15 @@ pub struct SimArgs {
     /// slower to write) or none (fastest to write, largest).
     #[arg(long, default_value = "lz4", value_name = "KIND")]
     pub record_compression: String,
+    /// Serve the recording's channels live to Foxglove over its WebSocket
+    /// protocol at HOST:PORT (port 0: any free one; the address taken is
+    /// printed), the loop paced to real time unless --pace says otherwise.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<String>,
+    /// Run the loop at this multiple of real time (1: real time; 0: as
+    /// fast as it goes, the default without --foxglove).
+    #[arg(long, value_name = "FACTOR", allow_hyphen_values = true)]
+    pub pace: Option<f64>,
 }
 
 /// Runs `vservo sim`.
@@ -46,16 +55,42 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
     super::args::check_run_outputs(&a.scenario, &a.record, &a.report, &a.plot)?;
     super::run_cmd::compression(&a.record_compression)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
-    let mut recorder = match &a.record {
-        Some(p) => Some(start_recorder(p, &sc, &a)?),
-        None => None,
+    let live = a
+        .foxglove
+        .as_deref()
+        .map(super::run_cmd::foxglove_address)
+        .transpose()?;
+    let pace = a.pace.unwrap_or(if live.is_some() { 1.0 } else { 0.0 });
+    if !(pace.is_finite() && pace >= 0.0) {
+        return Err(super::error::BadInput(format!(
+            "--pace: expected a factor ≥ 0 (1: real time, 0: as fast as it goes), got {pace}"
+        ))
+        .into());
+    }
+    let mut recorder = match (&a.record, live) {
+        (None, None) => None,
+        (p, live) => Some(start_recorder(
+            p.as_deref().unwrap_or(std::path::Path::new("")),
+            &sc,
+            &a,
+            live,
+        )?),
     };
+    // The wall-clock time step k is due at when paced.
+    let started = std::time::Instant::now();
+    let step_s = sc.dt() / pace;
     // On a terminal, a bar with the loop's live figures; plain output
     // otherwise.
     let bar = std::io::IsTerminal::is_terminal(&std::io::stderr())
         .then(|| vservo_supervisor::launch::progress_bar(sc.steps()));
-    let res = if recorder.is_some() || bar.is_some() {
+    let res = if recorder.is_some() || bar.is_some() || pace > 0.0 {
         let mut tap = |t: inprocess::Tap<'_>| {
+            if pace > 0.0 {
+                let due = std::time::Duration::from_secs_f64(t.state.step as f64 * step_s);
+                if let Some(wait) = due.checked_sub(started.elapsed()) {
+                    std::thread::sleep(wait);
+                }
+            }
             if let Some(r) = recorder.as_mut() {
                 record_step(r, &t);
             }
@@ -123,10 +158,13 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
     Ok(if held { EXIT_SAFE_HOLD } else { EXIT_OK })
 }
 
+/// The recorder of `sim`: to the file `p` (none when empty) and, with
+/// `live`, the Foxglove live view.
 fn start_recorder(
     p: &std::path::Path,
     sc: &vservo_model::Scenario,
     a: &SimArgs,
+    live: Option<std::net::SocketAddr>,
 ) -> anyhow::Result<record::Recorder> {
     if a.record_image_scale > 64 {
         return Err(super::error::BadInput(format!(
@@ -148,6 +186,7 @@ fn start_recorder(
     }
     let mut ctx = record::RecordContext::new(sc, true, images.every);
     ctx.compression = super::run_cmd::compression(&a.record_compression)?;
+    ctx.live = live;
     record::Recorder::start_with(p, images, meta, Some(ctx), true)
 }
 

@@ -470,24 +470,29 @@ fn an_independent_reader_decodes_every_message_against_foxgloves_schemas() {
 /// Starts a realtime `run` serving its live view on a free port; returns
 /// the child and the view's address, read from its stderr.
 fn start_live(name: &str, extra: &[&str]) -> (std::process::Child, String) {
+    let mut args = vec![
+        "run",
+        "--mode",
+        "realtime",
+        "--maneuver-time",
+        "3",
+        "--stall-ms",
+        "2000",
+        "--instance",
+    ];
+    let inst = crate::support::instance(name);
+    args.push(&inst);
+    args.extend_from_slice(extra);
+    start_live_of(&args)
+}
+
+/// `vservo ARGS --foxglove 127.0.0.1:0`, and the address of the live view
+/// it announces.
+fn start_live_of(args: &[&str]) -> (std::process::Child, String) {
     use std::io::{BufRead, BufReader};
     let mut child = vservo()
-        .args([
-            "run",
-            "--mode",
-            "realtime",
-            "--maneuver-time",
-            "3",
-            "--stall-ms",
-            "2000",
-        ])
-        .args([
-            "--foxglove",
-            "127.0.0.1:0",
-            "--instance",
-            &crate::support::instance(name),
-        ])
-        .args(extra)
+        .args(args)
+        .args(["--foxglove", "127.0.0.1:0"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -505,6 +510,41 @@ fn start_live(name: &str, extra: &[&str]) -> (std::process::Child, String) {
         .recv_timeout(std::time::Duration::from_secs(60))
         .expect("the run announces its live view");
     (child, url)
+}
+
+/// `sim` serves the same live view, paced to real time: a viewer sees every
+/// channel while the in-process loop runs, and the connection closes
+/// with a close frame when it ends; a pace below zero is refused.
+#[test]
+fn sim_has_a_live_view_paced_to_real_time() {
+    let py = python_with_checkers();
+    let client = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/foxglove-client.py");
+    let t0 = std::time::Instant::now();
+    let (mut child, url) =
+        start_live_of(&["sim", "--scenario", "certified", "--maneuver-time", "1"]);
+    let v = crate::support::python_json(&py, client, &[&url, "--seconds", "60", "--until-close"]);
+    assert_eq!(crate::support::wait_bounded(&mut child).code(), Some(0));
+    // 1 s of maneuver and 2 s of settling, at real time: no less.
+    assert!(
+        t0.elapsed() >= std::time::Duration::from_secs(3),
+        "{:?}",
+        t0.elapsed()
+    );
+    for t in [
+        "/vservo/camera/image",
+        "/vservo/camera/calibration",
+        "/tf",
+        "/vservo/plot",
+    ] {
+        assert!(v["counts"][t].as_u64().unwrap_or(0) > 0, "{t}: {v}");
+    }
+    assert_ne!(v["closed"]["code"].as_u64(), Some(1006), "{v}");
+    let out = vservo()
+        .args(["sim", "--pace", "-1"])
+        .bounded_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--pace"));
 }
 
 /// At the end of the run the live view closes each viewer's connection
