@@ -10,7 +10,7 @@
 /**
  * Protocol version, stamped into every [`Hello`] and checked by the supervisor.
  */
-#define PROTOCOL_VERSION 6
+#define PROTOCOL_VERSION 7
 
 /**
  * Most joints an arm on the wire has (a 7-axis arm): joint-space arrays
@@ -328,9 +328,9 @@ typedef struct Features {
    */
   uint64_t t_vision_ns;
   /**
-   * Image coordinates of the points, two per point, the first
-   * 2 × `count` used: (x+, y+, x−, y−) on the planar arm (px, paper
-   * frame: x = u − c_u, y = v − c_v).
+   * Image coordinates of the points about the principal point, two per
+   * point, the first 2 × `count` used: x = u − c_u, y = v − c_v (px),
+   * on every arm; (x+, y+, x−, y−) on the planar arm.
    */
   double points[MAX_FEATURES];
   /**

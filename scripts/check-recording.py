@@ -151,10 +151,8 @@ def main():
             fail(f"step {step}: {len(m.circles)} circles for {len(f['points']) // 2} points")
         for i, c in enumerate(m.circles):
             x, y = f["points"][2 * i], f["points"][2 * i + 1]
-            if a.serial:
-                ex, ey = (x + 0.5) / a.scale, (y + 0.5) / a.scale
-            else:
-                ex, ey = (319.5 + x + 0.5) / a.scale, (239.5 + y + 0.5) / a.scale
+            # Features are pixels from the principal point on every arm.
+            ex, ey = (319.5 + x + 0.5) / a.scale, (239.5 + y + 0.5) / a.scale
             if abs(c.position.x - ex) > 1e-9 or abs(c.position.y - ey) > 1e-9:
                 fail(f"step {step}: circle {i} at ({c.position.x}, {c.position.y}), feature at ({ex}, {ey})")
             circles += 1

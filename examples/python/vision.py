@@ -29,8 +29,8 @@ LAYOUT = []
 def unsupported(sc):
     """Why this stage cannot serve the scenario, or None: it finds the two
     dots of the paper's two-link arm, in image coordinates about the
-    principal point; a serial arm's N points in absolute pixels it does
-    not."""
+    principal point; a serial arm's N points, ordered by its start view,
+    it does not."""
     links = sc.get("arm", {}).get("links", [])
     if links:
         n = len(sc.get("target", {}).get("points", []))

@@ -13,7 +13,7 @@ import tomllib
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 6
+PROTOCOL_VERSION = 7
 ROLE_PLANT, ROLE_VISION, ROLE_CONTROLLER = 1, 2, 3
 HELLO_READY, HELLO_ALIVE, HELLO_EXIT = 1, 2, 3
 CMD_START, CMD_STOP, CMD_REFUSE = 1, 3, 6
@@ -179,7 +179,7 @@ class Features(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "vservo::Features::v2"
+        return "vservo::Features::v3"
 
 
 class Command(ctypes.Structure):

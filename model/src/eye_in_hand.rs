@@ -1,8 +1,11 @@
 //! A 3-D eye-in-hand pinhole camera on a [`SerialArm`]'s flange, watching
 //! points in the world (SPEC §9): their image features and the image
 //! Jacobians J_R (features per joint velocity) and J_T (features per point
-//! velocity), so that ξ̇ = J_R q̇ + J_T Π̇. Mirror-free convention:
-//! u = f_x X/Z + c_u, v = f_y Y/Z + c_v, Z > 0 in front of the camera.
+//! velocity), so that ξ̇ = J_R q̇ + J_T Π̇. Mirror-free convention: a point
+//! is imaged at pixel u = f_x X/Z + c_u, v = f_y Y/Z + c_v, Z > 0 in front
+//! of the camera, and its features are its offset from the principal point,
+//! x = u − c_u = f_x X/Z, y = v − c_v = f_y Y/Z — the planar arm's
+//! convention, so that one feature sample means the same on every arm.
 //! Fixed-size throughout: at most [`MAX_POINTS`] points.
 
 use nalgebra::{Isometry3, Matrix2x3, SMatrix, SVector, Vector3};
@@ -14,7 +17,7 @@ pub const MAX_POINTS: usize = 8;
 /// Most features (two per point).
 pub const MAX_FEATURES: usize = 2 * MAX_POINTS;
 
-/// Image features (u₁, v₁, u₂, v₂, …) in pixels.
+/// Image features (x₁, y₁, x₂, y₂, …): pixels from the principal point.
 pub type Features = SVector<f64, MAX_FEATURES>;
 /// J_R: features per joint velocity.
 pub type ImageJacobianR = SMatrix<f64, MAX_FEATURES, MAX_JOINTS>;
@@ -26,7 +29,8 @@ pub struct PinholeCamera {
     pub fx: f64,
     /// See [`PinholeCamera::fx`].
     pub fy: f64,
-    /// Principal point (px).
+    /// Principal point (px): the pixel (column) the optical axis meets;
+    /// features are measured from it.
     pub cu: f64,
     /// See [`PinholeCamera::cu`].
     pub cv: f64,
@@ -56,6 +60,18 @@ pub struct View {
 }
 
 impl PinholeCamera {
+    /// The pixel (u, v) of the features (x, y).
+    pub fn pixel(&self, x: f64, y: f64) -> (f64, f64) {
+        (x + self.cu, y + self.cv)
+    }
+
+    /// Whether features (x, y) fall on the image: pixel i covers
+    /// [i − ½, i + ½], so the image spans [−½, W − ½] × [−½, H − ½].
+    pub fn inside(&self, x: f64, y: f64) -> bool {
+        let (u, v) = self.pixel(x, y);
+        (-0.5..self.width - 0.5).contains(&u) && (-0.5..self.height - 0.5).contains(&v)
+    }
+
     /// The view of `points` (world frame, at most [`MAX_POINTS`]; more are
     /// ignored) with the arm at `q`.
     pub fn view(&self, arm: &SerialArm, q: &JointVector, points: &[Vector3<f64>]) -> View {
@@ -80,10 +96,10 @@ impl PinholeCamera {
                 continue;
             }
             let (x, y) = (pc.x / z, pc.y / z);
-            let (u, v) = (self.fx * x + self.cu, self.fy * y + self.cv);
-            view.features[2 * i] = u;
-            view.features[2 * i + 1] = v;
-            view.visible[i] = (0.0..self.width).contains(&u) && (0.0..self.height).contains(&v);
+            let (xf, yf) = (self.fx * x, self.fy * y);
+            view.features[2 * i] = xf;
+            view.features[2 * i + 1] = yf;
+            view.visible[i] = self.inside(xf, yf);
             let rows = self.interaction(x, y, z) * twist;
             view.j_r
                 .fixed_view_mut::<2, MAX_JOINTS>(2 * i, 0)
@@ -114,8 +130,8 @@ impl PinholeCamera {
         let twist = self.twist(arm, &frames, &r_cw);
         let mut j_r = ImageJacobianR::zeros();
         for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
-            let x = (features[2 * i] - self.cu) / self.fx;
-            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            let x = features[2 * i] / self.fx;
+            let y = features[2 * i + 1] / self.fy;
             let rows = self.interaction(x, y, *z) * twist;
             j_r.fixed_view_mut::<2, MAX_JOINTS>(2 * i, 0)
                 .copy_from(&rows);
@@ -140,8 +156,8 @@ impl PinholeCamera {
             .to_rotation_matrix();
         let mut j_t = [Matrix2x3::zeros(); MAX_POINTS];
         for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
-            let x = (features[2 * i] - self.cu) / self.fx;
-            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            let x = features[2 * i] / self.fx;
+            let y = features[2 * i + 1] / self.fy;
             j_t[i] = self.point_rate(x, y, *z) * r_cw.matrix();
         }
         j_t
@@ -160,8 +176,8 @@ impl PinholeCamera {
         let cam = arm.flange(q) * self.hand_eye;
         let mut p = [Vector3::zeros(); MAX_POINTS];
         for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
-            let x = (features[2 * i] - self.cu) / self.fx;
-            let y = (features[2 * i + 1] - self.cv) / self.fy;
+            let x = features[2 * i] / self.fx;
+            let y = features[2 * i + 1] / self.fy;
             p[i] = (cam * nalgebra::Point3::new(x * z, y * z, *z)).coords;
         }
         p
@@ -192,8 +208,8 @@ impl PinholeCamera {
                 }
                 let (x, y) = (pc.x / pc.z, pc.y / pc.z);
                 let e = nalgebra::Vector2::new(
-                    features[2 * i] - (self.fx * x + self.cu),
-                    features[2 * i + 1] - (self.fy * y + self.cv),
+                    features[2 * i] - self.fx * x,
+                    features[2 * i + 1] - self.fy * y,
                 );
                 let l = self.interaction(x, y, pc.z);
                 a += l.transpose() * l;
@@ -313,8 +329,8 @@ mod tests {
         let cam = PinholeCamera {
             fx: 800.0,
             fy: 790.0,
-            cu: 320.0,
-            cv: 240.0,
+            cu: 319.5,
+            cv: 239.5,
             width: 640.0,
             height: 480.0,
             hand_eye: Isometry3::from_parts(
@@ -338,8 +354,8 @@ mod tests {
         let v = cam.view(&arm, &q, &points);
         assert_eq!(&v.visible[..3], &[true; 3]);
         // The first point sits at (0.05, 0, 0.6) in the camera frame.
-        assert!((v.features[0] - (800.0 * 0.05 / 0.6 + 320.0)).abs() < 1e-9);
-        assert!((v.features[1] - 240.0).abs() < 1e-9);
+        assert!((v.features[0] - 800.0 * 0.05 / 0.6).abs() < 1e-9);
+        assert!(v.features[1].abs() < 1e-9);
         assert!((v.depth[0] - 0.6).abs() < 1e-12);
         // Behind the camera: not seen.
         let behind = [(v.camera_pose * nalgebra::Point3::new(0.0, 0.0, -0.5)).coords];
@@ -419,8 +435,8 @@ mod tests {
         let cam = PinholeCamera {
             fx: 800.0,
             fy: 800.0,
-            cu: 320.0,
-            cv: 240.0,
+            cu: 319.5,
+            cv: 239.5,
             width: 640.0,
             height: 480.0,
             hand_eye: Isometry3::identity(),
@@ -444,7 +460,7 @@ mod tests {
         let mut f = Vec::new();
         for p in &pts {
             let c = to_cam * nalgebra::Point3::from(*p);
-            f.extend([800.0 * c.x / c.z + 320.0, 800.0 * c.y / c.z + 240.0]);
+            f.extend([800.0 * c.x / c.z, 800.0 * c.y / c.z]);
         }
         let fit = cam.fit_pose(&pts, &f, &desired).expect("a fit");
         let dt = (fit.translation.vector - truth.translation.vector).norm();

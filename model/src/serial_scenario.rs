@@ -315,15 +315,17 @@ impl Scenario {
     }
 
     /// The eye-in-hand camera of a serial arm: focal length λα px, the
-    /// principal point at the image centre, `camera.hand_eye` from the flange.
+    /// principal point at the image centre ((W − 1)/2, (H − 1)/2 with pixel
+    /// centres at integers, as on the planar arm), `camera.hand_eye` from
+    /// the flange.
     pub fn eye_camera(&self) -> PinholeCamera {
         let c = &self.camera;
         let f = c.focal_length * c.scale;
         PinholeCamera {
             fx: f,
             fy: f,
-            cu: 0.5 * c.width as f64,
-            cv: 0.5 * c.height as f64,
+            cu: 0.5 * (c.width as f64 - 1.0),
+            cv: 0.5 * (c.height as f64 - 1.0),
             width: c.width as f64,
             height: c.height as f64,
             hand_eye: pose(&c.hand_eye.unwrap_or_default()),
@@ -628,16 +630,15 @@ impl Scenario {
             return Vec::new();
         };
         let m = self.target_motion_at(0.0);
-        let v = self
-            .eye_camera()
-            .view(&arm, &self.serial_q0(), &m.p[..m.count]);
+        let cam = self.eye_camera();
+        let v = cam.view(&arm, &self.serial_q0(), &m.p[..m.count]);
         (0..m.count)
-            .map(|i| (v.features[2 * i], v.features[2 * i + 1]))
+            .map(|i| cam.pixel(v.features[2 * i], v.features[2 * i + 1]))
             .collect()
     }
 
-    /// ξ_d, the image of the points from the desired pose (u, v per point,
-    /// px), and whether each point is seen there.
+    /// ξ_d, the image of the points from the desired pose (x, y per point,
+    /// px from the principal point), and whether each point is seen there.
     pub fn desired_view(&self) -> (Vec<f64>, Vec<bool>) {
         let cam = self.eye_camera();
         let d = self.desired_camera_in_target().inverse();
@@ -645,9 +646,9 @@ impl Scenario {
         let mut seen = Vec::new();
         for p in &self.target.points {
             let c = d * nalgebra::Point3::from(*p);
-            let (u, v) = (cam.fx * c.x / c.z + cam.cu, cam.fy * c.y / c.z + cam.cv);
-            f.extend([u, v]);
-            seen.push(c.z > 0.0 && (0.0..cam.width).contains(&u) && (0.0..cam.height).contains(&v));
+            let (x, y) = (cam.fx * c.x / c.z, cam.fy * c.y / c.z);
+            f.extend([x, y]);
+            seen.push(c.z > 0.0 && cam.inside(x, y));
         }
         (f, seen)
     }

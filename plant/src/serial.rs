@@ -91,7 +91,8 @@ impl SerialBody {
         gt.slave_tip = cam.translation.vector.into();
     }
 
-    /// Where each point is imaged (pixel coordinates), and how many there are.
+    /// Where each point is imaged (pixels u, v: features plus the principal
+    /// point), and how many there are.
     pub(crate) fn dots(&self) -> ([(f64, f64); MAX_POINTS], usize) {
         // The projection alone: the renderer needs no image Jacobian.
         let m = &self.motion;
@@ -203,9 +204,10 @@ mod tests {
         assert_eq!(n, 3);
         let arm = sc.serial_arm().unwrap();
         let pts: Vec<Vector3<f64>> = sc.target_points_world();
-        let v = sc.eye_camera().view(&arm, &sc.serial_q0(), &pts);
+        let cam = sc.eye_camera();
+        let v = cam.view(&arm, &sc.serial_q0(), &pts);
         for (i, d) in dots.iter().enumerate().take(n) {
-            assert_eq!(*d, (v.features[2 * i], v.features[2 * i + 1]));
+            assert_eq!(*d, cam.pixel(v.features[2 * i], v.features[2 * i + 1]));
         }
         let mut gt = GroundTruth::default();
         b.truth(&mut gt);

@@ -89,7 +89,10 @@ impl Observer {
         if let Some(tr) = self.trace.as_mut() {
             tr.push(t, state, truth, features, torque, &self.metrics);
             match &verdict {
-                Some(v) => tr.set_psi(v.status.psi, v.status.r1, v.status.r2),
+                Some(v) => {
+                    tr.set_psi(v.status.psi, v.status.r1, v.status.r2);
+                    tr.set_state(v.status.state);
+                }
                 None => tr.set_psi(f64::NAN, f64::NAN, f64::NAN),
             }
         }

@@ -1,7 +1,9 @@
 //! Per-step time series (for plots) and the trajectory digest that shows two
 //! runs agree to the bit.
 
-use vservo_shm_types::{Features, GroundTruth, MAX_FEATURES, MAX_JOINTS, PlantState, Torque};
+use vservo_shm_types::{
+    Features, GroundTruth, MAX_FEATURES, MAX_JOINTS, MAX_PI, PlantState, Torque,
+};
 
 use crate::metrics::Metrics;
 
@@ -57,10 +59,25 @@ pub struct Trace {
     pub q: Vec<[f64; MAX_JOINTS]>,
     /// Torques (N·m; the first [`Trace::joints`] are used).
     pub tau: Vec<[f64; MAX_JOINTS]>,
-    /// Measured image points (the planar (x+, y+, x−, y−) in the paper's
-    /// frame, or a serial arm's u, v per point in pixels; the first
+    /// Joint rates (rad/s; the first [`Trace::joints`] are used).
+    pub qd: Vec<[f64; MAX_JOINTS]>,
+    /// Measured image points about the principal point (the planar
+    /// (x+, y+, x−, y−), or a serial arm's x, y per point, px; the first
     /// [`Trace::features`] are used; NaN when invalid).
     pub points: Vec<[f64; MAX_FEATURES]>,
+    /// The target's true points Π (the planar arm's 4 entries, or x, y, z
+    /// per point in the world; the first [`Trace::pi_len`] are used).
+    pub pi: Vec<[f64; MAX_PI]>,
+    /// Entries of Π used.
+    pub pi_len: usize,
+    /// The plant's hold flag (0 free, else why it holds).
+    pub hold: Vec<u32>,
+    /// The torque of the step before did not reach the plant by its tick
+    /// (a realtime deadline miss; the plant held the previous torque).
+    pub missed: Vec<bool>,
+    /// The monitor's state (`SupervisorStatus::state`; u32::MAX when not
+    /// monitored).
+    pub state: Vec<u32>,
     /// Joints of the arm.
     pub joints: usize,
     /// Features per step.
@@ -80,10 +97,23 @@ impl Trace {
             balls: Vec::with_capacity(n),
             q: Vec::with_capacity(n),
             tau: Vec::with_capacity(n),
+            qd: Vec::with_capacity(n),
             points: Vec::with_capacity(n),
+            pi: Vec::with_capacity(n),
+            pi_len: 0,
+            hold: Vec::with_capacity(n),
+            missed: Vec::with_capacity(n),
+            state: Vec::with_capacity(n),
             depth: Vec::with_capacity(n),
             joints: 0,
             features: 0,
+        }
+    }
+
+    /// Sets the monitor's state of the step pushed last.
+    pub fn set_state(&mut self, state: u32) {
+        if let Some(s) = self.state.last_mut() {
+            *s = state;
         }
     }
 
@@ -116,7 +146,16 @@ impl Trace {
         self.joints = s.n();
         self.features = feat.n();
         self.q.push(s.q);
+        self.qd.push(s.qd);
         self.tau.push(torque.tau);
+        self.pi_len = (truth.pi_len as usize).min(MAX_PI);
+        self.pi.push(truth.pi);
+        self.hold.push(s.hold);
+        // A plant that never received torque k − 1 says so with a zero
+        // receive time; held steps integrate the brake without one.
+        self.missed
+            .push(s.step > 0 && s.torque_rx_ns == 0 && s.hold == 0);
+        self.state.push(u32::MAX);
         let valid = feat.valid != 0;
         self.points.push(if valid {
             feat.points

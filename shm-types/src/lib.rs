@@ -12,7 +12,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Protocol version, stamped into every [`Hello`] and checked by the supervisor.
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// Most joints an arm on the wire has (a 7-axis arm): joint-space arrays
 /// have this size, the first `joints` entries used.
@@ -272,7 +272,7 @@ impl FrameBuf {
 /// Image features of step k (vision → controller, supervisor).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
-#[type_name("vservo::Features::v2")]
+#[type_name("vservo::Features::v3")]
 pub struct Features {
     /// Step number k of the frame they were extracted from.
     pub step: u64,
@@ -282,9 +282,9 @@ pub struct Features {
     pub t_frame_rx_ns: u64,
     /// Monotonic time vision published them (ns).
     pub t_vision_ns: u64,
-    /// Image coordinates of the points, two per point, the first
-    /// 2 × `count` used: (x+, y+, x−, y−) on the planar arm (px, paper
-    /// frame: x = u − c_u, y = v − c_v).
+    /// Image coordinates of the points about the principal point, two per
+    /// point, the first 2 × `count` used: x = u − c_u, y = v − c_v (px),
+    /// on every arm; (x+, y+, x−, y−) on the planar arm.
     pub points: [f64; MAX_FEATURES],
     /// Estimated depth |Ẑ| from the imaged segment length (m).
     pub depth: f64,

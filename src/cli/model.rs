@@ -44,8 +44,8 @@ fn flange_camera() -> PinholeCamera {
     PinholeCamera {
         fx: 800.0,
         fy: 800.0,
-        cu: 320.0,
-        cv: 240.0,
+        cu: 319.5,
+        cv: 239.5,
         width: 640.0,
         height: 480.0,
         hand_eye: nalgebra::Isometry3::identity(),
@@ -99,6 +99,8 @@ struct Seen {
     camera_pose: nalgebra::Matrix4<f64>,
     np: usize,
     features: Vec<f64>,
+    /// The features' pixels (u, v per point): features plus the principal point.
+    pixels: Vec<f64>,
     visible: Vec<bool>,
     depth: Vec<f64>,
     /// f × n, row-major.
@@ -125,6 +127,12 @@ fn eye_view(
         camera_pose: w.camera_pose.to_homogeneous(),
         np,
         features: w.features.as_slice()[..2 * np].to_vec(),
+        pixels: (0..np)
+            .flat_map(|i| {
+                let (u, v) = cam.pixel(w.features[2 * i], w.features[2 * i + 1]);
+                [u, v]
+            })
+            .collect(),
         visible: w.visible[..np].to_vec(),
         depth: w.depth[..np].to_vec(),
         j_r: to_rows(|i, k| w.j_r[(i, k)], 2 * np, n),
@@ -161,16 +169,21 @@ fn planar_view(
     let j: vservo_model::ImageJacobian<4> = model.jacobian(&q2, &pi);
     let (cu, cv) = sc.camera().principal_point();
     let (w, h) = (sc.camera.width as f64, sc.camera.height as f64);
+    let pixels: Vec<f64> = (0..4)
+        .map(|i| pts[i] + if i % 2 == 0 { cu } else { cv })
+        .collect();
+    // Pixel i covers [i − ½, i + ½].
     let visible = (0..2)
         .map(|i| {
-            let (u, v) = (pts[2 * i] + cu, pts[2 * i + 1] + cv);
-            (0.0..w).contains(&u) && (0.0..h).contains(&v)
+            let (u, v) = (pixels[2 * i], pixels[2 * i + 1]);
+            (-0.5..w - 0.5).contains(&u) && (-0.5..h - 0.5).contains(&v)
         })
         .collect();
     Seen {
         camera_pose: *flange,
         np: 2,
         features: pts.as_slice().to_vec(),
+        pixels,
         visible,
         depth: vec![sc.camera.plane_distance; 2],
         j_r: to_rows(|i, k| j.jr[(i, k)], 4, 2),
@@ -305,6 +318,7 @@ fn report(
     if let Some(w) = seen {
         v["camera_pose"] = rows(|i, k| w.camera_pose[(i, k)], 4, 4);
         v["features"] = json!(w.features);
+        v["pixels"] = json!(w.pixels);
         v["visible"] = json!(w.visible);
         v["depth"] = json!(w.depth);
         v["j_r"] = json!(w.j_r);

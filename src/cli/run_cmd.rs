@@ -1,7 +1,7 @@
 //! `vservo run`: the loop in four processes, the supervisor launching the
 //! stages.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use vservo_model::Scenario;
@@ -27,7 +27,7 @@ pub struct RunArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw tip and feature errors against time: SVG, or PNG when the name ends in `.png`.
+    /// Draw the run against time (events, ‖ψ‖ with R1 and R2, errors, cond(J_R), depth) over its image plane, and a page per joint as NAME-joints.EXT beside it: SVG, or PNG when the name ends in `.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Run instance name (default: unique per process).
@@ -153,18 +153,10 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
         write_json(p, &json)?;
     }
     if let (Some(p), Some(tr)) = (a.plot.as_deref(), out.trace.as_ref()) {
-        plot_run(p, &sc, &out.report.header.law, tr)?;
+        let marks = crate::plot::marks_of(&out.report.events);
+        crate::plot::trace(p, &sc, &out.report.header.law, tr, &marks)?;
     }
     Ok(out.code)
-}
-
-fn plot_run(
-    p: &Path,
-    sc: &Scenario,
-    law: &str,
-    tr: &vservo_runtime::trace::Trace,
-) -> anyhow::Result<()> {
-    crate::plot::trace(p, sc, law, tr)
 }
 
 /// The launcher's options from `run`'s flags and the loaded scenario, each

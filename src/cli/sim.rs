@@ -21,7 +21,7 @@ pub struct SimArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Draw tip and feature errors against time: SVG, or PNG when the name ends in `.png`.
+    /// Draw the run against time (events, ‖ψ‖ with R1 and R2, errors, cond(J_R), depth) over its image plane, and a page per joint as NAME-joints.EXT beside it: SVG, or PNG when the name ends in `.png`.
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Record every step to this MCAP file, as `run --record` does (log
@@ -152,7 +152,7 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         write_json(p, &json)?;
     }
     if let (Some(p), Some(tr)) = (a.plot.as_deref(), res.trace.as_ref()) {
-        crate::plot::trace(p, &sc, info.law.name(), tr)?;
+        crate::plot::trace(p, &sc, info.law.name(), tr, &[])?;
     }
     recording?;
     Ok(if held { EXIT_SAFE_HOLD } else { EXIT_OK })

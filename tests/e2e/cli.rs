@@ -502,9 +502,25 @@ fn a_run_plot_is_svg_or_png_by_its_name_with_the_image_plane_and_torques() {
         );
     }
     let text = std::fs::read_to_string(&svg).unwrap();
-    for panel in ["image plane", "joint torque", "cond(J_R)", "‖ψ‖"] {
+    for panel in [
+        "run events",
+        "image plane",
+        "zoomed",
+        "cond(J_R)",
+        "‖ψ‖",
+        "ξd − ξ (px)",
+        "depth (m)",
+        "(widened)",
+    ] {
         assert!(text.contains(panel), "no {panel} panel");
     }
+    // The joints' page beside it: one row per joint, torque and rate.
+    let joints = std::fs::read_to_string(dir.join("c-joints.svg")).unwrap();
+    for s in ["τ1", "τ2", "dq2/dt", "torque (N·m)"] {
+        assert!(joints.contains(s), "no {s} on the joints' page");
+    }
+    assert!(!joints.contains("τ3"));
+    assert!(dir.join("c-joints.png").exists());
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     // 900 px wide, as the SVG.

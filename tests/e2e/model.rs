@@ -112,10 +112,13 @@ fn the_puma_560_is_the_robotics_toolbox_s() {
         .unwrap();
     assert_success(&out);
     let view = report(&json);
+    // Features are pixels from the principal point, ((W − 1)/2, (H − 1)/2).
     let f: Vec<f64> = flat(&view["features"]);
+    assert!(f[0].abs() < 1e-9 && f[1].abs() < 1e-9, "{f:?}");
+    let px: Vec<f64> = flat(&view["pixels"]);
     assert!(
-        (f[0] - 320.0).abs() < 1e-9 && (f[1] - 240.0).abs() < 1e-9,
-        "{f:?}"
+        (px[0] - 319.5).abs() < 1e-9 && (px[1] - 239.5).abs() < 1e-9,
+        "{px:?}"
     );
     assert_eq!(view["visible"], serde_json::json!([true, false]));
     assert_eq!(flat(&view["j_r"]).len(), 4 * 6);

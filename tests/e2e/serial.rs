@@ -155,12 +155,29 @@ fn a_serial_arm_s_plot_has_its_joints_points_and_balls() {
         assert_success(&out);
     }
     let text = std::fs::read_to_string(&svg).unwrap();
-    // Six joint torques, three points on the image plane, ‖ψ‖ against R1
-    // and R2, and J_R's condition.
-    for s in ["τ6", "point 3", "R1", "R2", "cond(J_R)", "image plane"] {
+    // Three points on the image plane, each zoomed, ‖ψ‖ against R1 and R2
+    // (the nominal balls: a serial arm's are not widened), J_R's
+    // condition, six feature error components and three depths.
+    for s in [
+        "point 3, zoomed",
+        "R1 = ",
+        "R2 = ",
+        "(nominal)",
+        "cond(J_R)",
+        "image plane",
+        "y3",
+        "Z3 desired",
+    ] {
         assert!(text.contains(s), "no {s} in the plot");
     }
-    assert!(!text.contains("τ7") && !text.contains("point 4"));
+    assert!(!text.contains("point 4") && !text.contains("Z4"));
+    // Six joints on their page, each with the gravity it holds.
+    let joints = std::fs::read_to_string(dir.join("p-joints.svg")).unwrap();
+    for s in ["τ6", "g6(q)", "dq6/dt"] {
+        assert!(joints.contains(s), "no {s} on the joints' page");
+    }
+    assert!(!joints.contains("τ7"));
+    assert!(dir.join("p-joints.png").exists());
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
 }

@@ -1,9 +1,9 @@
 //! The vision stage: finds the target's dots in the camera frame and
 //! publishes their sub-pixel image coordinates, the depth estimate and a
-//! validity flag. Two dots for the planar arm (image coordinates about the
-//! principal point, depth from their distance); N for a serial arm (pixel
-//! coordinates u, v as the eye-in-hand camera's model has them, no depth:
-//! its controller takes depth from `controller.depth`).
+//! validity flag, as image coordinates about the principal point
+//! (x = u − c_u, y = v − c_v) on every arm. Two dots for the planar arm,
+//! with depth from their distance; N for a serial arm, no depth: its
+//! controller takes depth from `controller.depth`.
 //!
 //! [`Vision`] is a plain struct with no IPC; the `vision` process wraps it
 //! (`vservo-runtime`'s `stage::vision`).
@@ -28,7 +28,7 @@ pub struct Vision {
     principal: (f64, f64),
     alpha_lambda: f64,
     segment_length: f64,
-    /// A serial arm's N points (pixel coordinates out, no depth).
+    /// A serial arm's N points (no depth).
     serial: bool,
 }
 
@@ -79,7 +79,7 @@ impl Vision {
         };
     }
 
-    /// `ideal` vision of a serial arm: each point's exact image (u, v) from
+    /// `ideal` vision of a serial arm: each point's exact features (x, y) from
     /// the true joints and point positions, valid when every point is seen.
     pub fn ideal_serial(
         camera: &vservo_model::eye_in_hand::PinholeCamera,
@@ -150,9 +150,10 @@ impl Vision {
         out.blobs = ex.blobs;
         if self.serial {
             let dots = &ex.all[..ex.found];
+            let (cu, cv) = self.principal;
             for (i, d) in dots.iter().enumerate() {
-                out.points[2 * i] = d.u;
-                out.points[2 * i + 1] = d.v;
+                out.points[2 * i] = d.u - cu;
+                out.points[2 * i + 1] = d.v - cv;
             }
             out.valid =
                 (ex.found == self.extractor.count() && dots.iter().all(|d| d.inside)) as u32;

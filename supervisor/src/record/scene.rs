@@ -80,13 +80,10 @@ pub struct RecordContext {
     pub width: u32,
     /// Full image size (px).
     pub height: u32,
-    /// Desired image points in the features' own frame (the paper's
-    /// (x+, y+, x−, y−), or a serial arm's pixel u, v per point); for the
+    /// Desired image points about the principal point (the paper's
+    /// (x+, y+, x−, y−), or a serial arm's x, y per point); for the
     /// centroid feature set both are the desired centroid.
     pub desired: [f64; MAX_FEATURES],
-    /// Subtracted from a feature to put it in the paper's image frame: 0
-    /// for the planar arm, the principal point for a serial arm's pixels.
-    pub offset: (f64, f64),
     /// The recorded arrays' lengths.
     pub dims: Dims,
     /// A serial arm's geometry, for the 3-D scene.
@@ -120,14 +117,12 @@ impl RecordContext {
             FeatureSet::Centroid => [d[0], d[1], d[0], d[1]],
         });
         let mut principal = cam.principal_point();
-        let mut offset = (0.0, 0.0);
         let mut dims = Dims::default();
         let serial = sc.serial_arm().map(|arm| {
             let camera = sc.eye_camera();
             let (want, _) = sc.desired_view();
             desired = vservo_shm_types::padded(&want);
             principal = (camera.cu, camera.cv);
-            offset = principal;
             let np = sc.target.points.len();
             dims = Dims {
                 joints: arm.n(),
@@ -158,7 +153,6 @@ impl RecordContext {
             plane_distance: sc.camera.plane_distance,
             k,
             principal,
-            offset,
             dims,
             serial,
             width: sc.camera.width as u32,
@@ -184,9 +178,10 @@ impl RecordContext {
         }
     }
 
-    /// [`RecordContext::to_image`] of a feature in its own frame.
-    fn feature(&self, u: f64, v: f64, scale: u32) -> Point2 {
-        self.to_image(u - self.offset.0, v - self.offset.1, scale)
+    /// [`RecordContext::to_image`] of a feature (x, y): every arm's
+    /// features are measured from the principal point.
+    fn feature(&self, x: f64, y: f64, scale: u32) -> Point2 {
+        self.to_image(x, y, scale)
     }
 
     /// Points the features stand for.
@@ -736,10 +731,10 @@ fn serial_scene(
         p3(p.x, p.y, p.z)
     };
     let corners = [
-        corner(0.0, 0.0),
-        corner(c.width, 0.0),
-        corner(c.width, c.height),
-        corner(0.0, c.height),
+        corner(-0.5, -0.5),
+        corner(c.width - 0.5, -0.5),
+        corner(c.width - 0.5, c.height - 0.5),
+        corner(-0.5, c.height - 0.5),
     ];
     let origin = p3(cam.translation.x, cam.translation.y, cam.translation.z);
     let frustum = frustum_entity(ts, origin, &corners);

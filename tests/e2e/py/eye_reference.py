@@ -28,7 +28,6 @@ with open(sys.argv[2]) as f:
 
 cam = sc["camera"]
 focal = cam["focal_length"] * cam["scale"]
-cu, cv = 0.5 * cam["width"], 0.5 * cam["height"]
 hand_eye = pose(cam.get("hand_eye", [0.0] * 6))
 target = pose(sc["target"].get("pose", [0.0] * 6))
 points = [target * np.array(p) for p in sc["target"]["points"]]
@@ -47,7 +46,7 @@ for s in states:
         x_c = (t_wc.inv() * p).flatten()
         X, Y, Z = x_c
         x, y = X / Z, Y / Z
-        feats += [focal * x + cu, focal * y + cv]
+        feats += [focal * x, focal * y]  # pixels from the principal point
         lmat = focal * np.array([
             [-1 / Z, 0, x / Z, x * y, -(1 + x * x), y],
             [0, -1 / Z, y / Z, 1 + y * y, -x * y, -x],
