@@ -194,7 +194,9 @@ pub struct SimReport {
 
 /// Latency percentiles (µs); all `null` with `count` 0 when nothing was
 /// measured.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, schemars::JsonSchema)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct Percentiles {
     /// Median.
     pub p50: Option<f64>,

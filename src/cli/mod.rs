@@ -80,7 +80,7 @@ enum Command {
     /// schema as JSON.
     #[command(hide = true)]
     ReportSchema {
-        /// Print only the schema of this report (run, sim or certify), as JSON.
+        /// Print only the schema of this report (run, sim, certify or bench), as JSON.
         #[arg(long)]
         json: Option<String>,
     },
@@ -187,7 +187,7 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                     let all = report_schema::schemas();
                     let Some((_, _, s)) = all.iter().find(|(n, _, _)| *n == kind) else {
                         return Err(error::BadInput(format!(
-                            "--json: expected run, sim or certify, got `{kind}`"
+                            "--json: expected run, sim, certify or bench, got `{kind}`"
                         ))
                         .into());
                     };

@@ -22,6 +22,11 @@ pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
             "vservo certify --json FILE",
             nullable_numbers(schemars::schema_for!(super::certify::CertifyReport).into()),
         ),
+        (
+            "bench",
+            "vservo bench --json FILE",
+            nullable_numbers(schemars::schema_for!(crate::bench::BenchReport).into()),
+        ),
     ]
 }
 

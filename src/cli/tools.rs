@@ -373,7 +373,7 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
         return Ok(
             match bench::zenoh_ping_once(a.frame, a.rounds, &a.tag, a.zenoh_tls.as_deref()) {
                 Ok(v) => {
-                    println!("{v}");
+                    println!("{}", json!(v));
                     EXIT_OK
                 }
                 Err(e) => {

@@ -70,6 +70,24 @@ fn bench_quick_writes_the_contract_keys() {
     // Uncompressed, the same records take more bytes.
     let bytes = |k: &str| v[k]["bytes"].as_u64().unwrap();
     assert!(bytes("recording_uncompressed") > bytes("recording"), "{v}");
+    // The whole report holds the schema derived from its types.
+    let schema = dir.join("bench.schema.json");
+    let out_schema = vservo()
+        .args(["report-schema", "--json", "bench"])
+        .bounded_output()
+        .unwrap();
+    assert_success(&out_schema);
+    std::fs::write(&schema, &out_schema.stdout).unwrap();
+    let checked = crate::support::python_json(
+        &crate::support::python_with_checkers(),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/e2e/py/validate_reports.py"
+        ),
+        &[schema.display().to_string(), json.display().to_string()],
+    );
+    assert_eq!(checked["violations"], 0, "{checked}");
+    assert_eq!(checked["undescribed"], serde_json::json!([]), "{checked}");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
     assert!(text.contains("hardware floor"));

@@ -3,6 +3,7 @@
 //! realtime run next to a timer loop with no IPC, all measured in one run so
 //! the ratios are meaningful on a shared, noisy machine.
 
+use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
@@ -22,6 +23,11 @@ use vservo_shm_types::{FrameHeader, monotonic_ns};
 const FRAME_BYTES: usize = 640 * 480;
 
 use vservo_supervisor::launch::{self, RunOptions, percentiles_us};
+
+mod report;
+
+pub use report::BenchReport;
+use report::*;
 use vservo_supervisor::record::ImageOptions;
 
 /// A 64-byte ping-pong payload.
@@ -52,7 +58,7 @@ fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds")
 }
 
-fn machine() -> Value {
+fn machine() -> Machine {
     let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
     let model = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
@@ -62,7 +68,11 @@ fn machine() -> Value {
                 .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
         })
         .unwrap_or_default();
-    json!({"cpus": vservo_ipc::cpus(), "kernel": kernel.trim(), "cpu_model": model})
+    Machine {
+        cpus: vservo_ipc::cpus(),
+        kernel: kernel.trim().to_string(),
+        cpu_model: model,
+    }
 }
 
 fn run_opts(mode: Mode, instance: String) -> RunOptions {
@@ -80,18 +90,6 @@ fn bench_stall(mode: Mode) -> Duration {
         Mode::Lockstep => Duration::from_secs(5),
         _ => Duration::from_millis(500),
     }
-}
-
-/// How a loop row's run ended: whether every step was handled, and the
-/// first supervisor event if it was not (a digest that does not match
-/// then says why).
-fn ending(r: &vservo_runtime::report::RunReport) -> Value {
-    json!({
-        "completed": r.completed,
-        "steps": r.header.steps,
-        "first_event": if r.completed { Value::Null } else { r.events.first().map_or(Value::Null, |e| json!(e)) },
-        "error": r.error,
-    })
 }
 
 fn run_opts_over(mode: Mode, instance: String, transport: vservo_ipc::Transport) -> RunOptions {
@@ -130,7 +128,7 @@ fn zenoh_tls_rows(
     sc: &Scenario,
     pid: u32,
     rounds: u64,
-) -> Result<Option<(launch::RunOutcome, Value)>> {
+) -> Result<Option<(launch::RunOutcome, PingPong)>> {
     let dir = make_certs("rows")?;
     let rows = (|| {
         let mut o = run_opts_over(
@@ -152,7 +150,7 @@ fn zenoh_tls_rows(
     _sc: &Scenario,
     _pid: u32,
     _rounds: u64,
-) -> Result<Option<(launch::RunOutcome, Value)>> {
+) -> Result<Option<(launch::RunOutcome, PingPong)>> {
     Ok(None)
 }
 
@@ -262,7 +260,7 @@ pub fn echo_floor(path: &Path, cpu: Option<usize>, parent: Option<u32>) -> Resul
 
 /// The machine's floor for a hop: a busy-polling ping-pong of one cache
 /// line between two processes pinned to different CPUs, over a shared page.
-fn hardware_floor(rounds: u64) -> Result<Value> {
+fn hardware_floor(rounds: u64) -> Result<HardwareFloor> {
     let (page, path) = vservo_ipc::SharedPage::create("floor")?;
     let (ping, pong) = (page.line(0), page.line(1));
     let n = vservo_ipc::cpus();
@@ -291,12 +289,16 @@ fn hardware_floor(rounds: u64) -> Result<Value> {
     affinity.restore();
     let _ = std::fs::remove_file(&path);
     let ns = |q: f64| h.value_at_quantile(q) as f64;
-    Ok(json!({
-        "rtt_ns": {"p50": ns(0.5), "p99": ns(0.99), "max": h.max() as f64},
-        "rounds": h.len(),
-        "complete": complete,
-        "cpus": [mine, theirs],
-    }))
+    Ok(HardwareFloor {
+        rtt_ns: NsPercentiles {
+            p50: ns(0.5),
+            p99: ns(0.99),
+            max: h.max() as f64,
+        },
+        rounds: h.len(),
+        complete,
+        cpus: [mine, theirs],
+    })
 }
 
 /// Takes from `rx` in a busy loop, looking at the clock every 4096 polls,
@@ -346,7 +348,7 @@ pub fn echo_iceoryx2_polled(instance: &str, cpu: Option<usize>, parent: Option<u
 /// The 64 B iceoryx2 ping-pong with both sides busy-polling, pinned to two
 /// CPUs as the hardware floor's are: what one hop of the loop costs when
 /// nobody sleeps, beside the event-driven rows (which measure wake-ups).
-fn pingpong_iceoryx2_polled(rounds: u64) -> Result<Value> {
+fn pingpong_iceoryx2_polled(rounds: u64) -> Result<PingPong> {
     let instance = bench_instance(false, "p");
     let node = vservo_ipc::node("vservo-bench")?;
     let tx = Outbox::<Ping64>::open(&node, &format!("vservo/{instance}/bench/ping"))?;
@@ -395,9 +397,11 @@ fn pingpong_iceoryx2_polled(rounds: u64) -> Result<Value> {
     reap(&mut child, Duration::from_secs(3));
     affinity.restore();
     result?;
-    Ok(
-        json!({"bytes": 64, "rtt_us": percentiles_us(&h), "cpus": [mine, theirs], "wake": "busy polling"}),
-    )
+    Ok(PingPong {
+        cpus: Some([mine, theirs]),
+        wake: Some("busy polling".into()),
+        ..PingPong::new(64, percentiles_us(&h))
+    })
 }
 
 /// Writes a whole test frame (header and every pixel) in one pass over its
@@ -489,7 +493,7 @@ pub fn zenoh_ping_once(
     rounds: u64,
     tag: &str,
     tls: Option<&std::path::Path>,
-) -> Result<Value> {
+) -> Result<PingPong> {
     let ep = if tls.is_some() {
         vservo_ipc::free_loopback_quic_endpoint()?
     } else {
@@ -529,7 +533,7 @@ fn zenoh_ping_child(
     rounds: u64,
     tag: &str,
     tls: Option<&std::path::Path>,
-) -> Result<Value> {
+) -> Result<PingPong> {
     let mut cmd = Command::new(std::env::current_exe()?);
     cmd.arg("bench-echo");
     if let Some(d) = tls {
@@ -560,11 +564,13 @@ fn zenoh_ping_child(
         .map_err(|_| anyhow!("the Zenoh ping process gave no result"))?;
     match v.get("error").and_then(Value::as_str) {
         Some(e) => Err(anyhow!("{e}")),
-        None => Ok(v),
+        None => {
+            serde_json::from_value(v).map_err(|e| anyhow!("the Zenoh ping process's result: {e}"))
+        }
     }
 }
 
-fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
+fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<PingPong> {
     pingpong_ports(frame, rounds, &[], "")
 }
 
@@ -576,21 +582,26 @@ fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<Value> {
 /// ping-pong); a fresh session in the same process did not recover. A
 /// ping-pong that still fails is tried again, up to three times; the JSON
 /// says how many it took and why the others failed.
-fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Result<Value> {
+fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Result<PingPong> {
     let mut failed = Vec::new();
     for attempt in 0..3 {
         let tag = format!("z{}{attempt}", if tls.is_some() { "t" } else { "" });
         let r = zenoh_ping_child(frame, rounds, &tag, tls);
         match r {
-            Ok(mut v) => {
-                v["transport"] = json!(if tls.is_some() {
-                    "zenoh quic (mutual tls) loopback, router and client"
-                } else {
-                    "zenoh tcp loopback, router and client"
+            Ok(v) => {
+                return Ok(PingPong {
+                    transport: Some(
+                        if tls.is_some() {
+                            "zenoh quic (mutual tls) loopback, router and client"
+                        } else {
+                            "zenoh tcp loopback, router and client"
+                        }
+                        .into(),
+                    ),
+                    attempts: Some(attempt + 1),
+                    failed_attempts: Some(failed),
+                    ..v
                 });
-                v["attempts"] = json!(attempt + 1);
-                v["failed_attempts"] = json!(failed);
-                return Ok(v);
             }
             Err(e) => failed.push(e.to_string()),
         }
@@ -603,7 +614,7 @@ fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Re
 
 /// The ping-pong through this process's ports (`Outbox` / `Inbox`) on its
 /// transport, the echo started with `echo_args`.
-fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Result<Value> {
+fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Result<PingPong> {
     let instance = bench_instance(frame, tag);
     let node = vservo_ipc::node("vservo-bench")?;
     let (ping, pong) = (
@@ -734,12 +745,15 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
         reap(c, Duration::from_secs(2));
     }
     result?;
-    Ok(
-        json!({"bytes": if frame { std::mem::size_of::<FrameHeader>() + FRAME_BYTES } else { 64 }, "rtt_us": percentiles_us(&h)}),
-    )
+    let bytes = if frame {
+        std::mem::size_of::<FrameHeader>() + FRAME_BYTES
+    } else {
+        64
+    };
+    Ok(PingPong::new(bytes, percentiles_us(&h)))
 }
 
-fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
+fn pingpong_uds(size: usize, rounds: u64) -> Result<PingPong> {
     let path =
         std::env::temp_dir().join(format!("vservo-bench-{}-{size}.sock", std::process::id()));
     let _ = std::fs::remove_file(&path);
@@ -762,18 +776,21 @@ fn pingpong_uds(size: usize, rounds: u64) -> Result<Value> {
     drop(s);
     reap(&mut child, Duration::from_secs(2));
     let _ = std::fs::remove_file(&path);
-    Ok(json!({"bytes": size, "transport": "unix stream socket", "rtt_us": percentiles_us(&h)}))
+    Ok(PingPong {
+        transport: Some("unix stream socket".into()),
+        ..PingPong::new(size, percentiles_us(&h))
+    })
 }
 
 /// A timer loop with no IPC: absolute 1 ms ticks for `secs`, the machine's
 /// own floor. It runs where and as the plant does: on the plant's CPU, at the
 /// plant's priority (`priority` 0: time sharing).
-fn timer_floor(secs: f64, priority: i32) -> Value {
+fn timer_floor(secs: f64, priority: i32) -> TimerFloor {
     timer_floor_at(secs, priority, 1_000_000)
 }
 
 /// The timer floor with a tick every `period_ns`.
-fn timer_floor_at(secs: f64, priority: i32, period_ns: u64) -> Value {
+fn timer_floor_at(secs: f64, priority: i32, period_ns: u64) -> TimerFloor {
     let affinity = vservo_ipc::Affinity::current();
     if vservo_ipc::cpus() >= 2 {
         vservo_ipc::pin_to_cpu(launch::cpu_of(vservo_shm_types::ROLE_PLANT));
@@ -784,7 +801,7 @@ fn timer_floor_at(secs: f64, priority: i32, period_ns: u64) -> Value {
         vservo_ipc::set_time_sharing();
     }
     affinity.restore();
-    v["sched"] = json!(if fifo { "fifo" } else { "other" });
+    v.sched = if fifo { "fifo" } else { "other" }.into();
     v
 }
 
@@ -833,7 +850,7 @@ pub fn burn(parent: Option<u32>) {
     }
 }
 
-fn timer_loop(secs: f64, period: u64) -> Value {
+fn timer_loop(secs: f64, period: u64) -> TimerFloor {
     vservo_ipc::set_timer_slack(1);
     let ticks = (secs * 1e9 / period as f64) as u64;
     let t0 = monotonic_ns() + period;
@@ -851,8 +868,15 @@ fn timer_loop(secs: f64, period: u64) -> Value {
         }
         let _ = h.record(late.max(1));
     }
-    json!({"ticks": ticks, "period_ns": period, "late_over_1ms": late_1ms,
-           "late_over_period": late_period, "lateness_us": percentiles_us(&h), "timer_slack_ns": 1})
+    TimerFloor {
+        ticks,
+        period_ns: period,
+        late_over_1ms: late_1ms,
+        late_over_period: late_period,
+        lateness_us: percentiles_us(&h),
+        timer_slack_ns: 1,
+        sched: "other".into(),
+    }
 }
 
 /// `bench --rates`: the realtime loop at each rate for `secs`, each beside
@@ -887,7 +911,7 @@ pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, Strin
             .collect();
         cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
         let ticks = r.header.steps;
-        let floor_late = floor["late_over_period"].as_u64().unwrap_or(0);
+        let floor_late = floor.late_over_period;
         rows.push(json!({
             "rate_hz": rate,
             "ticks": ticks,
@@ -897,8 +921,8 @@ pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, Strin
             "deadline_misses": r.deadline_misses,
             "overruns": r.overruns,
             "floor_late_ticks": floor_late,
-            "floor_ticks": floor["ticks"],
-            "floor_lateness_us": floor["lateness_us"],
+            "floor_ticks": floor.ticks,
+            "floor_lateness_us": floor.lateness_us,
             // The loop misses no more ticks than the timer alone is late
             // for, plus one in 10 000.
             "within_floor": r.deadline_misses <= floor_late + ticks / 10_000,
@@ -1129,30 +1153,30 @@ pub fn soak(
 
 /// One recorded lockstep run of `sc` as `opts` asks (its file measured and
 /// removed): its row of the bench JSON, against `unrecorded` steps/s.
-fn recorded_row(sc: &Scenario, opts: &RunOptions, unrecorded: f64) -> Result<Value> {
+fn recorded_row(sc: &Scenario, opts: &RunOptions, unrecorded: f64) -> Result<RecordedRow> {
     let run = launch::run(sc, opts)?;
     let path = opts.record.as_deref().expect("a recorded run");
     let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(path);
     let sps = run.report.header.steps_per_s;
-    Ok(json!({
-        "steps_per_s": sps,
-        "ratio_to_unrecorded": sps / unrecorded,
-        "bytes": bytes,
-        "dropped": run.report.recording.as_ref().map_or(0, |r| r.dropped),
-        "compression": opts.compression.name(),
-        "run_end": ending(&run.report),
-    }))
+    Ok(RecordedRow {
+        steps_per_s: sps,
+        ratio_to_unrecorded: sps / unrecorded,
+        bytes,
+        dropped: run.report.recording.as_ref().map_or(0, |r| r.dropped),
+        compression: opts.compression.name().into(),
+        run_end: RunEnd::of(&run.report),
+    })
 }
 
 /// The realtime rows: the 1 kHz loop (beside `opts.load` busy processes),
 /// the same loop time-shared when it ran under a real-time policy, the
 /// timer floor for as long, and each process's CPU share.
 struct RealtimeRows {
-    realtime: Value,
-    shared: Option<Value>,
-    floor: Value,
-    cpu: Value,
+    realtime: RealtimeRow,
+    shared: Option<SharedRow>,
+    floor: TimerFloor,
+    cpu: BTreeMap<String, f64>,
 }
 
 /// Runs the realtime part of the bench on `sc`.
@@ -1185,45 +1209,43 @@ fn realtime_rows(sc: &Scenario, opts: &BenchOptions, pid: u32) -> Result<Realtim
         .unwrap_or(0);
     let floor = timer_floor(rt_secs, plant_priority);
     drop(load);
-    let sched: serde_json::Map<String, Value> = rt
+    let sched: BTreeMap<String, Option<String>> = rt
         .report
         .processes
         .iter()
-        .map(|p| (p.role.clone(), json!(p.sched)))
+        .map(|p| (p.role.clone(), p.sched.clone()))
         .chain(std::iter::once((
             "supervisor".to_string(),
-            json!(rt.report.sched.supervisor),
+            Some(rt.report.sched.supervisor.clone()),
         )))
         .collect();
 
     let r = &rt.report;
-    let mut cpu = serde_json::Map::new();
+    let mut cpu = BTreeMap::new();
     for p in &r.processes {
         if let Some(c) = p.cpu_s {
-            cpu.insert(p.role.clone(), json!(100.0 * c / wall));
+            cpu.insert(p.role.clone(), 100.0 * c / wall);
         }
     }
-    cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
+    cpu.insert("supervisor".into(), 100.0 * sup_cpu / wall);
     Ok(RealtimeRows {
-        realtime: json!({
-            "ticks": r.header.steps,
-            "deadline_misses": r.deadline_misses,
-            "lateness_us": r.tick_lateness_us,
-            "latency_us": r.latency_us,
-            "seconds": wall,
-            "sched": sched,
-            "load_processes": opts.load,
+        realtime: RealtimeRow {
+            ticks: r.header.steps,
+            deadline_misses: r.deadline_misses,
+            lateness_us: r.tick_lateness_us,
+            latency_us: r.latency_us,
+            seconds: wall,
+            sched,
+            load_processes: opts.load,
+        },
+        shared: shared.as_ref().map(|s| SharedRow {
+            ticks: s.report.header.steps,
+            deadline_misses: s.report.deadline_misses,
+            lateness_us: s.report.tick_lateness_us,
+            latency_us: s.report.latency_us,
         }),
-        shared: shared.as_ref().map(|s| {
-            json!({
-                "ticks": s.report.header.steps,
-                "deadline_misses": s.report.deadline_misses,
-                "lateness_us": s.report.tick_lateness_us,
-                "latency_us": s.report.latency_us,
-            })
-        }),
-        floor: json!(floor),
-        cpu: json!(cpu),
+        floor,
+        cpu,
     })
 }
 
@@ -1315,11 +1337,11 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
     // 4. Realtime, then the timer floor for as long.
     let rt = realtime_rows(&sc, opts, pid)?;
-    let lock_cpu: serde_json::Map<String, Value> = lock
+    let lock_cpu: BTreeMap<String, f64> = lock
         .report
         .processes
         .iter()
-        .filter_map(|p| Some((p.role.clone(), json!(p.cpu_s?))))
+        .filter_map(|p| Some((p.role.clone(), p.cpu_s?)))
         .collect();
     let ice_sps = lock.report.header.steps_per_s;
     let h = &lock.report.hops_us;
@@ -1328,60 +1350,73 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
         .flatten()
         .sum();
     let digest = inproc.digest.hex();
-    let v = json!({
-        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
-        "machine": machine(),
-        "quick": opts.quick,
-        "inprocess": {"steps_per_s": inproc.steps_per_s, "steps": inproc.steps},
-        "iceoryx2": {
-            "steps_per_s": ice_sps,
-            "ratio_to_inprocess": ice_sps / inproc.steps_per_s,
-            "latency_us": lock.report.latency_us,
-            "hops_us": lock.report.hops_us,
-            "cpu_s": lock_cpu,
-            "spin_us": lock.report.spin_us,
-            "trajectory_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
-            "run_end": ending(&lock.report),
-            "hop_p50_sum_us": hop_sum,
+    let over = |r: &launch::RunOutcome| TransportRow {
+        steps_per_s: r.report.header.steps_per_s,
+        latency_us: r.report.latency_us,
+        hops_us: r.report.hops_us,
+        trajectory_digest_matches_inprocess: r.report.header.trajectory_digest == digest,
+        run_end: RunEnd::of(&r.report),
+        iceoryx2_speedup: ice_sps / r.report.header.steps_per_s,
+    };
+    let report = BenchReport {
+        date: std::process::Command::new("date")
+            .arg("-u")
+            .arg("+%Y-%m-%dT%H:%M:%SZ")
+            .output()
+            .ok()
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        machine: machine(),
+        quick: opts.quick,
+        inprocess: InprocessRow {
+            steps_per_s: inproc.steps_per_s,
+            steps: inproc.steps,
         },
-        "recording": recorded,
-        "recording_uncompressed": uncompressed,
-        "uds": {
-            "steps_per_s": uds.report.header.steps_per_s,
-            "latency_us": uds.report.latency_us,
-            "hops_us": uds.report.hops_us,
-            "trajectory_digest_matches_inprocess": uds.report.header.trajectory_digest == digest,
-            "run_end": ending(&uds.report),
-            "iceoryx2_speedup": ice_sps / uds.report.header.steps_per_s,
+        iceoryx2: Iceoryx2Row {
+            steps_per_s: ice_sps,
+            ratio_to_inprocess: ice_sps / inproc.steps_per_s,
+            latency_us: lock.report.latency_us,
+            hops_us: lock.report.hops_us,
+            cpu_s: lock_cpu,
+            spin_us: lock.report.spin_us,
+            trajectory_digest_matches_inprocess: lock.report.header.trajectory_digest == digest,
+            run_end: RunEnd::of(&lock.report),
+            hop_p50_sum_us: hop_sum,
         },
-        "pingpong": {"small": small, "frame": frame},
-        "pingpong_polled": {"small": polled},
-        "hardware_floor": floor_hop,
-        "uds_pingpong": {"small": uds_small, "frame": uds_frame},
-        "zenoh": zenoh.as_ref().map(|(z, _, _)| json!({
-            "steps_per_s": z.report.header.steps_per_s,
-            "latency_us": z.report.latency_us,
-            "hops_us": z.report.hops_us,
-            "trajectory_digest_matches_inprocess": z.report.header.trajectory_digest == digest,
-            "run_end": ending(&z.report),
-            "iceoryx2_speedup": ice_sps / z.report.header.steps_per_s,
-        })),
-        "zenoh_pingpong": zenoh.as_ref().map(|(_, s, f)| json!({"small": s, "frame": f})),
-        "zenoh_tls": zenoh_tls.as_ref().map(|(z, _)| json!({
-            "steps_per_s": z.report.header.steps_per_s,
-            "latency_us": z.report.latency_us,
-            "trajectory_digest_matches_inprocess": z.report.header.trajectory_digest == digest,
-            "run_end": ending(&z.report),
-            "tls": z.report.zenoh.as_ref().is_some_and(|s| s.tls),
-            "tcp_over_tls_speed": zenoh.as_ref().map(|(t, _, _)| t.report.header.steps_per_s / z.report.header.steps_per_s),
-        })),
-        "zenoh_tls_pingpong": zenoh_tls.as_ref().map(|(_, s)| json!({"small": s})),
-        "realtime": rt.realtime,
-        "realtime_time_shared": rt.shared,
-        "timer_floor": rt.floor,
-        "cpu_percent": rt.cpu,
-    });
-    let mut t = table(&v, rt.shared.is_some(), opts.load);
+        recording: recorded,
+        recording_uncompressed: uncompressed,
+        uds: over(&uds),
+        pingpong: PingPongs { small, frame },
+        pingpong_polled: SmallPingPong { small: polled },
+        hardware_floor: floor_hop,
+        uds_pingpong: PingPongs {
+            small: uds_small,
+            frame: uds_frame,
+        },
+        zenoh: zenoh.as_ref().map(|(z, _, _)| over(z)),
+        zenoh_pingpong: zenoh.as_ref().map(|(_, s, f)| PingPongs {
+            small: s.clone(),
+            frame: f.clone(),
+        }),
+        zenoh_tls: zenoh_tls.as_ref().map(|(z, _)| ZenohTlsRow {
+            steps_per_s: z.report.header.steps_per_s,
+            latency_us: z.report.latency_us,
+            trajectory_digest_matches_inprocess: z.report.header.trajectory_digest == digest,
+            run_end: RunEnd::of(&z.report),
+            tls: z.report.zenoh.as_ref().is_some_and(|s| s.tls),
+            tcp_over_tls_speed: zenoh
+                .as_ref()
+                .map(|(t, _, _)| t.report.header.steps_per_s / z.report.header.steps_per_s),
+        }),
+        zenoh_tls_pingpong: zenoh_tls
+            .as_ref()
+            .map(|(_, s)| SmallPingPong { small: s.clone() }),
+        realtime: rt.realtime,
+        realtime_time_shared: rt.shared,
+        timer_floor: rt.floor,
+        cpu_percent: rt.cpu,
+    };
+    let v = serde_json::to_value(&report)?;
+    let mut t = table(&v, report.realtime_time_shared.is_some(), opts.load);
     if zenoh.is_none() {
         t += &format!("Zenoh: not in this build ({})\n", vservo_ipc::ZENOH_BUILD);
     }
