@@ -6,6 +6,7 @@ mod args;
 mod certify;
 mod error;
 mod layout;
+mod mjcf;
 mod model;
 mod report_schema;
 mod run_cmd;

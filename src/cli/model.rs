@@ -37,6 +37,10 @@ pub struct ModelArgs {
     /// Write the figures as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Write the scenario's arm, camera and target as MuJoCo's MJCF here
+    /// (with --scenario).
+    #[arg(long, requires = "scenario")]
+    pub mjcf: Option<PathBuf>,
 }
 
 /// The built-in camera of `vservo model --points`.
@@ -195,6 +199,10 @@ fn planar_view(
 pub fn run(a: ModelArgs) -> Result<i32, Failure> {
     if let Some(name) = &a.scenario {
         let sc = vservo_model::Scenario::load(name).map_err(|e| BadInput(e.to_string()))?;
+        if let Some(p) = &a.mjcf {
+            std::fs::write(p, super::mjcf::write(&sc))
+                .map_err(|e| BadInput(format!("--mjcf {}: {e}", p.display())))?;
+        }
         let arm = sc
             .serial_arm()
             .unwrap_or_else(|| SerialArm::planar_two_link(&sc.arm()));

@@ -13,6 +13,7 @@ mod fuzz_flags;
 mod launch_script;
 mod model;
 mod monitor;
+mod mujoco;
 mod paper_sweep;
 mod recording;
 mod security;
