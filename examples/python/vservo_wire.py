@@ -292,10 +292,13 @@ class Link:
         self.commands = run.pubsub("supervisor/command", Command).subscriber_builder().buffer_size(16).create()
         self.command_wake = run.event("supervisor/command").listener_builder().create()
         self.published = [0, 0, 0, 0]
+        # A plant in realtime counts the torques that missed their tick.
+        self.deadline_misses = 0
 
     def hello(self, state, step):
         h = Hello(role=self.role, pid=os.getpid(), protocol=PROTOCOL_VERSION, state=state,
-                  step=step, t_ns=now_ns(), cpu_ns=time.process_time_ns(), scenario=self.scenario)
+                  step=step, t_ns=now_ns(), cpu_ns=time.process_time_ns(), scenario=self.scenario,
+                  deadline_misses=self.deadline_misses)
         h.published[:] = self.published
         h.layout[:] = self.fingerprints
         self.hello_out.loan_uninit().write_payload(h).send()

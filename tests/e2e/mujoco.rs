@@ -1,13 +1,45 @@
-//! The arms as MuJoCo sees them: `vservo model --mjcf` writes each built-in
-//! scenario's arm as MJCF, MuJoCo (PyPI, in a venv made once under the
-//! build's scratch folder) loads it, and its M (`mj_fullM`), C q̇ and g
-//! (`qfrc_bias`) and camera pose at five states equal `vservo model`'s.
+//! The arms as MuJoCo sees them, and MuJoCo as the run's plant.
+//! `vservo model --mjcf` writes each built-in scenario's arm as MJCF; MuJoCo
+//! (PyPI, in a venv made once under the build's scratch folder) loads it,
+//! and its M (`mj_fullM`), C q̇ and g (`qfrc_bias`) and camera pose at five
+//! states equal `vservo model`'s. `examples/mujoco/plant.py` then joins
+//! `vservo run --external plant` in lockstep, and is supervised as any
+//! external stage.
 
-use crate::support::{Bounded, assert_success, report, scratch, vservo};
+use std::process::Stdio;
 
-/// The venv with MuJoCo, made once per build folder.
+use crate::support::{Bounded, assert_success, instance, report, scratch, vservo};
+
+/// The venv of `examples/mujoco/requirements.txt`, made once per build folder.
 pub fn mujoco_venv() -> std::path::PathBuf {
-    crate::support::python_venv("py-mujoco", &["mujoco==4.2.0", "numpy==2.4.6"])
+    let req = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/mujoco/requirements.txt"
+    );
+    crate::support::python_venv("py-mujoco", &["-r", req])
+}
+
+/// `examples/mujoco/plant.py` for the run `inst` of `scenario` (its MJCF
+/// written into `dir` first), its stderr kept.
+fn mujoco_plant(dir: &std::path::Path, scenario: &str, inst: &str) -> std::process::Child {
+    let xml = dir.join(format!("{inst}.xml"));
+    let out = vservo()
+        .args(["model", "--scenario", scenario, "--mjcf"])
+        .arg(&xml)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    std::process::Command::new(mujoco_venv())
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/examples/mujoco/plant.py"
+        ))
+        .args(["--instance", inst, "--mjcf"])
+        .arg(&xml)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting examples/mujoco/plant.py")
 }
 
 /// Joint values spread over ±1.5 rad and rates over ±2 rad/s, from a fixed
@@ -105,4 +137,107 @@ fn every_arm_in_mujoco_has_vservo_s_dynamics_and_camera() {
             assert!(!xml_text.contains("raised to a physical one"), "{sc}");
         }
     }
+}
+
+/// The MuJoCo plant in lockstep on `certified` and `puma560-3pt`: the run
+/// completes, the report marks the plant external, the monitor watches it
+/// under Theorem 2, ‖ψ‖ enters R1 and never leaves R2, and the errors are
+/// vservo's own plant's within what the two simulators differ by
+/// (docs/mujoco.md).
+#[test]
+fn the_mujoco_plant_runs_the_loop_in_lockstep() {
+    let dir = scratch("mujoco-plant");
+    // The Puma at T = 10 s, where its certificate gives R1 and R2.
+    for (sc, t) in [("certified", "3"), ("puma560-3pt", "10")] {
+        let name = format!("mj-{sc}");
+        let mut plant = mujoco_plant(&dir, sc, &instance(&name));
+        let args = ["--scenario", sc, "--maneuver-time", t];
+        let mut run_args = args.to_vec();
+        run_args.extend(["--external", "plant", "--stall-ms", "5000"]);
+        let (code, v, err) = crate::support::run_vservo(&dir, &name, &run_args);
+        let status = crate::support::wait_bounded(&mut plant);
+        assert_eq!(code, 0, "{sc}: {err}");
+        assert!(status.success(), "{sc}: plant.py left cleanly");
+        assert_eq!(v["completed"], true, "{sc}");
+        let p = v["processes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["role"] == "plant")
+            .unwrap();
+        assert_eq!(p["external"], true, "{sc}: {p}");
+        let m = &v["monitor"];
+        assert_eq!(m["guarantee"], "theorem-2", "{sc}: {m}");
+        assert_eq!(m["final_state"], "ok", "{sc}: {m}");
+        assert!(
+            v["psi"]["entered_r1_s"].as_f64().is_some(),
+            "{sc}: {}",
+            v["psi"]
+        );
+        assert_eq!(v["psi"]["left_r2"], false, "{sc}: {}", v["psi"]);
+        let (_, own, _) = crate::support::sim_report(&dir, &format!("own-{sc}"), &args);
+        let (a, b) = (
+            v["tip_error_mm"]["max"].as_f64().unwrap(),
+            own["tip_error_mm"]["max"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "{sc}: MuJoCo {}, vservo {}",
+            v["tip_error_mm"], own["tip_error_mm"]
+        );
+        // The transient is the physics', the same in both to 1 %; the
+        // steady error sits on the renderers' sub-pixel accuracy.
+        assert!(
+            (a - b).abs() <= 0.01 * b,
+            "{sc}: tip error max {a} against {b}"
+        );
+        let fin = v["tip_error_mm"]["final"].as_f64().unwrap();
+        assert!(fin < 0.1, "{sc}: final tip error {fin} mm");
+    }
+}
+
+/// The MuJoCo plant killed with SIGKILL in the middle of a lockstep run: an
+/// external plant that dies ends the run, exit 1 (no hold: the plant is what
+/// holds), the `stage_died` event naming it with its detection time, and no
+/// stage left behind (docs/wire.md, "The plant role", 5).
+#[test]
+fn a_killed_mujoco_plant_ends_the_run_and_leaves_no_stage_behind() {
+    let dir = scratch("mujoco-kill");
+    let inst = instance("mj-kill");
+    let mut plant = mujoco_plant(&dir, "certified", &inst);
+    let rep = dir.join("kill.json");
+    let mut live = crate::support::start_run_for(
+        "lockstep",
+        "10",
+        &inst,
+        &[
+            "--scenario".as_ref(),
+            "certified".as_ref(),
+            "--external".as_ref(),
+            "plant".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    // SAFETY: SIGKILL to the plant process this test started.
+    unsafe { libc::kill(plant.id() as i32, libc::SIGKILL) };
+    let _ = crate::support::wait_bounded(&mut plant);
+    let status = crate::support::wait_bounded(&mut live.child);
+    assert_eq!(status.code(), Some(1));
+    let v = report(&rep);
+    let ev = crate::support::event(&v, "stage_died");
+    assert_eq!(ev["stage"], "plant", "{ev}");
+    let ms = ev["detection_ms"].as_f64().unwrap();
+    eprintln!(
+        "plant killed at t = {} s, detected within {ms} ms",
+        ev["t_s"]
+    );
+    assert!(ms < 1000.0, "{ev}");
+    assert_eq!(v["completed"], false);
+    assert!(v["error"].as_str().unwrap().contains("stage plant exited"));
+    let events = v["events"].as_array().unwrap();
+    assert!(
+        events.iter().all(|e| e["kind"] != "safe_hold"),
+        "{events:?}"
+    );
+    crate::support::assert_stages_gone(&v);
 }
