@@ -18,8 +18,10 @@ scenario's quintic pose trajectory, a mocap body in MuJoCo; the paper's
 two-link arm watches the two points its MASTER carries (q_M(t) = q_start +
 (q_f − q_o) s(t/T)), imaged by the paper's camera (x = k (cos φ dX +
 sin φ dY), y = k (sin φ dX − cos φ dY), k = αλ/h). Lockstep only. It takes
-the torques of whoever publishes them (no admission check), and has no
-silent-supervisor hold: its supervisor's own checks are what hold it.
+the torques of whoever publishes them (no admission check). A silent
+supervisor makes it hold the arm itself, as docs/wire.md's rule 4 says:
+in realtime after 150 ms without a status, in lockstep after 10 s waiting
+256 steps ahead of the newest step judged.
 """
 
 import argparse
@@ -36,13 +38,45 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import iceoryx2 as iox2  # noqa: E402
 from vservo_wire import (  # noqa: E402
     CMD_START, CMD_STOP, HELLO_ALIVE, HELLO_EXIT, ROLE_PLANT, Command, FrameHeader,
-    GroundTruth, Hello, Link, PlantState, Services, Torque, fnv1a, layout, now_ns,
-    run_scenario_text,
+    GroundTruth, Hello, Link, PlantState, Services, SupervisorStatus, Torque, fnv1a, layout,
+    now_ns, run_scenario_text,
 )
 
 import tomllib  # noqa: E402
 
 CMD_HOLD, CMD_RELEASE, CMD_RESYNC = 2, 4, 5
+# PlantState.hold when the plant held the arm for a silent supervisor.
+HOLD_SUPERVISOR_SILENT = 2
+# docs/wire.md, "Timing rules": the silent supervisor's limits.
+SILENCE_REALTIME_S, SILENCE_LOCKSTEP_S, LOCKSTEP_LEAD = 0.150, 10.0, 256
+
+
+class Verdicts:
+    """The supervisor's status samples as the plant sees them: the newest
+    step judged and when one last came."""
+
+    def __init__(self, run, limit_s):
+        self.inbox = run.pubsub("supervisor/status", SupervisorStatus).subscriber_builder() \
+            .buffer_size(64).create()
+        self.judged, self.heard, self.limit, self.silent = None, time.monotonic(), limit_s, False
+
+    def drain(self):
+        while (smp := self.inbox.receive()) is not None:
+            st = smp.payload().contents.step
+            self.judged = st if self.judged is None else max(self.judged, st)
+            self.heard = time.monotonic()
+            del smp
+
+    def hold_if_silent(self, step):
+        """True once the supervisor has been silent past the limit (said
+        once, on stderr, for the operator)."""
+        quiet = time.monotonic() - self.heard
+        if not self.silent and quiet > self.limit:
+            self.silent = True
+            print(f"plant.py: no status from the supervisor for {quiet * 1e3:.1f} ms (limit "
+                  f"{self.limit * 1e3:.0f} ms): holding the arm at step {step}", file=sys.stderr,
+                  flush=True)
+        return self.silent
 
 
 def rot(axis, a):
@@ -358,11 +392,13 @@ def main() -> int:
     frame_wake = run.event("camera/frame").notifier_builder().create()
     torque_in = run.pubsub("controller/torque", Torque).subscriber_builder().buffer_size(64).create()
     torque_wake = run.event("controller/torque").listener_builder().create()
+    verdicts = Verdicts(run, SILENCE_REALTIME_S if realtime else SILENCE_LOCKSTEP_S)
     link = Link(run, ROLE_PLANT, "plant.py",
                 layout(PlantState, GroundTruth, FrameHeader, Torque, Command, Hello), fnv1a(text))
     if not link.wait_start(a.ready_timeout):
         link.hello(HELLO_EXIT, 0)
         return 0
+    verdicts.heard = time.monotonic()
 
     n = arm.n
     applied, rx_prev, hold, rejected = [0.0] * n, 0, 0, 0
@@ -419,9 +455,9 @@ def main() -> int:
             while (cmd := link.command()) is not None:
                 if cmd == CMD_STOP:
                     stop = True
-                elif cmd == CMD_HOLD:
+                elif cmd == CMD_HOLD and hold != HOLD_SUPERVISOR_SILENT:
                     hold = 1
-                elif cmd == CMD_RELEASE:
+                elif cmd == CMD_RELEASE and hold != HOLD_SUPERVISOR_SILENT:
                     hold = 0
                 elif cmd == CMD_RESYNC:
                     # A restarted stage missed step k: publish it again.
@@ -437,6 +473,25 @@ def main() -> int:
         if resync and tau is None and not realtime:
             continue
         if stop or k >= steps:
+            break
+        verdicts.drain()
+        if realtime and verdicts.hold_if_silent(k):
+            hold = HOLD_SUPERVISOR_SILENT
+        # Lockstep: never more than 256 steps ahead of the newest verdict.
+        while (not realtime and not stop and hold != HOLD_SUPERVISOR_SILENT
+               and k > (verdicts.judged or 0) + LOCKSTEP_LEAD):
+            if verdicts.hold_if_silent(k):
+                hold = HOLD_SUPERVISOR_SILENT
+                break
+            if time.monotonic() - last_beat >= 0.05:
+                link.hello(HELLO_ALIVE, k)
+                last_beat = time.monotonic()
+            while (cmd := link.command()) is not None:
+                stop = stop or cmd == CMD_STOP
+            # The status service has no wake-up: look again in 5 ms.
+            time.sleep(0.005)
+            verdicts.drain()
+        if stop:
             break
         if tau is None:
             # A deadline miss: the torque applied before is held.

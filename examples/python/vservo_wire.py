@@ -192,6 +192,26 @@ class Command(ctypes.Structure):
         return "vservo::Command::v1"
 
 
+class SupervisorStatus(ctypes.Structure):
+    """The monitor's state and bounds at step k (supervisor → stages)."""
+
+    _fields_ = [
+        ("step", u64),
+        ("t_pub_ns", u64),
+        ("state", u32),
+        ("reason", u32),
+        ("psi", f64),
+        ("r1", f64),
+        ("r2", f64),
+        ("feature_error", f64),
+        ("tip_error", f64),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "vservo::SupervisorStatus::v1"
+
+
 class Hello(ctypes.Structure):
     """Readiness and liveness of a stage."""
 

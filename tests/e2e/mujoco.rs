@@ -241,3 +241,86 @@ fn a_killed_mujoco_plant_ends_the_run_and_leaves_no_stage_behind() {
     );
     crate::support::assert_stages_gone(&v);
 }
+
+/// A stopped supervisor stops the arm on MuJoCo's plant too: in realtime
+/// (at 100 Hz, which the Python plant keeps) `plant.py` holds the arm once
+/// no status has come for 150 ms, and the supervisor, let run again,
+/// reports the silence and ends in the safe hold (docs/wire.md, rule 4).
+#[test]
+fn a_stopped_supervisor_leaves_the_mujoco_plant_holding_the_arm() {
+    use std::io::{BufRead, BufReader};
+    let dir = scratch("mujoco-silent");
+    let sc = dir.join("certified-100hz.toml");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/certified.toml"
+    ))
+    .unwrap();
+    let slow = text.replacen("rate_hz = 1000.0", "rate_hz = 100.0", 1);
+    assert_ne!(slow, text, "certified.toml sets run.rate_hz");
+    std::fs::write(&sc, slow).unwrap();
+    let inst = instance("mj-silent");
+    let xml = dir.join("c100.xml");
+    let out = vservo()
+        .args(["model", "--scenario"])
+        .arg(&sc)
+        .arg("--mjcf")
+        .arg(&xml)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let mut plant = std::process::Command::new(mujoco_venv())
+        .arg(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/examples/mujoco/plant.py"
+        ))
+        .args(["--instance", &inst, "--mode", "realtime", "--mjcf"])
+        .arg(&xml)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting examples/mujoco/plant.py");
+    let (tx, said) = std::sync::mpsc::channel();
+    let err = plant.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for l in BufReader::new(err).lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    let rep = dir.join("silent.json");
+    let mut live = crate::support::start_run_for(
+        "realtime",
+        "6",
+        &inst,
+        &[
+            "--scenario".as_ref(),
+            sc.as_os_str(),
+            "--external".as_ref(),
+            "plant".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    let sup = nix::unistd::Pid::from_raw(live.child.id() as i32);
+    nix::sys::signal::kill(sup, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    let line = loop {
+        let l = said
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .expect("plant.py held the arm and said so");
+        if l.contains("holding the arm") {
+            break l;
+        }
+    };
+    nix::sys::signal::kill(sup, nix::sys::signal::Signal::SIGCONT).unwrap();
+    let status = crate::support::wait_bounded(&mut live.child);
+    let _ = crate::support::wait_bounded(&mut plant);
+    eprintln!("{line}");
+    assert!(line.contains("(limit 150 ms)"), "{line}");
+    assert_eq!(status.code(), Some(3), "the run ends in the safe hold");
+    let v = report(&rep);
+    let events = v["events"].as_array().unwrap();
+    assert!(
+        events.iter().any(|e| e["kind"] == "supervisor_silent"),
+        "{events:?}"
+    );
+}
