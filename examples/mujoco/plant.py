@@ -37,9 +37,9 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
 import iceoryx2 as iox2  # noqa: E402
 from vservo_wire import (  # noqa: E402
-    CMD_START, CMD_STOP, HELLO_ALIVE, HELLO_EXIT, ROLE_PLANT, Command, FrameHeader,
+    CMD_STOP, HELLO_ALIVE, HELLO_EXIT, ROLE_PLANT, Command, FrameHeader,
     GroundTruth, Hello, Link, PlantState, Services, SupervisorStatus, Torque, fnv1a, layout,
-    now_ns, run_scenario_text,
+    now_ns, wait_for_scenario,
 )
 
 import tomllib  # noqa: E402
@@ -344,15 +344,6 @@ class Arm:
 
     def camera_pose(self):
         return self.d.site_xpos[self.cam].copy(), self.d.site_xmat[self.cam].reshape(3, 3).copy()
-
-
-def wait_for_scenario(instance, timeout):
-    t0 = time.monotonic()
-    while (text := run_scenario_text(instance)) is None:
-        if time.monotonic() - t0 > timeout:
-            return None
-        time.sleep(0.05)
-    return text
 
 
 def main() -> int:

@@ -17,14 +17,13 @@ Lyapunov guarantee, on the raw feature error, and the report says so.
 import argparse
 import math
 import sys
-import time
 import tomllib
 
 import iceoryx2 as iox2
 
 from vservo_wire import (
     ROLE_CONTROLLER, Command, Features, GroundTruth, Hello, Link, PlantState, Services, Torque,
-    fnv1a, layout, now_ns, run_scenario_text,
+    fnv1a, layout, now_ns, wait_for_scenario,
 )
 
 # What the hello's `scenario` fingerprint covers after the scenario's TOML:
@@ -97,17 +96,6 @@ class Kelly:
             return self.tau, 0, 1
         self.tau = [max(-self.limit, min(self.limit, u)) for u in raw]
         return self.tau, int(self.tau != raw), 0
-
-
-def wait_for_scenario(instance, timeout):
-    """The run's validated scenario (text), waiting for the supervisor to
-    write it when this stage started first."""
-    t0 = time.monotonic()
-    while (text := run_scenario_text(instance)) is None:
-        if time.monotonic() - t0 > timeout:
-            return None
-        time.sleep(0.05)
-    return text
 
 
 def main() -> int:

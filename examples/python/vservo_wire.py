@@ -41,6 +41,18 @@ def run_scenario_text(instance):
         return None
 
 
+def wait_for_scenario(instance, timeout):
+    """The run's validated scenario (text), waiting up to `timeout` seconds
+    for the supervisor to write it when this stage started first; None
+    when it did not."""
+    t0 = time.monotonic()
+    while (text := run_scenario_text(instance)) is None:
+        if time.monotonic() - t0 > timeout:
+            return None
+        time.sleep(0.05)
+    return text
+
+
 def run_scenario(instance):
     """The run's validated scenario, parsed, or None (see
     `run_scenario_text`)."""

@@ -1337,27 +1337,9 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let floor_hop = hardware_floor(if opts.quick { 20_000 } else { 200_000 })?;
     // 4. Realtime, then the timer floor for as long.
     let rt = realtime_rows(&sc, opts, pid)?;
-    let lock_cpu: BTreeMap<String, f64> = lock
-        .report
-        .processes
-        .iter()
-        .filter_map(|p| Some((p.role.clone(), p.cpu_s?)))
-        .collect();
-    let ice_sps = lock.report.header.steps_per_s;
-    let h = &lock.report.hops_us;
-    let hop_sum: f64 = [h.camera.p50, h.features.p50, h.torque.p50]
-        .into_iter()
-        .flatten()
-        .sum();
     let digest = inproc.digest.hex();
-    let over = |r: &launch::RunOutcome| TransportRow {
-        steps_per_s: r.report.header.steps_per_s,
-        latency_us: r.report.latency_us,
-        hops_us: r.report.hops_us,
-        trajectory_digest_matches_inprocess: r.report.header.trajectory_digest == digest,
-        run_end: RunEnd::of(&r.report),
-        iceoryx2_speedup: ice_sps / r.report.header.steps_per_s,
-    };
+    let ice_sps = lock.report.header.steps_per_s;
+    let over = |r: &launch::RunOutcome| TransportRow::of(r, &digest, ice_sps);
     let report = BenchReport {
         date: std::process::Command::new("date")
             .arg("-u")
@@ -1371,17 +1353,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             steps_per_s: inproc.steps_per_s,
             steps: inproc.steps,
         },
-        iceoryx2: Iceoryx2Row {
-            steps_per_s: ice_sps,
-            ratio_to_inprocess: ice_sps / inproc.steps_per_s,
-            latency_us: lock.report.latency_us,
-            hops_us: lock.report.hops_us,
-            cpu_s: lock_cpu,
-            spin_us: lock.report.spin_us,
-            trajectory_digest_matches_inprocess: lock.report.header.trajectory_digest == digest,
-            run_end: RunEnd::of(&lock.report),
-            hop_p50_sum_us: hop_sum,
-        },
+        iceoryx2: Iceoryx2Row::of(&lock, &digest, inproc.steps_per_s),
         recording: recorded,
         recording_uncompressed: uncompressed,
         uds: over(&uds),
@@ -1397,16 +1369,9 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
             small: s.clone(),
             frame: f.clone(),
         }),
-        zenoh_tls: zenoh_tls.as_ref().map(|(z, _)| ZenohTlsRow {
-            steps_per_s: z.report.header.steps_per_s,
-            latency_us: z.report.latency_us,
-            trajectory_digest_matches_inprocess: z.report.header.trajectory_digest == digest,
-            run_end: RunEnd::of(&z.report),
-            tls: z.report.zenoh.as_ref().is_some_and(|s| s.tls),
-            tcp_over_tls_speed: zenoh
-                .as_ref()
-                .map(|(t, _, _)| t.report.header.steps_per_s / z.report.header.steps_per_s),
-        }),
+        zenoh_tls: zenoh_tls
+            .as_ref()
+            .map(|(z, _)| ZenohTlsRow::of(z, zenoh.as_ref().map(|(t, _, _)| t), &digest)),
         zenoh_tls_pingpong: zenoh_tls
             .as_ref()
             .map(|(_, s)| SmallPingPong { small: s.clone() }),

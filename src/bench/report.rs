@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use vservo_runtime::report::{Event, HopsReport, Percentiles};
+use vservo_supervisor::launch::RunOutcome;
 
 /// The whole benchmark of one `vservo bench` run.
 #[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
@@ -128,6 +129,34 @@ pub struct Iceoryx2Row {
     pub hop_p50_sum_us: f64,
 }
 
+impl Iceoryx2Row {
+    /// The row of the lockstep run `r`, against the in-process loop's
+    /// digest and speed.
+    pub fn of(r: &RunOutcome, digest: &str, inprocess_sps: f64) -> Self {
+        let sps = r.report.header.steps_per_s;
+        let h = &r.report.hops_us;
+        Self {
+            steps_per_s: sps,
+            ratio_to_inprocess: sps / inprocess_sps,
+            latency_us: r.report.latency_us,
+            hops_us: r.report.hops_us,
+            cpu_s: r
+                .report
+                .processes
+                .iter()
+                .filter_map(|p| Some((p.role.clone(), p.cpu_s?)))
+                .collect(),
+            spin_us: r.report.spin_us,
+            trajectory_digest_matches_inprocess: r.report.header.trajectory_digest == digest,
+            run_end: RunEnd::of(&r.report),
+            hop_p50_sum_us: [h.camera.p50, h.features.p50, h.torque.p50]
+                .into_iter()
+                .flatten()
+                .sum(),
+        }
+    }
+}
+
 /// A loop over another transport (Unix sockets, Zenoh).
 #[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct TransportRow {
@@ -145,6 +174,20 @@ pub struct TransportRow {
     pub iceoryx2_speedup: f64,
 }
 
+impl TransportRow {
+    /// The row of `r`, against the in-process digest and iceoryx2's speed.
+    pub fn of(r: &RunOutcome, digest: &str, iceoryx2_sps: f64) -> Self {
+        Self {
+            steps_per_s: r.report.header.steps_per_s,
+            latency_us: r.report.latency_us,
+            hops_us: r.report.hops_us,
+            trajectory_digest_matches_inprocess: r.report.header.trajectory_digest == digest,
+            run_end: RunEnd::of(&r.report),
+            iceoryx2_speedup: iceoryx2_sps / r.report.header.steps_per_s,
+        }
+    }
+}
+
 /// The loop over Zenoh with mutual TLS.
 #[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct ZenohTlsRow {
@@ -160,6 +203,21 @@ pub struct ZenohTlsRow {
     pub tls: bool,
     /// Plain TCP's speed over TLS's (null without the plain row).
     pub tcp_over_tls_speed: Option<f64>,
+}
+
+impl ZenohTlsRow {
+    /// The row of the TLS run `z`, beside the plain Zenoh run when there is one.
+    pub fn of(z: &RunOutcome, plain: Option<&RunOutcome>, digest: &str) -> Self {
+        let sps = z.report.header.steps_per_s;
+        Self {
+            steps_per_s: sps,
+            latency_us: z.report.latency_us,
+            trajectory_digest_matches_inprocess: z.report.header.trajectory_digest == digest,
+            run_end: RunEnd::of(&z.report),
+            tls: z.report.zenoh.as_ref().is_some_and(|s| s.tls),
+            tcp_over_tls_speed: plain.map(|t| t.report.header.steps_per_s / sps),
+        }
+    }
 }
 
 /// A recorded loop.
