@@ -147,8 +147,9 @@ fn every_arm_in_mujoco_has_vservo_s_dynamics_and_camera() {
 #[test]
 fn the_mujoco_plant_runs_the_loop_in_lockstep() {
     let dir = scratch("mujoco-plant");
-    // The Puma at T = 10 s, where its certificate gives R1 and R2.
-    for (sc, t) in [("certified", "3"), ("puma560-3pt", "10")] {
+    // The Puma at T = 10 s, where its certificate gives R1 and R2; `paper`
+    // has no certificate, so only the run itself is checked there.
+    for (sc, t) in [("paper", "3"), ("certified", "3"), ("puma560-3pt", "10")] {
         let name = format!("mj-{sc}");
         let mut plant = mujoco_plant(&dir, sc, &instance(&name));
         let args = ["--scenario", sc, "--maneuver-time", t];
@@ -167,14 +168,16 @@ fn the_mujoco_plant_runs_the_loop_in_lockstep() {
             .unwrap();
         assert_eq!(p["external"], true, "{sc}: {p}");
         let m = &v["monitor"];
-        assert_eq!(m["guarantee"], "theorem-2", "{sc}: {m}");
         assert_eq!(m["final_state"], "ok", "{sc}: {m}");
-        assert!(
-            v["psi"]["entered_r1_s"].as_f64().is_some(),
-            "{sc}: {}",
-            v["psi"]
-        );
-        assert_eq!(v["psi"]["left_r2"], false, "{sc}: {}", v["psi"]);
+        if sc != "paper" {
+            assert_eq!(m["guarantee"], "theorem-2", "{sc}: {m}");
+            assert!(
+                v["psi"]["entered_r1_s"].as_f64().is_some(),
+                "{sc}: {}",
+                v["psi"]
+            );
+            assert_eq!(v["psi"]["left_r2"], false, "{sc}: {}", v["psi"]);
+        }
         let (_, own, _) = crate::support::sim_report(&dir, &format!("own-{sc}"), &args);
         let (a, b) = (
             v["tip_error_mm"]["max"].as_f64().unwrap(),
@@ -323,4 +326,40 @@ fn a_stopped_supervisor_leaves_the_mujoco_plant_holding_the_arm() {
         events.iter().any(|e| e["kind"] == "supervisor_silent"),
         "{events:?}"
     );
+}
+
+/// The MuJoCo plant stopped (SIGSTOP) in the middle of a lockstep run: the
+/// loop stops advancing, the supervisor names the hung plant after its
+/// stall limit and ends the run as a fault (docs/faults.md), exit 3.
+#[test]
+fn a_hung_mujoco_plant_is_named_by_the_stalled_loop() {
+    let dir = scratch("mujoco-hung");
+    let inst = instance("mj-hung");
+    let mut plant = mujoco_plant(&dir, "certified", &inst);
+    let rep = dir.join("hung.json");
+    let mut live = crate::support::start_run_for(
+        "lockstep",
+        "10",
+        &inst,
+        &[
+            "--scenario".as_ref(),
+            "certified".as_ref(),
+            "--external".as_ref(),
+            "plant".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    );
+    let pid = nix::unistd::Pid::from_raw(plant.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    let status = crate::support::wait_bounded(&mut live.child);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).unwrap();
+    let _ = crate::support::wait_bounded(&mut plant);
+    let v = report(&rep);
+    let ev = crate::support::event(&v, "stage_hung");
+    eprintln!("exit {:?}: {ev}", status.code());
+    assert_eq!(ev["stage"], "plant", "{ev}");
+    assert!(ev["detection_ms"].as_f64().unwrap() >= 2000.0, "{ev}");
+    assert_eq!(v["monitor"]["final_state"], "fault");
+    assert_eq!(status.code(), Some(3));
 }
