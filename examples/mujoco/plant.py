@@ -9,7 +9,8 @@ over iceoryx2 as docs/wire.md ("The plant role") says a plant must.
 It reads the run's validated scenario from the run's folder, loads the
 arm's MJCF, and each step publishes PlantState, GroundTruth and the camera
 frame (the target's dots drawn where MuJoCo's camera site sees them), waits
-for the controller's torque (lockstep), and integrates one MuJoCo step of
+for the controller's torque (lockstep) or takes it if it is in by the next
+tick (`--mode realtime`), and integrates one MuJoCo step of
 the scenario's dt with that torque held (MuJoCo's RK4). It answers start,
 hold, release, resync and stop, and sends its alive hellos.
 
@@ -17,8 +18,8 @@ A serial arm (a DH table or a URDF) watches the target moving along the
 scenario's quintic pose trajectory, a mocap body in MuJoCo; the paper's
 two-link arm watches the two points its MASTER carries (q_M(t) = q_start +
 (q_f − q_o) s(t/T)), imaged by the paper's camera (x = k (cos φ dX +
-sin φ dY), y = k (sin φ dX − cos φ dY), k = αλ/h). Lockstep only. It takes
-the torques of whoever publishes them (no admission check). A silent
+sin φ dY), y = k (sin φ dX − cos φ dY), k = αλ/h). It takes the torques
+of whoever publishes them (no admission check). A silent
 supervisor makes it hold the arm itself, as docs/wire.md's rule 4 says:
 in realtime after 150 ms without a status, in lockstep after 10 s waiting
 256 steps ahead of the newest step judged.
