@@ -6,6 +6,7 @@
 //! `vservo run --external plant` in lockstep, and is supervised as any
 //! external stage.
 
+use std::ffi::OsStr;
 use std::process::Stdio;
 
 use crate::support::{Bounded, assert_success, instance, report, scratch, vservo};
@@ -19,12 +20,19 @@ pub fn mujoco_venv() -> std::path::PathBuf {
     crate::support::python_venv("py-mujoco", &["-r", req])
 }
 
-/// `examples/mujoco/plant.py` for the run `inst` of `scenario` (its MJCF
-/// written into `dir` first), its stderr kept.
-fn mujoco_plant(dir: &std::path::Path, scenario: &str, inst: &str) -> std::process::Child {
+/// `examples/mujoco/plant.py` in `mode` for the run `inst` of `scenario`
+/// (its MJCF written into `dir` first), its stderr kept.
+fn mujoco_plant(
+    dir: &std::path::Path,
+    scenario: &OsStr,
+    inst: &str,
+    mode: &str,
+) -> std::process::Child {
     let xml = dir.join(format!("{inst}.xml"));
     let out = vservo()
-        .args(["model", "--scenario", scenario, "--mjcf"])
+        .args(["model", "--scenario"])
+        .arg(scenario)
+        .arg("--mjcf")
         .arg(&xml)
         .bounded_output()
         .unwrap();
@@ -34,12 +42,36 @@ fn mujoco_plant(dir: &std::path::Path, scenario: &str, inst: &str) -> std::proce
             env!("CARGO_MANIFEST_DIR"),
             "/examples/mujoco/plant.py"
         ))
-        .args(["--instance", inst, "--mjcf"])
+        .args(["--instance", inst, "--mode", mode, "--mjcf"])
         .arg(&xml)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("starting examples/mujoco/plant.py")
+}
+
+/// `vservo run` of `scenario` in `mode` with the plant external (the MuJoCo
+/// plant of [`mujoco_plant`]), its report to `rep`, once it is under way.
+fn run_beside_mujoco(
+    mode: &str,
+    maneuver: &str,
+    inst: &str,
+    scenario: &OsStr,
+    rep: &std::path::Path,
+) -> crate::support::LiveRun {
+    crate::support::start_run_for(
+        mode,
+        maneuver,
+        inst,
+        &[
+            "--scenario".as_ref(),
+            scenario,
+            "--external".as_ref(),
+            "plant".as_ref(),
+            "--report".as_ref(),
+            rep.as_os_str(),
+        ],
+    )
 }
 
 /// Joint values spread over ±1.5 rad and rates over ±2 rad/s, from a fixed
@@ -151,7 +183,7 @@ fn the_mujoco_plant_runs_the_loop_in_lockstep() {
     // has no certificate, so only the run itself is checked there.
     for (sc, t) in [("paper", "3"), ("certified", "3"), ("puma560-3pt", "10")] {
         let name = format!("mj-{sc}");
-        let mut plant = mujoco_plant(&dir, sc, &instance(&name));
+        let mut plant = mujoco_plant(&dir, sc.as_ref(), &instance(&name), "lockstep");
         let args = ["--scenario", sc, "--maneuver-time", t];
         let mut run_args = args.to_vec();
         run_args.extend(["--external", "plant", "--stall-ms", "5000"]);
@@ -206,23 +238,11 @@ fn the_mujoco_plant_runs_the_loop_in_lockstep() {
 fn a_killed_mujoco_plant_ends_the_run_and_leaves_no_stage_behind() {
     let dir = scratch("mujoco-kill");
     let inst = instance("mj-kill");
-    let mut plant = mujoco_plant(&dir, "certified", &inst);
+    let mut plant = mujoco_plant(&dir, "certified".as_ref(), &inst, "lockstep");
     let rep = dir.join("kill.json");
-    let mut live = crate::support::start_run_for(
-        "lockstep",
-        "10",
-        &inst,
-        &[
-            "--scenario".as_ref(),
-            "certified".as_ref(),
-            "--external".as_ref(),
-            "plant".as_ref(),
-            "--report".as_ref(),
-            rep.as_os_str(),
-        ],
-    );
-    // SAFETY: SIGKILL to the plant process this test started.
-    unsafe { libc::kill(plant.id() as i32, libc::SIGKILL) };
+    let mut live = run_beside_mujoco("lockstep", "10", &inst, "certified".as_ref(), &rep);
+    let pid = nix::unistd::Pid::from_raw(plant.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGKILL).unwrap();
     let _ = crate::support::wait_bounded(&mut plant);
     let status = crate::support::wait_bounded(&mut live.child);
     assert_eq!(status.code(), Some(1));
@@ -263,26 +283,7 @@ fn a_stopped_supervisor_leaves_the_mujoco_plant_holding_the_arm() {
     assert_ne!(slow, text, "certified.toml sets run.rate_hz");
     std::fs::write(&sc, slow).unwrap();
     let inst = instance("mj-silent");
-    let xml = dir.join("c100.xml");
-    let out = vservo()
-        .args(["model", "--scenario"])
-        .arg(&sc)
-        .arg("--mjcf")
-        .arg(&xml)
-        .bounded_output()
-        .unwrap();
-    assert_success(&out);
-    let mut plant = std::process::Command::new(mujoco_venv())
-        .arg(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/examples/mujoco/plant.py"
-        ))
-        .args(["--instance", &inst, "--mode", "realtime", "--mjcf"])
-        .arg(&xml)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("starting examples/mujoco/plant.py");
+    let mut plant = mujoco_plant(&dir, sc.as_os_str(), &inst, "realtime");
     let (tx, said) = std::sync::mpsc::channel();
     let err = plant.stderr.take().unwrap();
     std::thread::spawn(move || {
@@ -291,19 +292,7 @@ fn a_stopped_supervisor_leaves_the_mujoco_plant_holding_the_arm() {
         }
     });
     let rep = dir.join("silent.json");
-    let mut live = crate::support::start_run_for(
-        "realtime",
-        "6",
-        &inst,
-        &[
-            "--scenario".as_ref(),
-            sc.as_os_str(),
-            "--external".as_ref(),
-            "plant".as_ref(),
-            "--report".as_ref(),
-            rep.as_os_str(),
-        ],
-    );
+    let mut live = run_beside_mujoco("realtime", "6", &inst, sc.as_os_str(), &rep);
     let sup = nix::unistd::Pid::from_raw(live.child.id() as i32);
     nix::sys::signal::kill(sup, nix::sys::signal::Signal::SIGSTOP).unwrap();
     let line = loop {
@@ -335,21 +324,9 @@ fn a_stopped_supervisor_leaves_the_mujoco_plant_holding_the_arm() {
 fn a_hung_mujoco_plant_is_named_by_the_stalled_loop() {
     let dir = scratch("mujoco-hung");
     let inst = instance("mj-hung");
-    let mut plant = mujoco_plant(&dir, "certified", &inst);
+    let mut plant = mujoco_plant(&dir, "certified".as_ref(), &inst, "lockstep");
     let rep = dir.join("hung.json");
-    let mut live = crate::support::start_run_for(
-        "lockstep",
-        "10",
-        &inst,
-        &[
-            "--scenario".as_ref(),
-            "certified".as_ref(),
-            "--external".as_ref(),
-            "plant".as_ref(),
-            "--report".as_ref(),
-            rep.as_os_str(),
-        ],
-    );
+    let mut live = run_beside_mujoco("lockstep", "10", &inst, "certified".as_ref(), &rep);
     let pid = nix::unistd::Pid::from_raw(plant.id() as i32);
     nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
     let status = crate::support::wait_bounded(&mut live.child);
