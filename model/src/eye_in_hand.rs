@@ -57,6 +57,10 @@ pub struct View {
     pub j_t: [Matrix2x3<f64>; MAX_POINTS],
     /// Each point's depth Z in the camera frame (m).
     pub depth: [f64; MAX_POINTS],
+    /// The camera's twist (v, ω in its own frame) per joint rate, from
+    /// which J_R at other features and depths follows without the frames
+    /// again ([`PinholeCamera::jacobian_from_twist`]).
+    pub twist: SMatrix<f64, 6, MAX_JOINTS>,
 }
 
 impl PinholeCamera {
@@ -87,6 +91,7 @@ impl PinholeCamera {
             j_r: ImageJacobianR::zeros(),
             j_t: [Matrix2x3::zeros(); MAX_POINTS],
             depth: [0.0; MAX_POINTS],
+            twist,
         };
         for (i, p) in points.iter().take(MAX_POINTS).enumerate() {
             let pc = world_to_cam * nalgebra::Point3::from(*p);
@@ -127,7 +132,17 @@ impl PinholeCamera {
         let frames = arm.frames(q);
         let camera_pose = frames[arm.n()] * self.hand_eye;
         let r_cw = camera_pose.inverse().rotation.to_rotation_matrix();
-        let twist = self.twist(arm, &frames, &r_cw);
+        self.jacobian_from_twist(&self.twist(arm, &frames, &r_cw), features, depths)
+    }
+
+    /// [`PinholeCamera::jacobian_at`] with the camera's twist per joint rate
+    /// already computed at q ([`View::twist`]).
+    pub fn jacobian_from_twist(
+        &self,
+        twist: &SMatrix<f64, 6, MAX_JOINTS>,
+        features: &[f64],
+        depths: &[f64],
+    ) -> ImageJacobianR {
         let mut j_r = ImageJacobianR::zeros();
         for (i, z) in depths.iter().enumerate().take(MAX_POINTS) {
             let x = features[2 * i] / self.fx;

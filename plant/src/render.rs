@@ -14,6 +14,21 @@ use vservo_shm_types::{FrameHeader, FrameMut};
 const SUBCOLS: usize = 16;
 /// Largest disc patch side handled (pixels), blur margin included.
 const MAX_PATCH: usize = 64;
+
+/// Rows of the patch whose coverage is summed together.
+const LANES: usize = 8;
+
+/// Where each sub-column's centre sits in its pixel, (s + ½) / SUBCOLS
+/// from the pixel's left edge (exact: SUBCOLS is a power of two).
+const SUBCOL_CENTRES: [f64; SUBCOLS] = {
+    let mut t = [0.0; SUBCOLS];
+    let mut s = 0;
+    while s < SUBCOLS {
+        t[s] = (s as f64 + 0.5) / SUBCOLS as f64;
+        s += 1;
+    }
+    t
+};
 /// Length of the precomputed noise table (a power of two).
 const NOISE_LEN: usize = 1 << 20;
 
@@ -330,8 +345,8 @@ impl Renderer {
         let patch = &mut self.patch[..side * side];
         patch.iter_mut().for_each(|c| *c = 0.0);
         // The rows the disc reaches, with their edges relative to the centre.
-        let mut y0s = [0.0f64; MAX_PATCH];
-        let mut y1s = [0.0f64; MAX_PATCH];
+        let mut y0s = [0.0f64; MAX_PATCH + LANES];
+        let mut y1s = [0.0f64; MAX_PATCH + LANES];
         let (mut jlo, mut jhi) = (side, 0);
         for j in 0..side {
             let vc = (v0 + j as i64) as f64;
@@ -342,31 +357,14 @@ impl Renderer {
                 jhi = jhi.max(j + 1);
             }
         }
-        let mut chords = [0.0f64; SUBCOLS];
-        let mut covers = [0.0f64; MAX_PATCH];
-        for i in 0..side {
-            let uc = (u0 + i as i64) as f64;
-            if (uc - cu).abs() > r + 0.5 || jlo >= jhi {
-                continue;
-            }
-            for (s, ch) in chords.iter_mut().enumerate() {
-                let x = uc - 0.5 + (s as f64 + 0.5) / SUBCOLS as f64 - cu;
-                *ch = (r * r - x * x).max(0.0).sqrt();
-            }
-            // Each row's sum runs over the sub-columns in order, as a
-            // scalar loop would, but the rows advance together: the
-            // additions no longer wait on one another, and the result is the
-            // same to the bit.
-            let (cov, y0s, y1s) = (&mut covers[jlo..jhi], &y0s[jlo..jhi], &y1s[jlo..jhi]);
-            cov.fill(0.0);
-            for &ch in &chords {
-                for ((c, &y0), &y1) in cov.iter_mut().zip(y0s).zip(y1s) {
-                    *c += (y1.min(ch) - y0.max(-ch)).max(0.0);
-                }
-            }
-            for (j, &c) in (jlo..jhi).zip(cov.iter()) {
-                patch[j * side + i] = (c / SUBCOLS as f64) as f32;
-            }
+        if jlo < jhi {
+            let rows = Rows {
+                y0s: &y0s,
+                y1s: &y1s,
+                lo: jlo,
+                hi: jhi,
+            };
+            cover(patch, side, u0, cu, r, &rows);
         }
         if self.kernel.len() > 1 {
             blur(patch, &mut self.tmp[..side * side], side, &self.kernel);
@@ -407,6 +405,71 @@ impl Renderer {
             (c1 - c0) as usize,
         ))
     }
+}
+
+/// The rows `lo..hi` of a patch that a disc reaches, with each row's top and
+/// bottom edge relative to the disc's centre (zero past the patch).
+struct Rows<'a> {
+    y0s: &'a [f64; MAX_PATCH + LANES],
+    y1s: &'a [f64; MAX_PATCH + LANES],
+    lo: usize,
+    hi: usize,
+}
+
+/// Writes each pixel's coverage by the disc of radius `r` at column `cu`
+/// into `patch` (`side` × `side`, first column at `u0`), for the rows the
+/// disc reaches: SUBCOLS chords per pixel column, each cut to the pixel's
+/// rows. Compiled for the wider vector units too and picked at run time:
+/// the operations are IEEE's exact ones in any width, so every version
+/// gives the same bits.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
+fn cover<'a>(patch: &mut [f32], side: usize, u0: i64, cu: f64, r: f64, rows: &Rows<'a>) {
+    let mut chords = [0.0f64; SUBCOLS];
+    for i in 0..side {
+        let uc = (u0 + i as i64) as f64;
+        if (uc - cu).abs() > r + 0.5 {
+            continue;
+        }
+        let left = uc - 0.5;
+        for (ch, &t) in chords.iter_mut().zip(&SUBCOL_CENTRES) {
+            let x = left + t - cu;
+            *ch = larger(r * r - x * x, 0.0).sqrt();
+        }
+        // Each row's sum runs over the sub-columns in order, as a scalar
+        // loop would, but the rows advance together, LANES at a time in a
+        // block of fixed length: the additions no longer wait on one
+        // another, the block compiles to whole vectors, and the result is
+        // the same to the bit. Rows past the patch read edges of zero,
+        // cover nothing, and are not written back.
+        for j in (rows.lo..rows.hi).step_by(LANES) {
+            let mut cov = [0.0f64; LANES];
+            let y0: &[f64; LANES] = rows.y0s[j..j + LANES].try_into().expect("LANES rows");
+            let y1: &[f64; LANES] = rows.y1s[j..j + LANES].try_into().expect("LANES rows");
+            for &ch in &chords {
+                for k in 0..LANES {
+                    cov[k] += larger(smaller(y1[k], ch) - larger(y0[k], -ch), 0.0);
+                }
+            }
+            for (k, &c) in cov.iter().enumerate().take(rows.hi - j) {
+                patch[(j + k) * side + i] = (c / SUBCOLS as f64) as f32;
+            }
+        }
+    }
+}
+
+/// The smaller of two numbers that are not NaN. `f64::min` must also
+/// order NaN, which keeps the coverage loop from compiling to plain
+/// `minpd`; without NaN the two agree, up to the sign of a zero, which no
+/// coverage sum can tell apart.
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// The larger of two numbers that are not NaN (see [`smaller`]).
+#[inline(always)]
+fn larger(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
 }
 
 /// Separable Gaussian blur of a square patch in place.
@@ -473,5 +536,74 @@ fn copy_into(dst: &mut [MaybeUninit<u8>], src: &[u8]) {
     // table never overlap.
     unsafe {
         std::ptr::copy_nonoverlapping(src.as_ptr(), dst.as_mut_ptr().cast::<u8>(), src.len());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The coverage as first written: one row at a time, `f64::min` and
+    /// `f64::max`, each sub-column's abscissa computed in place.
+    fn cover_plainly(side: usize, u0: i64, cu: f64, v0: i64, cv: f64, r: f64) -> Vec<f32> {
+        let mut patch = vec![0.0f32; side * side];
+        for i in 0..side {
+            let uc = (u0 + i as i64) as f64;
+            if (uc - cu).abs() > r + 0.5 {
+                continue;
+            }
+            for j in 0..side {
+                let vc = (v0 + j as i64) as f64;
+                let (y0, y1) = (vc - 0.5 - cv, vc + 0.5 - cv);
+                if y0 >= r || y1 <= -r {
+                    continue;
+                }
+                let mut c = 0.0f64;
+                for s in 0..SUBCOLS {
+                    let x = uc - 0.5 + (s as f64 + 0.5) / SUBCOLS as f64 - cu;
+                    let ch = (r * r - x * x).max(0.0).sqrt();
+                    c += (y1.min(ch) - y0.max(-ch)).max(0.0);
+                }
+                patch[j * side + i] = (c / SUBCOLS as f64) as f32;
+            }
+        }
+        patch
+    }
+
+    /// The coverage loop, in the version this CPU picks, gives the plain
+    /// loop's bits at centres and radii that put the disc on and between
+    /// pixels.
+    #[test]
+    fn the_vector_coverage_is_the_plain_one_to_the_bit() {
+        let mut rng = SplitMix64(7);
+        for _ in 0..500 {
+            let r: f64 = 0.5 + 9.0 * rng.uniform();
+            let (cu, cv): (f64, f64) = (100.0 + 4.0 * rng.uniform(), 50.0 + 4.0 * rng.uniform());
+            let reach = r.ceil() as i64 + 1;
+            let (u0, v0) = (cu.round() as i64 - reach, cv.round() as i64 - reach);
+            let side = (2 * reach + 1) as usize;
+            let mut y0s = [0.0f64; MAX_PATCH + LANES];
+            let mut y1s = [0.0f64; MAX_PATCH + LANES];
+            let (mut lo, mut hi) = (side, 0);
+            for j in 0..side {
+                let vc = (v0 + j as i64) as f64;
+                (y0s[j], y1s[j]) = (vc - 0.5 - cv, vc + 0.5 - cv);
+                if !(y0s[j] >= r || y1s[j] <= -r) {
+                    lo = lo.min(j);
+                    hi = hi.max(j + 1);
+                }
+            }
+            let rows = Rows {
+                y0s: &y0s,
+                y1s: &y1s,
+                lo,
+                hi,
+            };
+            let mut patch = vec![0.0f32; side * side];
+            cover(&mut patch, side, u0, cu, r, &rows);
+            let want = cover_plainly(side, u0, cu, v0, cv, r);
+            let bits = |p: &[f32]| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&patch), bits(&want), "r {r}, centre ({cu}, {cv})");
+        }
     }
 }

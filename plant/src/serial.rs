@@ -17,8 +17,11 @@ pub(crate) struct SerialBody {
     limits: JointVector,
     /// The position stops.
     stops: JointLimits,
-    pub(crate) q: JointVector,
-    pub(crate) qd: JointVector,
+    q: JointVector,
+    qd: JointVector,
+    /// The camera's world pose at `q`, for the truth and the image of one
+    /// step alike.
+    camera_pose: nalgebra::Isometry3<f64>,
     pub(crate) applied: JointVector,
     motion: PointsMotion,
     /// The camera's desired pose in the target frame.
@@ -29,11 +32,14 @@ impl SerialBody {
     /// At the scenario's start, at rest.
     pub(crate) fn new(sc: &Scenario) -> Option<Self> {
         let arm = sc.serial_arm()?;
+        let camera = sc.eye_camera();
+        let q = sc.serial_q0();
         Some(Self {
-            camera: sc.eye_camera(),
+            camera_pose: arm.flange(&q) * camera.hand_eye,
+            camera,
             limits: sc.serial_torque_limits(),
             stops: sc.serial_limits(),
-            q: sc.serial_q0(),
+            q,
             qd: JointVector::zeros(),
             applied: JointVector::zeros(),
             motion: sc.target_motion_at(0.0),
@@ -58,6 +64,7 @@ impl SerialBody {
         self.qd.as_mut_slice()[..n].copy_from_slice(&st.qd[..n]);
         self.applied.as_mut_slice()[..n].copy_from_slice(&st.applied_torque[..n]);
         self.motion = self.scenario.target_motion_at(t);
+        self.camera_pose = self.arm.flange(&self.q) * self.camera.hand_eye;
     }
 
     /// The encoders' part of the state sample.
@@ -87,8 +94,7 @@ impl SerialBody {
         gt.points = np as u32;
         gt.master_joints = 0;
         gt.master_tip = (m.frame * self.desired).translation.vector.into();
-        let cam = self.arm.flange(&self.q) * self.camera.hand_eye;
-        gt.slave_tip = cam.translation.vector.into();
+        gt.slave_tip = self.camera_pose.translation.vector.into();
     }
 
     /// Where each point is imaged (pixels u, v: features plus the principal
@@ -97,7 +103,7 @@ impl SerialBody {
         // The projection alone: the renderer needs no image Jacobian.
         let m = &self.motion;
         let c = &self.camera;
-        let to_cam = (self.arm.flange(&self.q) * c.hand_eye).inverse();
+        let to_cam = self.camera_pose.inverse();
         let mut dots = [(f64::NAN, f64::NAN); MAX_POINTS];
         for (d, p) in dots.iter_mut().zip(&m.p[..m.count]) {
             let pc = to_cam * nalgebra::Point3::from(*p);
@@ -120,6 +126,7 @@ impl SerialBody {
             self.qd = qd;
         }
         self.stop_at_limits();
+        self.camera_pose = self.arm.flange(&self.q) * self.camera.hand_eye;
         self.applied = *u;
         self.motion = self.scenario.target_motion_at(t_next);
     }

@@ -284,12 +284,6 @@ fn check_serial_assumptions(
     if !q.iter().chain(qd.iter()).all(|x| x.is_finite()) {
         return v;
     }
-    let jm = w
-        .camera
-        .jacobian_at(&w.arm, &q, &xi.as_slice()[..w.f], &w.depth_d[..np]);
-    if delta_exceeds(&jm, (w.f, n), varsigma, b.gamma * (1.0 + 1e-9)) {
-        v.a3 += 1;
-    }
     let mut p = [nalgebra::Vector3::zeros(); MAX_POINTS];
     let mut pd = p;
     let mut pdd = p;
@@ -301,6 +295,12 @@ fn check_serial_assumptions(
         }
     }
     let view = w.camera.view(&w.arm, &q, &p[..np]);
+    let jm = w
+        .camera
+        .jacobian_from_twist(&view.twist, &xi.as_slice()[..w.f], &w.depth_d[..np]);
+    if delta_exceeds(&jm, (w.f, n), varsigma, b.gamma * (1.0 + 1e-9)) {
+        v.a3 += 1;
+    }
     let d1 = -w
         .camera
         .jacobian_dot_times(&w.arm, &q, &qd, &p[..np], &pd[..np], JDOT_H);
@@ -351,12 +351,36 @@ fn delta_exceeds(
     } else {
         0.0
     };
-    let mut a = jr * jr.transpose();
-    for i in 0..MAX_FEATURES {
-        // The padding past f is the identity, so only J_R's block decides.
-        a[(i, i)] = if i < f { a[(i, i)] - shift } else { 1.0 };
+    // Only J_R's f × f block of J_R J_Rᵀ decides, so the factorisation
+    // runs on that block alone (two features per point: f is even).
+    match f {
+        2 => !block_definite::<2>(jr, shift),
+        4 => !block_definite::<4>(jr, shift),
+        6 => !block_definite::<6>(jr, shift),
+        8 => !block_definite::<8>(jr, shift),
+        10 => !block_definite::<10>(jr, shift),
+        12 => !block_definite::<12>(jr, shift),
+        14 => !block_definite::<14>(jr, shift),
+        _ => {
+            let mut a = jr * jr.transpose();
+            for i in 0..MAX_FEATURES {
+                // The padding past f is the identity, so only the block decides.
+                a[(i, i)] = if i < f { a[(i, i)] - shift } else { 1.0 };
+            }
+            a.cholesky().is_none()
+        }
     }
-    a.cholesky().is_none()
+}
+
+/// Whether A Aᵀ − `shift` I is positive definite, A the first `F` rows of
+/// `jr`.
+fn block_definite<const F: usize>(jr: &SMatrix<f64, MAX_FEATURES, MAX_JOINTS>, shift: f64) -> bool {
+    let a = jr.fixed_rows::<F>(0);
+    let mut g = a * a.transpose();
+    for i in 0..F {
+        g[(i, i)] -= shift;
+    }
+    g.cholesky().is_some()
 }
 
 /// What the loop must do after a monitor step.

@@ -405,26 +405,32 @@ fn find_blob(
     let mut b: Option<Blob> = None;
     for v in v0..=v1 {
         let row = &px[v * width + u0..=v * width + u1];
-        for (i, &p) in row.iter().enumerate() {
-            if p > thr {
-                let u = u0 + i;
-                match &mut b {
-                    Some(bl) => {
-                        bl.u0 = bl.u0.min(u);
-                        bl.u1 = bl.u1.max(u);
-                        bl.v1 = v;
-                        bl.peak = bl.peak.max(p);
-                    }
-                    None => {
-                        b = Some(Blob {
-                            u0: u,
-                            u1: u,
-                            v0: v,
-                            v1: v,
-                            peak: p,
-                        })
-                    }
-                }
+        // Most rows hold background only: their maximum, which vectorises,
+        // rules them out without a branch per pixel. In a row that has a
+        // dot, the brightest pixel between its first and last over the
+        // threshold is the brightest over it.
+        let peak = row.iter().copied().max().unwrap_or(0);
+        if peak <= thr {
+            continue;
+        }
+        let first = row.iter().position(|&p| p > thr).unwrap_or(0);
+        let last = row.iter().rposition(|&p| p > thr).unwrap_or(first);
+        let (lo, hi) = (u0 + first, u0 + last);
+        match &mut b {
+            Some(bl) => {
+                bl.u0 = bl.u0.min(lo);
+                bl.u1 = bl.u1.max(hi);
+                bl.v1 = v;
+                bl.peak = bl.peak.max(peak);
+            }
+            None => {
+                b = Some(Blob {
+                    u0: lo,
+                    u1: hi,
+                    v0: v,
+                    v1: v,
+                    peak,
+                })
             }
         }
     }
