@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::ZeroCopySend;
-use serde_json::{Value, json};
+use serde_json::Value;
 use vservo_ipc::{Depth, FrameInbox, FrameOutbox, Inbox, Outbox};
 use vservo_model::Scenario;
 use vservo_runtime::Mode;
@@ -26,8 +26,8 @@ use vservo_supervisor::launch::{self, RunOptions, percentiles_us};
 
 mod report;
 
-pub use report::BenchReport;
 use report::*;
+pub use report::{BenchReport, RatesReport, ResolutionsReport, SoakReport};
 use vservo_supervisor::record::ImageOptions;
 
 /// A 64-byte ping-pong payload.
@@ -881,7 +881,7 @@ fn timer_loop(secs: f64, period: u64) -> TimerFloor {
 
 /// `bench --rates`: the realtime loop at each rate for `secs`, each beside
 /// the timer floor at the same period, one after the other.
-pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, String)> {
+pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(RatesReport, String)> {
     let pid = std::process::id();
     let mut rows = Vec::new();
     for (i, &rate) in rates.iter().enumerate() {
@@ -904,42 +904,39 @@ pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, Strin
             .unwrap_or(0);
         let period_ns = (1e9 / rate).round() as u64;
         let floor = timer_floor_at(secs, plant_priority, period_ns);
-        let mut cpu: serde_json::Map<String, Value> = r
-            .processes
-            .iter()
-            .filter_map(|p| Some((p.role.clone(), json!(100.0 * p.cpu_s? / wall))))
-            .collect();
-        cpu.insert("supervisor".into(), json!(100.0 * sup_cpu / wall));
+        let mut cpu = cpu_shares(&r.processes, wall);
+        cpu.insert("supervisor".into(), 100.0 * sup_cpu / wall);
         let ticks = r.header.steps;
         let floor_late = floor.late_over_period;
-        rows.push(json!({
-            "rate_hz": rate,
-            "ticks": ticks,
-            "completed": r.completed,
-            "latency_us": r.latency_us,
-            "tick_lateness_us": r.tick_lateness_us,
-            "deadline_misses": r.deadline_misses,
-            "overruns": r.overruns,
-            "floor_late_ticks": floor_late,
-            "floor_ticks": floor.ticks,
-            "floor_lateness_us": floor.lateness_us,
-            // The loop misses no more ticks than the timer alone is late
-            // for, plus one in 10 000.
-            "within_floor": r.deadline_misses <= floor_late + ticks / 10_000,
-            "cpu_percent": cpu,
-            "sched": r.processes.iter().map(|p| (p.role.clone(), json!(p.sched))).collect::<serde_json::Map<_, _>>(),
-        }));
+        rows.push(RateRow {
+            rate_hz: rate,
+            ticks,
+            completed: r.completed,
+            latency_us: r.latency_us,
+            tick_lateness_us: r.tick_lateness_us,
+            deadline_misses: r.deadline_misses,
+            overruns: r.overruns,
+            floor_late_ticks: floor_late,
+            floor_ticks: floor.ticks,
+            floor_lateness_us: floor.lateness_us,
+            within_floor: r.deadline_misses <= floor_late + ticks / 10_000,
+            cpu_percent: cpu,
+            sched: r
+                .processes
+                .iter()
+                .map(|p| (p.role.clone(), p.sched.clone()))
+                .collect(),
+        });
     }
-    let v = json!({
-        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
-        "machine": machine(),
-        "rates": rows,
-    });
-    let f = |r: &Value, p: &str| r.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
-    let n = |r: &Value, k: &str| r[k].as_u64().unwrap_or(0);
+    let v = RatesReport {
+        date: utc_date(),
+        machine: machine(),
+        rates: rows,
+    };
+    let pct = |r: &RateRow, role: &str| r.cpu_percent.get(role).copied().unwrap_or(f64::NAN);
     let mut t = format!(
         "vservo bench --rates ({} CPUs, {:.0} s each)\n{:>8} {:>8} {:>8} {:>8} {:>9} {:>9} {:>7} {:>8} {:>10} {:>9}  CPU % plant/vision/controller/supervisor\n",
-        v["machine"]["cpus"],
+        v.machine.cpus,
         secs,
         "rate Hz",
         "ticks",
@@ -952,28 +949,49 @@ pub fn rates(rates: &[f64], secs: f64, rt_priority: i32) -> Result<(Value, Strin
         "floor late",
         "within"
     );
-    for r in v["rates"].as_array().expect("rows") {
+    for r in &v.rates {
+        let l = &r.latency_us;
         t += &format!(
             "{:>8.0} {:>8} {:>8.1} {:>8.1} {:>9.1} {:>9.1} {:>7} {:>8} {:>10} {:>9}  {:.1}/{:.1}/{:.1}/{:.1}\n",
-            f(r, "/rate_hz"),
-            n(r, "ticks"),
-            f(r, "/latency_us/p50"),
-            f(r, "/latency_us/p99"),
-            f(r, "/latency_us/p999"),
-            f(r, "/latency_us/max"),
-            n(r, "deadline_misses"),
-            n(r, "overruns"),
-            n(r, "floor_late_ticks"),
-            r["within_floor"]
-                .as_bool()
-                .map_or("-", |w| if w { "yes" } else { "no" }),
-            f(r, "/cpu_percent/plant"),
-            f(r, "/cpu_percent/vision"),
-            f(r, "/cpu_percent/controller"),
-            f(r, "/cpu_percent/supervisor"),
+            r.rate_hz,
+            r.ticks,
+            l.p50.unwrap_or(f64::NAN),
+            l.p99.unwrap_or(f64::NAN),
+            l.p999.unwrap_or(f64::NAN),
+            l.max.unwrap_or(f64::NAN),
+            r.deadline_misses,
+            r.overruns,
+            r.floor_late_ticks,
+            if r.within_floor { "yes" } else { "no" },
+            pct(r, "plant"),
+            pct(r, "vision"),
+            pct(r, "controller"),
+            pct(r, "supervisor"),
         );
     }
     Ok((v, t))
+}
+
+/// Each process's CPU share over `wall` seconds (% of one CPU), for those
+/// that reported their CPU time.
+fn cpu_shares(
+    processes: &[vservo_runtime::report::ProcessReport],
+    wall: f64,
+) -> BTreeMap<String, f64> {
+    processes
+        .iter()
+        .filter_map(|p| Some((p.role.clone(), 100.0 * p.cpu_s? / wall)))
+        .collect()
+}
+
+/// Today's date and time (UTC, ISO 8601), as `date -u` gives it.
+fn utc_date() -> Option<String> {
+    std::process::Command::new("date")
+        .arg("-u")
+        .arg("+%Y-%m-%dT%H:%M:%SZ")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
 }
 
 /// The paper scenario with a `w` × `h` camera, pixel noise σ `noise`.
@@ -992,7 +1010,7 @@ pub fn resolutions(
     sizes: &[(usize, usize)],
     secs: f64,
     rt_priority: i32,
-) -> Result<(Value, String)> {
+) -> Result<(ResolutionsReport, String)> {
     let pid = std::process::id();
     let mut rows = Vec::new();
     for (i, &(w, h)) in sizes.iter().enumerate() {
@@ -1012,35 +1030,29 @@ pub fn resolutions(
             let rt = launch::run(&sc, &o)?;
             let wall = t0.elapsed().as_secs_f64();
             let r = &rt.report;
-            let cpu: serde_json::Map<String, Value> = r
-                .processes
-                .iter()
-                .filter_map(|p| Some((p.role.clone(), json!(100.0 * p.cpu_s? / wall))))
-                .collect();
-            rows.push(json!({
-                "width": w,
-                "height": h,
-                "noise": noise > 0.0,
-                "noise_sigma": noise,
-                "lockstep_steps_per_s": lock.report.header.steps_per_s,
-                "lockstep_latency_us": lock.report.latency_us,
-                "lockstep_digest_matches_inprocess": lock.report.header.trajectory_digest == digest,
-                "latency_us": r.latency_us,
-                "ticks": r.header.steps,
-                "deadline_misses": r.deadline_misses,
-                "cpu_percent": cpu,
-            }));
+            rows.push(ResolutionRow {
+                width: w,
+                height: h,
+                noise: noise > 0.0,
+                noise_sigma: noise,
+                lockstep_steps_per_s: lock.report.header.steps_per_s,
+                lockstep_latency_us: lock.report.latency_us,
+                lockstep_digest_matches_inprocess: lock.report.header.trajectory_digest == digest,
+                latency_us: r.latency_us,
+                ticks: r.header.steps,
+                deadline_misses: r.deadline_misses,
+                cpu_percent: cpu_shares(&r.processes, wall),
+            });
         }
     }
-    let v = json!({
-        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
-        "machine": machine(),
-        "resolutions": rows,
-    });
-    let f = |r: &Value, p: &str| r.pointer(p).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let v = ResolutionsReport {
+        date: utc_date(),
+        machine: machine(),
+        resolutions: rows,
+    };
     let mut t = format!(
         "vservo bench --resolution ({} CPUs, realtime {:.0} s each)\n{:>11} {:>6} {:>14} {:>12} {:>12} {:>8} {:>8}  CPU % plant/vision\n",
-        v["machine"]["cpus"],
+        v.machine.cpus,
         secs,
         "size",
         "noise",
@@ -1050,18 +1062,19 @@ pub fn resolutions(
         "ticks",
         "misses"
     );
-    for r in v["resolutions"].as_array().expect("rows") {
+    for r in &v.resolutions {
+        let pct = |role: &str| r.cpu_percent.get(role).copied().unwrap_or(f64::NAN);
         t += &format!(
             "{:>11} {:>6} {:>14.0} {:>12.1} {:>12.1} {:>8} {:>8}  {:.1}/{:.1}\n",
-            format!("{}x{}", r["width"], r["height"]),
-            if r["noise"] == true { "on" } else { "off" },
-            f(r, "/lockstep_steps_per_s"),
-            f(r, "/latency_us/p50"),
-            f(r, "/latency_us/p99"),
-            r["ticks"].as_u64().unwrap_or(0),
-            r["deadline_misses"].as_u64().unwrap_or(0),
-            f(r, "/cpu_percent/plant"),
-            f(r, "/cpu_percent/vision"),
+            format!("{}x{}", r.width, r.height),
+            if r.noise { "on" } else { "off" },
+            r.lockstep_steps_per_s,
+            r.latency_us.p50.unwrap_or(f64::NAN),
+            r.latency_us.p99.unwrap_or(f64::NAN),
+            r.ticks,
+            r.deadline_misses,
+            pct("plant"),
+            pct("vision"),
         );
     }
     Ok((v, t))
@@ -1075,7 +1088,7 @@ pub fn soak(
     secs: f64,
     rt_priority: i32,
     record: Option<&std::path::Path>,
-) -> Result<(Value, String)> {
+) -> Result<(SoakReport, String)> {
     let mut sc = Scenario::load("paper")?;
     sc.master.maneuver_time = (secs - sc.run.settle_time).max(0.5);
     let mut o = run_opts(Mode::Realtime, format!("soak{}", std::process::id()));
@@ -1106,21 +1119,21 @@ pub fn soak(
     let recording_bytes = record
         .and_then(|p| std::fs::metadata(p).ok())
         .map(|m| m.len());
-    let v = json!({
-        "date": std::process::Command::new("date").arg("-u").arg("+%Y-%m-%dT%H:%M:%SZ").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
-        "machine": machine(),
-        "soak": {
-            "seconds": wall,
-            "ticks": r.header.steps,
-            "completed": r.completed,
-            "deadline_misses": r.deadline_misses,
-            "latency_us": r.latency_us,
-            "recording": record.map(|p| p.display().to_string()),
-            "recording_bytes": recording_bytes,
-            "rss_kb": rows.iter().map(|(n, m)| (n.clone(), json!(m))).collect::<serde_json::Map<_, _>>(),
-            "growth_after_1min_kb": rows.iter().map(|(n, m)| (n.clone(), json!(growth(m)))).collect::<serde_json::Map<_, _>>(),
+    let v = SoakReport {
+        date: utc_date(),
+        machine: machine(),
+        soak: SoakRow {
+            seconds: wall,
+            ticks: r.header.steps,
+            completed: r.completed,
+            deadline_misses: r.deadline_misses,
+            latency_us: r.latency_us,
+            recording: record.map(|p| p.display().to_string()),
+            recording_bytes,
+            rss_kb: rows.iter().cloned().collect(),
+            growth_after_1min_kb: rows.iter().map(|(n, m)| (n.clone(), growth(m))).collect(),
         },
-    });
+    };
     let kb = |x: Option<u64>| x.map_or("-".to_string(), |v| v.to_string());
     let mut t = format!(
         "vservo bench --soak: realtime {:.0} s, {} ticks, {} deadline misses, loop p99 {:.1} µs{}\n",
@@ -1341,12 +1354,7 @@ pub fn run(opts: &BenchOptions) -> Result<(Value, String)> {
     let ice_sps = lock.report.header.steps_per_s;
     let over = |r: &launch::RunOutcome| TransportRow::of(r, &digest, ice_sps);
     let report = BenchReport {
-        date: std::process::Command::new("date")
-            .arg("-u")
-            .arg("+%Y-%m-%dT%H:%M:%SZ")
-            .output()
-            .ok()
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()),
+        date: utc_date(),
         machine: machine(),
         quick: opts.quick,
         inprocess: InprocessRow {

@@ -366,3 +366,119 @@ pub struct SharedRow {
     /// Plant publishes step k → Torque k in (µs).
     pub latency_us: Percentiles,
 }
+
+/// `vservo bench --rates --json FILE`: the realtime loop at each rate.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct RatesReport {
+    /// When it ran (UTC, ISO 8601).
+    pub date: Option<String>,
+    /// Where it ran.
+    pub machine: Machine,
+    /// One row per rate, in the order asked.
+    pub rates: Vec<RateRow>,
+}
+
+/// The realtime loop at one rate, beside the timer alone at its period.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct RateRow {
+    /// The loop's rate (Hz).
+    pub rate_hz: f64,
+    /// Ticks (steps).
+    pub ticks: u64,
+    /// The run reached its last step.
+    pub completed: bool,
+    /// Plant publishes step k → Torque k in (µs).
+    pub latency_us: Percentiles,
+    /// The plant's tick lateness (µs).
+    pub tick_lateness_us: Percentiles,
+    /// Torques that missed their tick.
+    pub deadline_misses: u64,
+    /// Ticks the plant itself woke for too late.
+    pub overruns: u64,
+    /// Ticks the timer alone woke more than a period late.
+    pub floor_late_ticks: u64,
+    /// Ticks of the timer alone.
+    pub floor_ticks: u64,
+    /// The timer's own wake-up lateness (µs).
+    pub floor_lateness_us: Percentiles,
+    /// The loop missed no more ticks than the timer alone was late for,
+    /// plus one in 10 000.
+    pub within_floor: bool,
+    /// Each process's CPU share (% of one CPU).
+    pub cpu_percent: BTreeMap<String, f64>,
+    /// Each process's scheduling (`fifo:P` or `other`).
+    pub sched: BTreeMap<String, Option<String>>,
+}
+
+/// `vservo bench --resolution --json FILE`: the loop at each camera size.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct ResolutionsReport {
+    /// When it ran (UTC, ISO 8601).
+    pub date: Option<String>,
+    /// Where it ran.
+    pub machine: Machine,
+    /// Two rows per size (without and with pixel noise), in the order asked.
+    pub resolutions: Vec<ResolutionRow>,
+}
+
+/// The loop at one camera size, lockstep then realtime.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct ResolutionRow {
+    /// Image width (px).
+    pub width: usize,
+    /// Image height (px).
+    pub height: usize,
+    /// Whether the pixels were noisy.
+    pub noise: bool,
+    /// The pixel noise σ (grey levels).
+    pub noise_sigma: f64,
+    /// The four-process lockstep loop's rate (steps/s).
+    pub lockstep_steps_per_s: f64,
+    /// Its latency, plant publishes step k → Torque k in (µs).
+    pub lockstep_latency_us: Percentiles,
+    /// Its trajectory digest is the in-process loop's.
+    pub lockstep_digest_matches_inprocess: bool,
+    /// The realtime loop's latency (µs).
+    pub latency_us: Percentiles,
+    /// The realtime loop's ticks.
+    pub ticks: u64,
+    /// Its torques that missed their tick.
+    pub deadline_misses: u64,
+    /// Each process's CPU share in the realtime run (% of one CPU).
+    pub cpu_percent: BTreeMap<String, f64>,
+}
+
+/// `vservo bench --soak --json FILE`: the realtime loop for a long time.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct SoakReport {
+    /// When it ran (UTC, ISO 8601).
+    pub date: Option<String>,
+    /// Where it ran.
+    pub machine: Machine,
+    /// What the run showed.
+    pub soak: SoakRow,
+}
+
+/// The soak run.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct SoakRow {
+    /// Wall time of the run (s).
+    pub seconds: f64,
+    /// Ticks (steps).
+    pub ticks: u64,
+    /// The run reached its last step.
+    pub completed: bool,
+    /// Torques that missed their tick.
+    pub deadline_misses: u64,
+    /// Plant publishes step k → Torque k in (µs).
+    pub latency_us: Percentiles,
+    /// The recording's path (null: not recorded).
+    pub recording: Option<String>,
+    /// Its size (bytes).
+    pub recording_bytes: Option<u64>,
+    /// Each process's resident memory, the supervisor's too (kB).
+    pub rss_kb: BTreeMap<String, vservo_runtime::report::RssReport>,
+    /// Each one's growth from the first minute on (kB; null in a run shorter
+    /// than a minute).
+    pub growth_after_1min_kb: BTreeMap<String, Option<i64>>,
+}

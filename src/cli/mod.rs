@@ -81,7 +81,8 @@ enum Command {
     /// schema as JSON.
     #[command(hide = true)]
     ReportSchema {
-        /// Print only the schema of this report (run, sim, certify or bench), as JSON.
+        /// Print only the schema of this report (run, sim, certify, bench,
+        /// bench-rates, bench-resolution or bench-soak), as JSON.
         #[arg(long)]
         json: Option<String>,
     },
@@ -187,8 +188,10 @@ fn dispatch(cli: Cli) -> Result<i32, Failure> {
                 Some(kind) => {
                     let all = report_schema::schemas();
                     let Some((_, _, s)) = all.iter().find(|(n, _, _)| *n == kind) else {
+                        let names: Vec<&str> = all.iter().map(|(n, _, _)| *n).collect();
                         return Err(error::BadInput(format!(
-                            "--json: expected run, sim, certify or bench, got `{kind}`"
+                            "--json: expected one of {}, got `{kind}`",
+                            names.join(", ")
                         ))
                         .into());
                     };

@@ -27,6 +27,21 @@ pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
             "vservo bench --json FILE",
             nullable_numbers(schemars::schema_for!(crate::bench::BenchReport).into()),
         ),
+        (
+            "bench-rates",
+            "vservo bench --rates R --json FILE",
+            nullable_numbers(schemars::schema_for!(crate::bench::RatesReport).into()),
+        ),
+        (
+            "bench-resolution",
+            "vservo bench --resolution S --json FILE",
+            nullable_numbers(schemars::schema_for!(crate::bench::ResolutionsReport).into()),
+        ),
+        (
+            "bench-soak",
+            "vservo bench --soak T --json FILE",
+            nullable_numbers(schemars::schema_for!(crate::bench::SoakReport).into()),
+        ),
     ]
 }
 

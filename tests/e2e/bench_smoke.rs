@@ -4,6 +4,32 @@
 use crate::support::Bounded;
 use crate::support::{assert_success, report, scratch, vservo};
 
+/// The report at `json` holds the schema `vservo report-schema --json kind`
+/// prints, and has no key the schema does not describe.
+fn holds_its_schema(kind: &str, json: &std::path::Path, dir: &std::path::Path) {
+    let schema = dir.join(format!("{kind}.schema.json"));
+    let out = vservo()
+        .args(["report-schema", "--json", kind])
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    std::fs::write(&schema, &out.stdout).unwrap();
+    let checked = crate::support::python_json(
+        &crate::support::python_with_checkers(),
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/e2e/py/validate_reports.py"
+        ),
+        &[schema.display().to_string(), json.display().to_string()],
+    );
+    assert_eq!(checked["violations"], 0, "{kind}: {checked}");
+    assert_eq!(
+        checked["undescribed"],
+        serde_json::json!([]),
+        "{kind}: {checked}"
+    );
+}
+
 #[test]
 fn bench_quick_writes_the_contract_keys() {
     let dir = scratch("bench");
@@ -71,23 +97,7 @@ fn bench_quick_writes_the_contract_keys() {
     let bytes = |k: &str| v[k]["bytes"].as_u64().unwrap();
     assert!(bytes("recording_uncompressed") > bytes("recording"), "{v}");
     // The whole report holds the schema derived from its types.
-    let schema = dir.join("bench.schema.json");
-    let out_schema = vservo()
-        .args(["report-schema", "--json", "bench"])
-        .bounded_output()
-        .unwrap();
-    assert_success(&out_schema);
-    std::fs::write(&schema, &out_schema.stdout).unwrap();
-    let checked = crate::support::python_json(
-        &crate::support::python_with_checkers(),
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tests/e2e/py/validate_reports.py"
-        ),
-        &[schema.display().to_string(), json.display().to_string()],
-    );
-    assert_eq!(checked["violations"], 0, "{checked}");
-    assert_eq!(checked["undescribed"], serde_json::json!([]), "{checked}");
+    holds_its_schema("bench", &json, &dir);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("in-process loop") && text.contains("timer loop without IPC"));
     assert!(text.contains("hardware floor"));
@@ -157,6 +167,7 @@ fn bench_rates_runs_the_loop_at_each_rate_beside_its_timer_floor() {
         rows[1]["ticks"].as_u64().unwrap(),
         2 * rows[0]["ticks"].as_u64().unwrap()
     );
+    holds_its_schema("bench-rates", &json, &dir);
     let bad = vservo()
         .args(["bench", "--rates", "1000,abc"])
         .bounded_output()
@@ -212,6 +223,7 @@ fn bench_resolution_runs_each_camera_size_with_and_without_noise() {
             assert!(r.pointer(p).is_some(), "resolution row lacks {p}: {r}");
         }
     }
+    holds_its_schema("bench-resolution", &json, &dir);
     for bad in ["640x", "1921x1080", "640x480x2"] {
         let out = vservo()
             .args(["bench", "--resolution", bad])
@@ -220,4 +232,27 @@ fn bench_resolution_runs_each_camera_size_with_and_without_noise() {
         assert_eq!(out.status.code(), Some(2), "{bad}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("--resolution"));
     }
+}
+
+#[test]
+fn bench_soak_reports_every_process_s_memory() {
+    let dir = scratch("bench-soak");
+    let json = dir.join("soak.json");
+    let out = vservo()
+        .args(["bench", "--soak", "1", "--json"])
+        .arg(&json)
+        .bounded_output()
+        .unwrap();
+    assert_success(&out);
+    let v = report(&json);
+    assert_eq!(v["soak"]["completed"], true, "{v}");
+    for role in ["plant", "vision", "controller", "supervisor"] {
+        assert!(
+            v["soak"]["rss_kb"][role]["max"].as_u64().unwrap() > 0,
+            "{role}: {v}"
+        );
+        // A run shorter than a minute has no growth after one.
+        assert!(v["soak"]["growth_after_1min_kb"][role].is_null(), "{v}");
+    }
+    holds_its_schema("bench-soak", &json, &dir);
 }
