@@ -6,18 +6,66 @@
 //! and whether it matters here.
 
 use hdrhistogram::Histogram;
-use serde_json::{Value, json};
+use serde::Serialize;
 use vservo_shm_types::monotonic_ns;
 
+/// What `vservo doctor --json FILE` writes.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct DoctorReport {
+    /// Other threads on the host under a real-time policy.
+    pub rt_tasks: Vec<RtTask>,
+    /// Nothing found keeps a 1 kHz loop from running.
+    pub fit: bool,
+    /// Every finding, in the order printed.
+    pub checks: Vec<Check>,
+    /// Timer lateness over every CPU's ticks (µs).
+    pub timer_lateness_us: Lateness,
+    /// Timer lateness on each CPU.
+    pub per_cpu: Vec<CpuLateness>,
+    /// How long each CPU's timer was measured (s).
+    pub seconds_per_cpu: f64,
+}
+
+/// Timer lateness (µs).
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
+pub struct Lateness {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// Timer lateness on one CPU (µs).
+#[derive(Debug, Clone, Copy, Serialize, schemars::JsonSchema)]
+pub struct CpuLateness {
+    /// The CPU.
+    pub cpu: usize,
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+    /// Ticks measured.
+    pub ticks: u64,
+}
+
 /// One finding.
-struct Check {
-    name: &'static str,
-    value: String,
-    ok: bool,
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct Check {
+    /// What was checked.
+    pub name: &'static str,
+    /// What was found.
+    pub value: String,
+    /// Whether it is as a 1 kHz loop wants it.
+    pub ok: bool,
     /// Whether a failure keeps a 1 kHz loop from running at all (as
     /// opposed to costing its tail).
-    blocks: bool,
-    advice: String,
+    pub blocks: bool,
+    /// What to change, or why it is fine.
+    pub advice: String,
 }
 
 fn read(path: &str) -> Option<String> {
@@ -283,7 +331,7 @@ fn process_checks(checks: &mut Vec<Check>) -> bool {
 
 /// Runs every check; returns the JSON (`fit`, `checks`, `timer_lateness_us`,
 /// `per_cpu`, `rt_tasks`) and the printed table.
-pub fn run(secs: f64) -> (Value, String) {
+pub fn run(secs: f64) -> (DoctorReport, String) {
     let mut checks = Vec::new();
     kernel_checks(&mut checks);
     let fifo = process_checks(&mut checks);
@@ -292,8 +340,13 @@ pub fn run(secs: f64) -> (Value, String) {
     for cpu in 0..vservo_ipc::cpus() {
         let h = lateness(cpu, secs, fifo);
         let _ = all.add(&h);
-        per_cpu.push(json!({"cpu": cpu, "p50": us(&h, 0.5), "p99": us(&h, 0.99),
-                            "max": h.max() as f64 / 1e3, "ticks": h.len()}));
+        per_cpu.push(CpuLateness {
+            cpu,
+            p50: us(&h, 0.5),
+            p99: us(&h, 0.99),
+            max: h.max() as f64 / 1e3,
+            ticks: h.len(),
+        });
     }
     let p99 = us(&all, 0.99);
     checks.push(Check {
@@ -329,16 +382,18 @@ pub fn run(secs: f64) -> (Value, String) {
         },
     });
     let fit = !checks.iter().any(|c| !c.ok && c.blocks);
-    let v = json!({
-        "rt_tasks": rt.iter().map(|t| json!({"pid": t.pid, "comm": t.comm, "policy": t.policy,
-                                             "priority": t.priority, "cpu": t.cpu})).collect::<Vec<_>>(),
-        "fit": fit,
-        "checks": checks.iter().map(|c| json!({"name": c.name, "value": c.value, "ok": c.ok,
-                                              "blocks": c.blocks, "advice": c.advice})).collect::<Vec<_>>(),
-        "timer_lateness_us": {"p50": us(&all, 0.5), "p99": p99, "max": all.max() as f64 / 1e3},
-        "per_cpu": per_cpu,
-        "seconds_per_cpu": secs,
-    });
+    let v = DoctorReport {
+        timer_lateness_us: Lateness {
+            p50: us(&all, 0.5),
+            p99,
+            max: all.max() as f64 / 1e3,
+        },
+        rt_tasks: rt,
+        fit,
+        checks,
+        per_cpu,
+        seconds_per_cpu: secs,
+    };
     let mut t = format!(
         "vservo doctor: {}\n",
         if fit {
@@ -347,7 +402,7 @@ pub fn run(secs: f64) -> (Value, String) {
             "something blocks a 1 kHz loop"
         }
     );
-    for c in &checks {
+    for c in &v.checks {
         t += &format!(
             "  {} {:<22} {}\n      {}\n",
             if c.ok {
@@ -363,26 +418,28 @@ pub fn run(secs: f64) -> (Value, String) {
         );
     }
     t += "  timer lateness per CPU (a SCHED_FIFO thread pinned to each):\n";
-    for c in &per_cpu {
+    for c in &v.per_cpu {
         t += &format!(
             "      CPU {}: p50 {:.1} µs  p99 {:.1} µs  max {:.1} µs over {} ticks\n",
-            c["cpu"],
-            c["p50"].as_f64().unwrap_or(f64::NAN),
-            c["p99"].as_f64().unwrap_or(f64::NAN),
-            c["max"].as_f64().unwrap_or(f64::NAN),
-            c["ticks"]
+            c.cpu, c.p50, c.p99, c.max, c.ticks
         );
     }
     (v, t)
 }
 
 /// A task of another process under SCHED_FIFO or SCHED_RR.
-struct RtTask {
-    pid: u32,
-    comm: String,
-    policy: &'static str,
-    priority: u32,
-    cpu: u32,
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct RtTask {
+    /// Its thread id.
+    pub pid: u32,
+    /// Its name.
+    pub comm: String,
+    /// fifo or rr.
+    pub policy: &'static str,
+    /// Its real-time priority.
+    pub priority: u32,
+    /// The CPU it last ran on.
+    pub cpu: u32,
 }
 
 /// Every thread of a user process on the host, this one's aside, running

@@ -42,6 +42,11 @@ pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
             "vservo bench --soak T --json FILE",
             nullable_numbers(schemars::schema_for!(crate::bench::SoakReport).into()),
         ),
+        (
+            "doctor",
+            "vservo doctor --json FILE",
+            nullable_numbers(schemars::schema_for!(crate::doctor::DoctorReport).into()),
+        ),
     ]
 }
 

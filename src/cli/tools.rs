@@ -157,11 +157,7 @@ pub fn doctor(a: DoctorArgs) -> Result<i32, Failure> {
     if let Some(p) = &a.json {
         write_json(p, &v)?;
     }
-    Ok(if v["fit"] == true {
-        EXIT_OK
-    } else {
-        EXIT_FAILURE
-    })
+    Ok(if v.fit { EXIT_OK } else { EXIT_FAILURE })
 }
 
 /// Replay a recording through a fresh controller and monitor.

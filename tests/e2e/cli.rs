@@ -61,15 +61,19 @@ fn the_report_schemas_are_current() {
 
 /// Real reports of every kind hold the schemas docs/report.md gives:
 /// `sim` on the two-link arm, a URDF arm and a faulting run, `certify`
-/// certified and refused, and a four-process `run`, checked by the
+/// certified and refused, a four-process `run` and `doctor`, checked by the
 /// `jsonschema` package; none has a key the schema does not describe.
 #[test]
 fn real_reports_hold_their_schemas() {
     let dir = tmp("schemas");
     let py = crate::support::python_with_checkers();
     let p = |name: &str| dir.join(name).display().to_string();
-    let mut reports: Vec<(&str, Vec<String>)> =
-        vec![("sim", vec![]), ("certify", vec![]), ("run", vec![])];
+    let mut reports: Vec<(&str, Vec<String>)> = vec![
+        ("sim", vec![]),
+        ("certify", vec![]),
+        ("run", vec![]),
+        ("doctor", vec![]),
+    ];
     for (i, args) in [
         vec!["--scenario", "certified", "--maneuver-time", "2"],
         vec!["--scenario", "panda-3pt", "--maneuver-time", "1"],
@@ -110,6 +114,13 @@ fn real_reports_hold_their_schemas() {
     );
     assert_eq!(code, 0, "{err}");
     reports[2].1.push(p("schemas-run.json"));
+    let f = p("doctor.json");
+    let out = vservo()
+        .args(["doctor", "--seconds", "0.05", "--json", &f])
+        .bounded_output()
+        .unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "doctor: {out:?}");
+    reports[3].1.push(f);
     for (kind, files) in &reports {
         let schema = dir.join(format!("{kind}.schema.json"));
         let out = vservo()
