@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use serde_json::{Value, json};
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
 use vservo_model::serial::{JointVector, MAX_JOINTS, SerialArm};
 
@@ -90,12 +89,95 @@ fn joints(flag: &str, v: &[f64], n: usize) -> Result<JointVector, BadInput> {
     Ok(q)
 }
 
-fn rows(m: impl Fn(usize, usize) -> f64, r: usize, c: usize) -> Value {
-    json!(
-        (0..r)
-            .map(|i| (0..c).map(|j| m(i, j)).collect::<Vec<_>>())
-            .collect::<Vec<_>>()
-    )
+/// What `vservo model --json FILE` writes: the arm's model at one state and,
+/// where there is a camera, what it sees. Keys that do not apply are left
+/// out.
+#[derive(Debug, Clone, Default, serde::Serialize, schemars::JsonSchema)]
+pub struct ModelReport {
+    /// The scenario, when one was given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
+    /// The built-in arm, when no scenario was given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
+    /// A serial arm's joint limits (null: none given).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limits: Option<LimitsReport>,
+    /// What of a URDF file the arm's model leaves out or holds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<UrdfReport>,
+    /// Joints.
+    pub n: usize,
+    /// Joint positions (rad or m).
+    pub q: Vec<f64>,
+    /// Joint rates.
+    pub qd: Vec<f64>,
+    /// M(q), n × n, row-major (kg m²).
+    pub m: Vec<Vec<f64>>,
+    /// c(q, q̇) = C q̇.
+    pub c: Vec<f64>,
+    /// g(q).
+    pub g: Vec<f64>,
+    /// The flange's world pose, 4 × 4.
+    pub flange_pose: Vec<Vec<f64>>,
+    /// The flange's geometric Jacobian [v; ω], 6 × n.
+    pub flange_jacobian: Vec<Vec<f64>>,
+    /// The camera's world pose, 4 × 4.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_pose: Option<Vec<Vec<f64>>>,
+    /// The features, x and y per point (px from the principal point).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub features: Option<Vec<f64>>,
+    /// Their pixels, u and v per point.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pixels: Option<Vec<f64>>,
+    /// Whether each point is in front of the camera and on the image.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub visible: Option<Vec<bool>>,
+    /// Each point's depth (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth: Option<Vec<f64>>,
+    /// J_R, f × n, row-major.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub j_r: Option<Vec<Vec<f64>>>,
+    /// J_T, f × (dimension of Π), row-major.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub j_t: Option<Vec<Vec<f64>>>,
+}
+
+/// A serial arm's joint limits (null where a limit is not given).
+#[derive(Debug, Clone, serde::Serialize, schemars::JsonSchema)]
+pub struct LimitsReport {
+    /// Lower position limits.
+    pub lower: Vec<f64>,
+    /// Upper position limits.
+    pub upper: Vec<f64>,
+    /// Rate limits.
+    pub velocity: Vec<f64>,
+    /// Effort (torque or force) limits.
+    pub effort: Vec<f64>,
+}
+
+/// What of a URDF file the arm's model leaves out or holds.
+#[derive(Debug, Clone, serde::Serialize, schemars::JsonSchema)]
+pub struct UrdfReport {
+    /// The chain's base link.
+    pub base_link: String,
+    /// The chain's moving joints, base to tip.
+    pub joints: Vec<String>,
+    /// Joints off the chain, held at a position.
+    pub held: Vec<HeldJoint>,
+    /// What the model leaves out.
+    pub notes: Vec<String>,
+}
+
+/// A joint off the chain, held.
+#[derive(Debug, Clone, serde::Serialize, schemars::JsonSchema)]
+pub struct HeldJoint {
+    /// Its name.
+    pub joint: String,
+    /// Where it is held.
+    pub position: f64,
 }
 
 /// What the camera sees, in the shapes of the JSON keys.
@@ -224,30 +306,34 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
             planar_view(&sc, &q, &flange)
         };
         let label = format!("scenario {}", sc.name);
-        let mut v = json!({"scenario": sc.name});
+        let mut v = ModelReport {
+            scenario: Some(sc.name.clone()),
+            ..ModelReport::default()
+        };
         if sc.is_serial() {
             let l = sc.serial_limits();
             let n = arm.n();
-            // JSON has no infinity: a limit not given is null.
-            v["limits"] = json!({
-                "lower": &l.lower[..n],
-                "upper": &l.upper[..n],
-                "velocity": &l.velocity[..n],
-                "effort": &l.effort[..n],
+            // JSON has no infinity: a limit not given is written as null.
+            v.limits = Some(LimitsReport {
+                lower: l.lower[..n].to_vec(),
+                upper: l.upper[..n].to_vec(),
+                velocity: l.velocity[..n].to_vec(),
+                effort: l.effort[..n].to_vec(),
             });
         }
         if let Some(c) = sc.arm.chain.as_deref() {
-            // What of the URDF file the arm's model leaves out or holds.
-            let held: Vec<_> = c
-                .held
-                .iter()
-                .map(|(joint, at)| json!({"joint": joint, "position": at}))
-                .collect();
-            v["urdf"] = json!({
-                "base_link": c.base_link,
-                "joints": c.joints.iter().map(|j| &j.name).collect::<Vec<_>>(),
-                "held": held,
-                "notes": c.notes,
+            v.urdf = Some(UrdfReport {
+                base_link: c.base_link.clone(),
+                joints: c.joints.iter().map(|j| j.name.clone()).collect(),
+                held: c
+                    .held
+                    .iter()
+                    .map(|(joint, at)| HeldJoint {
+                        joint: joint.clone(),
+                        position: *at,
+                    })
+                    .collect(),
+                notes: c.notes.clone(),
             });
         }
         let done = report(&a, &label, v, &arm, &q, &qd, Some(&seen));
@@ -283,7 +369,10 @@ pub fn run(a: ModelArgs) -> Result<i32, Failure> {
     report(
         &a,
         &label,
-        json!({"arm": a.arm}),
+        ModelReport {
+            arm: Some(a.arm.clone()),
+            ..ModelReport::default()
+        },
         &arm,
         &q,
         &qd,
@@ -303,7 +392,7 @@ fn joint_rates(a: &ModelArgs, n: usize) -> Result<JointVector, BadInput> {
 fn report(
     a: &ModelArgs,
     label: &str,
-    mut v: Value,
+    mut v: ModelReport,
     arm: &SerialArm,
     q: &JointVector,
     qd: &JointVector,
@@ -315,22 +404,22 @@ fn report(
     let g = arm.gravity_torque(q);
     let flange = arm.flange(q).to_homogeneous();
     let j = arm.jacobian(q, &nalgebra::Isometry3::identity());
-    v["n"] = json!(n);
-    v["q"] = json!(&q.as_slice()[..n]);
-    v["qd"] = json!(&qd.as_slice()[..n]);
-    v["m"] = rows(|i, k| m[(i, k)], n, n);
-    v["c"] = json!(&c.as_slice()[..n]);
-    v["g"] = json!(&g.as_slice()[..n]);
-    v["flange_pose"] = rows(|i, k| flange[(i, k)], 4, 4);
-    v["flange_jacobian"] = rows(|i, k| j[(i, k)], 6, n);
+    v.n = n;
+    v.q = q.as_slice()[..n].to_vec();
+    v.qd = qd.as_slice()[..n].to_vec();
+    v.m = to_rows(|i, k| m[(i, k)], n, n);
+    v.c = c.as_slice()[..n].to_vec();
+    v.g = g.as_slice()[..n].to_vec();
+    v.flange_pose = to_rows(|i, k| flange[(i, k)], 4, 4);
+    v.flange_jacobian = to_rows(|i, k| j[(i, k)], 6, n);
     if let Some(w) = seen {
-        v["camera_pose"] = rows(|i, k| w.camera_pose[(i, k)], 4, 4);
-        v["features"] = json!(w.features);
-        v["pixels"] = json!(w.pixels);
-        v["visible"] = json!(w.visible);
-        v["depth"] = json!(w.depth);
-        v["j_r"] = json!(w.j_r);
-        v["j_t"] = json!(w.j_t);
+        v.camera_pose = Some(to_rows(|i, k| w.camera_pose[(i, k)], 4, 4));
+        v.features = Some(w.features.clone());
+        v.pixels = Some(w.pixels.clone());
+        v.visible = Some(w.visible.clone());
+        v.depth = Some(w.depth.clone());
+        v.j_r = Some(w.j_r.clone());
+        v.j_t = Some(w.j_t.clone());
     }
     let fmt = |x: &[f64]| {
         x.iter()

@@ -43,6 +43,11 @@ pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
             nullable_numbers(schemars::schema_for!(crate::bench::SoakReport).into()),
         ),
         (
+            "model",
+            "vservo model --json FILE",
+            nullable_numbers(schemars::schema_for!(super::model::ModelReport).into()),
+        ),
+        (
             "doctor",
             "vservo doctor --json FILE",
             nullable_numbers(schemars::schema_for!(crate::doctor::DoctorReport).into()),

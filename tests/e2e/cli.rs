@@ -61,7 +61,8 @@ fn the_report_schemas_are_current() {
 
 /// Real reports of every kind hold the schemas docs/report.md gives:
 /// `sim` on the two-link arm, a URDF arm and a faulting run, `certify`
-/// certified and refused, a four-process `run` and `doctor`, checked by the
+/// certified and refused, a four-process `run`, `doctor`, and `model` of the
+/// two-link arm, a URDF arm and a bare DH arm, checked by the
 /// `jsonschema` package; none has a key the schema does not describe.
 #[test]
 fn real_reports_hold_their_schemas() {
@@ -73,6 +74,7 @@ fn real_reports_hold_their_schemas() {
         ("certify", vec![]),
         ("run", vec![]),
         ("doctor", vec![]),
+        ("model", vec![]),
     ];
     for (i, args) in [
         vec!["--scenario", "certified", "--maneuver-time", "2"],
@@ -121,6 +123,24 @@ fn real_reports_hold_their_schemas() {
         .unwrap();
     assert!(matches!(out.status.code(), Some(0 | 1)), "doctor: {out:?}");
     reports[3].1.push(f);
+    for (i, args) in [
+        vec!["--scenario", "paper"],
+        vec!["--scenario", "panda-3pt"],
+        vec!["--arm", "puma560", "--q", "0,0.1,0.2,0,0.3,0"],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let f = p(&format!("model{i}.json"));
+        let out = vservo()
+            .arg("model")
+            .args(&args)
+            .args(["--json", &f])
+            .bounded_output()
+            .unwrap();
+        crate::support::assert_success(&out);
+        reports[4].1.push(f);
+    }
     for (kind, files) in &reports {
         let schema = dir.join(format!("{kind}.schema.json"));
         let out = vservo()
