@@ -82,7 +82,8 @@ enum Command {
     #[command(hide = true)]
     ReportSchema {
         /// Print only the schema of this report (run, sim, certify, bench,
-        /// bench-rates, bench-resolution, bench-soak, model or doctor), as JSON.
+        /// bench-rates, bench-resolution, bench-soak, model, nodes or doctor),
+        /// as JSON.
         #[arg(long)]
         json: Option<String>,
     },

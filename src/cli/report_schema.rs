@@ -48,6 +48,11 @@ pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
             nullable_numbers(schemars::schema_for!(super::model::ModelReport).into()),
         ),
         (
+            "nodes",
+            "vservo nodes (standard output)",
+            nullable_numbers(schemars::schema_for!(super::tools::NodesReport).into()),
+        ),
+        (
             "doctor",
             "vservo doctor --json FILE",
             nullable_numbers(schemars::schema_for!(crate::doctor::DoctorReport).into()),

@@ -414,18 +414,33 @@ pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
         leftovers = vservo_supervisor::launch::remove_leftovers();
     }
     let (alive, dead) = vservo_ipc::count_nodes()?;
-    println!(
-        "{}",
-        json!({
-            "alive": alive,
-            "dead": dead,
-            "cleaned": cleaned,
-            "failed_cleanups": failed,
-            "removed_run_folders": leftovers.0,
-            "removed_locks": leftovers.1,
-        })
-    );
+    let r = NodesReport {
+        alive,
+        dead,
+        cleaned,
+        failed_cleanups: failed,
+        removed_run_folders: leftovers.0,
+        removed_locks: leftovers.1,
+    };
+    println!("{}", serde_json::to_string(&r).expect("JSON"));
     Ok(EXIT_OK)
+}
+
+/// What `vservo nodes` prints (one JSON line).
+#[derive(Debug, Clone, Copy, serde::Serialize, schemars::JsonSchema)]
+pub struct NodesReport {
+    /// iceoryx2 nodes alive on this machine.
+    pub alive: u64,
+    /// Nodes of processes that died without removing them.
+    pub dead: u64,
+    /// Dead nodes removed (`--clean`).
+    pub cleaned: u64,
+    /// Dead nodes that could not be removed.
+    pub failed_cleanups: u64,
+    /// Run folders of dead runs removed.
+    pub removed_run_folders: usize,
+    /// Instance locks of dead runs removed.
+    pub removed_locks: usize,
 }
 
 /// `vservo replay`.

@@ -61,8 +61,8 @@ fn the_report_schemas_are_current() {
 
 /// Real reports of every kind hold the schemas docs/report.md gives:
 /// `sim` on the two-link arm, a URDF arm and a faulting run, `certify`
-/// certified and refused, a four-process `run`, `doctor`, and `model` of the
-/// two-link arm, a URDF arm and a bare DH arm, checked by the
+/// certified and refused, a four-process `run`, `doctor`, `nodes`, and
+/// `model` of the two-link arm, a URDF arm and a bare DH arm, checked by the
 /// `jsonschema` package; none has a key the schema does not describe.
 #[test]
 fn real_reports_hold_their_schemas() {
@@ -75,6 +75,7 @@ fn real_reports_hold_their_schemas() {
         ("run", vec![]),
         ("doctor", vec![]),
         ("model", vec![]),
+        ("nodes", vec![]),
     ];
     for (i, args) in [
         vec!["--scenario", "certified", "--maneuver-time", "2"],
@@ -141,6 +142,10 @@ fn real_reports_hold_their_schemas() {
         crate::support::assert_success(&out);
         reports[4].1.push(f);
     }
+    let out = vservo().arg("nodes").bounded_output().unwrap();
+    crate::support::assert_success(&out);
+    std::fs::write(p("nodes.json"), &out.stdout).unwrap();
+    reports[5].1.push(p("nodes.json"));
     for (kind, files) in &reports {
         let schema = dir.join(format!("{kind}.schema.json"));
         let out = vservo()
