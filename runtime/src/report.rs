@@ -7,7 +7,6 @@
 use std::collections::BTreeMap;
 
 use serde::Serialize;
-use serde_json::Value;
 
 use crate::metrics::Metrics;
 
@@ -482,9 +481,4 @@ pub struct Recording {
     /// file holds what was written until then, readable by `inspect` and
     /// `replay` as a recording cut short; `messages` is then empty.
     pub error: Option<String>,
-}
-
-/// Serialises a report to JSON.
-pub fn to_json<T: Serialize>(r: &T) -> Value {
-    serde_json::to_value(r).expect("reports serialise")
 }

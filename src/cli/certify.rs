@@ -48,7 +48,7 @@ pub fn run(a: CertifyArgs) -> Result<i32, Failure> {
                 Guarantee::None => false,
             },
         };
-        write_json(p, &vservo_runtime::report::to_json(&report))?;
+        write_json(p, &report)?;
     }
     Ok(vservo_runtime::exit::EXIT_OK)
 }

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use vservo_model::Scenario;
-use vservo_runtime::report::to_json;
 use vservo_supervisor::{launch, record};
 
 use super::args::{ScenarioArgs, check_instance, parse_law, parse_mode, write_json};
@@ -139,7 +138,6 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
     let opts = run_options(&a, &sc)?;
     super::args::share_with_ipc_group(opts.transport, a.ipc_group.as_deref())?;
     let out = launch::run(&sc, &opts)?;
-    let json = to_json(&out.report);
     summary::print_run(&out.report);
     if let Some(e) = &out.report.error {
         eprintln!("vservo: {e}");
@@ -150,7 +148,7 @@ pub fn run(a: RunArgs) -> Result<i32, Failure> {
         );
     }
     if let Some(p) = &a.report {
-        write_json(p, &json)?;
+        write_json(p, &out.report)?;
     }
     if let (Some(p), Some(tr)) = (a.plot.as_deref(), out.trace.as_ref()) {
         let marks = crate::plot::marks_of(&out.report.events);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use vservo_model::scenario::VisionMode;
 use vservo_runtime::inprocess;
-use vservo_runtime::report::{Header, MetricsReport, SafetyReport, SimReport, to_json};
+use vservo_runtime::report::{Header, MetricsReport, SafetyReport, SimReport};
 use vservo_supervisor::record;
 
 use super::args::{ScenarioArgs, parse_law, write_json};
@@ -146,10 +146,9 @@ pub fn run(a: SimArgs) -> Result<i32, Failure> {
         .monitor
         .as_ref()
         .is_some_and(|(_, m)| m.hold_at.is_some());
-    let json = to_json(&report);
     summary::print_sim(&report);
     if let Some(p) = &a.report {
-        write_json(p, &json)?;
+        write_json(p, &report)?;
     }
     if let (Some(p), Some(tr)) = (a.plot.as_deref(), res.trace.as_ref()) {
         crate::plot::trace(p, &sc, info.law.name(), tr, &[])?;
