@@ -15,9 +15,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use vservo_shm_types::{Frame, FrameBuf, FrameHeader, FrameMut};
 
+use crate::IpcNode;
 use crate::copied::CopyOut;
 use crate::port::{Inbox, Received, notifier, open_copied_out, retry_for, service_name};
-use crate::transport::transport;
 use crate::{
     Depth, FRAME_DEPTH, FRAME_MAX_SUBSCRIBERS, LOSSLESS_DEPTH, MAX_NODES, Svc, max_publishers,
 };
@@ -56,20 +56,21 @@ impl Inbox<[u8], FrameHeader> {
     /// `pixels` pixels, with a listener on its event unless `listen` is
     /// false (polled only).
     pub fn open_frames(
-        node: &Node<Svc>,
+        ipc: &IpcNode,
         name: &str,
         d: Depth,
         pixels: usize,
         listen: bool,
     ) -> Result<Self> {
+        let node = ipc.iceoryx2();
         let lossless = d == Depth::Lossless;
-        if transport().copies() {
+        if ipc.transport().copies() {
             let depth = if lossless {
                 LOSSLESS_DEPTH
             } else {
                 FRAME_DEPTH
             };
-            return Self::over_copied(name, HEADER + pixels, depth, lossless);
+            return Self::over_copied(ipc.transport(), name, HEADER + pixels, depth, lossless);
         }
         let subscriber = frame_service(node, name, lossless)?
             .subscriber_builder()
@@ -142,14 +143,14 @@ enum FrameOut {
 impl FrameOutbox {
     /// Opens (or creates) the frame service `name` for frames of `pixels`
     /// pixels.
-    pub fn open(node: &Node<Svc>, name: &str, pixels: usize) -> Result<Self> {
+    pub fn open(node: &IpcNode, name: &str, pixels: usize) -> Result<Self> {
         Self::open_with(node, name, pixels, None)
     }
 
     /// Opens a [`Depth::Lossless`] frame service: a send to a full queue
     /// waits for room, 50 µs at a time, for at most `wait`.
     pub fn open_lossless(
-        node: &Node<Svc>,
+        node: &IpcNode,
         name: &str,
         pixels: usize,
         wait: Duration,
@@ -158,14 +159,15 @@ impl FrameOutbox {
     }
 
     fn open_with(
-        node: &Node<Svc>,
+        ipc: &IpcNode,
         name: &str,
         pixels: usize,
         lossless: Option<Duration>,
     ) -> Result<Self> {
-        let inner = match transport() {
+        let node = ipc.iceoryx2();
+        let inner = match ipc.transport() {
             t if t.copies() => FrameOut::Copied {
-                out: RefCell::new(open_copied_out(name, lossless.is_some())?),
+                out: RefCell::new(open_copied_out(t, name, lossless.is_some())?),
                 spare: RefCell::new(Some(FrameBuf::new(pixels))),
             },
             _ => {

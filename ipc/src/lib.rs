@@ -35,14 +35,41 @@ pub use port::{Inbox, Loaned, Outbox, Ready, Received};
 pub use remote::{close_zenoh, configure_zenoh, open_zenoh, zenoh_refusals, zenoh_security};
 pub use transport::{
     Transport, ZENOH_BUILD, ZENOH_LEASE_MS, connect_endpoint_for, free_loopback_endpoint,
-    free_loopback_quic_endpoint, set_transport, transport,
+    free_loopback_quic_endpoint,
 };
 
 /// The iceoryx2 service flavour every vservo port uses.
 pub type Svc = ipc::Service;
 
-/// An iceoryx2 node of that flavour: what every port is opened on.
-pub type IpcNode = Node<Svc>;
+/// What a process's ports are opened on: its iceoryx2 node and the
+/// transport its ports use, chosen together when the process starts (the
+/// launcher passes its choice to each stage as `--transport`), so that no
+/// process-wide setting decides what a port opens.
+pub struct IpcNode {
+    node: Node<Svc>,
+    transport: Transport,
+}
+
+impl IpcNode {
+    /// The iceoryx2 node.
+    pub fn iceoryx2(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    /// The transport of the ports opened on it.
+    pub fn transport(&self) -> Transport {
+        self.transport
+    }
+}
+
+impl std::fmt::Debug for IpcNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IpcNode")
+            .field("name", &self.node.name().as_str())
+            .field("transport", &self.transport.name())
+            .finish()
+    }
+}
 
 /// Most subscribers a service of fixed-size samples accepts, and most
 /// listeners of every event service: the stages and the supervisor take at
@@ -113,9 +140,10 @@ pub(crate) fn depth<T>(d: Depth) -> usize {
     }
 }
 
-/// Creates a node named `name` with iceoryx2's own signal handling off:
-/// vservo installs its own handlers ([`install_signal_handlers`]).
-pub fn node(name: &str) -> Result<Node<Svc>> {
+/// Creates a node named `name` whose ports use `transport`, with
+/// iceoryx2's own signal handling off: vservo installs its own handlers
+/// ([`install_signal_handlers`]).
+pub fn node(name: &str, transport: Transport) -> Result<IpcNode> {
     // iceoryx2 warns on stderr that no config file exists; its defaults are what we want.
     set_log_level(LogLevel::Error);
     let name: NodeName = name
@@ -129,16 +157,17 @@ pub fn node(name: &str) -> Result<Node<Svc>> {
             );
         }
     }
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .config(config)
         .name(&name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
-        .map_err(|e| anyhow!("creating iceoryx2 node: {e:?}"))
+        .map_err(|e| anyhow!("creating iceoryx2 node: {e:?}"))?;
+    Ok(IpcNode { node, transport })
 }
 
 /// Removes the resources of dead nodes (crashed runs); returns how many.
-pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
+pub fn cleanup_dead_nodes(node: &IpcNode) -> u64 {
     cleanup_dead_nodes_counted(node).0
 }
 
@@ -146,9 +175,9 @@ pub fn cleanup_dead_nodes(node: &Node<Svc>) -> u64 {
 /// removed). Removed is counted as the dead nodes that are gone afterwards:
 /// creating `node` may already have cleaned some, which the cleanup's own
 /// count misses.
-pub fn cleanup_dead_nodes_counted(node: &Node<Svc>) -> (u64, u64) {
+pub fn cleanup_dead_nodes_counted(node: &IpcNode) -> (u64, u64) {
     let before = count_nodes().map_or(0, |(_, dead)| dead);
-    let state = node.try_cleanup_dead_nodes();
+    let state = node.node.try_cleanup_dead_nodes();
     let after = count_nodes().map_or(before, |(_, dead)| dead);
     (
         state.cleanups.max(before.saturating_sub(after)),

@@ -23,9 +23,10 @@ use nix::errno::Errno;
 use nix::poll::{PollFd, PollFlags, ppoll};
 use nix::sys::time::TimeSpec;
 
+use crate::IpcNode;
 use crate::copied::{self, CopyIn, CopyOut};
 use crate::os::sleep_until;
-use crate::transport::transport;
+use crate::transport::Transport;
 use crate::{
     Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_SUBSCRIBERS, Svc, depth, max_buffer, max_publishers,
 };
@@ -131,9 +132,13 @@ pub(crate) fn retry_for(
 
 /// Opens the publishing side of service `name` on this process's copying
 /// transport; `lossless` waits for room rather than dropping.
-pub(crate) fn open_copied_out(name: &str, lossless: bool) -> Result<Box<dyn CopyOut>> {
+pub(crate) fn open_copied_out(
+    transport: Transport,
+    name: &str,
+    lossless: bool,
+) -> Result<Box<dyn CopyOut>> {
     let _ = lossless;
-    match transport() {
+    match transport {
         #[cfg(feature = "zenoh")]
         crate::transport::Transport::Zenoh => {
             Ok(Box::new(crate::zenoh::ZenohOut::open(name, lossless)?))
@@ -145,13 +150,14 @@ pub(crate) fn open_copied_out(name: &str, lossless: bool) -> Result<Box<dyn Copy
 /// Opens the subscribing side of service `name` for samples of `size`
 /// bytes, queueing up to `depth` of them.
 pub(crate) fn open_copied_in(
+    transport: Transport,
     name: &str,
     size: usize,
     depth: usize,
     lossless: bool,
 ) -> Result<Box<dyn CopyIn>> {
     let _ = (depth, lossless);
-    match transport() {
+    match transport {
         #[cfg(feature = "zenoh")]
         crate::transport::Transport::Zenoh => Ok(Box::new(crate::zenoh::ZenohIn::open(
             name, size, depth, lossless,
@@ -183,7 +189,7 @@ enum OutImpl<T: Debug + ZeroCopySend + 'static> {
 
 impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     /// Opens (or creates) the service `name` and its event.
-    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self> {
+    pub fn open(node: &IpcNode, name: &str) -> Result<Self> {
         Self::open_with(node, name, None)
     }
 
@@ -191,14 +197,15 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     /// full, a send waits for room, sleeping 50 µs at a time, for at most
     /// `wait` (then that subscriber misses the sample). Over Unix sockets a
     /// send blocks until the reader has room.
-    pub fn open_lossless(node: &Node<Svc>, name: &str, wait: Duration) -> Result<Self> {
+    pub fn open_lossless(node: &IpcNode, name: &str, wait: Duration) -> Result<Self> {
         Self::open_with(node, name, Some(wait))
     }
 
-    fn open_with(node: &Node<Svc>, name: &str, lossless: Option<Duration>) -> Result<Self> {
-        let inner = match transport() {
+    fn open_with(ipc: &IpcNode, name: &str, lossless: Option<Duration>) -> Result<Self> {
+        let node = ipc.iceoryx2();
+        let inner = match ipc.transport() {
             t if t.copies() => OutImpl::Copied {
-                out: RefCell::new(open_copied_out(name, lossless.is_some())?),
+                out: RefCell::new(open_copied_out(t, name, lossless.is_some())?),
                 spare: RefCell::new(Some(Box::new_uninit())),
             },
             _ => OutImpl::Shm {
@@ -433,19 +440,21 @@ pub struct Inbox<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopyS
 
 impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
     /// Opens (or creates) the service `name` and a listener on its event.
-    pub fn open(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+    pub fn open(node: &IpcNode, name: &str, d: Depth) -> Result<Self> {
         Self::open_with(node, name, d, true)
     }
 
     /// Opens the service for polling only: no listener, so publishers spend
     /// no wake-up on this reader.
-    pub fn open_polled(node: &Node<Svc>, name: &str, d: Depth) -> Result<Self> {
+    pub fn open_polled(node: &IpcNode, name: &str, d: Depth) -> Result<Self> {
         Self::open_with(node, name, d, false)
     }
 
-    fn open_with(node: &Node<Svc>, name: &str, d: Depth, listen: bool) -> Result<Self> {
-        if transport().copies() {
+    fn open_with(ipc: &IpcNode, name: &str, d: Depth, listen: bool) -> Result<Self> {
+        let node = ipc.iceoryx2();
+        if ipc.transport().copies() {
             return Self::over_copied(
+                ipc.transport(),
                 name,
                 std::mem::size_of::<T>(),
                 depth::<T>(d),
@@ -476,6 +485,7 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
     /// An inbox on this process's copying transport, for samples of `size`
     /// bytes, `depth` of them queued.
     pub(crate) fn over_copied(
+        transport: Transport,
         name: &str,
         size: usize,
         depth: usize,
@@ -483,7 +493,9 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
     ) -> Result<Self> {
         Ok(Self {
             shm: None,
-            copied: Some(RefCell::new(open_copied_in(name, size, depth, lossless)?)),
+            copied: Some(RefCell::new(open_copied_in(
+                transport, name, size, depth, lossless,
+            )?)),
             spins: std::cell::Cell::new(0),
             name: name.to_string(),
         })

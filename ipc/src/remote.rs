@@ -84,9 +84,9 @@ pub struct PresenceToken {
 
 /// Declares this stage's presence as role `index` (0 plant, 1 vision, 2
 /// controller) under `prefix`, over Zenoh; nothing on other transports.
-pub fn announce(prefix: &str, index: usize) -> Result<PresenceToken> {
+pub fn announce(transport: crate::Transport, prefix: &str, index: usize) -> Result<PresenceToken> {
     #[cfg(feature = "zenoh")]
-    if crate::transport() == crate::Transport::Zenoh {
+    if transport == crate::Transport::Zenoh {
         use zenoh::Wait;
         let key = format!("{prefix}/{index}");
         let token = crate::zenoh::session()?
@@ -98,7 +98,7 @@ pub fn announce(prefix: &str, index: usize) -> Result<PresenceToken> {
             _token: Some(token),
         });
     }
-    let _ = (prefix, index);
+    let _ = (transport, prefix, index);
     Ok(PresenceToken {
         #[cfg(feature = "zenoh")]
         _token: None,
@@ -134,9 +134,9 @@ mod watch {
 /// Starts watching the stages' tokens under `prefix` (the supervisor,
 /// over Zenoh; nothing otherwise). Tokens already declared are reported
 /// at once.
-pub fn watch(prefix: &str) -> Result<()> {
+pub fn watch(transport: crate::Transport, prefix: &str) -> Result<()> {
     #[cfg(feature = "zenoh")]
-    if crate::transport() == crate::Transport::Zenoh {
+    if transport == crate::Transport::Zenoh {
         use zenoh::Wait;
         for s in &watch::STATE {
             s.store(0, std::sync::atomic::Ordering::Relaxed);
@@ -150,7 +150,7 @@ pub fn watch(prefix: &str) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("watching Zenoh liveliness under {prefix}: {e}"))?;
         *watch::WATCHER.lock().unwrap_or_else(|e| e.into_inner()) = Some(sub);
     }
-    let _ = prefix;
+    let _ = (transport, prefix);
     Ok(())
 }
 

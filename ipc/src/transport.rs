@@ -1,8 +1,7 @@
-//! Which transport this process's ports use: iceoryx2 shared memory, the
-//! Unix-socket baseline, or Zenoh (cargo feature `zenoh`). Chosen once per process, before its ports open
-//! (the launcher passes its choice to each stage as `--transport`).
-
-use std::sync::atomic::{AtomicU8, Ordering};
+//! Which transport a node's ports use: iceoryx2 shared memory, the
+//! Unix-socket baseline, or Zenoh (cargo feature `zenoh`). Each
+//! [`crate::IpcNode`] carries its own (the launcher passes its choice to
+//! each stage as `--transport`).
 
 /// Which transport the ports of this process use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,30 +63,6 @@ pub const ZENOH_LEASE_MS: u64 = 1000;
 
 /// The build command that gives a binary with the Zenoh transport.
 pub const ZENOH_BUILD: &str = "cargo build --release --features zenoh";
-
-/// The transport of this process (iceoryx2 unless [`set_transport`] chose
-/// another).
-pub fn transport() -> Transport {
-    match TRANSPORT.load(Ordering::Relaxed) {
-        2 => Transport::Uds,
-        3 => Transport::Zenoh,
-        _ => Transport::Iceoryx2,
-    }
-}
-
-static TRANSPORT: AtomicU8 = AtomicU8::new(1);
-
-/// Selects the transport for ports opened from now on in this process.
-pub fn set_transport(t: Transport) {
-    TRANSPORT.store(
-        match t {
-            Transport::Iceoryx2 => 1,
-            Transport::Uds => 2,
-            Transport::Zenoh => 3,
-        },
-        Ordering::Relaxed,
-    );
-}
 
 /// A free TCP port on loopback as a Zenoh endpoint (`tcp/127.0.0.1:P`):
 /// the kernel picks it, and it is free again when this returns.

@@ -22,7 +22,7 @@ fn unique(tag: &str) -> String {
 
 #[test]
 fn a_loaned_sample_initialised_in_place_arrives_whole() {
-    let node = vservo_ipc::node(&unique("node")).unwrap();
+    let node = vservo_ipc::node(&unique("node"), vservo_ipc::Transport::Iceoryx2).unwrap();
     let svc = unique("state");
     let out = Outbox::<PlantState>::open(&node, &svc).unwrap();
     let inbox = Inbox::<PlantState>::open(&node, &svc, Depth::Stage).unwrap();
@@ -43,7 +43,7 @@ fn a_loaned_sample_initialised_in_place_arrives_whole() {
 #[test]
 #[should_panic(expected = "another value than the payload")]
 fn an_initialiser_that_returns_another_value_panics() {
-    let node = vservo_ipc::node(&unique("node")).unwrap();
+    let node = vservo_ipc::node(&unique("node"), vservo_ipc::Transport::Iceoryx2).unwrap();
     let out = Outbox::<PlantState>::open(&node, &unique("state")).unwrap();
     let elsewhere: &'static mut PlantState = Box::leak(Box::default());
     let _ = out.loan().unwrap().init(|_| elsewhere);
@@ -51,7 +51,7 @@ fn an_initialiser_that_returns_another_value_panics() {
 
 #[test]
 fn a_loaned_frame_carries_its_header_and_every_pixel() {
-    let node = vservo_ipc::node(&unique("node")).unwrap();
+    let node = vservo_ipc::node(&unique("node"), vservo_ipc::Transport::Iceoryx2).unwrap();
     let svc = unique("frame");
     let pixels = 64 * 48;
     let out = FrameOutbox::open(&node, &svc, pixels).unwrap();
@@ -81,7 +81,7 @@ fn a_loaned_frame_carries_its_header_and_every_pixel() {
 #[test]
 #[should_panic(expected = "other pixels than the frame's")]
 fn a_frame_initialiser_that_returns_other_pixels_panics() {
-    let node = vservo_ipc::node(&unique("node")).unwrap();
+    let node = vservo_ipc::node(&unique("node"), vservo_ipc::Transport::Iceoryx2).unwrap();
     let out = FrameOutbox::open(&node, &unique("frame"), 16).unwrap();
     let elsewhere: &'static mut [u8] = Box::leak(vec![0u8; 16].into_boxed_slice());
     let _ = out.loan().unwrap().init(|_, _| elsewhere);
@@ -120,7 +120,7 @@ fn a_shared_page_is_one_memory_for_both_of_its_mappings() {
 
 #[test]
 fn waiting_on_an_inbox_wakes_on_a_notification_and_times_out_without() {
-    let node = vservo_ipc::node(&unique("node")).unwrap();
+    let node = vservo_ipc::node(&unique("node"), vservo_ipc::Transport::Iceoryx2).unwrap();
     let svc = unique("state");
     let out = Outbox::<PlantState>::open(&node, &svc).unwrap();
     let inbox = Inbox::<PlantState>::open(&node, &svc, Depth::Stage).unwrap();

@@ -157,11 +157,17 @@ fn zenoh_tls_rows(
 /// The ping's sequence number that only asks whether the echo is there.
 const HELLO_SEQ: u64 = u64::MAX - 1;
 
-/// The echo side of the iceoryx2 ping-pong (`vservo bench-echo`), in its own process.
-pub fn echo_iceoryx2(instance: &str, frame: bool, parent: Option<u32>) -> Result<()> {
+/// The echo side of the ping-pong through the ports (`vservo bench-echo`),
+/// in its own process, on `transport`.
+pub fn echo_iceoryx2(
+    instance: &str,
+    frame: bool,
+    parent: Option<u32>,
+    transport: vservo_ipc::Transport,
+) -> Result<()> {
     vservo_ipc::install_signal_handlers();
     vservo_ipc::die_with_parent(parent);
-    let node = vservo_ipc::node("vservo-bench-echo")?;
+    let node = vservo_ipc::node("vservo-bench-echo", transport)?;
     let (ping, pong) = (
         format!("vservo/{instance}/bench/ping"),
         format!("vservo/{instance}/bench/pong"),
@@ -328,7 +334,7 @@ pub fn echo_iceoryx2_polled(instance: &str, cpu: Option<usize>, parent: Option<u
     if let Some(c) = cpu {
         vservo_ipc::pin_to_cpu(c);
     }
-    let node = vservo_ipc::node("vservo-bench-echo")?;
+    let node = vservo_ipc::node("vservo-bench-echo", vservo_ipc::Transport::Iceoryx2)?;
     let rx = Inbox::<Ping64>::open(
         &node,
         &format!("vservo/{instance}/bench/ping"),
@@ -350,7 +356,7 @@ pub fn echo_iceoryx2_polled(instance: &str, cpu: Option<usize>, parent: Option<u
 /// nobody sleeps, beside the event-driven rows (which measure wake-ups).
 fn pingpong_iceoryx2_polled(rounds: u64) -> Result<PingPong> {
     let instance = bench_instance(false, "p");
-    let node = vservo_ipc::node("vservo-bench")?;
+    let node = vservo_ipc::node("vservo-bench", vservo_ipc::Transport::Iceoryx2)?;
     let tx = Outbox::<Ping64>::open(&node, &format!("vservo/{instance}/bench/ping"))?;
     let rx = Inbox::<Ping64>::open(
         &node,
@@ -506,13 +512,12 @@ pub fn zenoh_ping_once(
         instance: Some(bench_instance(frame, tag)),
         ..Default::default()
     })?;
-    vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
     let dir = tls.map(|d| d.display().to_string());
     let mut echo = vec!["--zenoh-connect", &ep];
     if let Some(d) = &dir {
         echo.extend(["--zenoh-tls", d]);
     }
-    let r = pingpong_ports(frame, rounds, &echo, tag);
+    let r = pingpong_ports(vservo_ipc::Transport::Zenoh, frame, rounds, &echo, tag);
     vservo_ipc::close_zenoh();
     r
 }
@@ -571,7 +576,7 @@ fn zenoh_ping_child(
 }
 
 fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<PingPong> {
-    pingpong_ports(frame, rounds, &[], "")
+    pingpong_ports(vservo_ipc::Transport::Iceoryx2, frame, rounds, &[], "")
 }
 
 /// The same ping-pong over Zenoh: a ping process of its own is the router
@@ -612,11 +617,17 @@ fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Re
     ))
 }
 
-/// The ping-pong through this process's ports (`Outbox` / `Inbox`) on its
-/// transport, the echo started with `echo_args`.
-fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Result<PingPong> {
+/// The ping-pong through the ports (`Outbox` / `Inbox`) on `transport`,
+/// the echo started with `echo_args`.
+fn pingpong_ports(
+    transport: vservo_ipc::Transport,
+    frame: bool,
+    rounds: u64,
+    echo_args: &[&str],
+    tag: &str,
+) -> Result<PingPong> {
     let instance = bench_instance(frame, tag);
-    let node = vservo_ipc::node("vservo-bench")?;
+    let node = vservo_ipc::node("vservo-bench", transport)?;
     let (ping, pong) = (
         format!("vservo/{instance}/bench/ping"),
         format!("vservo/{instance}/bench/pong"),
@@ -633,7 +644,7 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
     let mut child: Option<std::process::Child> = None;
     // A copying transport's echo cannot wake this side without a sample:
     // it answers pings of this sequence number until one comes back.
-    let handshake = vservo_ipc::transport().wakes_by_data_only();
+    let handshake = transport.wakes_by_data_only();
     let mut h = hist();
     let result = (|| -> Result<()> {
         macro_rules! run {
@@ -704,7 +715,7 @@ fn pingpong_ports(frame: bool, rounds: u64, echo_args: &[&str], tag: &str) -> Re
                                 return Err(anyhow!(
                                     "no answer from the echo at round {i} for 10 s ({} ping-pong over {})",
                                     if frame { "frame" } else { "small" },
-                                    vservo_ipc::transport().name()
+                                    transport.name()
                                 ));
                             }
                             $send(&tx, i)?;

@@ -13,7 +13,9 @@ use super::args::{StageArgs, parse_law, parse_mode};
 use super::error::Failure;
 use vservo_runtime::exit::EXIT_OK;
 
-fn start(a: &StageArgs) -> Result<Scenario> {
+/// Pins, schedules and configures the stage; its scenario and the
+/// transport its ports use.
+fn start(a: &StageArgs) -> Result<(Scenario, vservo_ipc::Transport)> {
     super::args::check_instance(&a.instance)?;
     if let Some(c) = a.cpu
         && !vservo_ipc::pin_to_cpu(c)
@@ -55,7 +57,6 @@ fn start(a: &StageArgs) -> Result<Scenario> {
             instance: None,
         })?;
     }
-    vservo_ipc::set_transport(transport);
     #[cfg(feature = "test-stages")]
     if a.fail_at_start {
         anyhow::bail!("failing at start as asked (--fail-at-start)");
@@ -64,7 +65,7 @@ fn start(a: &StageArgs) -> Result<Scenario> {
     if let Some(ms) = a.hog_after_ms {
         hog(ms, a.rt_priority);
     }
-    a.scenario.load()
+    Ok((a.scenario.load()?, transport))
 }
 
 /// A thread that takes the CPU it inherited under SCHED_FIFO and never
@@ -83,7 +84,7 @@ fn hog(after_ms: u64, priority: i32) {
 
 /// `vservo plant`.
 pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
-    let sc = start(a)?;
+    let (sc, transport) = start(a)?;
     let resume = a
         .resume
         .as_deref()
@@ -98,7 +99,8 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
         spin: Duration::from_micros(a.spin_us),
         record_every: a.record_every,
     };
-    let exit = stage::plant::run(&sc, &opts)?;
+    let node = vservo_ipc::node("vservo-plant", transport)?;
+    let exit = stage::plant::run(&sc, &opts, &node)?;
     tracing::info!(
         last_step = exit.last_step,
         misses = exit.deadline_misses,
@@ -109,8 +111,9 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
 
 /// `vservo vision`.
 pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
-    let sc = start(a)?;
+    let (sc, transport) = start(a)?;
     stage::vision::run(
+        &vservo_ipc::node("vservo-vision", transport)?,
         &sc,
         &ServiceNames::new(&a.instance),
         a.parent,
@@ -122,9 +125,10 @@ pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
 
 /// `vservo controller`.
 pub fn controller(a: &StageArgs) -> Result<i32, Failure> {
-    let sc = start(a)?;
+    let (sc, transport) = start(a)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
     stage::controller::run(
+        &vservo_ipc::node("vservo-controller", transport)?,
         &sc,
         law,
         &ServiceNames::new(&a.instance),

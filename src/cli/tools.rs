@@ -386,15 +386,21 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
         None => {
+            let mut transport = vservo_ipc::Transport::Iceoryx2;
             if let Some(ep) = &a.zenoh_connect {
                 vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
                     connect: vec![ep.clone()],
                     tls: bench::tls_files(a.zenoh_tls.as_deref()),
                     ..Default::default()
                 })?;
-                vservo_ipc::set_transport(vservo_ipc::Transport::Zenoh);
+                transport = vservo_ipc::Transport::Zenoh;
             }
-            bench::echo_iceoryx2(a.instance.as_deref().unwrap_or("bench"), a.frame, a.parent)?
+            bench::echo_iceoryx2(
+                a.instance.as_deref().unwrap_or("bench"),
+                a.frame,
+                a.parent,
+                transport,
+            )?
         }
     }
     Ok(EXIT_OK)
@@ -407,7 +413,7 @@ pub fn nodes(a: NodesArgs) -> Result<i32, Failure> {
         // Counted before this command's own node exists: making it
         // already cleans the dead nodes, which a count after would miss.
         let before = vservo_ipc::count_nodes()?.1;
-        let node = vservo_ipc::node("vservo-nodes")?;
+        let node = vservo_ipc::node("vservo-nodes", vservo_ipc::Transport::Iceoryx2)?;
         (cleaned, failed) = vservo_ipc::cleanup_dead_nodes_counted(&node);
         let after = vservo_ipc::count_nodes()?.1;
         cleaned = cleaned.max(before.saturating_sub(after));

@@ -551,7 +551,8 @@ fn readers_within_the_slots_left_to_them_never_keep_a_stage_from_starting() {
     let args = ["--scenario", "paper", "--maneuver-time", "1"];
     let want = sim_digest(&dir, "readers", &args);
     let names = ServiceNames::new(&instance("readers"));
-    let node = vservo_ipc::node("readers").expect("a node for the readers");
+    let node = vservo_ipc::node("readers", vservo_ipc::Transport::Iceoryx2)
+        .expect("a node for the readers");
     let mut held: Vec<Box<dyn Any>> = Vec::new();
     fn readers<T: std::fmt::Debug + vservo_ipc::ZeroCopySend + bytemuck::Pod + 'static>(
         held: &mut Vec<Box<dyn Any>>,

@@ -44,6 +44,7 @@ impl<T: Copy + Default> StepRing<T> {
 /// `spin`: lockstep, how long to poll for the next features before blocking;
 /// realtime, how early to start polling before they are due.
 pub fn run(
+    node: &vservo_ipc::IpcNode,
     sc: &Scenario,
     law: Option<Law>,
     names: &ServiceNames,
@@ -52,8 +53,7 @@ pub fn run(
     mode: Mode,
 ) -> Result<u64> {
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Torque);
-    let node = vservo_ipc::node("vservo-controller")?;
-    let link = StageLink::open(&node, names, ROLE_CONTROLLER, parent)?;
+    let link = StageLink::open(node, names, ROLE_CONTROLLER, parent)?;
     let mut controller = Controller::new(sc, law);
     // The law it runs counts too: `run --law` is not part of the scenario.
     link.set_scenario(crate::stage::controller_fingerprint(
@@ -61,18 +61,18 @@ pub fn run(
         controller.info().law,
     ));
     let needs_truth = controller.info().needs_truth;
-    let features_in = Inbox::<Features>::open(&node, &names.features, Depth::Stage)?;
-    let state_in = Inbox::<PlantState>::open_polled(&node, &names.plant_state, Depth::Stage)?;
+    let features_in = Inbox::<Features>::open(node, &names.features, Depth::Stage)?;
+    let state_in = Inbox::<PlantState>::open_polled(node, &names.plant_state, Depth::Stage)?;
     let truth_in = if needs_truth {
         Some(Inbox::<GroundTruth>::open_polled(
-            &node,
+            node,
             &names.ground_truth,
             Depth::Stage,
         )?)
     } else {
         None
     };
-    let out = Outbox::<Torque>::open(&node, &names.torque)?;
+    let out = Outbox::<Torque>::open(node, &names.torque)?;
     let mut states = StepRing::<PlantState>::new();
     let mut truths = StepRing::<GroundTruth>::new();
     let mut sent = 0u64;

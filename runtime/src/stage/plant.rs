@@ -91,7 +91,7 @@ impl Verdicts {
     fn open(node: &vservo_ipc::IpcNode, names: &ServiceNames, mode: Mode) -> Result<Self> {
         let limit = match mode {
             Mode::Lockstep => SILENCE_LOCKSTEP,
-            Mode::Realtime if vservo_ipc::transport() == vservo_ipc::Transport::Zenoh => {
+            Mode::Realtime if node.transport() == vservo_ipc::Transport::Zenoh => {
                 SILENCE_REALTIME_ZENOH
             }
             Mode::Realtime => SILENCE_REALTIME,
@@ -142,20 +142,20 @@ impl Verdicts {
     }
 }
 
-/// Runs the plant until the last step, a stop command or a lost supervisor.
-pub fn run(sc: &Scenario, opts: &PlantOptions) -> Result<PlantExit> {
-    let node = vservo_ipc::node("vservo-plant")?;
+/// Runs the plant until the last step, a stop command or a lost supervisor,
+/// its ports on `node`.
+pub fn run(sc: &Scenario, opts: &PlantOptions, node: &vservo_ipc::IpcNode) -> Result<PlantExit> {
     let n = &opts.names;
-    let link = StageLink::open(&node, n, ROLE_PLANT, opts.parent)?;
+    let link = StageLink::open(node, n, ROLE_PLANT, opts.parent)?;
     link.set_scenario(crate::stage::scenario_fingerprint(sc));
     let mut plant = match &opts.resume {
         Some(st) => Plant::resume(sc, st),
         None => Plant::new(sc),
     };
     let pixels = plant.frame_pixels();
-    let out = Outputs::open(&node, opts, pixels)?;
-    let torque_in = Inbox::<Torque>::open(&node, &n.torque, Depth::Stage)?;
-    let mut verdicts = Verdicts::open(&node, n, opts.mode)?;
+    let out = Outputs::open(node, opts, pixels)?;
+    let torque_in = Inbox::<Torque>::open(node, &n.torque, Depth::Stage)?;
+    let mut verdicts = Verdicts::open(node, n, opts.mode)?;
     let plan = FaultPlan::from_config(&sc.faults);
     let mut camera = plan.camera();
     camera.reserve(pixels);

@@ -18,6 +18,7 @@ use crate::fault::FaultPlan;
 /// `spin`: lockstep, how long to poll for the next frame before blocking;
 /// realtime, how early to start polling before the frame is due.
 pub fn run(
+    node: &vservo_ipc::IpcNode,
     sc: &Scenario,
     names: &ServiceNames,
     parent: Option<u32>,
@@ -25,17 +26,16 @@ pub fn run(
     mode: Mode,
 ) -> Result<u64> {
     let fault = FaultPlan::from_config(&sc.faults).output(Hop::Features);
-    let node = vservo_ipc::node("vservo-vision")?;
-    let link = StageLink::open(&node, names, ROLE_VISION, parent)?;
+    let link = StageLink::open(node, names, ROLE_VISION, parent)?;
     link.set_scenario(crate::stage::scenario_fingerprint(sc));
     let frames = FrameInbox::open_frames(
-        &node,
+        node,
         &names.camera_frame,
         Depth::Stage,
         sc.frame_pixels(),
         true,
     )?;
-    let out = Outbox::<Features>::open(&node, &names.features)?;
+    let out = Outbox::<Features>::open(node, &names.features)?;
     let mut vision = Vision::new(sc);
     let mut handled = 0u64;
     let period_ns = (sc.dt() * 1e9).round() as u64;

@@ -64,14 +64,11 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // The supervisor pins itself for the run only.
     let affinity = vservo_ipc::Affinity::current();
     let sched = vservo_ipc::sched_of(0);
-    let transport = vservo_ipc::transport();
-    vservo_ipc::set_transport(opts.transport);
     let out = if opts.transport == vservo_ipc::Transport::Zenoh {
         with_zenoh(sc, opts)
     } else {
         run_pinned(sc, opts)
     };
-    vservo_ipc::set_transport(transport);
     affinity.restore();
     // `bench` goes on in this thread under the policy it had.
     match sched {
@@ -121,7 +118,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // signal ends the process at once, with nothing yet to clean up.
     let mut observer = Observer::new(sc, law, opts.keep_trace, true);
     vservo_ipc::install_signal_handlers();
-    let node = vservo_ipc::node("vservo-supervisor")?;
+    let node = vservo_ipc::node("vservo-supervisor", opts.transport)?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
     let names = ServiceNames::new(&opts.instance);
     let ports = Ports::open(
@@ -130,7 +127,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         (opts.records() && opts.images.every > 0).then(|| sc.frame_pixels()),
     )?;
     // Over Zenoh the stages' liveliness tokens tell a lost link.
-    vservo_ipc::remote::watch(&names.presence)?;
+    vservo_ipc::remote::watch(opts.transport, &names.presence)?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
