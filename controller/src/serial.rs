@@ -354,6 +354,7 @@ impl SerialController {
             core: self,
             q: *q,
             qd: *qd,
+            posed: self.arm.posed(q),
             t,
             image: None,
             jr: ImageJacobianR::zeros(),
@@ -365,7 +366,9 @@ impl SerialController {
         };
         let np = self.f / 2;
         let feats = &xi.as_slice()[..self.f];
-        view.jr = self.camera.jacobian_at(&self.arm, q, feats, &depths[..np]);
+        view.jr =
+            self.camera
+                .jacobian_at_frames(&self.arm, &view.posed.frames, feats, &depths[..np]);
         view.motion = self
             .uses_target_motion()
             .then(|| self.points_estimate(truth));
@@ -460,6 +463,8 @@ struct SerialStep<'a> {
     core: &'a SerialController,
     q: JointVector,
     qd: JointVector,
+    /// What depends on q alone, computed once for J_R and the dynamics.
+    posed: vservo_model::serial::Posed,
     /// Time of the step (s), for the task-space reference.
     t: f64,
     image: Option<Image>,
@@ -571,7 +576,11 @@ impl ArmStep for SerialStep<'_> {
 
     fn computed_torque(&self, acc: &Joints) -> Joints {
         let acc = self.null_space_acceleration().map_or(*acc, |n| acc + n);
-        self.joints(self.core.arm.computed_torque(&self.q, &self.qd, &acc))
+        self.joints(
+            self.core
+                .arm
+                .computed_torque_posed(&self.posed, &self.qd, &acc),
+        )
     }
 
     fn gravity(&self) -> Joints {

@@ -129,10 +129,21 @@ impl PinholeCamera {
         features: &[f64],
         depths: &[f64],
     ) -> ImageJacobianR {
-        let frames = arm.frames(q);
+        self.jacobian_at_frames(arm, &arm.frames(q), features, depths)
+    }
+
+    /// [`PinholeCamera::jacobian_at`] with the arm's frames at q already
+    /// computed ([`SerialArm::frames`]).
+    pub fn jacobian_at_frames(
+        &self,
+        arm: &SerialArm,
+        frames: &Frames,
+        features: &[f64],
+        depths: &[f64],
+    ) -> ImageJacobianR {
         let camera_pose = frames[arm.n()] * self.hand_eye;
         let r_cw = camera_pose.inverse().rotation.to_rotation_matrix();
-        self.jacobian_from_twist(&self.twist(arm, &frames, &r_cw), features, depths)
+        self.jacobian_from_twist(&self.twist(arm, frames, &r_cw), features, depths)
     }
 
     /// [`PinholeCamera::jacobian_at`] with the camera's twist per joint rate

@@ -562,8 +562,17 @@ impl SerialArm {
         qd: &JointVector,
         qdd: &JointVector,
     ) -> JointVector {
-        let pose = self.posed(q);
-        self.mass_matrix_posed(&pose) * qdd + self.bias_torque_posed(&pose, qd)
+        self.computed_torque_posed(&self.posed(q), qd, qdd)
+    }
+
+    /// [`SerialArm::computed_torque`] at a pose already computed.
+    pub fn computed_torque_posed(
+        &self,
+        pose: &Posed,
+        qd: &JointVector,
+        qdd: &JointVector,
+    ) -> JointVector {
+        self.mass_matrix_posed(pose) * qdd + self.bias_torque_posed(pose, qd)
     }
 
     /// Joint accelerations q̈ = M⁻¹ (u − c − B q̇ − g); None when M is not
@@ -574,12 +583,21 @@ impl SerialArm {
         qd: &JointVector,
         u: &JointVector,
     ) -> Option<JointVector> {
-        let pose = self.posed(q);
-        let mut rhs = u - self.bias_torque_posed(&pose, qd);
+        self.forward_dynamics_posed(&self.posed(q), qd, u)
+    }
+
+    /// [`SerialArm::forward_dynamics`] at a pose already computed.
+    pub fn forward_dynamics_posed(
+        &self,
+        pose: &Posed,
+        qd: &JointVector,
+        u: &JointVector,
+    ) -> Option<JointVector> {
+        let mut rhs = u - self.bias_torque_posed(pose, qd);
         for i in self.n()..MAX_JOINTS {
             rhs[i] = 0.0;
         }
-        self.mass_matrix_posed(&pose)
+        self.mass_matrix_posed(pose)
             .cholesky()
             .map(|c| c.solve(&rhs))
     }
@@ -593,8 +611,21 @@ impl SerialArm {
         u: &JointVector,
         dt: f64,
     ) -> Option<(JointVector, JointVector)> {
+        self.rk4_step_from(&self.posed(q), q, qd, u, dt)
+    }
+
+    /// [`SerialArm::rk4_step`] with the pose at `q` already computed
+    /// (`pose` is [`SerialArm::posed`] of `q`).
+    pub fn rk4_step_from(
+        &self,
+        pose: &Posed,
+        q: &JointVector,
+        qd: &JointVector,
+        u: &JointVector,
+        dt: f64,
+    ) -> Option<(JointVector, JointVector)> {
         let f = |q: &JointVector, qd: &JointVector| Some((*qd, self.forward_dynamics(q, qd, u)?));
-        let (k1q, k1v) = f(q, qd)?;
+        let (k1q, k1v) = (*qd, self.forward_dynamics_posed(pose, qd, u)?);
         let (k2q, k2v) = f(&(q + 0.5 * dt * k1q), &(qd + 0.5 * dt * k1v))?;
         let (k3q, k3v) = f(&(q + 0.5 * dt * k2q), &(qd + 0.5 * dt * k2v))?;
         let (k4q, k4v) = f(&(q + dt * k3q), &(qd + dt * k3v))?;

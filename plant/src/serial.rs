@@ -5,7 +5,7 @@
 
 use vservo_model::Scenario;
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
-use vservo_model::serial::{JointVector, SerialArm};
+use vservo_model::serial::{JointVector, Posed, SerialArm};
 use vservo_model::serial_scenario::{JointLimits, PointsMotion};
 use vservo_shm_types::{GroundTruth, MAX_JOINTS, PlantState, padded};
 
@@ -19,6 +19,8 @@ pub(crate) struct SerialBody {
     stops: JointLimits,
     q: JointVector,
     qd: JointVector,
+    /// What depends on `q` alone, for the next step's first RK4 stage.
+    posed: Posed,
     /// The camera's world pose at `q`, for the truth and the image of one
     /// step alike.
     camera_pose: nalgebra::Isometry3<f64>,
@@ -34,8 +36,10 @@ impl SerialBody {
         let arm = sc.serial_arm()?;
         let camera = sc.eye_camera();
         let q = sc.serial_q0();
+        let posed = arm.posed(&q);
         Some(Self {
-            camera_pose: arm.flange(&q) * camera.hand_eye,
+            camera_pose: posed.frames[arm.n()] * camera.hand_eye,
+            posed,
             camera,
             limits: sc.serial_torque_limits(),
             stops: sc.serial_limits(),
@@ -64,7 +68,13 @@ impl SerialBody {
         self.qd.as_mut_slice()[..n].copy_from_slice(&st.qd[..n]);
         self.applied.as_mut_slice()[..n].copy_from_slice(&st.applied_torque[..n]);
         self.motion = self.scenario.target_motion_at(t);
-        self.camera_pose = self.arm.flange(&self.q) * self.camera.hand_eye;
+        self.moved();
+    }
+
+    /// After `q` changed: what depends on it alone.
+    fn moved(&mut self) {
+        self.posed = self.arm.posed(&self.q);
+        self.camera_pose = self.posed.frames[self.n()] * self.camera.hand_eye;
     }
 
     /// The encoders' part of the state sample.
@@ -121,12 +131,15 @@ impl SerialBody {
     /// matrix (not reachable from a validated scenario) stops the arm where
     /// it is.
     pub(crate) fn advance(&mut self, u: &JointVector, dt: f64, t_next: f64) {
-        if let Some((q, qd)) = self.arm.rk4_step(&self.q, &self.qd, u, dt) {
+        if let Some((q, qd)) = self
+            .arm
+            .rk4_step_from(&self.posed, &self.q, &self.qd, u, dt)
+        {
             self.q = q;
             self.qd = qd;
         }
         self.stop_at_limits();
-        self.camera_pose = self.arm.flange(&self.q) * self.camera.hand_eye;
+        self.moved();
         self.applied = *u;
         self.motion = self.scenario.target_motion_at(t_next);
     }
