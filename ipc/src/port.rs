@@ -130,8 +130,8 @@ pub(crate) fn retry_for(
     }
 }
 
-/// Opens the publishing side of service `name` on this process's copying
-/// transport; `lossless` waits for room rather than dropping.
+/// Opens the publishing side of service `name` on the copying `transport`;
+/// `lossless` waits for room rather than dropping.
 pub(crate) fn open_copied_out(
     transport: Transport,
     name: &str,
@@ -147,8 +147,8 @@ pub(crate) fn open_copied_out(
     }
 }
 
-/// Opens the subscribing side of service `name` for samples of `size`
-/// bytes, queueing up to `depth` of them.
+/// Opens the subscribing side of service `name` on the copying `transport`
+/// for samples of `size` bytes, queueing up to `depth` of them.
 pub(crate) fn open_copied_in(
     transport: Transport,
     name: &str,
@@ -482,8 +482,8 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
 }
 
 impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'static> Inbox<T, H> {
-    /// An inbox on this process's copying transport, for samples of `size`
-    /// bytes, `depth` of them queued.
+    /// An inbox on the copying `transport`, for samples of `size` bytes,
+    /// `depth` of them queued.
     pub(crate) fn over_copied(
         transport: Transport,
         name: &str,

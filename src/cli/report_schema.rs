@@ -6,58 +6,53 @@ use serde_json::Value;
 
 /// The reports with a schema: (name, the command that writes it, schema).
 pub fn schemas() -> Vec<(&'static str, &'static str, Value)> {
+    use crate::bench::{BenchReport, RatesReport, ResolutionsReport, SoakReport};
+    use vservo_runtime::report::{RunReport, SimReport};
     vec![
-        (
-            "run",
-            "vservo run --report FILE",
-            nullable_numbers(schemars::schema_for!(vservo_runtime::report::RunReport).into()),
-        ),
-        (
-            "sim",
-            "vservo sim --report FILE",
-            nullable_numbers(schemars::schema_for!(vservo_runtime::report::SimReport).into()),
-        ),
+        ("run", "vservo run --report FILE", of::<RunReport>()),
+        ("sim", "vservo sim --report FILE", of::<SimReport>()),
         (
             "certify",
             "vservo certify --json FILE",
-            nullable_numbers(schemars::schema_for!(super::certify::CertifyReport).into()),
+            of::<super::certify::CertifyReport>(),
         ),
-        (
-            "bench",
-            "vservo bench --json FILE",
-            nullable_numbers(schemars::schema_for!(crate::bench::BenchReport).into()),
-        ),
+        ("bench", "vservo bench --json FILE", of::<BenchReport>()),
         (
             "bench-rates",
             "vservo bench --rates R --json FILE",
-            nullable_numbers(schemars::schema_for!(crate::bench::RatesReport).into()),
+            of::<RatesReport>(),
         ),
         (
             "bench-resolution",
             "vservo bench --resolution S --json FILE",
-            nullable_numbers(schemars::schema_for!(crate::bench::ResolutionsReport).into()),
+            of::<ResolutionsReport>(),
         ),
         (
             "bench-soak",
             "vservo bench --soak T --json FILE",
-            nullable_numbers(schemars::schema_for!(crate::bench::SoakReport).into()),
+            of::<SoakReport>(),
         ),
         (
             "model",
             "vservo model --json FILE",
-            nullable_numbers(schemars::schema_for!(super::model::ModelReport).into()),
+            of::<super::model::ModelReport>(),
         ),
         (
             "nodes",
             "vservo nodes (standard output)",
-            nullable_numbers(schemars::schema_for!(super::tools::NodesReport).into()),
+            of::<super::tools::NodesReport>(),
         ),
         (
             "doctor",
             "vservo doctor --json FILE",
-            nullable_numbers(schemars::schema_for!(crate::doctor::DoctorReport).into()),
+            of::<crate::doctor::DoctorReport>(),
         ),
     ]
+}
+
+/// The schema of report type `T`, every number nullable.
+fn of<T: schemars::JsonSchema>() -> Value {
+    nullable_numbers(schemars::schema_for!(T).into())
 }
 
 /// Every `"type": "number"` becomes `["number", "null"]`: JSON has no NaN
