@@ -71,7 +71,6 @@ pub fn open_zenoh() -> anyhow::Result<()> {
 /// Closes this process's Zenoh session, if any: its peers see the link end
 /// at once rather than at their lease.
 pub fn close_zenoh() {
-    unwatch();
     #[cfg(feature = "zenoh")]
     crate::zenoh::close();
 }
@@ -105,28 +104,54 @@ pub fn announce(transport: crate::Transport, prefix: &str, index: usize) -> Resu
     })
 }
 
+/// Per role: 0 never seen, 1 present, 2 gone.
 #[cfg(feature = "zenoh")]
-mod watch {
-    use std::sync::atomic::{AtomicU8, Ordering};
+type RoleStates = std::sync::Arc<[std::sync::atomic::AtomicU8; 3]>;
 
-    /// Per role: 0 never seen, 1 present, 2 gone.
-    pub(super) static STATE: [AtomicU8; 3] = [AtomicU8::new(0), AtomicU8::new(0), AtomicU8::new(0)];
-    pub(super) static WATCHER: std::sync::Mutex<Option<zenoh::pubsub::Subscriber<()>>> =
-        std::sync::Mutex::new(None);
+#[cfg(feature = "zenoh")]
+fn on_sample(state: &RoleStates, s: &zenoh::sample::Sample) {
+    let i = s
+        .key_expr()
+        .as_str()
+        .rsplit('/')
+        .next()
+        .and_then(|v| v.parse::<usize>().ok());
+    if let Some(i) = i.filter(|i| *i < 3) {
+        let v = match s.kind() {
+            zenoh::sample::SampleKind::Put => 1,
+            zenoh::sample::SampleKind::Delete => 2,
+        };
+        state[i].store(v, std::sync::atomic::Ordering::Release);
+    }
+}
 
-    pub(super) fn on_sample(s: &zenoh::sample::Sample) {
-        let i = s
-            .key_expr()
-            .as_str()
-            .rsplit('/')
-            .next()
-            .and_then(|v| v.parse::<usize>().ok());
-        if let Some(i) = i.filter(|i| *i < 3) {
-            let v = match s.kind() {
-                zenoh::sample::SampleKind::Put => 1,
-                zenoh::sample::SampleKind::Delete => 2,
-            };
-            STATE[i].store(v, Ordering::Release);
+/// The supervisor's watch of its stages' liveliness tokens, over Zenoh (on
+/// another transport it sees nothing): each remote stage holds a clone, and
+/// the watch ends when the last one is dropped.
+#[derive(Clone, Default)]
+pub struct Presence {
+    #[cfg(feature = "zenoh")]
+    state: RoleStates,
+    #[cfg(feature = "zenoh")]
+    _watcher: Option<std::sync::Arc<zenoh::pubsub::Subscriber<()>>>,
+}
+
+impl std::fmt::Debug for Presence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Presence").finish_non_exhaustive()
+    }
+}
+
+impl Presence {
+    /// True once the token of role `index` was seen and then went away (its
+    /// session closed, or its link was silent past the lease).
+    pub fn gone(&self, index: usize) -> bool {
+        #[cfg(feature = "zenoh")]
+        return self.state[index].load(std::sync::atomic::Ordering::Acquire) == 2;
+        #[cfg(not(feature = "zenoh"))]
+        {
+            let _ = index;
+            false
         }
     }
 }
@@ -134,47 +159,26 @@ mod watch {
 /// Starts watching the stages' tokens under `prefix` (the supervisor,
 /// over Zenoh; nothing otherwise). Tokens already declared are reported
 /// at once.
-pub fn watch(transport: crate::Transport, prefix: &str) -> Result<()> {
+pub fn watch(transport: crate::Transport, prefix: &str) -> Result<Presence> {
     #[cfg(feature = "zenoh")]
     if transport == crate::Transport::Zenoh {
         use zenoh::Wait;
-        for s in &watch::STATE {
-            s.store(0, std::sync::atomic::Ordering::Relaxed);
-        }
+        let state = RoleStates::default();
+        let seen = state.clone();
         let sub = crate::zenoh::session()?
             .liveliness()
             .declare_subscriber(format!("{prefix}/*"))
             .history(true)
-            .callback(|s| watch::on_sample(&s))
+            .callback(move |s| on_sample(&seen, &s))
             .wait()
             .map_err(|e| anyhow::anyhow!("watching Zenoh liveliness under {prefix}: {e}"))?;
-        *watch::WATCHER.lock().unwrap_or_else(|e| e.into_inner()) = Some(sub);
+        return Ok(Presence {
+            state,
+            _watcher: Some(std::sync::Arc::new(sub)),
+        });
     }
     let _ = (transport, prefix);
-    Ok(())
-}
-
-/// True once the token of role `index` was seen and then went away (its
-/// session closed, or its link was silent past the lease).
-pub fn gone(index: usize) -> bool {
-    #[cfg(feature = "zenoh")]
-    return watch::STATE[index].load(std::sync::atomic::Ordering::Acquire) == 2;
-    #[cfg(not(feature = "zenoh"))]
-    {
-        let _ = index;
-        false
-    }
-}
-
-/// Stops watching (the run is over).
-pub fn unwatch() {
-    #[cfg(feature = "zenoh")]
-    {
-        let _ = watch::WATCHER
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .take();
-    }
+    Ok(Presence::default())
 }
 
 /// Removes the names of the Zenoh shared-memory segments this process has

@@ -127,12 +127,20 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         (opts.records() && opts.images.every > 0).then(|| sc.frame_pixels()),
     )?;
     // Over Zenoh the stages' liveliness tokens tell a lost link.
-    vservo_ipc::remote::watch(opts.transport, &names.presence)?;
+    let presence = vservo_ipc::remote::watch(opts.transport, &names.presence)?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
-    let own_law = match start_stages(sc, law, opts, &dir, &ports, &mut stages, &mut recorder) {
+    let own_law = match start_stages(
+        sc,
+        law,
+        opts,
+        (&dir, &presence),
+        &ports,
+        &mut stages,
+        &mut recorder,
+    ) {
         Ok(own) => own,
         Err(e) => {
             if let Some(r) = e.downcast_ref::<stages::Refused>() {
@@ -256,14 +264,15 @@ fn start_stages(
     sc: &Scenario,
     law: vservo_model::Law,
     opts: &RunOptions,
-    dir: &RunDir,
+    (dir, presence): (&RunDir, &vservo_ipc::remote::Presence),
     ports: &Ports,
     stages: &mut Vec<Stage>,
     recorder: &mut Option<Recorder>,
 ) -> Result<bool> {
     for (role, name) in stages::ROLES {
         stages.push(if opts.external[stages::role_index(role)] {
-            stages::external(role, name, opts.transport == vservo_ipc::Transport::Zenoh)
+            let remote = opts.transport == vservo_ipc::Transport::Zenoh;
+            stages::external(role, name, remote.then(|| presence.clone()))
         } else {
             stages::spawn(opts, &dir.0, role, name)?
         });

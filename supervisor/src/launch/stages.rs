@@ -61,6 +61,8 @@ pub struct Stage {
     pub remote: bool,
     /// Its token went away without an exit hello first.
     pub link_lost: bool,
+    /// The watch of a remote stage's liveliness token.
+    presence: Option<vservo_ipc::remote::Presence>,
 }
 
 impl Stage {
@@ -82,8 +84,8 @@ impl Stage {
             None => {
                 // A remote stage is gone when its liveliness token is; a
                 // stage on this host when its pid is.
-                let gone = if self.remote {
-                    self.ready && vservo_ipc::remote::gone(role_index(self.role))
+                let gone = if let Some(p) = &self.presence {
+                    self.ready && p.gone(role_index(self.role))
                 } else {
                     self.pid != 0 && !vservo_ipc::process_running(self.pid)
                 };
@@ -161,11 +163,16 @@ fn tail(path: &Path, n: u64) -> String {
 }
 
 /// The stage `role` of the run, started by someone else: it is waited for,
-/// not spawned; a `remote` one (over Zenoh) is watched by its liveliness
-/// token rather than its pid.
-pub fn external(role: u32, name: &'static str, remote: bool) -> Stage {
+/// not spawned; a remote one (over Zenoh, `presence` given) is watched by
+/// its liveliness token rather than its pid.
+pub fn external(
+    role: u32,
+    name: &'static str,
+    presence: Option<vservo_ipc::remote::Presence>,
+) -> Stage {
     let mut s = Stage::new(role, name, None, PathBuf::new());
-    s.remote = remote;
+    s.remote = presence.is_some();
+    s.presence = presence;
     s
 }
 
@@ -186,6 +193,7 @@ impl Stage {
             faults: [None; 2],
             remote: false,
             link_lost: false,
+            presence: None,
         }
     }
 }
