@@ -132,15 +132,8 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
     let mut stages: Vec<Stage> = Vec::new();
-    let own_law = match start_stages(
-        sc,
-        law,
-        opts,
-        (&dir, &presence),
-        &ports,
-        &mut stages,
-        &mut recorder,
-    ) {
+    let at = (&dir, &presence);
+    let own_law = match start_stages(sc, law, opts, at, &ports, &mut stages, &mut recorder) {
         Ok(own) => own,
         Err(e) => {
             if let Some(r) = e.downcast_ref::<stages::Refused>() {
