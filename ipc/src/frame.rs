@@ -212,11 +212,12 @@ impl FrameOutbox {
     /// [`FrameOutbox::send_ready`].
     pub fn loan(&self) -> Result<FrameLoan> {
         match &self.inner {
-            FrameOut::Shm { publisher, .. } => Ok(FrameLoan::Shm(
+            FrameOut::Shm { publisher, .. } => Ok(FrameLoan::Shm({
+                crate::loans::loaned();
                 publisher
                     .loan_slice_uninit(self.pixels)
-                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?,
-            )),
+                    .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?
+            })),
             FrameOut::Copied { spare, .. } => Ok(FrameLoan::Heap(
                 spare
                     .borrow_mut()

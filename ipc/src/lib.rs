@@ -13,6 +13,7 @@ pub mod copied;
 pub mod frame;
 pub mod link;
 pub mod links;
+pub mod loans;
 pub mod os;
 pub mod port;
 pub mod remote;

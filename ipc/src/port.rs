@@ -248,6 +248,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     pub fn send_quiet(&self, value: &T) -> Result<()> {
         match &self.inner {
             OutImpl::Shm { publisher, .. } => {
+                crate::loans::loaned();
                 let sample = publisher
                     .loan_uninit()
                     .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;
@@ -279,6 +280,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
     pub fn loan(&self) -> Result<Loaned<T>> {
         match &self.inner {
             OutImpl::Shm { publisher, .. } => {
+                crate::loans::loaned();
                 let sample = publisher
                     .loan_uninit()
                     .map_err(|e| anyhow!("loan on {}: {e:?}", self.name))?;

@@ -9,6 +9,7 @@
 // it is allowed where it stands, with its reasons.
 #![deny(unsafe_code)]
 
+pub mod allocs;
 pub mod exit;
 pub mod fault;
 pub mod inprocess;

@@ -1,32 +1,9 @@
 //! The 1 kHz hot path allocates nothing per step: a counting global
 //! allocator watches the in-process loop after start-up.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use vservo_model::{Law, Scenario};
 use vservo_runtime::InProcess;
-
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+use vservo_runtime::allocs::{Counting, count};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -50,11 +27,11 @@ fn in_process_steps_do_not_allocate() {
         for _ in 0..10 {
             lp.step();
         }
-        let before = ALLOCS.load(Ordering::Relaxed);
+        let before = count();
         for _ in 0..2000 {
             assert!(lp.step());
         }
-        let after = ALLOCS.load(Ordering::Relaxed);
+        let after = count();
         assert_eq!(
             after - before,
             0,

@@ -172,6 +172,11 @@ pub struct StageArgs {
     #[cfg(feature = "test-stages")]
     #[arg(long, hide = true, value_name = "MS")]
     pub hog_after_ms: Option<u64>,
+    /// Test build only: write the allocations of the stage's steady loop
+    /// here as JSON (`{"steps": N, "allocs": M}`, null if it never got warm).
+    #[cfg(feature = "test-stages")]
+    #[arg(long, hide = true, value_name = "FILE")]
+    pub alloc_report: Option<std::path::PathBuf>,
 }
 
 /// Loads the scenario and applies the command-line overrides; a serial arm

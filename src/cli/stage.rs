@@ -101,6 +101,7 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
     };
     let node = vservo_ipc::node("vservo-plant", transport)?;
     let exit = stage::plant::run(&sc, &opts, &node)?;
+    report_allocs(a)?;
     tracing::info!(
         last_step = exit.last_step,
         misses = exit.deadline_misses,
@@ -120,6 +121,7 @@ pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
         Duration::from_micros(a.spin_us),
         parse_mode(&a.mode)?,
     )?;
+    report_allocs(a)?;
     Ok(EXIT_OK)
 }
 
@@ -136,5 +138,16 @@ pub fn controller(a: &StageArgs) -> Result<i32, Failure> {
         Duration::from_micros(a.spin_us),
         parse_mode(&a.mode)?,
     )?;
+    report_allocs(a)?;
     Ok(EXIT_OK)
+}
+
+/// The test build's `--alloc-report FILE`: the stage loop's steady window.
+fn report_allocs(_a: &StageArgs) -> Result<()> {
+    #[cfg(feature = "test-stages")]
+    if let Some(path) = &_a.alloc_report {
+        let json = serde_json::to_string(&vservo_runtime::allocs::window())?;
+        std::fs::write(path, json)?;
+    }
+    Ok(())
 }

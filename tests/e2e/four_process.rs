@@ -259,6 +259,51 @@ fn interrupted_by(sig: i32, tag: &str) {
     assert!(v["messages"]["plant/state"].as_u64().unwrap() >= n);
 }
 
+/// The stage shells' steady loops, on both arms: every allocation in them
+/// is the one iceoryx2 0.10 makes for each sample it loans (a
+/// reference-counted state, freed at the send), none is the shells' own.
+#[test]
+fn the_stage_shells_allocate_nothing_of_their_own_per_step() {
+    let dir = scratch("allocs");
+    for sc in ["paper", "puma560-3pt"] {
+        let file = |role: &str| dir.join(format!("{sc}-{role}.json"));
+        let extra: Vec<String> = ["plant", "vision", "controller"]
+            .iter()
+            .flat_map(|r| {
+                let f = file(r);
+                [
+                    "--stage-args".to_string(),
+                    format!("{r}=--alloc-report {}", f.display()),
+                ]
+            })
+            .collect();
+        let mut args = vec!["--scenario", sc, "--maneuver-time", "2"];
+        args.extend(extra.iter().map(String::as_str));
+        let (code, v, err) = run(&dir, &format!("allocs-{sc}"), &args);
+        assert_eq!(code, 0, "{err}");
+        let steps = v["steps"].as_u64().unwrap();
+        // Loans per step: the plant's state, ground truth and frame; one
+        // sample each from vision and the controller (beats come on top).
+        for (role, per_step) in [("plant", 3), ("vision", 1), ("controller", 1)] {
+            let w = report(&file(role));
+            let (n, allocs, loans) = (
+                w["steps"].as_u64().unwrap(),
+                w["allocs"].as_u64().unwrap(),
+                w["loans"].as_u64().unwrap(),
+            );
+            assert!(
+                n + 20 >= steps && n <= steps,
+                "{sc}/{role}: {w} of {steps} steps"
+            );
+            assert!(loans >= per_step * n, "{sc}/{role}: {w}");
+            assert_eq!(
+                allocs, loans,
+                "{sc}/{role}: allocations besides iceoryx2's loans: {w}"
+            );
+        }
+    }
+}
+
 #[test]
 fn a_stage_that_fails_at_start_is_reported_by_name() {
     let dir = scratch("failstart");

@@ -140,6 +140,7 @@ pub fn run(
             out.send(&torque)?;
             last = Some(torque);
             sent += 1;
+            crate::allocs::stepped(sent);
             link.set_published([out.sent(), 0, 0, 0]);
             link.beat(f.step, 0)?;
         }
@@ -147,6 +148,7 @@ pub fn run(
             break;
         }
     }
+    crate::allocs::ended();
     link.set_published([out.sent(), 0, 0, 0]);
     link.hello(HELLO_EXIT, sent, 0)?;
     Ok(sent)

@@ -233,6 +233,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions, node: &vservo_ipc::IpcNode) -> Re
         exit.last_step = k;
         link.set_published(out.published());
         link.beat(k, exit.deadline_misses)?;
+        crate::allocs::stepped(k - k0 + 1);
         let got = match opts.mode {
             Mode::Lockstep => match wait_torque(&torque_in, &link, &mut plant, k, opts.spin)? {
                 Wait::Got(t, rx) => Some((t, rx)),
@@ -286,6 +287,7 @@ pub fn run(sc: &Scenario, opts: &PlantOptions, node: &vservo_ipc::IpcNode) -> Re
         }
         plant.advance(&tau, rx);
     }
+    crate::allocs::ended();
     exit.supervisor_silent = verdicts.silent;
     link.set_published(out.published());
     link.hello(HELLO_EXIT, exit.last_step, exit.deadline_misses)?;

@@ -66,6 +66,7 @@ pub fn run(
             fault.inject(f.step, &mut f);
             out.send(&f)?;
             handled += 1;
+            crate::allocs::stepped(handled);
             link.set_published([out.sent(), 0, 0, 0]);
             link.beat(f.step, 0)?;
         }
@@ -73,6 +74,7 @@ pub fn run(
             break;
         }
     }
+    crate::allocs::ended();
     link.set_published([out.sent(), 0, 0, 0]);
     link.hello(HELLO_EXIT, handled, 0)?;
     Ok(handled)
