@@ -70,7 +70,7 @@ impl Inbox<[u8], FrameHeader> {
             } else {
                 FRAME_DEPTH
             };
-            return Self::over_copied(ipc.transport(), name, HEADER + pixels, depth, lossless);
+            return Self::over_copied(ipc, name, HEADER + pixels, depth, lossless);
         }
         let subscriber = frame_service(node, name, lossless)?
             .subscriber_builder()
@@ -167,7 +167,7 @@ impl FrameOutbox {
         let node = ipc.iceoryx2();
         let inner = match ipc.transport() {
             t if t.copies() => FrameOut::Copied {
-                out: RefCell::new(open_copied_out(t, name, lossless.is_some())?),
+                out: RefCell::new(open_copied_out(ipc, name, lossless.is_some())?),
                 spare: RefCell::new(Some(FrameBuf::new(pixels))),
             },
             _ => {

@@ -14,6 +14,7 @@ pub mod frame;
 pub mod link;
 pub mod links;
 pub mod loans;
+mod node;
 pub mod os;
 pub mod port;
 pub mod remote;
@@ -24,16 +25,19 @@ pub mod zenoh;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_acl;
 
-use anyhow::{Result, anyhow};
 use iceoryx2::prelude::*;
 
 pub use frame::{FrameInbox, FrameLoan, FrameOutbox, FrameReady};
 pub use iceoryx2::prelude::ZeroCopySend;
 pub use link::{Directive, StageLink};
 pub use links::{TlsFiles, ZenohLinks};
+pub use node::{
+    IpcNode, check_zenoh, cleanup_dead_nodes, cleanup_dead_nodes_counted, count_nodes, node,
+    zenoh_node,
+};
 pub use os::*;
 pub use port::{Inbox, Loaned, Outbox, Ready, Received};
-pub use remote::{close_zenoh, configure_zenoh, open_zenoh, zenoh_refusals, zenoh_security};
+pub use remote::{zenoh_refusals, zenoh_security};
 pub use transport::{
     Transport, ZENOH_BUILD, ZENOH_LEASE_MS, connect_endpoint_for, free_loopback_endpoint,
     free_loopback_quic_endpoint,
@@ -41,36 +45,6 @@ pub use transport::{
 
 /// The iceoryx2 service flavour every vservo port uses.
 pub type Svc = ipc::Service;
-
-/// What a process's ports are opened on: its iceoryx2 node and the
-/// transport its ports use, chosen together when the process starts (the
-/// launcher passes its choice to each stage as `--transport`), so that no
-/// process-wide setting decides what a port opens.
-pub struct IpcNode {
-    node: Node<Svc>,
-    transport: Transport,
-}
-
-impl IpcNode {
-    /// The iceoryx2 node.
-    pub fn iceoryx2(&self) -> &Node<Svc> {
-        &self.node
-    }
-
-    /// The transport of the ports opened on it.
-    pub fn transport(&self) -> Transport {
-        self.transport
-    }
-}
-
-impl std::fmt::Debug for IpcNode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("IpcNode")
-            .field("name", &self.node.name().as_str())
-            .field("transport", &self.transport.name())
-            .finish()
-    }
-}
 
 /// Most subscribers a service of fixed-size samples accepts, and most
 /// listeners of every event service: the stages and the supervisor take at
@@ -141,68 +115,7 @@ pub(crate) fn depth<T>(d: Depth) -> usize {
     }
 }
 
-/// Creates a node named `name` whose ports use `transport`, with
-/// iceoryx2's own signal handling off: vservo installs its own handlers
-/// ([`install_signal_handlers`]).
-pub fn node(name: &str, transport: Transport) -> Result<IpcNode> {
-    // iceoryx2 warns on stderr that no config file exists; its defaults are what we want.
-    set_log_level(LogLevel::Error);
-    let name: NodeName = name
-        .try_into()
-        .map_err(|e| anyhow!("node name {name}: {e:?}"))?;
-    let config = access::config()?;
-    if access::shared_group().is_none() {
-        for seg in access::check_segments()? {
-            eprintln!(
-                "vservo: warning: removed {seg}: another account's segment under this account's prefix"
-            );
-        }
-    }
-    let node = NodeBuilder::new()
-        .config(config)
-        .name(&name)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Svc>()
-        .map_err(|e| anyhow!("creating iceoryx2 node: {e:?}"))?;
-    Ok(IpcNode { node, transport })
-}
-
-/// Removes the resources of dead nodes (crashed runs); returns how many.
-pub fn cleanup_dead_nodes(node: &IpcNode) -> u64 {
-    cleanup_dead_nodes_counted(node).0
-}
-
-/// Removes the resources of dead nodes: (removed, that could not be
-/// removed). Removed is counted as the dead nodes that are gone afterwards:
-/// creating `node` may already have cleaned some, which the cleanup's own
-/// count misses.
-pub fn cleanup_dead_nodes_counted(node: &IpcNode) -> (u64, u64) {
-    let before = count_nodes().map_or(0, |(_, dead)| dead);
-    let state = node.node.try_cleanup_dead_nodes();
-    let after = count_nodes().map_or(before, |(_, dead)| dead);
-    (
-        state.cleanups.max(before.saturating_sub(after)),
-        state.failed_cleanups,
-    )
-}
-
 /// Removes the (now empty) socket folders of an instance's services.
 pub fn remove_uds_folders(instance: &str) {
     uds::remove_folders(&format!("vservo/{instance}/"));
-}
-
-/// Counts the iceoryx2 nodes on this machine: (alive, dead).
-pub fn count_nodes() -> Result<(u64, u64)> {
-    set_log_level(LogLevel::Error);
-    let (mut alive, mut dead) = (0, 0);
-    Node::<Svc>::list(access::config()?, |state| {
-        match state {
-            NodeState::Alive(_) => alive += 1,
-            NodeState::Dead(_) => dead += 1,
-            _ => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow!("listing iceoryx2 nodes: {e:?}"))?;
-    Ok((alive, dead))
 }

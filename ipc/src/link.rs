@@ -94,11 +94,7 @@ impl StageLink {
             last_beat: std::cell::Cell::new(0),
             published: std::cell::Cell::new([0; 4]),
             scenario: std::cell::Cell::new(0),
-            _presence: crate::remote::announce(
-                node.transport(),
-                &names.presence,
-                role_index(role),
-            )?,
+            _presence: crate::remote::announce(node, &names.presence, role_index(role))?,
             admission: std::cell::Cell::new(Admission {
                 supervisor: parent,
                 ..Admission::default()

@@ -26,7 +26,6 @@ use nix::sys::time::TimeSpec;
 use crate::IpcNode;
 use crate::copied::{self, CopyIn, CopyOut};
 use crate::os::sleep_until;
-use crate::transport::Transport;
 use crate::{
     Depth, LOSSLESS_DEPTH, MAX_NODES, MAX_SUBSCRIBERS, Svc, depth, max_buffer, max_publishers,
 };
@@ -130,37 +129,43 @@ pub(crate) fn retry_for(
     }
 }
 
-/// Opens the publishing side of service `name` on the copying `transport`;
+/// Opens the publishing side of service `name` on the node's copying transport;
 /// `lossless` waits for room rather than dropping.
 pub(crate) fn open_copied_out(
-    transport: Transport,
+    node: &IpcNode,
     name: &str,
     lossless: bool,
 ) -> Result<Box<dyn CopyOut>> {
     let _ = lossless;
-    match transport {
+    match node.transport() {
         #[cfg(feature = "zenoh")]
-        crate::transport::Transport::Zenoh => {
-            Ok(Box::new(crate::zenoh::ZenohOut::open(name, lossless)?))
-        }
+        crate::transport::Transport::Zenoh => Ok(Box::new(crate::zenoh::ZenohOut::open(
+            node.zenoh()?,
+            name,
+            lossless,
+        )?)),
         _ => Ok(Box::new(crate::uds::UdsOut::open(name)?)),
     }
 }
 
-/// Opens the subscribing side of service `name` on the copying `transport`
-/// for samples of `size` bytes, queueing up to `depth` of them.
+/// Opens the subscribing side of service `name` on the node's copying
+/// transport for samples of `size` bytes, queueing up to `depth` of them.
 pub(crate) fn open_copied_in(
-    transport: Transport,
+    node: &IpcNode,
     name: &str,
     size: usize,
     depth: usize,
     lossless: bool,
 ) -> Result<Box<dyn CopyIn>> {
     let _ = (depth, lossless);
-    match transport {
+    match node.transport() {
         #[cfg(feature = "zenoh")]
         crate::transport::Transport::Zenoh => Ok(Box::new(crate::zenoh::ZenohIn::open(
-            name, size, depth, lossless,
+            node.zenoh()?,
+            name,
+            size,
+            depth,
+            lossless,
         )?)),
         _ => Ok(Box::new(crate::uds::UdsIn::open(name, size)?)),
     }
@@ -205,7 +210,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Outbox<T> {
         let node = ipc.iceoryx2();
         let inner = match ipc.transport() {
             t if t.copies() => OutImpl::Copied {
-                out: RefCell::new(open_copied_out(t, name, lossless.is_some())?),
+                out: RefCell::new(open_copied_out(ipc, name, lossless.is_some())?),
                 spare: RefCell::new(Some(Box::new_uninit())),
             },
             _ => OutImpl::Shm {
@@ -456,7 +461,7 @@ impl<T: Debug + ZeroCopySend + bytemuck::Pod + 'static> Inbox<T> {
         let node = ipc.iceoryx2();
         if ipc.transport().copies() {
             return Self::over_copied(
-                ipc.transport(),
+                ipc,
                 name,
                 std::mem::size_of::<T>(),
                 depth::<T>(d),
@@ -487,7 +492,7 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
     /// An inbox on the copying `transport`, for samples of `size` bytes,
     /// `depth` of them queued.
     pub(crate) fn over_copied(
-        transport: Transport,
+        node: &IpcNode,
         name: &str,
         size: usize,
         depth: usize,
@@ -496,7 +501,7 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static, H: Debug + ZeroCopySend + 'stati
         Ok(Self {
             shm: None,
             copied: Some(RefCell::new(open_copied_in(
-                transport, name, size, depth, lossless,
+                node, name, size, depth, lossless,
             )?)),
             spins: std::cell::Cell::new(0),
             name: name.to_string(),

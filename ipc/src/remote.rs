@@ -1,5 +1,5 @@
-//! What a stage on another host needs, in every build: the endpoints of
-//! this process's Zenoh session, and whether a stage on the far end of a
+//! What a stage on another host needs, in every build: what a Zenoh
+//! router refused, and whether a stage on the far end of a
 //! network link is still there. Over Zenoh every stage declares a
 //! liveliness token under its role; the supervisor watches them. A token goes away when its stage's session
 //! closes or when the link to it stays silent past Zenoh's lease: a
@@ -9,37 +9,16 @@
 
 use anyhow::Result;
 
-#[cfg(not(feature = "zenoh"))]
-use crate::transport::ZENOH_BUILD;
-
-/// Sets the endpoints of this process's Zenoh session (a `router` listens
-/// and forwards between the stages; otherwise a client, or a peer when it
-/// listens): before the first Zenoh port opens. An error in a build
-/// without the cargo feature `zenoh`.
-pub fn configure_zenoh(links: crate::links::ZenohLinks) -> anyhow::Result<()> {
-    if links.listen.is_empty() && links.connect.is_empty() {
-        anyhow::bail!("the Zenoh transport needs an endpoint: --zenoh-connect or --zenoh-listen");
-    }
-    #[cfg(feature = "zenoh")]
-    {
-        crate::zenoh::configure(links)
-    }
-    #[cfg(not(feature = "zenoh"))]
-    {
-        let _ = links;
-        anyhow::bail!("this vservo was built without Zenoh: {ZENOH_BUILD}")
-    }
-}
-
-/// Whether this process's Zenoh links are TLS, and what its router's
-/// access control refused so far, by kind of message (plain and nothing
-/// without the feature).
-pub fn zenoh_security() -> (bool, Vec<(&'static str, u64)>) {
+/// Whether `node`'s Zenoh links are TLS, and what this process's router
+/// refused so far, by kind of message (plain and nothing without the
+/// feature). The refusals are counted process-wide: they come through
+/// the process's one tracing subscriber ([`crate::zenoh_acl`]).
+pub fn zenoh_security(node: &crate::IpcNode) -> (bool, Vec<(&'static str, u64)>) {
     #[cfg(feature = "zenoh")]
     {
         let r = crate::zenoh_acl::refused();
         (
-            crate::zenoh::tls(),
+            node.zenoh_tls(),
             crate::zenoh_acl::REFUSED_KINDS
                 .iter()
                 .copied()
@@ -48,7 +27,10 @@ pub fn zenoh_security() -> (bool, Vec<(&'static str, u64)>) {
         )
     }
     #[cfg(not(feature = "zenoh"))]
-    (false, Vec::new())
+    {
+        let _ = node;
+        (false, Vec::new())
+    }
 }
 
 /// The first refusal of each kind of message not told yet, word for word,
@@ -60,21 +42,6 @@ pub fn zenoh_refusals() -> Vec<String> {
     Vec::new()
 }
 
-/// Opens this process's Zenoh session now (the supervisor's router must
-/// listen before its stages start); nothing without the feature.
-pub fn open_zenoh() -> anyhow::Result<()> {
-    #[cfg(feature = "zenoh")]
-    crate::zenoh::session()?;
-    Ok(())
-}
-
-/// Closes this process's Zenoh session, if any: its peers see the link end
-/// at once rather than at their lease.
-pub fn close_zenoh() {
-    #[cfg(feature = "zenoh")]
-    crate::zenoh::close();
-}
-
 /// A stage's token: present while it is held.
 pub struct PresenceToken {
     #[cfg(feature = "zenoh")]
@@ -83,12 +50,14 @@ pub struct PresenceToken {
 
 /// Declares this stage's presence as role `index` (0 plant, 1 vision, 2
 /// controller) under `prefix`, over Zenoh; nothing on other transports.
-pub fn announce(transport: crate::Transport, prefix: &str, index: usize) -> Result<PresenceToken> {
+pub fn announce(node: &crate::IpcNode, prefix: &str, index: usize) -> Result<PresenceToken> {
     #[cfg(feature = "zenoh")]
-    if transport == crate::Transport::Zenoh {
+    if node.transport() == crate::Transport::Zenoh {
         use zenoh::Wait;
         let key = format!("{prefix}/{index}");
-        let token = crate::zenoh::session()?
+        let token = node
+            .zenoh()?
+            .session()
             .liveliness()
             .declare_token(key.clone())
             .wait()
@@ -97,7 +66,7 @@ pub fn announce(transport: crate::Transport, prefix: &str, index: usize) -> Resu
             _token: Some(token),
         });
     }
-    let _ = (transport, prefix, index);
+    let _ = (node, prefix, index);
     Ok(PresenceToken {
         #[cfg(feature = "zenoh")]
         _token: None,
@@ -159,13 +128,15 @@ impl Presence {
 /// Starts watching the stages' tokens under `prefix` (the supervisor,
 /// over Zenoh; nothing otherwise). Tokens already declared are reported
 /// at once.
-pub fn watch(transport: crate::Transport, prefix: &str) -> Result<Presence> {
+pub fn watch(node: &crate::IpcNode, prefix: &str) -> Result<Presence> {
     #[cfg(feature = "zenoh")]
-    if transport == crate::Transport::Zenoh {
+    if node.transport() == crate::Transport::Zenoh {
         use zenoh::Wait;
         let state = RoleStates::default();
         let seen = state.clone();
-        let sub = crate::zenoh::session()?
+        let sub = node
+            .zenoh()?
+            .session()
             .liveliness()
             .declare_subscriber(format!("{prefix}/*"))
             .history(true)
@@ -177,7 +148,7 @@ pub fn watch(transport: crate::Transport, prefix: &str) -> Result<Presence> {
             _watcher: Some(std::sync::Arc::new(sub)),
         });
     }
-    let _ = (transport, prefix);
+    let _ = (node, prefix);
     Ok(Presence::default())
 }
 

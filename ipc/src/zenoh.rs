@@ -1,7 +1,7 @@
 //! The Zenoh transport (cargo feature `zenoh`): the same services and the
 //! same fixed-size samples as iceoryx2, each sample's bytes put whole on the
-//! service's key expression. One Zenoh session per process: the supervisor's
-//! is a router that listens on explicit endpoints, a stage's a client that
+//! service's key expression. One Zenoh session per node
+//! ([`crate::IpcNode`]), closed with it: the supervisor's is a router that listens on explicit endpoints, a stage's a client that
 //! connects to them. Scouting (multicast and gossip) is off, so nothing is
 //! found but what was named. Between processes of one host, Zenoh moves
 //! messages of 3 KiB and more (the camera frames) through its shared memory.
@@ -32,25 +32,44 @@ use crate::copied::{CopyIn, CopyOut};
 
 use crate::links::ZenohLinks;
 
-static SETTINGS: Mutex<Option<ZenohLinks>> = Mutex::new(None);
-static SESSION: Mutex<Option<zenoh::Session>> = Mutex::new(None);
-
-/// Sets where this process's session listens and connects; before the
-/// first Zenoh port opens (the session opens with it). The configuration is
-/// built now, so that a bad certificate is named before anything starts.
-pub fn configure(s: ZenohLinks) -> Result<()> {
-    config(&s)?;
-    *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = Some(s);
-    Ok(())
+/// A node's Zenoh session and what its ports need to know of its links.
+/// The session closes when the node is dropped: its links end then rather
+/// than at its peers' lease.
+pub(crate) struct Context {
+    session: zenoh::Session,
+    router: bool,
+    tls: bool,
 }
 
-/// Whether this process's links are TLS.
-pub fn tls() -> bool {
-    SETTINGS
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .as_ref()
-        .is_some_and(|s| s.tls.is_some())
+impl Context {
+    /// Opens the session of `links` (the supervisor's router listens from
+    /// now on, before its stages start).
+    pub(crate) fn open(links: &ZenohLinks) -> Result<Self> {
+        let session = zenoh::open(config(links)?)
+            .wait()
+            .map_err(|e| anyhow!("opening the Zenoh session ({links:?}): {e}"))?;
+        Ok(Self {
+            session,
+            router: links.router,
+            tls: links.tls.is_some(),
+        })
+    }
+
+    /// The session.
+    pub(crate) fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// Whether its links are TLS.
+    pub(crate) fn tls(&self) -> bool {
+        self.tls
+    }
+}
+
+impl Drop for Context {
+    fn drop(&mut self) {
+        let _ = self.session.close().wait();
+    }
 }
 
 fn json_list(v: &[String]) -> String {
@@ -118,33 +137,6 @@ pub fn config(s: &ZenohLinks) -> Result<zenoh::Config> {
     Ok(c)
 }
 
-/// This process's session, opened on first use.
-pub fn session() -> Result<zenoh::Session> {
-    let mut g = SESSION.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(s) = g.as_ref() {
-        return Ok(s.clone());
-    }
-    let settings = SETTINGS
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .clone()
-        .ok_or_else(|| anyhow!("the Zenoh transport needs --zenoh-connect or --zenoh-listen"))?;
-    let s = zenoh::open(config(&settings)?)
-        .wait()
-        .map_err(|e| anyhow!("opening the Zenoh session ({settings:?}): {e}"))?;
-    *g = Some(s.clone());
-    Ok(s)
-}
-
-/// Closes this process's session, if one was opened: its links end now
-/// rather than at its peers' lease.
-pub fn close() {
-    let s = SESSION.lock().unwrap_or_else(|e| e.into_inner()).take();
-    if let Some(s) = s {
-        let _ = s.close().wait();
-    }
-}
-
 /// The publishing side of a service.
 pub(crate) struct ZenohOut {
     publisher: zenoh::pubsub::Publisher<'static>,
@@ -166,22 +158,18 @@ impl ZenohOut {
     /// reader loses its oldest samples in its own ring instead, as on
     /// iceoryx2; a link blocked for 5 s is closed, and so lost. `lossless`
     /// is the reader's business ([`ZenohIn`]).
-    pub(crate) fn open(name: &str, lossless: bool) -> Result<Self> {
+    pub(crate) fn open(zenoh: &Context, name: &str, lossless: bool) -> Result<Self> {
         let _ = lossless;
-        let publisher = session()?
+        let publisher = zenoh
+            .session()
             .declare_publisher(name.to_string())
             .congestion_control(zenoh::qos::CongestionControl::Block)
             .express(true)
             .wait()
             .map_err(|e| anyhow!("Zenoh publisher on {name}: {e}"))?;
-        let router = SETTINGS
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .as_ref()
-            .is_some_and(|s| s.router);
         Ok(Self {
             publisher,
-            unmatched: !router,
+            unmatched: !zenoh.router,
         })
     }
 
@@ -304,7 +292,13 @@ impl ZenohIn {
     /// `depth` of them queued; a `lossless` inbox holds Zenoh's delivery
     /// for up to 250 ms when full (its publisher blocks in turn) instead of
     /// dropping the oldest.
-    pub(crate) fn open(name: &str, size: usize, depth: usize, lossless: bool) -> Result<Self> {
+    pub(crate) fn open(
+        zenoh: &Context,
+        name: &str,
+        size: usize,
+        depth: usize,
+        lossless: bool,
+    ) -> Result<Self> {
         let words = size.div_ceil(8);
         let shared = Arc::new(Shared {
             ring: Mutex::new(Ring {
@@ -321,7 +315,8 @@ impl ZenohIn {
             dropped: AtomicU64::new(0),
         });
         let s = Arc::clone(&shared);
-        let subscriber = session()?
+        let subscriber = zenoh
+            .session()
             .declare_subscriber(name.to_string())
             .callback(move |sample| s.push(&sample))
             .wait()

@@ -158,23 +158,22 @@ fn zenoh_tls_rows(
 const HELLO_SEQ: u64 = u64::MAX - 1;
 
 /// The echo side of the ping-pong through the ports (`vservo bench-echo`),
-/// in its own process, on `transport`.
+/// in its own process, on `node`.
 pub fn echo_iceoryx2(
+    node: &vservo_ipc::IpcNode,
     instance: &str,
     frame: bool,
     parent: Option<u32>,
-    transport: vservo_ipc::Transport,
 ) -> Result<()> {
     vservo_ipc::install_signal_handlers();
     vservo_ipc::die_with_parent(parent);
-    let node = vservo_ipc::node("vservo-bench-echo", transport)?;
     let (ping, pong) = (
         format!("vservo/{instance}/bench/ping"),
         format!("vservo/{instance}/bench/pong"),
     );
     if frame {
-        let rx = FrameInbox::open_frames(&node, &ping, Depth::Stage, FRAME_BYTES, true)?;
-        let tx = FrameOutbox::open(&node, &pong, FRAME_BYTES)?;
+        let rx = FrameInbox::open_frames(node, &ping, Depth::Stage, FRAME_BYTES, true)?;
+        let tx = FrameOutbox::open(node, &pong, FRAME_BYTES)?;
         tx.notify()?;
         loop {
             rx.wait(Duration::from_millis(50))?;
@@ -191,8 +190,8 @@ pub fn echo_iceoryx2(
             }
         }
     } else {
-        let rx = Inbox::<Ping64>::open(&node, &ping, Depth::Stage)?;
-        let tx = Outbox::<Ping64>::open(&node, &pong)?;
+        let rx = Inbox::<Ping64>::open(node, &ping, Depth::Stage)?;
+        let tx = Outbox::<Ping64>::open(node, &pong)?;
         tx.notify()?;
         loop {
             rx.wait(Duration::from_millis(50))?;
@@ -505,21 +504,23 @@ pub fn zenoh_ping_once(
     } else {
         vservo_ipc::free_loopback_endpoint()?
     };
-    vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
-        listen: vec![ep.clone()],
-        router: true,
-        tls: tls_files(tls),
-        instance: Some(bench_instance(frame, tag)),
-        ..Default::default()
-    })?;
+    let node = vservo_ipc::zenoh_node(
+        "vservo-bench",
+        &vservo_ipc::ZenohLinks {
+            listen: vec![ep.clone()],
+            router: true,
+            tls: tls_files(tls),
+            instance: Some(bench_instance(frame, tag)),
+            ..Default::default()
+        },
+    )?;
     let dir = tls.map(|d| d.display().to_string());
     let mut echo = vec!["--zenoh-connect", &ep];
     if let Some(d) = &dir {
         echo.extend(["--zenoh-tls", d]);
     }
-    let r = pingpong_ports(vservo_ipc::Transport::Zenoh, frame, rounds, &echo, tag);
-    vservo_ipc::close_zenoh();
-    r
+    // The router's session closes with its node, here.
+    pingpong_ports(&node, frame, rounds, &echo, tag)
 }
 
 /// The instance of a ping-pong: one per process, size and tag.
@@ -576,7 +577,8 @@ fn zenoh_ping_child(
 }
 
 fn pingpong_iceoryx2(frame: bool, rounds: u64) -> Result<PingPong> {
-    pingpong_ports(vservo_ipc::Transport::Iceoryx2, frame, rounds, &[], "")
+    let node = vservo_ipc::node("vservo-bench", vservo_ipc::Transport::Iceoryx2)?;
+    pingpong_ports(&node, frame, rounds, &[], "")
 }
 
 /// The same ping-pong over Zenoh: a ping process of its own is the router
@@ -617,17 +619,17 @@ fn pingpong_zenoh(frame: bool, rounds: u64, tls: Option<&std::path::Path>) -> Re
     ))
 }
 
-/// The ping-pong through the ports (`Outbox` / `Inbox`) on `transport`,
-/// the echo started with `echo_args`.
+/// The ping-pong through the ports (`Outbox` / `Inbox`) on `node`, the
+/// echo started with `echo_args`.
 fn pingpong_ports(
-    transport: vservo_ipc::Transport,
+    node: &vservo_ipc::IpcNode,
     frame: bool,
     rounds: u64,
     echo_args: &[&str],
     tag: &str,
 ) -> Result<PingPong> {
     let instance = bench_instance(frame, tag);
-    let node = vservo_ipc::node("vservo-bench", transport)?;
+    let transport = node.transport();
     let (ping, pong) = (
         format!("vservo/{instance}/bench/ping"),
         format!("vservo/{instance}/bench/pong"),
@@ -732,8 +734,8 @@ fn pingpong_ports(
         }
         if frame {
             run!(
-                FrameOutbox::open(&node, &ping, FRAME_BYTES)?,
-                FrameInbox::open_frames(&node, &pong, Depth::Stage, FRAME_BYTES, true)?,
+                FrameOutbox::open(node, &ping, FRAME_BYTES)?,
+                FrameInbox::open_frames(node, &pong, Depth::Stage, FRAME_BYTES, true)?,
                 |tx: &FrameOutbox, i: u64| tx
                     .send_ready(tx.loan()?.init(|h, px| fill_frame(h, px, i))),
                 |rx: &FrameInbox| -> Result<Option<u64>> {
@@ -742,8 +744,8 @@ fn pingpong_ports(
             )
         } else {
             run!(
-                Outbox::<Ping64>::open(&node, &ping)?,
-                Inbox::<Ping64>::open(&node, &pong, Depth::Stage)?,
+                Outbox::<Ping64>::open(node, &ping)?,
+                Inbox::<Ping64>::open(node, &pong, Depth::Stage)?,
                 |tx: &Outbox<Ping64>, i: u64| tx.send(&Ping64 {
                     seq: i,
                     pad: [0; 7]

@@ -13,9 +13,25 @@ use super::args::{StageArgs, parse_law, parse_mode};
 use super::error::Failure;
 use vservo_runtime::exit::EXIT_OK;
 
-/// Pins, schedules and configures the stage; its scenario and the
-/// transport its ports use.
-fn start(a: &StageArgs) -> Result<(Scenario, vservo_ipc::Transport)> {
+/// The transport of a stage's ports, and over Zenoh its session's links.
+struct Ports {
+    transport: vservo_ipc::Transport,
+    zenoh: Option<vservo_ipc::ZenohLinks>,
+}
+
+impl Ports {
+    /// The stage's node, named `name`.
+    fn node(&self, name: &str) -> Result<vservo_ipc::IpcNode> {
+        match &self.zenoh {
+            Some(links) => vservo_ipc::zenoh_node(name, links),
+            None => vservo_ipc::node(name, self.transport),
+        }
+    }
+}
+
+/// Pins, schedules and configures the stage; its scenario and what its
+/// ports are opened on.
+fn start(a: &StageArgs) -> Result<(Scenario, Ports)> {
     super::args::check_instance(&a.instance)?;
     if let Some(c) = a.cpu
         && !vservo_ipc::pin_to_cpu(c)
@@ -42,6 +58,7 @@ fn start(a: &StageArgs) -> Result<(Scenario, vservo_ipc::Transport)> {
         &a.zenoh_security,
     )?;
     super::args::share_with_ipc_group(transport, a.ipc_group.as_deref())?;
+    let mut zenoh = None;
     if transport == vservo_ipc::Transport::Zenoh {
         if a.zenoh_connect.is_empty() && a.zenoh_listen.is_empty() {
             return Err(super::error::BadInput(
@@ -49,13 +66,16 @@ fn start(a: &StageArgs) -> Result<(Scenario, vservo_ipc::Transport)> {
             )
             .into());
         }
-        vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+        let links = vservo_ipc::ZenohLinks {
             listen: a.zenoh_listen.clone(),
             connect: a.zenoh_connect.clone(),
             router: false,
             tls,
             instance: None,
-        })?;
+        };
+        // A bad certificate is named before the scenario is loaded.
+        vservo_ipc::check_zenoh(&links)?;
+        zenoh = Some(links);
     }
     #[cfg(feature = "test-stages")]
     if a.fail_at_start {
@@ -65,7 +85,7 @@ fn start(a: &StageArgs) -> Result<(Scenario, vservo_ipc::Transport)> {
     if let Some(ms) = a.hog_after_ms {
         hog(ms, a.rt_priority);
     }
-    Ok((a.scenario.load()?, transport))
+    Ok((a.scenario.load()?, Ports { transport, zenoh }))
 }
 
 /// A thread that takes the CPU it inherited under SCHED_FIFO and never
@@ -84,7 +104,7 @@ fn hog(after_ms: u64, priority: i32) {
 
 /// `vservo plant`.
 pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
-    let (sc, transport) = start(a)?;
+    let (sc, ports) = start(a)?;
     let resume = a
         .resume
         .as_deref()
@@ -99,7 +119,7 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
         spin: Duration::from_micros(a.spin_us),
         record_every: a.record_every,
     };
-    let node = vservo_ipc::node("vservo-plant", transport)?;
+    let node = ports.node("vservo-plant")?;
     let exit = stage::plant::run(&sc, &opts, &node)?;
     report_allocs(a)?;
     tracing::info!(
@@ -112,9 +132,9 @@ pub fn plant(a: &StageArgs) -> Result<i32, Failure> {
 
 /// `vservo vision`.
 pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
-    let (sc, transport) = start(a)?;
+    let (sc, ports) = start(a)?;
     stage::vision::run(
-        &vservo_ipc::node("vservo-vision", transport)?,
+        &ports.node("vservo-vision")?,
         &sc,
         &ServiceNames::new(&a.instance),
         a.parent,
@@ -127,10 +147,10 @@ pub fn vision(a: &StageArgs) -> Result<i32, Failure> {
 
 /// `vservo controller`.
 pub fn controller(a: &StageArgs) -> Result<i32, Failure> {
-    let (sc, transport) = start(a)?;
+    let (sc, ports) = start(a)?;
     let law = a.scenario.law.as_deref().map(parse_law).transpose()?;
     stage::controller::run(
-        &vservo_ipc::node("vservo-controller", transport)?,
+        &ports.node("vservo-controller")?,
         &sc,
         law,
         &ServiceNames::new(&a.instance),

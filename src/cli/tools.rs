@@ -386,20 +386,23 @@ pub fn bench_echo(a: BenchEchoArgs) -> Result<i32, Failure> {
     match &a.uds {
         Some(path) => bench::echo_uds(path, a.size)?,
         None => {
-            let mut transport = vservo_ipc::Transport::Iceoryx2;
-            if let Some(ep) = &a.zenoh_connect {
-                vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
-                    connect: vec![ep.clone()],
-                    tls: bench::tls_files(a.zenoh_tls.as_deref()),
-                    ..Default::default()
-                })?;
-                transport = vservo_ipc::Transport::Zenoh;
-            }
+            const NAME: &str = "vservo-bench-echo";
+            let node = match &a.zenoh_connect {
+                Some(ep) => vservo_ipc::zenoh_node(
+                    NAME,
+                    &vservo_ipc::ZenohLinks {
+                        connect: vec![ep.clone()],
+                        tls: bench::tls_files(a.zenoh_tls.as_deref()),
+                        ..Default::default()
+                    },
+                )?,
+                None => vservo_ipc::node(NAME, vservo_ipc::Transport::Iceoryx2)?,
+            };
             bench::echo_iceoryx2(
+                &node,
                 a.instance.as_deref().unwrap_or("bench"),
                 a.frame,
                 a.parent,
-                transport,
             )?
         }
     }

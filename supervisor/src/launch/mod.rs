@@ -82,7 +82,7 @@ pub fn run(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
 
 /// A run over Zenoh: the supervisor's session is the router, listening
 /// before any stage starts (on a free loopback port unless told where), and
-/// closed when the run ends.
+/// closed with the supervisor's node when the run ends.
 fn with_zenoh(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let mut opts = opts.clone();
     if opts.zenoh_listen.is_empty() {
@@ -92,16 +92,28 @@ fn with_zenoh(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
             vservo_ipc::free_loopback_endpoint()?
         }];
     }
-    vservo_ipc::configure_zenoh(vservo_ipc::ZenohLinks {
+    vservo_ipc::check_zenoh(&router_links(&opts))?;
+    run_pinned(sc, &opts)
+}
+
+/// The links of the supervisor's Zenoh router.
+fn router_links(opts: &RunOptions) -> vservo_ipc::ZenohLinks {
+    vservo_ipc::ZenohLinks {
         listen: opts.zenoh_listen.clone(),
         connect: opts.zenoh_connect.clone(),
         router: true,
         tls: opts.zenoh_tls.clone(),
         instance: Some(opts.instance.clone()),
-    })?;
-    let out = run_pinned(sc, &opts);
-    vservo_ipc::close_zenoh();
-    out
+    }
+}
+
+/// The supervisor's node, on the run's transport.
+fn supervisor_node(opts: &RunOptions) -> Result<vservo_ipc::IpcNode> {
+    const NAME: &str = "vservo-supervisor";
+    match opts.transport {
+        vservo_ipc::Transport::Zenoh => vservo_ipc::zenoh_node(NAME, &router_links(opts)),
+        t => vservo_ipc::node(NAME, t),
+    }
 }
 
 fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
@@ -118,7 +130,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     // signal ends the process at once, with nothing yet to clean up.
     let mut observer = Observer::new(sc, law, opts.keep_trace, true);
     vservo_ipc::install_signal_handlers();
-    let node = vservo_ipc::node("vservo-supervisor", opts.transport)?;
+    let node = supervisor_node(opts)?;
     let cleaned = vservo_ipc::cleanup_dead_nodes(&node);
     let names = ServiceNames::new(&opts.instance);
     let ports = Ports::open(
@@ -127,7 +139,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
         (opts.records() && opts.images.every > 0).then(|| sc.frame_pixels()),
     )?;
     // Over Zenoh the stages' liveliness tokens tell a lost link.
-    let presence = vservo_ipc::remote::watch(opts.transport, &names.presence)?;
+    let presence = vservo_ipc::remote::watch(&node, &names.presence)?;
     let dir = RunDir::create(&opts.instance, sc)?;
     let mut recorder = start_recorder(sc, opts)?;
     let mut cmd = Commander::new(&ports.command_out);
@@ -232,6 +244,7 @@ fn run_pinned(sc: &Scenario, opts: &RunOptions) -> Result<RunOutcome> {
     let context = ReportContext {
         sc,
         opts,
+        node: &node,
         law,
         own_law,
         stages: &stages,
@@ -335,6 +348,7 @@ fn announce(opts: &RunOptions, steps: u64, stages: &[Stage]) {
 struct ReportContext<'a> {
     sc: &'a Scenario,
     opts: &'a RunOptions,
+    node: &'a vservo_ipc::IpcNode,
     law: vservo_model::Law,
     /// The controller runs a law of its own, not `law`.
     own_law: bool,
@@ -427,7 +441,7 @@ fn build_report(f: &Follower, c: ReportContext) -> RunReport {
         instance: opts.instance.clone(),
         transport: opts.transport.name().into(),
         zenoh: (opts.transport == vservo_ipc::Transport::Zenoh).then(|| {
-            let (tls, refused) = vservo_ipc::zenoh_security();
+            let (tls, refused) = vservo_ipc::zenoh_security(c.node);
             vservo_runtime::report::ZenohReport {
                 tls,
                 refused: refused
