@@ -16,6 +16,7 @@ pub mod eye_in_hand;
 pub mod linalg;
 pub mod link_config;
 mod names;
+pub mod nominal;
 pub mod scenario;
 pub mod serial;
 pub mod serial_scenario;

@@ -1,12 +1,15 @@
 //! The stability certificate of Theorems 1 and 2 (SPEC §4): the trajectory
 //! extremes σ_Rm, γ, σ_m, σ_TM, χ_M and ν, the H∞ norm of t(s), the
 //! stabilizing solution P_o of Riccati (9), β̃, ρ, condition (11) and the
-//! Lyapunov balls R1 < R2. Plain nalgebra code, no I/O.
+//! Lyapunov balls R1 < R2, for any arm: the arm and its target are seen
+//! through [`NominalView`] (the two-link arm is the case n = 2, Π of
+//! dimension 4). Plain nalgebra code, no I/O.
 
-use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2};
+use nalgebra::{DMatrix, Matrix2, Matrix4, SMatrix, SVector, Vector2};
 use serde::Serialize;
-use vservo_model::linalg::{damped_pinv, singular_values_2};
-use vservo_model::{FeatureSet, ImageJacobian, ImageModel, Scenario, TargetPoints};
+pub use vservo_model::nominal::{AtPose, at_pose};
+use vservo_model::nominal::{NominalPose, NominalView};
+use vservo_model::{FeatureSet, Scenario};
 
 /// Inputs of the certificate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -377,116 +380,44 @@ pub fn solve_lyapunov(a: &Matrix2<f64>, q: &Matrix2<f64>) -> Option<Matrix2<f64>
     Some(Matrix2::new(x[0], x[1], x[1], x[2]))
 }
 
-/// Singular values of a column-major `rows` × `cols` matrix (off the hot path).
-fn svals(col_major: &[f64], rows: usize, cols: usize) -> nalgebra::DVector<f64> {
-    nalgebra::DMatrix::from_column_slice(rows, cols, col_major)
-        .svd(false, false)
-        .singular_values
+/// [`AtPose`] and ‖Δ‖ = ‖I − J_R J_R#‖ (damped with ς) of any arm at one
+/// nominal pose: the terms the arm gives ([`NominalView::terms`]), Δ from
+/// its J_R.
+pub fn at_nominal_pose(view: &dyn NominalView, p: &NominalPose, varsigma: f64) -> (AtPose, f64) {
+    let n = p.q.len();
+    let j = view.jacobian(p.q.as_slice(), p.pi.as_slice());
+    let f = j.nrows();
+    let jr = j.columns(0, n).into_owned();
+    let pinv = (jr.transpose() * &jr + DMatrix::identity(n, n) * (varsigma * varsigma))
+        .cholesky()
+        .map(|c| c.solve(&jr.transpose()));
+    let delta = pinv.map_or(f64::NAN, |p| {
+        (DMatrix::identity(f, f) - &jr * p).singular_values().max()
+    });
+    (view.terms(p), delta)
 }
 
-/// The quantities whose extremes the certificate takes, at one pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AtPose {
-    /// σ_min(J_R) (px/rad).
-    pub sigma_r: f64,
-    /// σ_min(J), its smallest of min(f, n + 4) values.
-    pub sigma: f64,
-    /// σ_max(J_T) (px/m).
-    pub sigma_t: f64,
-    /// ‖Π̈‖ (m/s²).
-    pub accel: f64,
-    /// sqrt(Σ_i ‖N_i‖²), N_i = ∂j_i/∂(q, Π).
-    pub nu: f64,
-}
-
-/// [`AtPose`] at the SLAVE joints `q` and target points `pi` with target
-/// acceleration `pi_ddot`. Fixed-size linear algebra only, so the online
-/// monitor evaluates it every step without allocating; the certificate
-/// folds it along the nominal trajectory.
-pub fn at_pose<const F: usize>(
-    model: &ImageModel,
-    q: &Vector2<f64>,
-    pi: &TargetPoints,
-    pi_ddot: &TargetPoints,
-) -> AtPose {
-    const H: f64 = 1e-6;
-    let j: ImageJacobian<F> = model.jacobian(q, pi);
-    let (sigma_r, _) = singular_values_2(&j.jr);
-    let full = j.full();
-    // The f ≤ 4 eigenvalues of J Jᵀ, padded into a 4 × 4 with a value above
-    // them all, so one fixed-size symmetric eigensolver serves both sets.
-    let jjt = full * full.transpose();
-    let pad = jjt.trace() + 1.0;
-    let mut m4 = Matrix4::<f64>::identity() * pad;
-    m4.fixed_view_mut::<F, F>(0, 0).copy_from(&jjt);
-    let sigma = m4.symmetric_eigenvalues().min().max(0.0).sqrt();
-    let jtj = j.jt.transpose() * j.jt;
-    let sigma_t = jtj.symmetric_eigenvalues().max().max(0.0).sqrt();
-    // ν: N_i = ∂j_i/∂(q, Π) by central differences of the analytic J.
-    let mut n_cols: [SMatrix<f64, F, 6>; 6] = [SMatrix::zeros(); 6];
-    for (c, col) in n_cols.iter_mut().enumerate() {
-        let mut dq = Vector2::zeros();
-        let mut dp = TargetPoints::zeros();
-        if c < 2 {
-            dq[c] = H;
-        } else {
-            dp[c - 2] = H;
-        }
-        let jp: ImageJacobian<F> = model.jacobian(&(q + dq), &(pi + dp));
-        let jm: ImageJacobian<F> = model.jacobian(&(q - dq), &(pi - dp));
-        *col = (jp.full() - jm.full()) / (2.0 * H);
-    }
-    let mut sum = 0.0;
-    for i in 0..F {
-        // N_i[r][c] = ∂J[i][r]/∂x_c.
-        let mut ni = nalgebra::Matrix6::<f64>::zeros();
-        for (c, col) in n_cols.iter().enumerate() {
-            for r in 0..6 {
-                ni[(r, c)] = col[(i, r)];
-            }
-        }
-        // ‖N_i‖² is the largest eigenvalue of N_iᵀ N_i: a symmetric
-        // eigensolve costs about half the SVD it replaces.
-        let norm_sq = (ni.transpose() * ni).symmetric_eigenvalues().max().max(0.0);
-        sum += norm_sq;
-    }
-    AtPose {
-        sigma_r,
-        sigma,
-        sigma_t,
-        accel: pi_ddot.norm(),
-        nu: sum.sqrt(),
-    }
-}
-
-fn jacobian_extremes<const F: usize>(sc: &Scenario, varsigma: f64) -> Extremes {
-    let model = ImageModel {
-        arm: sc.arm(),
-        camera: sc.camera(),
-    };
-    let traj = sc.master_trajectory();
-    let target = sc.target();
-    let n = sc.steps();
-    let dt = sc.dt();
+/// The extremes along the nominal trajectory, sampled at the loop rate
+/// over the whole run (`steps` + 1 samples), or the time at which the arm
+/// cannot hold the desired view.
+pub fn extremes_along(
+    view: &mut dyn NominalView,
+    steps: u64,
+    varsigma: f64,
+) -> Result<Extremes, f64> {
     let mut e = Extremes::empty();
-    for k in 0..=n {
-        let m = traj.at(k as f64 * dt);
-        let tm = target.motion(&m);
-        // Nominal trajectory: the SLAVE pose equals the MASTER's.
-        let a = at_pose::<F>(&model, &m.q, &tm.pi, &tm.pi_ddot);
+    for k in 0..=steps {
+        let p = view.pose(k)?;
+        let (a, delta) = at_nominal_pose(view, &p, varsigma);
         e.sigma_rm = e.sigma_rm.min(a.sigma_r);
         e.sigma_m = e.sigma_m.min(a.sigma);
         e.sigma_tm = e.sigma_tm.max(a.sigma_t);
         e.chi_m = e.chi_m.max(a.accel);
         e.nu = e.nu.max(a.nu);
-        let j: ImageJacobian<F> = model.jacobian(&m.q, &tm.pi);
-        if let Some(pinv) = damped_pinv(&j.jr, varsigma * varsigma) {
-            let delta = SMatrix::<f64, F, F>::identity() - j.jr * pinv;
-            e.delta_max = e.delta_max.max(svals(delta.as_slice(), F, F).max());
-        }
+        e.delta_max = e.delta_max.max(delta);
         e.samples += 1;
     }
-    e
+    Ok(e)
 }
 
 /// Theorem 1's region of attraction and what it rests on.
@@ -586,15 +517,6 @@ pub fn balls(inputs: &Inputs, hinf: f64, e: &Extremes) -> Result<Balls, Unbounde
         // Same root as the minus sign, without the cancellation.
         r1: sm * sm * e.sigma_tm * e.chi_m / (e.nu * r2),
     })
-}
-
-/// Trajectory extremes for the scenario's feature set (nominal trajectory,
-/// sampled at the loop rate over the whole run).
-pub fn extremes(sc: &Scenario) -> Extremes {
-    match sc.feature_set() {
-        FeatureSet::Points => jacobian_extremes::<4>(sc, sc.controller.damping),
-        FeatureSet::Centroid => jacobian_extremes::<2>(sc, sc.controller.damping),
-    }
 }
 
 /// Computes the certificate of the two-link arm from inputs and extremes.
@@ -718,10 +640,44 @@ pub fn certify_sized(
     }
 }
 
-/// The certificate of a two-link scenario along its nominal trajectory
-/// (`crate::certify` takes any arm).
+/// The certificate of any arm along its nominal trajectory: f features,
+/// n joints, and ‖ψ(0)‖ where the arm gives its start's feature error.
 pub fn certify(sc: &Scenario) -> Certificate {
-    certify_with(inputs_of(sc), sc.feature_set(), extremes(sc))
+    let inputs = inputs_of(sc);
+    let mut view = sc.nominal_view();
+    let (set, f, n) = (view.feature_set(), view.features(), view.joints());
+    match extremes_along(&mut *view, sc.steps(), inputs.varsigma) {
+        Ok(e) => {
+            let mut c = certify_sized(inputs, set, f, n, e);
+            if let (Some(p), Some(err)) = (c.p_o, view.initial_error()) {
+                // At rest: ξ̃̇(0) = −(J_R q̇ + J_T Π̇) = 0.
+                let b = Matrix2::new(inputs.beta, 0.0, 0.0, 1.0);
+                let m = b * p * b;
+                c.psi0 = Some((m[(0, 0)] * err.norm_squared()).max(0.0).sqrt());
+            }
+            c
+        }
+        Err(t) => {
+            let nan = f64::NAN;
+            let e = Extremes {
+                sigma_rm: nan,
+                sigma_m: nan,
+                sigma_tm: nan,
+                chi_m: nan,
+                nu: nan,
+                delta_max: nan,
+                ..Extremes::empty()
+            };
+            let mut c = certify_sized(inputs, set, f, n, e);
+            c.failed.push(format!(
+                "the nominal path leaves the arm's reach: no joint positions hold the desired view at t = {t:.3} s"
+            ));
+            c.r1 = None;
+            c.r2 = None;
+            c.theorem1 = false;
+            c
+        }
+    }
 }
 
 /// The certificate's inputs from the scenario's controller.
@@ -851,6 +807,14 @@ pub fn render(c: &Certificate, scenario: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vservo_model::{ImageJacobian, ImageModel};
+
+    /// Singular values of a column-major `rows` × `cols` matrix.
+    fn svals(col_major: &[f64], rows: usize, cols: usize) -> nalgebra::DVector<f64> {
+        nalgebra::DMatrix::from_column_slice(rows, cols, col_major)
+            .svd(false, false)
+            .singular_values
+    }
 
     #[test]
     fn hinf_norm_matches_the_closed_form_and_the_state_space() {
@@ -1027,5 +991,70 @@ mod tests {
             "{:?}",
             c.failed
         );
+    }
+
+    #[test]
+    fn at_the_desired_pose_the_square_case_has_delta_gamma() {
+        let s = |sc: &Scenario| sc.controller.damping;
+        let sc = Scenario::load("puma560-3pt").unwrap();
+        let mut view = sc.nominal_view();
+        let p = view.pose(0).unwrap();
+        let (a, delta) = at_nominal_pose(&*view, &p, s(&sc));
+        // f = n: ‖Δ‖ = ς² / (ς² + σ_min²) exactly.
+        let gamma = s(&sc).powi(2) / (s(&sc).powi(2) + a.sigma_r * a.sigma_r);
+        assert!((delta - gamma).abs() < 1e-9, "{delta} vs {gamma}");
+        assert!(a.sigma >= a.sigma_r && a.nu > 0.0 && a.sigma_t > 0.0);
+        // Four points: J_Rᵀ has a null direction, ‖Δ‖ = 1.
+        let sc4 = Scenario::load("puma560-4pt").unwrap();
+        let mut view = sc4.nominal_view();
+        let p = view.pose(0).unwrap();
+        let (_, delta) = at_nominal_pose(&*view, &p, s(&sc4));
+        assert!((delta - 1.0).abs() < 1e-9, "{delta}");
+    }
+
+    /// The two-link arm's closed form ([`at_pose`], which its monitor
+    /// evaluates every step and its certificate folds) is the n-joint
+    /// formula from J, along the nominal trajectory.
+    #[test]
+    fn the_planar_fixed_size_pose_terms_are_the_n_joint_ones() {
+        for (name, f) in [("certified", 2usize), ("paper", 4)] {
+            let sc = Scenario::load(name).unwrap();
+            let model = ImageModel {
+                arm: sc.arm(),
+                camera: sc.camera(),
+            };
+            let (traj, target) = (sc.master_trajectory(), sc.target());
+            let mut view = sc.nominal_view();
+            assert_eq!((view.features(), view.joints()), (f, 2));
+            for k in (0..=sc.steps()).step_by(997) {
+                let m = traj.at(k as f64 * sc.dt());
+                let tm = target.motion(&m);
+                let fixed = if f == 2 {
+                    at_pose::<2>(&model, &m.q, &tm.pi, &tm.pi_ddot)
+                } else {
+                    at_pose::<4>(&model, &m.q, &tm.pi, &tm.pi_ddot)
+                };
+                let p = view.pose(k).unwrap();
+                let any = vservo_model::nominal::terms_from_jacobian(&*view, &p);
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-6);
+                assert!(
+                    close(fixed.sigma_r, any.sigma_r),
+                    "{name} k={k}: {fixed:?} vs {any:?}"
+                );
+                assert!(
+                    close(fixed.sigma, any.sigma),
+                    "{name} k={k}: {fixed:?} vs {any:?}"
+                );
+                assert!(
+                    close(fixed.sigma_t, any.sigma_t),
+                    "{name} k={k}: {fixed:?} vs {any:?}"
+                );
+                assert!(
+                    close(fixed.nu, any.nu),
+                    "{name} k={k}: {fixed:?} vs {any:?}"
+                );
+                assert!(close(fixed.accel, any.accel), "{name} k={k}");
+            }
+        }
     }
 }
