@@ -13,6 +13,8 @@
 
 #![forbid(unsafe_code)]
 
+mod arms;
+
 pub mod info;
 
 pub mod law;
@@ -38,45 +40,24 @@ pub use target::{TargetEstimate, TargetEstimator};
 use vservo_model::{Law, Scenario};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
 
-/// The controller core of a scenario's arm.
-// Built once per process and never moved on the hot path: the larger
-// variant costs nothing that a box would save.
-#[allow(clippy::large_enum_variant)]
-pub enum Controller {
-    /// The two-link planar arm of the paper.
-    Planar(PlanarController),
-    /// A serial arm (a DH table or a URDF chain).
-    Serial {
-        /// Its laws.
-        core: serial::SerialController,
-        /// What it uses, for reports.
-        info: ControllerInfo,
-    },
+/// The controller of a scenario's arm: the core of its kind of arm,
+/// behind one interface.
+pub struct Controller {
+    core: Box<dyn arms::ArmCore + Send>,
 }
 
 impl Controller {
     /// A controller for the scenario's arm, with its law overridden by `law`
     /// if given.
     pub fn new(sc: &Scenario, law: Option<Law>) -> Self {
-        let law_or = law.unwrap_or(sc.controller.law);
-        match serial::SerialController::new(sc, law_or) {
-            Some(core) => {
-                let mut info = ControllerInfo::of(sc, law_or);
-                info.target_motion = core.target_motion();
-                info.needs_truth = core.reads_truth();
-                info.depth = Some(core.depth_name());
-                Controller::Serial { core, info }
-            }
-            None => Controller::Planar(PlanarController::new(sc, law)),
+        Self {
+            core: arms::of(sc, law),
         }
     }
 
     /// What this controller uses, for reports.
     pub fn info(&self) -> ControllerInfo {
-        match self {
-            Controller::Planar(c) => c.info(),
-            Controller::Serial { info, .. } => *info,
-        }
+        self.core.info()
     }
 
     /// Computes Torque k from Features k and PlantState k. `truth` is read
@@ -90,9 +71,6 @@ impl Controller {
         t_ctrl_ns: u64,
         out: &mut Torque,
     ) {
-        match self {
-            Controller::Planar(c) => c.step(state, features, truth, t_ctrl_ns, out),
-            Controller::Serial { core, .. } => core.step(state, features, truth, t_ctrl_ns, out),
-        }
+        self.core.step(state, features, truth, t_ctrl_ns, out);
     }
 }

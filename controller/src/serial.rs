@@ -31,6 +31,7 @@ use vservo_model::scenario::{DepthSource, FeatureRate, TargetMotionSource};
 use vservo_model::serial::{JointMatrix, JointVector, SerialArm};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, padded};
 
+use crate::info::ControllerInfo;
 use crate::law::{ArmStep, Feats, Gains, Image, Joints, TaskTerms};
 use crate::laws::AnyLaw;
 use crate::limits::LimitGuard;
@@ -41,6 +42,7 @@ type Xi = SVector<f64, MAX_FEATURES>;
 
 /// The controller of a serial arm.
 pub struct SerialController {
+    info: ControllerInfo,
     law: AnyLaw,
     arm: SerialArm,
     camera: PinholeCamera,
@@ -147,7 +149,8 @@ impl SerialController {
         for (t, p) in target_points.iter_mut().zip(&sc.target.points) {
             *t = Vector3::from(*p);
         }
-        Some(Self {
+        let mut c = Self {
+            info: ControllerInfo::of(sc, law),
             target_points,
             fit: desired.inverse(),
             depth_fit: depth_d,
@@ -182,7 +185,16 @@ impl SerialController {
                 q0: sc.serial_q0(),
             },
             guard: LimitGuard::new(sc),
-        })
+        };
+        c.info.target_motion = c.target_motion();
+        c.info.needs_truth = c.reads_truth();
+        c.info.depth = Some(c.depth_name());
+        Some(c)
+    }
+
+    /// What this controller uses, for reports.
+    pub fn info(&self) -> ControllerInfo {
+        self.info
     }
 
     /// Whether the law feeds the target's motion forward (laws (2), (4),

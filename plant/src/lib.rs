@@ -6,22 +6,20 @@
 //! hold, torque rule and renderer serve every arm; the arm itself is the
 //! two-link one of the paper or a serial arm (a DH table or a URDF chain).
 
+mod body;
+mod planar;
 mod render;
 mod serial;
 
 use std::mem::MaybeUninit;
 
-use nalgebra::{SVector, Vector2};
-use vservo_model::{
-    ArmParams, ArmState, Camera, JointMotion, MasterTrajectory, Scenario, Target, TargetMotion,
-    rk4_step,
-};
-use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState, head, padded};
+use vservo_model::Scenario;
+use vservo_shm_types::{Frame, FrameHeader, FrameMut, GroundTruth, PlantState};
 
 pub use render::{RenderParams, Renderer, SplitMix64};
 
 /// The plant core: the clock, the hold and the camera's renderer, shared by
-/// every arm, around the arm itself ([`Body`]).
+/// every arm, around the arm itself (`body::Body`).
 pub struct Plant {
     renderer: Renderer,
     dt: f64,
@@ -32,125 +30,15 @@ pub struct Plant {
     torque_rx_ns: u64,
     frame_dropped: bool,
     rejected_torques: u64,
-    body: Body,
+    /// The arm: the only part that differs between arms.
+    body: Box<dyn body::Body + Send>,
 }
 
-/// The SLAVE, the target it watches and its camera.
-// One plant per process, built once and never moved on the hot path.
-#[allow(clippy::large_enum_variant)]
-enum Body {
-    /// The paper's two-link arm under the MASTER's segment.
-    Planar(PlanarBody),
-    /// A serial arm from the scenario (a DH table or a URDF chain) and its target's points.
-    Serial(serial::SerialBody),
-}
-
-/// The two-link planar SLAVE and the MASTER that carries the target.
-struct PlanarBody {
-    arm: ArmParams,
-    camera: Camera,
-    trajectory: MasterTrajectory,
-    target: Target,
-    torque_limit: f64,
-    state: ArmState,
-    applied: Vector2<f64>,
-    master: JointMotion,
-    motion: TargetMotion,
-}
-
-impl PlanarBody {
-    fn new(sc: &Scenario) -> Self {
-        let trajectory = sc.master_trajectory();
-        let target = sc.target();
-        let master = trajectory.at(0.0);
-        Self {
-            arm: sc.arm(),
-            camera: sc.camera(),
-            torque_limit: sc.arm.torque_limit,
-            state: ArmState {
-                q: sc.slave_q0(),
-                qd: Vector2::from(sc.slave.initial_velocity),
-            },
-            applied: Vector2::zeros(),
-            motion: target.motion(&master),
-            master,
-            trajectory,
-            target,
-        }
-    }
-
-    /// Goes on from a published state, the MASTER where it is at `t`.
-    fn resume(&mut self, st: &PlantState, t: f64) {
-        self.state = ArmState {
-            q: Vector2::from(head::<2, 7>(&st.q)),
-            qd: Vector2::from(head::<2, 7>(&st.qd)),
-        };
-        self.applied = Vector2::from(head::<2, 7>(&st.applied_torque));
-        self.move_master(t);
-    }
-
-    fn move_master(&mut self, t: f64) {
-        self.master = self.trajectory.at(t);
-        self.motion = self.target.motion(&self.master);
-    }
-
-    fn truth(&self, gt: &mut GroundTruth) {
-        let m = &self.motion;
-        gt.master_q = padded(self.master.q.as_slice());
-        gt.master_qd = padded(self.master.qd.as_slice());
-        gt.master_tip = padded(m.tip.as_slice());
-        gt.master_tip_dot = padded(m.tip_dot.as_slice());
-        gt.master_tip_ddot = padded(m.tip_ddot.as_slice());
-        gt.pi = padded(m.pi.as_slice());
-        gt.pi_dot = padded(m.pi_dot.as_slice());
-        gt.pi_ddot = padded(m.pi_ddot.as_slice());
-        gt.slave_tip = padded(self.arm.tip(&self.state.q).as_slice());
-        gt.pi_len = 4;
-        gt.points = 2;
-        gt.master_joints = 2;
-    }
-
-    /// Where the segment's two endpoints are imaged (pixel coordinates).
-    fn dots(&self) -> [(f64, f64); 2] {
-        let tip = self.arm.tip(&self.state.q);
-        let phi = self.state.q[0] + self.state.q[1];
-        let (cu, cv) = self.camera.principal_point();
-        let pi = &self.motion.pi;
-        let a = self.camera.project(&tip, phi, &Vector2::new(pi[0], pi[1]));
-        let b = self.camera.project(&tip, phi, &Vector2::new(pi[2], pi[3]));
-        [(cu + a[0], cv + a[1]), (cu + b[0], cv + b[1])]
-    }
-
-    fn saturate(&self, torque: &[f64; vservo_shm_types::MAX_JOINTS]) -> Vector2<f64> {
-        let lim = if self.torque_limit > 0.0 {
-            self.torque_limit
-        } else {
-            f64::INFINITY
-        };
-        Vector2::new(torque[0].clamp(-lim, lim), torque[1].clamp(-lim, lim))
-    }
-}
-
-/// The torque that reaches the motors: the safe hold's damping brake, or
-/// the command saturated at the limits. A non-finite command never reaches
-/// them: the torque applied before is held and the rejection counted. The
-/// one rule for every arm.
-fn motor_torque<const D: usize>(
-    hold: bool,
-    brake: impl FnOnce() -> SVector<f64, D>,
-    saturated: impl FnOnce() -> SVector<f64, D>,
-    applied: SVector<f64, D>,
-    rejected: &mut u64,
-) -> SVector<f64, D> {
-    if hold {
-        return brake();
-    }
-    let t = saturated();
-    if t.iter().all(|v| v.is_finite()) {
-        t
-    } else {
-        *rejected += 1;
-        applied
+/// The scenario's arm.
+fn body_of(sc: &Scenario) -> Box<dyn body::Body + Send> {
+    match serial::SerialBody::new(sc) {
+        Some(b) => Box::new(b),
+        None => Box::new(planar::PlanarBody::new(sc)),
     }
 }
 
@@ -178,10 +66,7 @@ impl Plant {
             torque_rx_ns: 0,
             frame_dropped: false,
             rejected_torques: 0,
-            body: match serial::SerialBody::new(sc) {
-                Some(b) => Body::Serial(b),
-                None => Body::Planar(PlanarBody::new(sc)),
-            },
+            body: body_of(sc),
         }
     }
 
@@ -196,10 +81,7 @@ impl Plant {
         p.hold = st.hold != 0;
         p.torque_rx_ns = st.torque_rx_ns;
         let t = p.step as f64 * p.dt;
-        match &mut p.body {
-            Body::Planar(b) => b.resume(st, t),
-            Body::Serial(b) => b.resume(st, t),
-        }
+        p.body.resume(st, t);
         p.renderer.skip_frames(p.step);
         p
     }
@@ -249,19 +131,8 @@ impl Plant {
             frame_dropped: self.frame_dropped as u64,
             ..GroundTruth::default()
         };
-        match &self.body {
-            Body::Planar(b) => {
-                state.q = padded(b.state.q.as_slice());
-                state.qd = padded(b.state.qd.as_slice());
-                state.applied_torque = padded(b.applied.as_slice());
-                state.joints = 2;
-                b.truth(truth);
-            }
-            Body::Serial(b) => {
-                b.sense(state);
-                b.truth(truth);
-            }
-        }
+        self.body.sense(state);
+        self.body.truth(truth);
     }
 
     /// Renders the camera image of the current step in place into `frame`:
@@ -302,16 +173,8 @@ impl Plant {
     /// Draws the target as seen from the current state into a prepared frame.
     pub fn draw_frame(&mut self, t_pub_ns: u64, frame: FrameMut<'_>) {
         self.frame_dropped = false;
-        match &self.body {
-            Body::Planar(b) => {
-                let dots = b.dots();
-                self.renderer.draw(frame, self.step, t_pub_ns, &dots);
-            }
-            Body::Serial(b) => {
-                let (dots, n) = b.dots();
-                self.renderer.draw(frame, self.step, t_pub_ns, &dots[..n]);
-            }
-        }
+        let (dots, n) = self.body.dots();
+        self.renderer.draw(frame, self.step, t_pub_ns, &dots[..n]);
     }
 
     /// Marks the frame of the current step dropped at the camera → vision
@@ -347,34 +210,14 @@ impl Plant {
     /// next [`PlantState`] for latency accounting.
     pub fn advance(&mut self, torque: &[f64; vservo_shm_types::MAX_JOINTS], torque_rx_ns: u64) {
         self.torque_rx_ns = torque_rx_ns;
-        let (hold, damping) = (self.hold, self.hold_damping);
-        let rejected = &mut self.rejected_torques;
+        let motors = body::Motors {
+            hold: self.hold,
+            damping: self.hold_damping,
+            rejected: &mut self.rejected_torques,
+        };
         self.step += 1;
         let t_next = self.step as f64 * self.dt;
-        match &mut self.body {
-            Body::Planar(b) => {
-                let u = motor_torque(
-                    hold,
-                    || -damping * b.state.qd,
-                    || b.saturate(torque),
-                    b.applied,
-                    rejected,
-                );
-                b.state = rk4_step(&b.arm, &b.state, &u, self.dt);
-                b.applied = u;
-                b.move_master(t_next);
-            }
-            Body::Serial(b) => {
-                let u = motor_torque(
-                    hold,
-                    || b.brake(damping),
-                    || b.saturate(torque),
-                    b.applied,
-                    rejected,
-                );
-                b.advance(&u, self.dt, t_next);
-            }
-        }
+        self.body.advance(torque, motors, self.dt, t_next);
     }
 }
 
