@@ -13,6 +13,7 @@ pub mod guarantee;
 pub mod liveness;
 pub mod monitor;
 pub mod noise;
+mod watch;
 
 pub use certificate::{Certificate, CertificateReport};
 
