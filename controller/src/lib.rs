@@ -31,6 +31,7 @@ mod limits;
 
 mod torque;
 
+pub use arms::ArmCore;
 pub use info::ControllerInfo;
 pub use law::{ArmStep, ControlLaw, Feats, Gains, Image, Joints, TaskTerms};
 pub use laws::AnyLaw;
@@ -43,7 +44,15 @@ use vservo_shm_types::{Features, GroundTruth, PlantState, Torque};
 /// The controller of a scenario's arm: the core of its kind of arm,
 /// behind one interface.
 pub struct Controller {
-    core: Box<dyn arms::ArmCore + Send>,
+    core: Box<dyn ArmCore + Send>,
+}
+
+/// The core of the scenario's arm, its law overridden by `law` if given.
+fn core_of(sc: &Scenario, law: Option<Law>) -> Box<dyn ArmCore + Send> {
+    match serial::SerialController::new(sc, law.unwrap_or(sc.controller.law)) {
+        Some(core) => Box::new(core),
+        None => Box::new(PlanarController::new(sc, law)),
+    }
 }
 
 impl Controller {
@@ -51,7 +60,7 @@ impl Controller {
     /// if given.
     pub fn new(sc: &Scenario, law: Option<Law>) -> Self {
         Self {
-            core: arms::of(sc, law),
+            core: core_of(sc, law),
         }
     }
 

@@ -9,6 +9,7 @@ use vservo_model::scenario::{FeatureRate, GapPolicy, TargetMotionSource};
 use vservo_model::{ArmParams, FeatureSet, ImageJacobian, Law, Scenario, TargetPoints};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, head};
 
+use crate::arms::ArmCore;
 use crate::info::ControllerInfo;
 use crate::law::{ArmStep, Feats, Gains, Image, Joints, TaskTerms};
 use crate::laws::AnyLaw;
@@ -85,58 +86,6 @@ impl PlanarController {
     /// The desired features ξ_d (zero-padded to four).
     pub fn desired(&self) -> SVector<f64, 4> {
         self.xi_d
-    }
-
-    /// What this controller uses, for reports.
-    pub fn info(&self) -> ControllerInfo {
-        ControllerInfo::new(&self.law, self.set, self.rate, self.source)
-    }
-
-    /// Computes Torque k from Features k and PlantState k. `truth` is read
-    /// only by `oracle` target motion and by the laws that read ground truth
-    /// (`task-ct`: its reference is the MASTER tip, known exactly).
-    pub fn step(
-        &mut self,
-        state: &PlantState,
-        features: &Features,
-        truth: Option<&GroundTruth>,
-        t_ctrl_ns: u64,
-        out: &mut Torque,
-    ) {
-        let q = Vector2::from(head::<2, 7>(&state.q));
-        let qd = Vector2::from(head::<2, 7>(&state.qd));
-        let points = head::<4, 16>(&features.points);
-        let usable = features.valid != 0
-            && points.iter().all(|v| v.is_finite())
-            && features.depth.is_finite()
-            && features.depth > 0.0;
-        if usable {
-            self.last_valid = Some((points, features.depth));
-        }
-        if !usable && self.gap == GapPolicy::Predict {
-            self.predict_over_gap(&q, &qd);
-        }
-        let (points, depth) = self.last_valid.unwrap_or(([0.0; 4], f64::NAN));
-        let k_hat = self.alpha_lambda / depth;
-        // The estimator sees only fresh measurements; over a gap it predicts.
-        if usable {
-            let meas = self.estimator.back_project(&q, &points, k_hat);
-            self.estimator.update(&meas);
-        } else {
-            self.estimator.predict();
-        }
-        let raw = match self.set {
-            FeatureSet::Points => self.law_torque::<4>(&q, &qd, points, k_hat, usable, truth),
-            FeatureSet::Centroid => self.law_torque::<2>(&q, &qd, points, k_hat, usable, truth),
-        };
-        let lim = [self.torque_limit; 2];
-        *out = torque::command(
-            raw.as_ref().map(|u| u.as_slice()),
-            &lim,
-            &mut self.last_tau,
-            state,
-            t_ctrl_ns,
-        );
     }
 
     /// Propagates the held features over a gap with the model
@@ -237,6 +186,60 @@ impl PlanarController {
             pi_dot,
             pi_ddot,
         }
+    }
+}
+
+impl ArmCore for PlanarController {
+    /// What this controller uses, for reports.
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo::new(&self.law, self.set, self.rate, self.source)
+    }
+
+    /// Computes Torque k from Features k and PlantState k. `truth` is read
+    /// only by `oracle` target motion and by the laws that read ground truth
+    /// (`task-ct`: its reference is the MASTER tip, known exactly).
+    fn step(
+        &mut self,
+        state: &PlantState,
+        features: &Features,
+        truth: Option<&GroundTruth>,
+        t_ctrl_ns: u64,
+        out: &mut Torque,
+    ) {
+        let q = Vector2::from(head::<2, 7>(&state.q));
+        let qd = Vector2::from(head::<2, 7>(&state.qd));
+        let points = head::<4, 16>(&features.points);
+        let usable = features.valid != 0
+            && points.iter().all(|v| v.is_finite())
+            && features.depth.is_finite()
+            && features.depth > 0.0;
+        if usable {
+            self.last_valid = Some((points, features.depth));
+        }
+        if !usable && self.gap == GapPolicy::Predict {
+            self.predict_over_gap(&q, &qd);
+        }
+        let (points, depth) = self.last_valid.unwrap_or(([0.0; 4], f64::NAN));
+        let k_hat = self.alpha_lambda / depth;
+        // The estimator sees only fresh measurements; over a gap it predicts.
+        if usable {
+            let meas = self.estimator.back_project(&q, &points, k_hat);
+            self.estimator.update(&meas);
+        } else {
+            self.estimator.predict();
+        }
+        let raw = match self.set {
+            FeatureSet::Points => self.law_torque::<4>(&q, &qd, points, k_hat, usable, truth),
+            FeatureSet::Centroid => self.law_torque::<2>(&q, &qd, points, k_hat, usable, truth),
+        };
+        let lim = [self.torque_limit; 2];
+        *out = torque::command(
+            raw.as_ref().map(|u| u.as_slice()),
+            &lim,
+            &mut self.last_tau,
+            state,
+            t_ctrl_ns,
+        );
     }
 }
 

@@ -31,6 +31,7 @@ use vservo_model::scenario::{DepthSource, FeatureRate, TargetMotionSource};
 use vservo_model::serial::{JointMatrix, JointVector, SerialArm};
 use vservo_shm_types::{Features, GroundTruth, PlantState, Torque, padded};
 
+use crate::arms::ArmCore;
 use crate::info::ControllerInfo;
 use crate::law::{ArmStep, Feats, Gains, Image, Joints, TaskTerms};
 use crate::laws::AnyLaw;
@@ -192,11 +193,6 @@ impl SerialController {
         Some(c)
     }
 
-    /// What this controller uses, for reports.
-    pub fn info(&self) -> ControllerInfo {
-        self.info
-    }
-
     /// Whether the law feeds the target's motion forward (laws (2), (4),
     /// `ibvs` with its feed-forward, or any law on the model feature rate).
     pub fn uses_target_motion(&self) -> bool {
@@ -265,90 +261,6 @@ impl SerialController {
     /// Which depth it uses, for the report.
     pub fn depth_name(&self) -> &'static str {
         self.depth.name()
-    }
-
-    /// Computes Torque k from Features k and PlantState k (`truth` for the
-    /// `oracle` depth only).
-    pub fn step(
-        &mut self,
-        state: &PlantState,
-        features: &Features,
-        truth: Option<&GroundTruth>,
-        t_ctrl_ns: u64,
-        out: &mut Torque,
-    ) {
-        let n = self.n;
-        let mut q = JointVector::zeros();
-        let mut qd = JointVector::zeros();
-        q.as_mut_slice()[..n].copy_from_slice(&state.q[..n]);
-        qd.as_mut_slice()[..n].copy_from_slice(&state.qd[..n]);
-        let pts = &features.points[..self.f];
-        let usable = features.valid != 0
-            && features.count as usize * 2 == self.f
-            && pts.iter().all(|v| v.is_finite())
-            && q.iter().chain(qd.iter()).all(|v| v.is_finite());
-        if usable {
-            let xi = Xi::from_iterator(padded::<MAX_FEATURES>(pts));
-            if let Some(prev) = self.prev {
-                let raw = (xi - prev) / self.dt;
-                self.rate = self.alpha * self.rate + (1.0 - self.alpha) * raw;
-            }
-            self.prev = Some(xi);
-            self.last_valid = Some(xi);
-            if self.depth == DepthSource::Pose {
-                self.refit(&xi);
-            }
-        }
-        let estimating = self.uses_target_motion() && self.source == TargetMotionSource::Estimator;
-        // Each point's depth, evaluated once a step for the estimator and J_R.
-        let depths =
-            (usable && (estimating || self.task.is_none())).then(|| self.depths(&q, truth));
-        if estimating {
-            // The estimator sees only fresh measurements; over a gap it predicts.
-            match (self.last_valid, &depths) {
-                (Some(xi), Some(depths)) => {
-                    let np = self.f / 2;
-                    let pts = self.camera.back_project(
-                        &self.arm,
-                        &q,
-                        &xi.as_slice()[..self.f],
-                        &depths[..np],
-                    );
-                    let mut flat = [0.0; 3 * MAX_POINTS];
-                    for (i, p) in pts.iter().enumerate().take(np) {
-                        flat[3 * i..3 * i + 3].copy_from_slice(p.as_slice());
-                    }
-                    self.estimator.update(&flat[..3 * np]);
-                }
-                _ => self.estimator.predict(),
-            }
-        }
-        let t = state.step as f64 * self.dt;
-        let raw = match (usable, self.last_valid, &self.task) {
-            // Task space does not look at the image.
-            (_, _, Some(_)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
-                self.law.torque(&self.step_view(&q, &qd, None, t, truth))
-            }
-            (true, Some(xi), None) => depths.as_ref().and_then(|d| {
-                self.law
-                    .torque(&self.step_view(&q, &qd, Some((&xi, d)), t, truth))
-            }),
-            _ => None,
-        };
-        // Joints past n carry no torque, whatever the law's algebra left there.
-        let raw = raw.map(|mut u| {
-            for i in n..u.nrows() {
-                u[i] = 0.0;
-            }
-            self.guard.brake(&self.arm, &q, &qd, u)
-        });
-        *out = crate::torque::command(
-            raw.as_ref().map(|u| u.as_slice()),
-            &self.limits.as_slice()[..n],
-            &mut self.last_tau.as_mut_slice()[..n],
-            state,
-            t_ctrl_ns,
-        );
     }
 
     /// What the law sees at this step: with `image` (the held features and
@@ -467,6 +379,97 @@ impl SerialController {
         let np = self.f / 2;
         self.camera
             .jacobian_dot_times(&self.arm, q, qd, &m.p[..np], &m.pd[..np], JDOT_H)
+    }
+}
+
+impl ArmCore for SerialController {
+    /// What this controller uses, for reports.
+    fn info(&self) -> ControllerInfo {
+        self.info
+    }
+
+    /// Computes Torque k from Features k and PlantState k (`truth` for the
+    /// `oracle` depth only).
+    fn step(
+        &mut self,
+        state: &PlantState,
+        features: &Features,
+        truth: Option<&GroundTruth>,
+        t_ctrl_ns: u64,
+        out: &mut Torque,
+    ) {
+        let n = self.n;
+        let mut q = JointVector::zeros();
+        let mut qd = JointVector::zeros();
+        q.as_mut_slice()[..n].copy_from_slice(&state.q[..n]);
+        qd.as_mut_slice()[..n].copy_from_slice(&state.qd[..n]);
+        let pts = &features.points[..self.f];
+        let usable = features.valid != 0
+            && features.count as usize * 2 == self.f
+            && pts.iter().all(|v| v.is_finite())
+            && q.iter().chain(qd.iter()).all(|v| v.is_finite());
+        if usable {
+            let xi = Xi::from_iterator(padded::<MAX_FEATURES>(pts));
+            if let Some(prev) = self.prev {
+                let raw = (xi - prev) / self.dt;
+                self.rate = self.alpha * self.rate + (1.0 - self.alpha) * raw;
+            }
+            self.prev = Some(xi);
+            self.last_valid = Some(xi);
+            if self.depth == DepthSource::Pose {
+                self.refit(&xi);
+            }
+        }
+        let estimating = self.uses_target_motion() && self.source == TargetMotionSource::Estimator;
+        // Each point's depth, evaluated once a step for the estimator and J_R.
+        let depths =
+            (usable && (estimating || self.task.is_none())).then(|| self.depths(&q, truth));
+        if estimating {
+            // The estimator sees only fresh measurements; over a gap it predicts.
+            match (self.last_valid, &depths) {
+                (Some(xi), Some(depths)) => {
+                    let np = self.f / 2;
+                    let pts = self.camera.back_project(
+                        &self.arm,
+                        &q,
+                        &xi.as_slice()[..self.f],
+                        &depths[..np],
+                    );
+                    let mut flat = [0.0; 3 * MAX_POINTS];
+                    for (i, p) in pts.iter().enumerate().take(np) {
+                        flat[3 * i..3 * i + 3].copy_from_slice(p.as_slice());
+                    }
+                    self.estimator.update(&flat[..3 * np]);
+                }
+                _ => self.estimator.predict(),
+            }
+        }
+        let t = state.step as f64 * self.dt;
+        let raw = match (usable, self.last_valid, &self.task) {
+            // Task space does not look at the image.
+            (_, _, Some(_)) if q.iter().chain(qd.iter()).all(|v| v.is_finite()) => {
+                self.law.torque(&self.step_view(&q, &qd, None, t, truth))
+            }
+            (true, Some(xi), None) => depths.as_ref().and_then(|d| {
+                self.law
+                    .torque(&self.step_view(&q, &qd, Some((&xi, d)), t, truth))
+            }),
+            _ => None,
+        };
+        // Joints past n carry no torque, whatever the law's algebra left there.
+        let raw = raw.map(|mut u| {
+            for i in n..u.nrows() {
+                u[i] = 0.0;
+            }
+            self.guard.brake(&self.arm, &q, &qd, u)
+        });
+        *out = crate::torque::command(
+            raw.as_ref().map(|u| u.as_slice()),
+            &self.limits.as_slice()[..n],
+            &mut self.last_tau.as_mut_slice()[..n],
+            state,
+            t_ctrl_ns,
+        );
     }
 }
 
