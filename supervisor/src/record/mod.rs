@@ -5,8 +5,11 @@
 //! own thread; the loop only hands it copies of the samples.
 
 mod data;
+mod draw;
 mod inspect;
+mod planar_scene;
 pub mod scene;
+mod serial_scene;
 mod write;
 
 pub use data::{Compression, Image, ImageOptions, Record};

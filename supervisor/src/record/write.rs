@@ -440,10 +440,7 @@ pub(super) fn write_loop(
         metadata,
     })?;
     // An arm from a URDF file: the file itself, for a viewer's URDF layer.
-    let urdf = ctx
-        .as_ref()
-        .and_then(|c| c.serial.as_ref())
-        .and_then(|g| g.scenario.arm.urdf_xml.clone());
+    let urdf = ctx.as_ref().and_then(|c| c.urdf.clone());
     if let Some(xml) = &urdf {
         w.attach(&mcap::Attachment {
             log_time: 0,
