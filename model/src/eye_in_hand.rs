@@ -8,9 +8,9 @@
 //! convention, so that one feature sample means the same on every arm.
 //! Fixed-size throughout: at most [`MAX_POINTS`] points.
 
-use nalgebra::{Isometry3, Matrix2x3, SMatrix, SVector, Vector3};
+use nalgebra::{Isometry3, IsometryMatrix3, Matrix2x3, SMatrix, SVector, Vector3};
 
-use crate::serial::{Frames, JointVector, MAX_JOINTS, SerialArm};
+use crate::serial::{Frames, JointVector, MAX_JOINTS, SerialArm, matrix_iso};
 
 /// Most target points.
 pub const MAX_POINTS: usize = 8;
@@ -46,7 +46,7 @@ pub struct PinholeCamera {
 #[derive(Debug, Clone, PartialEq)]
 pub struct View {
     /// The camera's pose in the world.
-    pub camera_pose: Isometry3<f64>,
+    pub camera_pose: IsometryMatrix3<f64>,
     /// The features of the points, in order (zero past the last point).
     pub features: Features,
     /// Whether each point is in front of the camera and inside the image.
@@ -80,9 +80,9 @@ impl PinholeCamera {
     /// ignored) with the arm at `q`.
     pub fn view(&self, arm: &SerialArm, q: &JointVector, points: &[Vector3<f64>]) -> View {
         let frames = arm.frames(q);
-        let camera_pose = frames[arm.n()] * self.hand_eye;
+        let camera_pose = frames[arm.n()] * matrix_iso(&self.hand_eye);
         let world_to_cam = camera_pose.inverse();
-        let r_cw = world_to_cam.rotation.to_rotation_matrix();
+        let r_cw = world_to_cam.rotation;
         let twist = self.twist(arm, &frames, &r_cw);
         let mut view = View {
             camera_pose,
@@ -141,8 +141,8 @@ impl PinholeCamera {
         features: &[f64],
         depths: &[f64],
     ) -> ImageJacobianR {
-        let camera_pose = frames[arm.n()] * self.hand_eye;
-        let r_cw = camera_pose.inverse().rotation.to_rotation_matrix();
+        let camera_pose = frames[arm.n()] * matrix_iso(&self.hand_eye);
+        let r_cw = camera_pose.inverse().rotation;
         self.jacobian_from_twist(&self.twist(arm, frames, &r_cw), features, depths)
     }
 

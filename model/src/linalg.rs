@@ -87,10 +87,83 @@ pub fn variable_damped_pinv<const F: usize>(
     damped_pinv(j, damping * damping * (1.0 - ratio * ratio))
 }
 
+/// Solves A x = b for a symmetric positive definite A of which only the
+/// leading `n` × `n` block is read (past it A is taken as the identity, so
+/// x = b there), by Cholesky factorisation row by row with the diagonal's
+/// reciprocals kept: n square roots and n divisions where a general solver
+/// divides at every entry. `None` when the block is not positive definite.
+pub fn spd_solve<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+    n: usize,
+) -> Option<SVector<f64, N>> {
+    let n = n.min(N);
+    let mut l = [[0.0f64; N]; N];
+    let mut inv = [0.0f64; N];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[(i, j)];
+            for (x, y) in l[i][..j].iter().zip(&l[j][..j]) {
+                s -= x * y;
+            }
+            if i == j {
+                if s.is_nan() || s <= 0.0 {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+                inv[i] = 1.0 / l[i][i];
+            } else {
+                l[i][j] = s * inv[j];
+            }
+        }
+    }
+    let mut x = *b;
+    for i in 0..n {
+        let mut s = x[i];
+        for (lk, xk) in l[i][..i].iter().zip(x.iter()) {
+            s -= lk * xk;
+        }
+        x[i] = s * inv[i];
+    }
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s * inv[i];
+    }
+    Some(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::Matrix4x2;
+
+    proptest::proptest! {
+        /// Against nalgebra's Cholesky on random SPD blocks A = B Bᵀ + I/10
+        /// padded with the identity, and a block that is not definite.
+        #[test]
+        fn spd_solve_is_nalgebras_cholesky(
+            entries in proptest::collection::vec(-2.0f64..2.0, 49),
+            rhs in proptest::collection::vec(-5.0f64..5.0, 7),
+            n in 1usize..=7,
+        ) {
+            let b = nalgebra::SMatrix::<f64, 7, 7>::from_fn(|i, j| {
+                if i < n && j < n { entries[7 * i + j] } else { 0.0 }
+            });
+            let mut a = b * b.transpose() + nalgebra::SMatrix::<f64, 7, 7>::identity() * 0.1;
+            for i in n..7 {
+                a[(i, i)] = 1.0;
+            }
+            let r = SVector::<f64, 7>::from_column_slice(&rhs);
+            let ours = spd_solve(&a, &r, n).unwrap();
+            let theirs = a.cholesky().unwrap().solve(&r);
+            proptest::prop_assert!((ours - theirs).norm() <= 1e-9 * (1.0 + theirs.norm()));
+            a[(0, 0)] = -1.0;
+            proptest::prop_assert!(spd_solve(&a, &r, n).is_none());
+        }
+    }
 
     #[test]
     fn sym2_eigenvalues_match_nalgebra() {

@@ -10,7 +10,10 @@
 //! system): nothing here allocates, so the same code can serve a 1 kHz
 //! loop.
 
-use nalgebra::{Isometry3, Matrix3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, IsometryMatrix3, Matrix3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion,
+    Vector3,
+};
 
 use crate::arm::ArmParams;
 
@@ -105,49 +108,47 @@ impl Link {
 
     /// The link transform A_i(q).
     pub fn transform(&self, q: f64) -> Isometry3<f64> {
-        self.transform_with(q, &self.twist())
+        quaternion_iso(&self.transform_with(q, twist_of(self)))
     }
 
-    /// Rx(α), a DH link's constant rotation (the identity otherwise).
-    pub fn twist(&self) -> UnitQuaternion<f64> {
-        match self.geometry {
-            Geometry::Dh { alpha, .. } => {
-                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), alpha)
-            }
-            Geometry::Axis { .. } => UnitQuaternion::identity(),
-        }
-    }
-
-    /// [`Link::transform`] with Rx(α) given.
-    fn transform_with(&self, q: f64, rx: &UnitQuaternion<f64>) -> Isometry3<f64> {
+    /// [`Link::transform`] with (cos α, sin α) given, its rotation a
+    /// matrix: Rz(θ) Rx(α) written out takes four products where the
+    /// quaternions took sixteen and a conversion.
+    fn transform_with(&self, q: f64, (ca, sa): (f64, f64)) -> IsometryMatrix3<f64> {
         match self.geometry {
             Geometry::Dh { a, d, offset, .. } => {
                 let (theta, d) = match self.kind {
                     JointKind::Revolute => (q + offset, d),
                     JointKind::Prismatic => (offset, q + offset + d),
                 };
-                let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+                let (s, c) = theta.sin_cos();
                 // Rz(θ) Tz(d) Tx(a) Rx(α): the origin moves by d along z
                 // and by a along the rotated x.
-                let t = Vector3::new(0.0, 0.0, d) + rz * Vector3::new(a, 0.0, 0.0);
-                Isometry3::from_parts(Translation3::from(t), rz * rx)
+                let r = Matrix3::new(c, -s * ca, s * sa, s, c * ca, -c * sa, 0.0, sa, ca);
+                IsometryMatrix3::from_parts(
+                    Translation3::new(a * c, a * s, d),
+                    Rotation3::from_matrix_unchecked(r),
+                )
             }
             Geometry::Axis {
                 origin,
                 axis,
                 after,
-            } => origin * motion(self.kind, &axis, q) * after,
+            } => matrix_iso(&origin) * motion_matrix(self.kind, &axis, q) * matrix_iso(&after),
         }
     }
 
     /// A point of this joint's axis and its direction, in the world, given
     /// the previous link's frame `prev`.
-    fn axis_in(&self, prev: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    fn axis_in(&self, prev: &IsometryMatrix3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         match self.geometry {
             // z of the previous frame, through its origin.
-            Geometry::Dh { .. } => (prev.translation.vector, prev.rotation * Vector3::z()),
+            Geometry::Dh { .. } => (
+                prev.translation.vector,
+                prev.rotation.matrix().column(2).into_owned(),
+            ),
             Geometry::Axis { origin, axis, .. } => {
-                let j = prev * origin;
+                let j = prev * matrix_iso(&origin);
                 (j.translation.vector, j.rotation * axis.into_inner())
             }
         }
@@ -200,13 +201,55 @@ pub fn motion(kind: JointKind, axis: &nalgebra::Unit<Vector3<f64>>, q: f64) -> I
     }
 }
 
-/// Rx(α) of each link, the identity past them.
-fn twists_of(links: &[Link]) -> [UnitQuaternion<f64>; MAX_JOINTS] {
-    let mut t = [UnitQuaternion::identity(); MAX_JOINTS];
+/// (cos α, sin α) of a DH link's twist; (1, 0) for a URDF joint.
+fn twist_of(l: &Link) -> (f64, f64) {
+    match l.geometry {
+        Geometry::Dh { alpha, .. } => {
+            let (s, c) = alpha.sin_cos();
+            (c, s)
+        }
+        Geometry::Axis { .. } => (1.0, 0.0),
+    }
+}
+
+/// [`twist_of`] each link, (1, 0) past them.
+fn twists_of(links: &[Link]) -> [(f64, f64); MAX_JOINTS] {
+    let mut t = [(1.0, 0.0); MAX_JOINTS];
     for (t, l) in t.iter_mut().zip(links) {
-        *t = l.twist();
+        *t = twist_of(l);
     }
     t
+}
+
+/// `i` with its rotation as a matrix.
+pub fn matrix_iso(i: &Isometry3<f64>) -> IsometryMatrix3<f64> {
+    IsometryMatrix3::from_parts(i.translation, i.rotation.to_rotation_matrix())
+}
+
+/// `i` with its rotation as a unit quaternion.
+pub fn quaternion_iso(i: &IsometryMatrix3<f64>) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        i.translation,
+        UnitQuaternion::from_rotation_matrix(&i.rotation),
+    )
+}
+
+/// [`motion`] with its rotation as a matrix.
+fn motion_matrix(
+    kind: JointKind,
+    axis: &nalgebra::Unit<Vector3<f64>>,
+    q: f64,
+) -> IsometryMatrix3<f64> {
+    match kind {
+        JointKind::Revolute => IsometryMatrix3::from_parts(
+            Translation3::identity(),
+            Rotation3::from_axis_angle(axis, q),
+        ),
+        JointKind::Prismatic => IsometryMatrix3::from_parts(
+            Translation3::from(axis.into_inner() * q),
+            Rotation3::identity(),
+        ),
+    }
 }
 
 /// What depends on q alone, computed once for every use at that q: the
@@ -233,16 +276,18 @@ pub struct Posed {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SerialArm {
     links: Vec<Link>,
-    /// Rx(α) of each link: constant, so its sine and cosine are taken once.
-    twists: [UnitQuaternion<f64>; MAX_JOINTS],
+    /// (cos α, sin α) of each link: constant, so taken once.
+    twists: [(f64, f64); MAX_JOINTS],
     /// Pose of the base frame (frame 0) in the world.
     pub base: Isometry3<f64>,
     /// Gravity in the world frame (m/s²), e.g. (0, 0, −9.81).
     pub gravity: Vector3<f64>,
 }
 
-/// The world poses of frames 0 … n (frame 0 the base).
-pub type Frames = [Isometry3<f64>; MAX_JOINTS + 1];
+/// The world poses of frames 0 … n (frame 0 the base), their rotations
+/// as matrices: composed and applied on every step, where matrices take
+/// fewer operations than quaternions.
+pub type Frames = [IsometryMatrix3<f64>; MAX_JOINTS + 1];
 
 impl SerialArm {
     /// An arm of `links` (1 to [`MAX_JOINTS`]); None for more or none.
@@ -279,9 +324,9 @@ impl SerialArm {
 
     /// World poses of frames 0 … n at `q` (entries past n repeat frame n).
     pub fn frames(&self, q: &JointVector) -> Frames {
-        let mut f = [self.base; MAX_JOINTS + 1];
+        let mut f = [matrix_iso(&self.base); MAX_JOINTS + 1];
         for (i, l) in self.links.iter().enumerate() {
-            f[i + 1] = f[i] * l.transform_with(q[i], &self.twists[i]);
+            f[i + 1] = f[i] * l.transform_with(q[i], self.twists[i]);
         }
         for i in self.n() + 1..=MAX_JOINTS {
             f[i] = f[self.n()];
@@ -291,7 +336,7 @@ impl SerialArm {
 
     /// World pose of the flange (frame n).
     pub fn flange(&self, q: &JointVector) -> Isometry3<f64> {
-        self.frames(q)[self.n()]
+        quaternion_iso(&self.frames(q)[self.n()])
     }
 
     /// Geometric Jacobian of a frame fixed to the flange at `tool` (its pose
@@ -303,7 +348,7 @@ impl SerialArm {
 
     /// [`SerialArm::jacobian`] from the frames already computed at q.
     pub fn jacobian_of(&self, f: &Frames, tool: &Isometry3<f64>) -> Jacobian6 {
-        let p = (f[self.n()] * tool).translation.vector;
+        let p = (f[self.n()] * matrix_iso(tool)).translation.vector;
         let mut j = Jacobian6::zeros();
         for (i, l) in self.links.iter().enumerate() {
             // Joint i + 1 moves about (or along) its axis z through o.
@@ -366,8 +411,8 @@ impl SerialArm {
             // second term is exactly zero.
             p.com_offset[i] = frames[i + 1].rotation * l.com
                 + (frames[i + 1].translation.vector - p.points[i + 1]);
-            let rot = frames[i + 1].rotation.to_rotation_matrix();
-            p.inertia[i] = rot.matrix() * l.inertia * rot.matrix().transpose();
+            let rot = frames[i + 1].rotation.matrix();
+            p.inertia[i] = rot * l.inertia * rot.transpose();
         }
         p
     }
@@ -597,9 +642,7 @@ impl SerialArm {
         for i in self.n()..MAX_JOINTS {
             rhs[i] = 0.0;
         }
-        self.mass_matrix_posed(pose)
-            .cholesky()
-            .map(|c| c.solve(&rhs))
+        crate::linalg::spd_solve(&self.mass_matrix_posed(pose), &rhs, self.n())
     }
 
     /// One RK4 step of length `dt` from (`q`, `qd`) with the joint forces

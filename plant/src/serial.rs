@@ -5,7 +5,7 @@
 
 use vservo_model::Scenario;
 use vservo_model::eye_in_hand::{MAX_POINTS, PinholeCamera};
-use vservo_model::serial::{JointVector, Posed, SerialArm};
+use vservo_model::serial::{JointVector, Posed, SerialArm, matrix_iso};
 use vservo_model::serial_scenario::{JointLimits, PointsMotion};
 use vservo_shm_types::{GroundTruth, MAX_JOINTS, PlantState, padded};
 
@@ -25,7 +25,7 @@ pub(crate) struct SerialBody {
     posed: Posed,
     /// The camera's world pose at `q`, for the truth and the image of one
     /// step alike.
-    camera_pose: nalgebra::Isometry3<f64>,
+    camera_pose: nalgebra::IsometryMatrix3<f64>,
     applied: JointVector,
     motion: PointsMotion,
     /// The camera's desired pose in the target frame.
@@ -40,7 +40,7 @@ impl SerialBody {
         let q = sc.serial_q0();
         let posed = arm.posed(&q);
         Some(Self {
-            camera_pose: posed.frames[arm.n()] * camera.hand_eye,
+            camera_pose: posed.frames[arm.n()] * matrix_iso(&camera.hand_eye),
             posed,
             camera,
             limits: sc.serial_torque_limits(),
@@ -62,7 +62,7 @@ impl SerialBody {
     /// After `q` changed: what depends on it alone.
     fn moved(&mut self) {
         self.posed = self.arm.posed(&self.q);
-        self.camera_pose = self.posed.frames[self.n()] * self.camera.hand_eye;
+        self.camera_pose = self.posed.frames[self.n()] * matrix_iso(&self.camera.hand_eye);
     }
 
     /// Integrates one step with `u` held (already saturated and checked by

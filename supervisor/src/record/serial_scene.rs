@@ -8,7 +8,7 @@ use foxglove::messages::{
 };
 use vservo_model::Scenario;
 use vservo_model::eye_in_hand::PinholeCamera;
-use vservo_model::serial::{JointVector, SerialArm};
+use vservo_model::serial::{JointVector, SerialArm, quaternion_iso};
 use vservo_shm_types::{GroundTruth, MAX_FEATURES, PlantState};
 
 use super::draw::{ArmDrawing, Dims, about_z, color, frustum_entity, p3, tf, update, v3};
@@ -109,7 +109,7 @@ impl ArmDrawing for SerialDrawing {
     /// gives them (so that a viewer's URDF layer can draw the robot).
     fn transforms(&self, ts: Timestamp, st: &PlantState, _: &GroundTruth) -> FrameTransforms {
         let q = joints_of(st);
-        let frames = self.arm.frames(&q);
+        let frames = self.arm.frames(&q).map(|f| quaternion_iso(&f));
         let n = self.arm.n();
         let mut out = Vec::with_capacity(n + 4);
         for (i, f) in frames.iter().enumerate().take(n + 1) {
@@ -144,7 +144,7 @@ impl ArmDrawing for SerialDrawing {
     /// camera should be.
     fn scene(&self, ts: Timestamp, st: &PlantState, gt: &GroundTruth) -> SceneUpdate {
         let q = joints_of(st);
-        let frames = self.arm.frames(&q);
+        let frames = self.arm.frames(&q).map(|f| quaternion_iso(&f));
         let n = self.arm.n();
         let cam = frames[n] * self.camera.hand_eye;
         let mut joints: Vec<Point3> = frames
