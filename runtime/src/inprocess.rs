@@ -6,16 +6,14 @@
 use std::time::Instant;
 
 use vservo_controller::{Controller, ControllerInfo};
-use vservo_model::eye_in_hand::PinholeCamera;
-use vservo_model::scenario::{Hop, VisionMode};
-use vservo_model::serial::SerialArm;
-use vservo_model::{ImageModel, Law, Scenario};
+use vservo_model::scenario::Hop;
+use vservo_model::{Law, Scenario};
 use vservo_plant::Plant;
 use vservo_safety::{Certificate, Monitor};
 use vservo_shm_types::{
     Features, Frame, FrameBuf, GroundTruth, PlantState, SupervisorStatus, Torque, monotonic_ns,
 };
-use vservo_vision::Vision;
+use vservo_vision::{IdealVision, Vision};
 
 use crate::fault::{CameraHop, FaultPlan, OutputFaults};
 use crate::metrics::Metrics;
@@ -84,9 +82,9 @@ pub struct InProcess {
     features: Features,
     torque: Torque,
     done: bool,
-    ideal: Option<ImageModel>,
-    /// `ideal` vision of a serial arm: its camera and arm.
-    ideal_serial: Option<(PinholeCamera, SerialArm)>,
+    /// `ideal` vision, when the scenario asks for it: features from the
+    /// true state, no frame rendered.
+    ideal: Option<Box<dyn IdealVision>>,
 }
 
 impl InProcess {
@@ -117,14 +115,7 @@ impl InProcess {
             features: Features::default(),
             torque: Torque::default(),
             done: false,
-            ideal: (sc.vision.mode == VisionMode::Ideal && !sc.is_serial()).then(|| ImageModel {
-                arm: sc.arm(),
-                camera: sc.camera(),
-            }),
-            ideal_serial: sc
-                .serial_arm()
-                .filter(|_| sc.vision.mode == VisionMode::Ideal)
-                .map(|a| (sc.eye_camera(), a)),
+            ideal: vservo_vision::ideal_of(sc),
         }
     }
 
@@ -144,18 +135,13 @@ impl InProcess {
         let t_pub = monotonic_ns();
         // Render first, as the plant process does: the frame (and whether it
         // was dropped) belongs to the state sensed at the same instant.
-        let frame: Option<Frame<'_>> = match (&self.ideal, &self.ideal_serial) {
-            (Some(model), _) => {
+        let frame: Option<Frame<'_>> = match &self.ideal {
+            Some(ideal) => {
                 self.plant.sense(t_pub, &mut self.state, &mut self.truth);
-                Vision::ideal(model, &self.state, &self.truth, &mut self.features);
+                ideal.measure(&self.state, &self.truth, &mut self.features);
                 None
             }
-            (None, Some((cam, arm))) => {
-                self.plant.sense(t_pub, &mut self.state, &mut self.truth);
-                Vision::ideal_serial(cam, arm, &self.state, &self.truth, &mut self.features);
-                None
-            }
-            (None, None) => {
+            None => {
                 self.plant.prepare_frame_buf(self.frame.frame_mut());
                 self.hops
                     .camera
