@@ -112,8 +112,8 @@ impl Link {
     }
 
     /// [`Link::transform`] with (cos α, sin α) given, its rotation a
-    /// matrix: Rz(θ) Rx(α) written out takes four products where the
-    /// quaternions took sixteen and a conversion.
+    /// matrix (see [`Frames`]): Rz(θ) Rx(α) written out, one sine and
+    /// cosine per call.
     fn transform_with(&self, q: f64, (ca, sa): (f64, f64)) -> IsometryMatrix3<f64> {
         match self.geometry {
             Geometry::Dh { a, d, offset, .. } => {
@@ -285,8 +285,9 @@ pub struct SerialArm {
 }
 
 /// The world poses of frames 0 … n (frame 0 the base), their rotations
-/// as matrices: composed and applied on every step, where matrices take
-/// fewer operations than quaternions.
+/// as matrices: the dynamics read each link's rotation as a matrix (its
+/// world inertia) and rotate vectors with it, which a matrix does in fewer
+/// operations than a quaternion.
 pub type Frames = [IsometryMatrix3<f64>; MAX_JOINTS + 1];
 
 impl SerialArm {
